@@ -1,0 +1,269 @@
+"""Domain objects shared by every scheduling level.
+
+Plain data only: no ROS, no I/O. Instants are UTC POSIX seconds (float) so that they
+convert losslessly enough to ``builtin_interfaces/Time`` and to astropy ``Time(format="unix")``.
+Per-field quantities are numpy columns so that visibility and scoring broadcast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Telescope:
+    """One telescope of a site; the numbers drive slew/overhead timing in dispatch and drivers."""
+
+    name: str
+    fov_deg: float = 3.0
+    filters: tuple[str, ...] = ("g", "r", "i", "z")
+    slew_rate_deg_s: float = 2.0
+    readout_s: float = 10.0
+    settle_s: float = 5.0
+
+
+@dataclass(frozen=True)
+class Site:
+    """An observatory. ``name`` is ROS-safe: it is the node namespace ``/<name>``."""
+
+    name: str
+    label: str
+    lon_deg: float
+    lat_deg: float
+    height_m: float
+    telescopes: tuple[Telescope, ...]
+
+    @property
+    def n_telescopes(self) -> int:
+        return len(self.telescopes)
+
+
+@dataclass(frozen=True, eq=False)
+class FieldCatalog:
+    """Sky fields as columns (ids unique, ra/dec in degrees ICRS, priority >= 0)."""
+
+    ids: np.ndarray
+    ra_deg: np.ndarray
+    dec_deg: np.ndarray
+    priority: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def index_of(self, field_id: int) -> int:
+        hits = np.flatnonzero(self.ids == field_id)
+        if hits.size == 0:
+            raise KeyError(f"unknown field id {field_id}")
+        return int(hits[0])
+
+    def subset(self, index: np.ndarray) -> FieldCatalog:
+        return FieldCatalog(self.ids[index], self.ra_deg[index], self.dec_deg[index], self.priority[index])
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """The planning window: aligned 5-minute slots grouped into aligned scheduling blocks."""
+
+    start: float
+    duration_s: float = 86400.0
+    slot_s: float = 300.0
+    block_s: float = 1800.0
+
+    def __post_init__(self) -> None:
+        if self.slot_s <= 0 or self.block_s % self.slot_s or self.duration_s % self.block_s:
+            raise ValueError(
+                f"horizon needs slot_s > 0 dividing block_s dividing duration_s, got "
+                f"slot_s={self.slot_s} block_s={self.block_s} duration_s={self.duration_s}"
+            )
+
+    @property
+    def end(self) -> float:
+        return self.start + self.duration_s
+
+    @property
+    def n_slots(self) -> int:
+        return int(round(self.duration_s / self.slot_s))
+
+    @property
+    def slots_per_block(self) -> int:
+        return int(round(self.block_s / self.slot_s))
+
+    @property
+    def n_blocks(self) -> int:
+        return self.n_slots // self.slots_per_block
+
+    def slot_starts(self) -> np.ndarray:
+        return self.start + self.slot_s * np.arange(self.n_slots, dtype=np.float64)
+
+    def slot_mids(self) -> np.ndarray:
+        return self.slot_starts() + 0.5 * self.slot_s
+
+    def block_start(self, block: int) -> float:
+        return self.start + block * self.block_s
+
+
+@dataclass(eq=False)
+class Visibility:
+    """When each field is observable from each site, on the horizon's slot grid.
+
+    ``mask[s, f, t]`` is the conjunction of every predictable constraint (sun, altitude/airmass,
+    moon, forecast). ``telescope_time[s, t]`` marks the slots in which the site could observe at
+    all (dark and not forecast closed) -- TAR's denominator counts those in which at least one
+    field is observable.
+    """
+
+    horizon: Horizon
+    site_names: tuple[str, ...]
+    field_ids: np.ndarray
+    mask: np.ndarray
+    altitude_deg: np.ndarray
+    telescope_time: np.ndarray
+
+    def block_lengths(self) -> np.ndarray:
+        """Visible slots of each (site, field, block): the paper's 'length of SB'."""
+        s, f, _ = self.mask.shape
+        spb = self.horizon.slots_per_block
+        nb = self.horizon.n_blocks
+        return self.mask[:, :, : nb * spb].reshape(s, f, nb, spb).sum(axis=3, dtype=np.int16)
+
+
+class Mode(IntEnum):
+    SURVEY = 0
+    FOLLOW_UP = 1
+
+
+@dataclass(frozen=True)
+class SchedulingBlock:
+    """One field assigned by the global level to one site's scheduling block."""
+
+    block_id: str
+    field_id: int
+    ra_deg: float
+    dec_deg: float
+    site: str
+    block_index: int
+    start: float
+    end: float
+    visible_slots: tuple[int, ...]
+    priority: float
+    score: float
+    mode: Mode = Mode.SURVEY
+    filter: str = "r"
+    exposure_s: float = 30.0
+    n_telescopes: int = 1
+
+
+class SolveStatus(IntEnum):
+    OPTIMAL = 0
+    FEASIBLE = 1
+    TIME_LIMIT_INCUMBENT = 2
+    GREEDY_FALLBACK = 3
+    INFEASIBLE = 4
+    EMPTY = 5
+
+
+@dataclass
+class PlanStatistics:
+    """How big the model was, how long each phase took, and how optimal the answer is."""
+
+    n_sites: int = 0
+    n_fields: int = 0
+    n_slots: int = 0
+    n_candidates: int = 0
+    n_variables: int = 0
+    n_constraints: int = 0
+    n_assigned: int = 0
+    objective: float = 0.0
+    best_bound: float = 0.0
+    gap: float = 0.0
+    visibility_s: float = 0.0
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    solver: str = ""
+    status: SolveStatus = SolveStatus.EMPTY
+    detail: str = ""
+
+
+@dataclass
+class GlobalPlan:
+    plan_id: str
+    horizon: Horizon
+    blocks: list[SchedulingBlock]
+    stats: PlanStatistics
+
+    def for_site(self, site: str) -> list[SchedulingBlock]:
+        return [b for b in self.blocks if b.site == site]
+
+
+@dataclass(frozen=True)
+class ObservationTask:
+    """One entry of a telescope queue: observe ``field_id`` between ``start`` and ``end``."""
+
+    task_id: str
+    block_id: str
+    field_id: int
+    ra_deg: float
+    dec_deg: float
+    site: str
+    telescope: str
+    start: float
+    end: float
+    reserve: bool = False
+    filter: str = "r"
+    exposure_s: float = 30.0
+    priority: float = 1.0
+    mode: Mode = Mode.SURVEY
+
+
+class Outcome(IntEnum):
+    COMPLETED = 0
+    FAILED = 1
+    ABORTED = 2
+    SKIPPED = 3
+
+
+@dataclass(frozen=True)
+class ObservationRecord:
+    """What a telescope reports for one task; the ledger stores exactly this."""
+
+    task_id: str
+    block_id: str
+    field_id: int
+    site: str
+    telescope: str
+    start: float
+    end: float
+    outcome: Outcome
+    airmass: float = float("nan")
+    seeing_arcsec: float = float("nan")
+    sky_mag_arcsec2: float = float("nan")
+    m5: float = float("nan")
+    quality_ok: bool = True
+    reason: str = ""
+
+
+@dataclass(eq=False)
+class FieldHistory:
+    """Per-field survey history feeding the uniformity score: f, T and t_l of eq. (3).
+
+    ``count`` (f) and ``total_s`` (T, seconds) count good observations only; ``last_end`` (t_l)
+    is NaN for a field never observed. ``weight`` >= 1 boosts fields that were missed or poor.
+    """
+
+    field_ids: np.ndarray
+    count: np.ndarray
+    total_s: np.ndarray
+    last_end: np.ndarray
+    weight: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.weight is None:
+            self.weight = np.ones(self.field_ids.shape[0])
+
+    @classmethod
+    def empty(cls, field_ids: np.ndarray) -> FieldHistory:
+        n = field_ids.shape[0]
+        return cls(field_ids.copy(), np.zeros(n, np.int64), np.zeros(n), np.full(n, np.nan))
