@@ -25,7 +25,7 @@ def test_defaults_and_coercion():
 @pytest.mark.parametrize(
     ("data", "needle"),
     [
-        ({"alt_min_deg": 95}, "alt_min_deg: 95 is outside [0.0, 90.0]"),
+        ({"alt_min_deg": 95}, "alt_min_deg: 95.0 is outside [0.0, 90.0]"),
         ({"alt_min_deg": float("nan")}, "finite"),
         ({"n_reserve": 1.5}, "integer"),
         ({"solver": "gurobi"}, "'gurobi' is not one of cbc, highs"),
