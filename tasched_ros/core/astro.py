@@ -1,0 +1,148 @@
+"""Offline astropy setup and fast CIRS-based point astrometry.
+
+The scheduler must run on machines without network, so IERS data come only from the bundled
+``astropy-iers-data`` tables and never trigger a download or a staleness warning. Times beyond
+the table are evaluated with the table's last values (astropy's clipped interpolation): for
+UT1-UTC that is off by well under a second over a year, which moves altitudes by a few arcsec
+at most -- far below what a 5-minute slot grid resolves.
+
+Positions follow the IAU 2006/2000A CIO-based chain that astropy's ``AltAz`` uses (ERFA
+``atciqz`` + ``atioq`` with no refraction), but split so that everything star-independent is
+computed once per time: a geocentric CIRS unit vector of a field is mapped to the topocentric
+horizon frame by one 3x3 matrix per (site, time) plus the diurnal-aberration offset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import erfa
+import numpy as np
+from astropy.coordinates import solar_system_ephemeris
+from astropy.time import Time
+from astropy.utils import iers
+
+ARCSEC = np.pi / (180.0 * 3600.0)
+
+
+def configure_offline() -> None:
+    """Never download, never warn about table age; use astropy's builtin solar-system ephemeris."""
+    iers.conf.auto_download = False
+    iers.conf.auto_max_age = None
+    iers.conf.iers_degraded_accuracy = "ignore"
+    solar_system_ephemeris.set("builtin")
+
+
+configure_offline()
+
+
+@dataclass(frozen=True)
+class TimeScales:
+    """Two-part Julian dates of the same instants in TT and UT1, plus polar motion (radians)."""
+
+    tt1: np.ndarray
+    tt2: np.ndarray
+    ut11: np.ndarray
+    ut12: np.ndarray
+    xp: np.ndarray
+    yp: np.ndarray
+
+
+def time_scales(t_unix: np.ndarray) -> TimeScales:
+    """TT, UT1 and polar motion for UTC POSIX seconds (IERS clipped to the bundled table)."""
+    t = Time(np.asarray(t_unix, dtype=np.float64), format="unix", scale="utc")
+    utc1, utc2 = t.utc.jd1, t.utc.jd2
+    table = iers.earth_orientation_table.get()
+    dut1 = np.asarray(table.ut1_utc(utc1, utc2).to_value("s"))
+    pm_x, pm_y = table.pm_xy(utc1, utc2)
+    ut11, ut12 = erfa.utcut1(utc1, utc2, dut1)
+    tt = t.tt
+    return TimeScales(tt.jd1, tt.jd2, ut11, ut12,
+                      np.asarray(pm_x.to_value("arcsec")) * ARCSEC,
+                      np.asarray(pm_y.to_value("arcsec")) * ARCSEC)
+
+
+def unit_vectors(ra_rad: np.ndarray, dec_rad: np.ndarray) -> np.ndarray:
+    """Cartesian unit vectors, last axis (x, y, z)."""
+    cd = np.cos(dec_rad)
+    return np.stack([cd * np.cos(ra_rad), cd * np.sin(ra_rad), np.sin(dec_rad)], axis=-1)
+
+
+def cirs_vectors(ra_deg: np.ndarray, dec_deg: np.ndarray, scales: TimeScales) -> np.ndarray:
+    """Geocentric apparent (CIRS) unit vectors of ICRS directions: light deflection, aberration,
+    precession-nutation. ``ra/dec`` broadcast against the times of ``scales``."""
+    astrom, _ = erfa.apci13(scales.tt1, scales.tt2)
+    ri, di = erfa.atciqz(np.radians(ra_deg), np.radians(dec_deg), astrom)
+    return unit_vectors(ri, di)
+
+
+@dataclass(frozen=True)
+class HorizonFrame:
+    """CIRS -> topocentric horizon mapping for one site at a series of times.
+
+    ``matrix[..., 3, 3]`` rotates a geocentric CIRS vector to (x south-ish, y east, z up) of
+    ERFA's ``atioq`` after Earth rotation and polar motion; ``diurab`` is the diurnal aberration
+    (added to y). ``observer_m[..., 3]`` is the site's geocentric CIRS position for parallax.
+    """
+
+    matrix: np.ndarray
+    diurab: float
+    observer_m: np.ndarray
+
+
+def horizon_frame(lon_deg: float, lat_deg: float, height_m: float, scales: TimeScales) -> HorizonFrame:
+    """Star-independent observed-place parameters (ERFA ``apio``) as matrices, one per time."""
+    sp = erfa.sp00(scales.tt1, scales.tt2)
+    era = erfa.era00(scales.ut11, scales.ut12)
+    elong, phi = np.radians(lon_deg), np.radians(lat_deg)
+    astrom = erfa.apio(sp, era, elong, phi, height_m, scales.xp, scales.yp, 0.0, 0.0)
+    ce, se = np.cos(astrom["eral"]), np.sin(astrom["eral"])
+    xpl, ypl = astrom["xpl"], astrom["ypl"]
+    sphi, cphi = np.sin(phi), np.cos(phi)
+    zero, one = np.zeros_like(ce), np.ones_like(ce)
+    rot = np.stack([np.stack([ce, se, zero], -1), np.stack([-se, ce, zero], -1),
+                    np.stack([zero, zero, one], -1)], -2)
+    polar = np.stack([np.stack([one, zero, xpl], -1), np.stack([zero, one, -ypl], -1),
+                      np.stack([-xpl, ypl, one], -1)], -2)
+    local = np.array([[sphi, 0.0, -cphi], [0.0, 1.0, 0.0], [cphi, 0.0, sphi]])
+    pv = erfa.pvtob(elong, phi, height_m, scales.xp, scales.yp, sp, era)
+    return HorizonFrame(local @ polar @ rot, float(np.ravel(astrom["diurab"])[0]), pv["p"])
+
+
+def altaz_from_horizon(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Altitude and azimuth (degrees, N=0 E=90) from atioq horizon vectors (last axis x, y, z).
+
+    ``v`` must already include the diurnal-aberration offset; its length does not matter.
+    """
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    alt = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    az = np.degrees(np.arctan2(y, -x)) % 360.0
+    return alt, az
+
+
+def altaz_deg(site, ra_deg, dec_deg, t_unix) -> tuple[np.ndarray, np.ndarray]:
+    """Topocentric altitude/azimuth (deg, no refraction) of ICRS directions; arrays broadcast.
+
+    Star-independent work is done once per distinct time, so batches sharing times are cheap.
+    """
+    ra, dec, t = np.broadcast_arrays(np.asarray(ra_deg, np.float64),
+                                     np.asarray(dec_deg, np.float64),
+                                     np.asarray(t_unix, np.float64))
+    t_u, inverse = np.unique(t, return_inverse=True)
+    scales = time_scales(t_u)
+    frame = horizon_frame(site.lon_deg, site.lat_deg, site.height_m, scales)
+    astrom, _ = erfa.apci13(scales.tt1, scales.tt2)
+    inverse = inverse.reshape(t.shape)
+    ri, di = erfa.atciqz(np.radians(ra), np.radians(dec), astrom[inverse])
+    v = np.einsum("...ij,...j->...i", frame.matrix[inverse], unit_vectors(ri, di))
+    v[..., 1] += frame.diurab
+    return altaz_from_horizon(v)
+
+
+def angular_separation_deg(ra1, dec1, ra2, dec2) -> np.ndarray:
+    """Great-circle separation (deg) by the Vincenty formula: exact at 0 and 180 deg too."""
+    ra1, dec1, ra2, dec2 = (np.radians(np.asarray(a, np.float64)) for a in (ra1, dec1, ra2, dec2))
+    dra = ra2 - ra1
+    s1, c1, s2, c2 = np.sin(dec1), np.cos(dec1), np.sin(dec2), np.cos(dec2)
+    num = np.hypot(c2 * np.sin(dra), c1 * s2 - s1 * c2 * np.cos(dra))
+    return np.degrees(np.arctan2(num, s1 * s2 + c1 * c2 * np.cos(dra)))
