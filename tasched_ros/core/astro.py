@@ -90,7 +90,8 @@ class HorizonFrame:
     observer_m: np.ndarray
 
 
-def horizon_frame(lon_deg: float, lat_deg: float, height_m: float, scales: TimeScales) -> HorizonFrame:
+def horizon_frame(lon_deg: float, lat_deg: float, height_m: float,
+                  scales: TimeScales) -> HorizonFrame:
     """Star-independent observed-place parameters (ERFA ``apio``) as matrices, one per time."""
     sp = erfa.sp00(scales.tt1, scales.tt2)
     era = erfa.era00(scales.ut11, scales.ut12)

@@ -31,7 +31,8 @@ class TelescopeSpec:
 @dataclass(frozen=True)
 class SitePlace:
     label: str = setting("", "human-readable name")
-    lon_deg: float = setting(0.0, "geodetic longitude, east positive, [-180, 360)", lo=-180.0, hi=360.0)
+    lon_deg: float = setting(0.0, "geodetic longitude, east positive, [-180, 360)",
+                             lo=-180.0, hi=360.0)
     lat_deg: float = setting(0.0, "geodetic latitude", lo=-90.0, hi=90.0)
     height_m: float = setting(0.0, "height above the ellipsoid", lo=-500.0, hi=9000.0)
 
@@ -53,8 +54,9 @@ def load_sites(path: str | Path, *, set_name: str | None = None) -> tuple[Site, 
     defaults = expect_mapping(doc.get("defaults") or {}, f"{source}: defaults")
     base = load_section(SiteDefaults, {k: v for k, v in defaults.items() if k != "telescope"},
                         f"{source}: defaults")
-    base_telescope = expect_mapping(defaults.get("telescope") or {}, f"{source}: defaults.telescope")
-    load_section(TelescopeSpec, base_telescope, f"{source}: defaults.telescope")
+    at = f"{source}: defaults.telescope"
+    base_telescope = expect_mapping(defaults.get("telescope") or {}, at)
+    load_section(TelescopeSpec, base_telescope, at)
     rows = doc.get("sites")
     if not isinstance(rows, list) or not rows:
         raise InputError("needs a non-empty 'sites' list", source=source, value=rows)
@@ -88,13 +90,14 @@ def parse_site(entry: Any, source: str, row: int, n_default: int,
     missing = [k for k in ("lon_deg", "lat_deg", "height_m") if k not in entry]
     if missing:
         raise InputError(f"missing key {missing[0]!r}", source=where, value=missing[0])
-    place = load_section(SitePlace, {k: entry[k] for k in ("label", "lon_deg", "lat_deg", "height_m")
-                                     if k in entry}, where)
+    place = load_section(SitePlace, {k: v for k, v in entry.items()
+                                     if k not in ("name", "telescopes")}, where)
     if place.lon_deg >= 360.0:
         raise InputError(f"lon_deg {place.lon_deg!r} is outside [-180, 360)", source=where,
                          value=place.lon_deg)
     telescopes = parse_telescopes(entry.get("telescopes", n_default), where, base_telescope)
-    return Site(name, place.label or name, place.lon_deg, place.lat_deg, place.height_m, telescopes)
+    return Site(name, place.label or name, place.lon_deg, place.lat_deg, place.height_m,
+                telescopes)
 
 
 def parse_telescopes(spec: Any, where: str, base: Mapping[str, Any]) -> tuple[Telescope, ...]:
@@ -121,7 +124,8 @@ def parse_telescopes(spec: Any, where: str, base: Mapping[str, Any]) -> tuple[Te
     return tuple(telescopes)
 
 
-def select_set(sets: Any, set_name: str, sites: Mapping[str, Site], source: str) -> tuple[Site, ...]:
+def select_set(sets: Any, set_name: str, sites: Mapping[str, Site],
+               source: str) -> tuple[Site, ...]:
     sets = expect_mapping(sets, f"{source}: sets")
     if set_name not in sets:
         raise InputError(f"unknown site set {set_name!r}; sets: {', '.join(map(str, sets))}",
