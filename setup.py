@@ -1,0 +1,44 @@
+"""ament_python build of tasched_ros (works with colcon and with plain pip)."""
+
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "tasched_ros"
+
+
+def config_data_files():
+    """Install config/**/*.yaml under share/tasched_ros/config, keeping the folder layout."""
+    by_dir = {}
+    for path in sorted(glob(os.path.join("config", "**", "*.yaml"), recursive=True)):
+        target = os.path.join("share", package_name, os.path.dirname(path))
+        by_dir.setdefault(target, []).append(path)
+    return sorted(by_dir.items())
+
+
+# Console scripts: `<command> = <module>:<function>`. Node entry points take ROS args
+# (`--ros-args --params-file ...`). Keep this list sorted and add new commands here.
+console_scripts = [
+    "tasched-echo = tasched_ros.ros.echo:main",
+    "tasched-smoke = tasched_ros.ros.smoke:main",
+]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=[package_name, package_name + ".*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        *config_data_files(),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="tasched_ros maintainers",
+    maintainer_email="tasched-maintainers@example.org",
+    description="Multilevel scheduling of a survey-telescope array on ROS 2 Jazzy.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={"console_scripts": console_scripts},
+)
