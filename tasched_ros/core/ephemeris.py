@@ -1,0 +1,113 @@
+"""Sun and moon over a slot grid, computed once per (site, slot) and shared by all fields.
+
+Sun and moon come from astropy's builtin ephemeris as geocentric GCRS vectors (once per time,
+for all sites), are rotated to CIRS, shifted to each site (parallax: about 1 deg for the moon)
+and mapped to the horizon with the same matrices that serve the fields (``astro``).
+Illumination is astroplan's: (1 + cos(phase angle)) / 2 from the geocentric elongation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import astropy.units as u
+import erfa
+import numpy as np
+from astropy.coordinates import get_body
+from astropy.time import Time
+
+from . import astro
+from .model import Horizon, Site
+
+
+@dataclass(eq=False)
+class Ephemeris:
+    """Per-(site, slot) sky state at the horizon's slot mid-times.
+
+    ``horizon_matrix[s, t]`` maps geocentric CIRS unit vectors to site ``s``'s horizon frame
+    (ERFA atioq axes) and ``diurab[s]`` is its diurnal aberration: with them a field's altitude
+    is one small matrix product. Moon RA/Dec are topocentric CIRS (apparent, CIO-based).
+    """
+
+    horizon: Horizon
+    site_names: tuple[str, ...]
+    t_unix: np.ndarray
+    sun_alt_deg: np.ndarray
+    moon_alt_deg: np.ndarray
+    moon_ra_deg: np.ndarray
+    moon_dec_deg: np.ndarray
+    moon_illumination: np.ndarray
+    horizon_matrix: np.ndarray
+    diurab: np.ndarray
+
+
+@dataclass(frozen=True)
+class SkyState:
+    """Sun/moon seen from several sites at the same times ([site, time] unless noted)."""
+
+    sun_alt_deg: np.ndarray
+    moon_alt_deg: np.ndarray
+    moon_ra_deg: np.ndarray
+    moon_dec_deg: np.ndarray
+    moon_illumination: np.ndarray  # [time]
+    horizon_matrix: np.ndarray  # [site, time, 3, 3]
+    diurab: np.ndarray  # [site]
+
+
+def compute_ephemeris(sites: Sequence[Site], horizon: Horizon) -> Ephemeris:
+    """Sun and moon for every site and slot mid-time of ``horizon``."""
+    t = horizon.slot_mids()
+    sky = sky_state(sites, t)
+    return Ephemeris(horizon, tuple(s.name for s in sites), t, sky.sun_alt_deg,
+                     sky.moon_alt_deg, sky.moon_ra_deg, sky.moon_dec_deg, sky.moon_illumination,
+                     sky.horizon_matrix, sky.diurab)
+
+
+def moon_state(site: Site, t_unix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Topocentric apparent moon RA/Dec (deg), altitude (deg) and illuminated fraction at any
+    times (array of any shape): for drivers and quality estimates off the slot grid."""
+    t = np.asarray(t_unix, np.float64)
+    sky = sky_state([site], t.ravel())
+    return tuple(a.reshape(t.shape) for a in (sky.moon_ra_deg[0], sky.moon_dec_deg[0],
+                                              sky.moon_alt_deg[0], sky.moon_illumination))
+
+
+def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
+    scales = astro.time_scales(t_unix)
+    when = Time(t_unix, format="unix", scale="utc")
+    sun = get_body("sun", when).cartesian.xyz.to_value(u.m).T
+    moon = get_body("moon", when).cartesian.xyz.to_value(u.m).T
+    illumination = illuminated_fraction(sun, moon)
+    gcrs_to_cirs = erfa.c2i06a(scales.tt1, scales.tt2)
+    sun, moon = (np.einsum("tij,tj->ti", gcrs_to_cirs, v) for v in (sun, moon))
+    frames = [astro.horizon_frame(s.lon_deg, s.lat_deg, s.height_m, scales) for s in sites]
+    matrix = np.stack([f.matrix for f in frames])
+    diurab = np.array([f.diurab for f in frames])
+    topo_sun = unit(sun[None] - np.stack([f.observer_m for f in frames]))
+    topo_moon = unit(moon[None] - np.stack([f.observer_m for f in frames]))
+    sun_alt = altitude(matrix, diurab, topo_sun)
+    moon_alt = altitude(matrix, diurab, topo_moon)
+    moon_ra = np.degrees(np.arctan2(topo_moon[..., 1], topo_moon[..., 0])) % 360.0
+    moon_dec = np.degrees(np.arcsin(np.clip(topo_moon[..., 2], -1.0, 1.0)))
+    return SkyState(sun_alt, moon_alt, moon_ra, moon_dec, illumination, matrix, diurab)
+
+
+def altitude(matrix: np.ndarray, diurab: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Altitudes (deg) of unit CIRS vectors ``v[site, time, 3]``."""
+    h = np.einsum("stij,stj->sti", matrix, v)
+    h[..., 1] += diurab[:, None]
+    return astro.altaz_from_horizon(h)[0]
+
+
+def illuminated_fraction(sun: np.ndarray, moon: np.ndarray) -> np.ndarray:
+    """(1 + cos i) / 2 with phase angle i from geocentric sun and moon vectors [time, 3]."""
+    d_sun, d_moon = np.linalg.norm(sun, axis=-1), np.linalg.norm(moon, axis=-1)
+    cos_e = np.einsum("ti,ti->t", sun, moon) / (d_sun * d_moon)
+    elongation = np.arccos(np.clip(cos_e, -1.0, 1.0))
+    phase = np.arctan2(d_sun * np.sin(elongation), d_moon - d_sun * np.cos(elongation))
+    return (1.0 + np.cos(phase)) / 2.0
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
