@@ -1,0 +1,167 @@
+"""The paper's metrics on hand-checkable and randomized inputs, against loop references."""
+
+import statistics
+
+import numpy as np
+import pytest
+
+from tasched_ros.core.errors import InputError
+from tasched_ros.core.ledger import ObservationTable
+from tasched_ros.core.metrics import (
+    available_time_s,
+    cadence_intervals,
+    count_violations,
+    find_violations,
+    planned_allocation_s,
+    survey_metrics,
+    task_allocation_s,
+    time_allocated_ratio,
+)
+from tasched_ros.core.model import (
+    Horizon,
+    ObservationRecord,
+    ObservationTask,
+    Outcome,
+    SchedulingBlock,
+    Visibility,
+)
+
+SLOT = 300.0
+
+
+def visibility(start=0.0, n_slots=12, sites=("s1",), fields=(1, 2, 3), mask=None, open_=None):
+    h = Horizon(start, n_slots * SLOT, SLOT, 1800.0)
+    shape = (len(sites), len(fields), n_slots)
+    mask = np.ones(shape, bool) if mask is None else mask
+    open_ = np.ones((len(sites), n_slots), bool) if open_ is None else open_
+    return Visibility(h, tuple(sites), np.array(fields), mask, np.full(shape, 60.0), open_)
+
+
+def table(rows):
+    """rows: (field, start, end[, site, telescope, outcome, airmass, m5])."""
+    defaults = ("s1", "t1", Outcome.COMPLETED, 1.2, 23.0)
+    recs = []
+    for i, r in enumerate(rows):
+        field, start, end, site, tel, outcome, x, m5 = (*r, *defaults[len(r) - 3:])
+        recs.append(ObservationRecord(f"k{i}", f"b{i}", field, site, tel, start, end, outcome,
+                                      airmass=x, m5=m5))
+    return ObservationTable.from_records(recs)
+
+
+def test_uno_ucot_count_every_survey_field_with_population_std():
+    obs = table([(1, 0, 300), (1, 600, 900), (1, 1200, 2400), (2, 0, 600)])
+    vis = visibility(n_slots=12)
+    m = survey_metrics(obs, np.array([1, 2, 3]), [vis], {"s1": 3})
+    assert m.uno == pytest.approx(statistics.pstdev([3, 1, 0]))
+    assert m.ucot_min == pytest.approx(statistics.pstdev([30.0, 10.0, 0.0]))
+    assert m.n_observations == 4 and m.n_violations == 1  # two t1 observations overlap
+
+
+def test_uc_pools_intervals_within_each_horizon():
+    day = 86400.0
+    obs = table([(1, 0, 300), (1, 1200, 1500), (1, 3000, 3300), (2, 600, 900),
+                 (2, 2400, 2700), (1, day + 600, day + 900), (1, day + 900, day + 1200)])
+    gaps = cadence_intervals(obs, np.array([0.0, day]))
+    assert sorted(gaps.tolist()) == [0.0, 900.0, 1500.0, 1500.0]  # never across the day
+    assert cadence_intervals(obs).size == 5  # without segments the day-long gap counts
+    vis = [visibility(0.0, n_slots=24, sites=("s1", "s2")),
+           visibility(day, n_slots=24, sites=("s1", "s2"))]
+    m = survey_metrics(obs, np.array([1, 2]), vis, {"s1": 1, "s2": 1})
+    assert m.uc_min == pytest.approx(statistics.pstdev([0, 15, 25, 25]))
+
+
+def test_tar_counts_only_open_slots_with_a_visible_field():
+    mask = np.zeros((2, 2, 12), bool)
+    mask[0, 0, 2:8] = True  # s1: 6 slots with a field, 4 of them open
+    mask[0, 1, 6:10] = True  # s1: overlaps the first field on 6..7, adds 8..9
+    mask[1, 1, :] = True
+    open_ = np.zeros((2, 12), bool)
+    open_[0, 4:10] = True  # s1 open on 4..9 -> observable slots 4..9 = 6
+    vis = visibility(sites=("s1", "s2"), fields=(1, 2), mask=mask, open_=open_)  # s2 closed
+    avail = available_time_s([vis], {"s1": 2, "s2": 3})
+    assert avail == {"s1": 2 * 6 * SLOT, "s2": 0.0}
+    obs = table([(1, 4 * SLOT, 6 * SLOT, "s1", "t1"), (2, 6 * SLOT, 9 * SLOT, "s1", "t2"),
+                 (1, 0, 300, "s1", "t2", Outcome.FAILED)])
+    m = survey_metrics(obs, np.array([1, 2]), [vis], {"s1": 2, "s2": 3})
+    assert m.tar == pytest.approx(5 / 12)
+    assert m.tar_by_site["s1"] == pytest.approx(5 / 12) and np.isnan(m.tar_by_site["s2"])
+    assert m.n_violations == 1  # the FAILED attempt used slot 0 where nothing is visible
+    blocks = [SchedulingBlock("b0", 1, 0, 0, "s1", 0, 0, 1800, (4, 5), 1, 1, n_telescopes=2),
+              SchedulingBlock("b1", 2, 0, 0, "s1", 1, 1800, 3600, (6, 7, 8), 1, 1)]
+    planned = time_allocated_ratio(planned_allocation_s(blocks, SLOT), avail)
+    assert planned.tar == pytest.approx(7 / 12) and planned.allocated_s == 7 * SLOT
+    tasks = [ObservationTask("x", "b0", 1, 0, 0, "s1", "t1", 1200, 1800),
+             ObservationTask("r", "", 2, 0, 0, "s1", "t2", 1800, 3000, reserve=True)]
+    assert task_allocation_s(tasks) == {"s1": 600.0}
+
+
+def test_each_kind_of_violation_is_found():
+    mask = np.ones((1, 2, 12), bool)
+    mask[0, 1, 5] = False
+    vis = visibility(fields=(1, 2), mask=mask)
+    obs = table([(1, 0, 600), (2, 1200, 1500), (2, 1500, 1800.5), (1, 3300, 3900),
+                 (1, 300, 900, "s1", "t1"), (1, 600, 900, "s9", "t1"),
+                 (2, 1200, 1500, "s1", "t2", Outcome.SKIPPED)])
+    v = find_violations(obs, [vis])
+    assert v.not_visible.tolist() == [2, 5]  # covers masked slot 5; unknown site s9
+    assert v.outside.tolist() == [3]  # ends after the horizon
+    assert v.overlap.tolist() == [4]
+    assert v.count == 4 == count_violations(obs, [vis])
+    assert any("overlap: task k4" in line for line in v.describe(obs))
+
+
+def test_violations_agree_with_a_loop_reference_on_random_schedules():
+    rng = np.random.default_rng(11)
+    mask = rng.random((2, 5, 24)) < 0.8
+    vis = [visibility(0.0, 24, ("a", "b"), (1, 2, 3, 4, 5), mask),
+           visibility(24 * SLOT, 24, ("a", "b"), (1, 2, 3, 4, 5), mask[:, :, ::-1].copy())]
+    n = 300
+    start = rng.integers(0, 50, n) * SLOT + rng.choice([0.0, 10.0], n)
+    end = start + rng.integers(1, 4, n) * SLOT
+    rows = [(int(f), float(s), float(e), str(site), str(tel))
+            for f, s, e, site, tel in zip(rng.integers(1, 6, n), start, end,
+                                          rng.choice(["a", "b"], n), rng.choice(["t1", "t2"], n),
+                                          strict=True)]
+    obs = table(rows)
+    expected = set()
+    for i, (f, s, e, site, tel) in enumerate(rows):
+        k = int(s // (24 * SLOT))
+        if k > 1 or e > (k + 1) * 24 * SLOT:
+            expected.add(i)
+            continue
+        first, last = int(s // SLOT), int(np.ceil(e / SLOT)) - 1
+        m = vis[k].mask[("a", "b").index(site), f - 1]
+        if not all(m[t - 24 * k] for t in range(first, last + 1)):
+            expected.add(i)
+        if any(j != i and rows[j][3:] == (site, tel) and (rows[j][1], j) < (s, i)
+               and rows[j][2] > s for j in range(n)):
+            expected.add(i)
+    got = find_violations(obs, vis)
+    assert got.count == len(expected)
+    assert set(np.union1d(np.union1d(got.outside, got.not_visible), got.overlap)) == expected
+
+
+def test_quality_statistics_and_table_row():
+    obs = table([(1, 0, 300, "s1", "t1", Outcome.COMPLETED, 1.1, 23.5),
+                 (2, 300, 600, "s1", "t1", Outcome.COMPLETED, 1.5, 22.9),
+                 (1, 600, 900, "s1", "t1", Outcome.COMPLETED, 1.3, np.nan),
+                 (2, 900, 1200, "s1", "t1", Outcome.FAILED, 3.0, 20.0)])
+    m = survey_metrics(obs, np.array([1, 2]), [visibility()], {"s1": 1})
+    assert m.airmass_median == pytest.approx(1.3)
+    assert m.airmass_std == pytest.approx(statistics.pstdev([1.1, 1.5, 1.3]))
+    assert m.m5_median == pytest.approx(23.2) and m.m5_std == pytest.approx(0.3)
+    row = m.as_row()
+    assert row["TAR"] == f"{100 * 900 / 3600:.2f}%" and row["Airmass"] == "1.30, 0.16"
+    assert list(row)[:6] == ["Airmass", "Limiting Magnitude", "UNO", "UCOT", "UC", "TAR"]
+
+
+def test_plans_evaluate_like_executions_and_strangers_are_refused():
+    tasks = [ObservationTask(f"t{i}", "b", f, 0, 0, "s1", "t1", i * 600.0, i * 600.0 + 300)
+             for i, f in enumerate([1, 2, 1])]
+    m = survey_metrics(ObservationTable.from_tasks(tasks), np.array([1, 2]), [visibility()],
+                       {"s1": 1})
+    assert m.uno == pytest.approx(0.5) and m.n_violations == 0
+    assert np.isnan(m.airmass_median)
+    with pytest.raises(InputError, match="field 2, which is not in the survey"):
+        survey_metrics(ObservationTable.from_tasks(tasks), np.array([1]), [visibility()],
+                       {"s1": 1})
