@@ -124,9 +124,10 @@ def parse_float(cell: str, source: str, line: int, column: str) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise InputError(f"{column}: not a number", source=source, row=line, value=cell) from None
+        raise InputError(f"{column}: not a number: {cell!r}", source=source, row=line,
+                         value=cell) from None
     if not math.isfinite(value):
-        raise InputError(f"{column}: not finite", source=source, row=line, value=cell)
+        raise InputError(f"{column}: not finite: {cell!r}", source=source, row=line, value=cell)
     return value
 
 
@@ -134,7 +135,7 @@ def parse_int(cell: str, source: str, line: int, column: str) -> int:
     try:
         return int(cell)
     except ValueError:
-        raise InputError(f"{column}: not an integer", source=source, row=line,
+        raise InputError(f"{column}: not an integer: {cell!r}", source=source, row=line,
                          value=cell) from None
 
 
@@ -143,4 +144,5 @@ def check_range(values: np.ndarray, ok: np.ndarray, message: str, source: str,
     bad = np.flatnonzero(~ok)
     if bad.size:
         i = int(bad[0])
-        raise InputError(message, source=source, row=lines[1 + i][0], value=float(values[i]))
+        raise InputError(f"{message}: {float(values[i])!r}", source=source, row=lines[1 + i][0],
+                         value=float(values[i]))
