@@ -1,0 +1,54 @@
+"""Named QoS profiles of every topic in the graph (docs/interfaces.md is the prose version).
+
+Use these constants, never ad-hoc depths, so publishers and subscribers always match::
+
+    from tasched_ros.ros.qos import SITE_PLAN_QOS
+    node.create_publisher(SitePlan, names.site_plan_topic(site), SITE_PLAN_QOS)
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def latched() -> QoSProfile:
+    """Reliable + transient_local, keep_last 1: the last message reaches late joiners."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def reliable_stream(depth: int) -> QoSProfile:
+    """Reliable + volatile, keep_last ``depth``: every message while connected, no history."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+#: ``/<site>/site_plan`` (SitePlan), global_scheduler -> site_scheduler.
+SITE_PLAN_QOS = latched()
+#: ``/plan_statistics`` (PlanStatistics), global_scheduler -> anyone.
+PLAN_STATISTICS_QOS = latched()
+#: ``/<site>/<telescope>/queue`` (TelescopeQueue), site_scheduler -> driver; revisioned.
+TELESCOPE_QUEUE_QOS = latched()
+#: ``/<site>/<telescope>/status`` (TelescopeStatus), driver -> site_scheduler.
+TELESCOPE_STATUS_QOS = latched()
+#: ``/<site>/site_report`` (SiteReport), site_scheduler -> global_scheduler.
+SITE_REPORT_QOS = latched()
+#: ``/<site>/<telescope>/result`` (ObservationResult), driver -> site_scheduler.
+TELESCOPE_RESULT_QOS = reliable_stream(1000)
+#: ``/observation_results`` (ObservationResult), site_scheduler -> global_scheduler / ledger.
+OBSERVATION_RESULTS_QOS = reliable_stream(1000)
+#: ``/<site>/conditions`` (SiteConditions), weather -> site_scheduler.
+SITE_CONDITIONS_QOS = reliable_stream(10)
+#: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), every node -> anyone (ROS default QoS).
+DIAGNOSTICS_QOS = reliable_stream(10)
+#: ``/clock`` (rosgraph_msgs/Clock) publisher of sim_clock. rclpy's own /clock subscription is
+#: best effort, depth 1; a reliable publisher is compatible with it.
+CLOCK_QOS = reliable_stream(1)

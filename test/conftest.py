@@ -1,0 +1,63 @@
+"""Session-wide test setup: network isolation for DDS, a private ROS domain, ROS fixtures.
+
+* ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` always (no DDS traffic leaves the machine).
+* ``ROS_DOMAIN_ID``: each pytest process (each xdist worker too) takes a domain in 1..101 that
+  no other process on this machine holds, by locking ``$TMPDIR/tasched_ros_domain_<id>.lock``;
+  the lock is held until the process exits, so two test runs never see each other.
+* ``AMENT_PREFIX_PATH`` gains the venv prefix (``tasched_ros.ros.env``).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range
+
+from tasched_ros.ros import env as _ros_env  # noqa: E402  (no rclpy import)
+
+_ros_env.apply_defaults()
+
+_DOMAIN_LOCK = None
+
+
+def _claim_domain_id() -> int:
+    global _DOMAIN_LOCK
+    first = os.getpid() % 101
+    for k in range(101):
+        domain = 1 + (first + k) % 101
+        path = Path(tempfile.gettempdir()) / f"tasched_ros_domain_{domain}.lock"
+        handle = open(path, "a+")  # noqa: SIM115  (held open for the whole session)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _DOMAIN_LOCK = handle
+        return domain
+    raise RuntimeError("no free ROS domain id in 1..101 on this machine")
+
+
+os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
+
+
+def ros_required() -> bool:
+    """True when missing ROS packages must fail the run rather than skip (make test, CI)."""
+    return os.environ.get("TASCHED_REQUIRE_ROS") == "1" or os.environ.get("CI") == "true"
+
+
+@pytest.fixture(scope="session")
+def ros_domain_id() -> int:
+    """The ROS domain id of this test process."""
+    return int(os.environ["ROS_DOMAIN_ID"])
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    """The source checkout."""
+    return Path(__file__).resolve().parent.parent

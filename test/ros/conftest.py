@@ -1,0 +1,66 @@
+"""Fixtures for the tests that run real DDS: a probe node per test, one echo process per module."""
+
+from __future__ import annotations
+
+import os
+import textwrap
+
+import pytest
+
+try:
+    import rclpy  # noqa: F401
+    import tasched_interfaces  # noqa: F401
+except ImportError as exc:  # pragma: no cover - only without `make setup`
+    if os.environ.get("TASCHED_REQUIRE_ROS") == "1" or os.environ.get("CI") == "true":
+        raise
+    pytest.skip(
+        f"ROS 2 not installed in this venv ({exc}); run `make setup`", allow_module_level=True
+    )
+
+from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
+
+ECHO_PARAMS = textwrap.dedent(
+    """\
+    /**/tasched_echo:
+      ros__parameters:
+        depth: 37
+        airmass: 1.375
+        seeing_arcsec: 0.875
+        phase_s: 0.01
+        label: "from the params file"
+    """
+)
+
+
+@pytest.fixture
+def ros(ros_domain_id, request):
+    """A probe node in its own context, spun in a thread; torn down after the test."""
+    harness = RosHarness(f"probe_{os.getpid()}", domain_id=ros_domain_id)
+    yield harness
+    harness.close()
+
+
+@pytest.fixture(scope="module")
+def echo(ros_domain_id, tmp_path_factory):
+    """A ``tasched-echo`` process started through its console script with a params file.
+
+    Yields its namespace. Each module gets a distinct namespace, so a late message from one
+    module's echo cannot reach another's probes.
+    """
+    params = tmp_path_factory.mktemp("echo") / "echo.yaml"
+    params.write_text(ECHO_PARAMS)
+    namespace = f"/echo_{os.getpid()}_{abs(hash(params)) % 10_000}"
+    cmd = [
+        console_script("tasched-echo"),
+        "--ros-args",
+        "--params-file",
+        str(params),
+        "-r",
+        f"__ns:={namespace}",
+    ]
+    proc = start_process(cmd, domain_id=ros_domain_id)
+    yield namespace
+    out = stop_process(proc)
+    if proc.returncode not in (0, -2):
+        print(out)
+    assert "echoing 10 message" in out, out
