@@ -77,7 +77,7 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PKG_SOURCES)
 interfaces: $(STAMPS)/interfaces
 
 test: setup
-	$(VPY) -m pytest test
+	TASCHED_REQUIRE_ROS=1 $(VPY) -m pytest test
 
 night: setup
 	@echo "The night simulation does not exist yet (separate issue): running the DDS smoke demo."
