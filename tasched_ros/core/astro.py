@@ -14,6 +14,9 @@ horizon frame by one 3x3 matrix per (site, time) plus the diurnal-aberration off
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import erfa
@@ -36,6 +39,16 @@ def configure_offline() -> None:
 configure_offline()
 
 
+@contextmanager
+def known_leap_seconds() -> Iterator[None]:
+    """Silence ERFA's 'dubious year' for UTC past the leap-second table's reach (~5 years after
+    the ERFA release): no future leap second is known, so UTC-TAI is held -- the right answer
+    until one is announced."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*dubious year", category=erfa.ErfaWarning)
+        yield
+
+
 @dataclass(frozen=True)
 class TimeScales:
     """Two-part Julian dates of the same instants in TT and UT1, plus polar motion (radians)."""
@@ -55,9 +68,10 @@ def time_scales(t_unix: np.ndarray) -> TimeScales:
     table = iers.earth_orientation_table.get()
     dut1 = np.asarray(table.ut1_utc(utc1, utc2).to_value("s"))
     pm_x, pm_y = table.pm_xy(utc1, utc2)
-    ut11, ut12 = erfa.utcut1(utc1, utc2, dut1)
-    tt = t.tt
-    return TimeScales(tt.jd1, tt.jd2, ut11, ut12,
+    t.delta_ut1_utc = dut1  # astropy then handles leap-second days
+    with known_leap_seconds():
+        tt, ut1 = t.tt, t.ut1
+    return TimeScales(tt.jd1, tt.jd2, ut1.jd1, ut1.jd2,
                       np.asarray(pm_x.to_value("arcsec")) * ARCSEC,
                       np.asarray(pm_y.to_value("arcsec")) * ARCSEC)
 

@@ -76,8 +76,9 @@ def moon_state(site: Site, t_unix) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
     scales = astro.time_scales(t_unix)
     when = Time(t_unix, format="unix", scale="utc")
-    sun = get_body("sun", when).cartesian.xyz.to_value(u.m).T
-    moon = get_body("moon", when).cartesian.xyz.to_value(u.m).T
+    with astro.known_leap_seconds():
+        sun = get_body("sun", when).cartesian.xyz.to_value(u.m).T
+        moon = get_body("moon", when).cartesian.xyz.to_value(u.m).T
     illumination = illuminated_fraction(sun, moon)
     gcrs_to_cirs = erfa.c2i06a(scales.tt1, scales.tt2)
     sun, moon = (np.einsum("tij,tj->ti", gcrs_to_cirs, v) for v in (sun, moon))
