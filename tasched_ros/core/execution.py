@@ -9,7 +9,7 @@ ended); quality is judged in one vectorized batch.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,9 +92,10 @@ def judge(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
 
 
 def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
-              conditions_at, *, pointing: Pointing = UNKNOWN_POINTING,
-              min_altitude_deg: float = 0.0,
-              quality: QualityConfig = DEFAULT_QUALITY) -> tuple[list[ObservationRecord], Pointing]:
+              conditions_at: Callable[[float], Conditions], *,
+              pointing: Pointing = UNKNOWN_POINTING, min_altitude_deg: float = 0.0,
+              quality: QualityConfig = DEFAULT_QUALITY
+              ) -> tuple[list[ObservationRecord], Pointing]:
     """Execute planned tasks in order (reserves are for idle time and are not run here).
 
     ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit that starts after its
