@@ -53,7 +53,7 @@ $(STAMPS)/cmake-fixed: $(STAMPS)/venv
 
 $(STAMPS)/interfaces: $(STAMPS)/cmake-fixed $(MSG_SOURCES)
 	@echo "building tasched_interfaces into $(VENV) (C/C++/Python typesupport, ~1 min)"
-	@start=$$(date +%s); \
+	@mkdir -p $(VENV)/.build; start=$$(date +%s); \
 	prefix=$$(cd $(VENV) && pwd); \
 	CMAKE_PREFIX_PATH=$$prefix AMENT_PREFIX_PATH=$$prefix PATH=$$prefix/bin:$$PATH \
 	  cmake -S msg_defs -B $(IFACE_BUILD) -DCMAKE_INSTALL_PREFIX=$$prefix \
