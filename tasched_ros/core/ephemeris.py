@@ -1,13 +1,14 @@
 """Sun and moon over a slot grid, computed once per (site, slot) and shared by all fields.
 
-Sun and moon come from astropy's builtin ephemeris as geocentric GCRS vectors (once per time,
-for all sites), are rotated to CIRS, shifted to each site (parallax: about 1 deg for the moon)
-and mapped to the horizon with the same matrices that serve the fields (``astro``).
+Sun and moon come from astropy's builtin ephemeris as geocentric GCRS vectors (hourly, splined
+to the slots, for all sites), are rotated to CIRS, shifted to each site (parallax: about 1 deg
+for the moon) and mapped to the horizon with the same matrices that serve the fields.
 Illumination is astroplan's: (1 + cos(phase angle)) / 2 from the geocentric elongation.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -16,9 +17,12 @@ import erfa
 import numpy as np
 from astropy.coordinates import get_body
 from astropy.time import Time
+from scipy.interpolate import CubicSpline
 
 from . import astro
 from .model import Horizon, Site
+
+BODY_NODE_S = 3600.0
 
 
 @dataclass(eq=False)
@@ -75,10 +79,7 @@ def moon_state(site: Site, t_unix) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
     scales = astro.time_scales(t_unix)
-    when = Time(t_unix, format="unix", scale="utc")
-    with astro.known_leap_seconds():
-        sun = get_body("sun", when).cartesian.xyz.to_value(u.m).T
-        moon = get_body("moon", when).cartesian.xyz.to_value(u.m).T
+    sun, moon = geocentric_bodies(t_unix)
     illumination = illuminated_fraction(sun, moon)
     gcrs_to_cirs = erfa.c2i06a(scales.tt1, scales.tt2)
     sun, moon = (np.einsum("tij,tj->ti", gcrs_to_cirs, v) for v in (sun, moon))
@@ -92,6 +93,22 @@ def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
     moon_ra = np.degrees(np.arctan2(topo_moon[..., 1], topo_moon[..., 0])) % 360.0
     moon_dec = np.degrees(np.arcsin(np.clip(topo_moon[..., 2], -1.0, 1.0)))
     return SkyState(sun_alt, moon_alt, moon_ra, moon_dec, illumination, matrix, diurab)
+
+
+def geocentric_bodies(t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Geocentric GCRS sun and moon vectors [time, 3] (m). astropy's ephemeris is evaluated
+    on an hourly grid and interpolated by cubic splines (error < 0.01 arcsec for the moon),
+    because the builtin series cost tens of microseconds per instant."""
+    span = float(t_unix.max() - t_unix.min()) if t_unix.size else 0.0
+    n_nodes = max(4, math.ceil(span / BODY_NODE_S) + 1)
+    exact = n_nodes >= t_unix.size
+    nodes = t_unix if exact else np.linspace(t_unix.min(), t_unix.max(), n_nodes)
+    when = Time(nodes, format="unix", scale="utc")
+    with astro.known_leap_seconds():
+        bodies = [get_body(b, when).cartesian.xyz.to_value(u.m).T for b in ("sun", "moon")]
+    if exact:
+        return bodies[0], bodies[1]
+    return tuple(CubicSpline(nodes, v, axis=0)(t_unix) for v in bodies)
 
 
 def altitude(matrix: np.ndarray, diurab: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -1,0 +1,171 @@
+"""Visibility masks against astroplan's constraints and astropy's AltAz (same bundled IERS)."""
+
+import warnings
+
+import astropy.units as u
+import numpy as np
+import pytest
+from astroplan import (
+    AltitudeConstraint,
+    AtNightConstraint,
+    MoonIlluminationConstraint,
+    MoonSeparationConstraint,
+    Observer,
+)
+from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_sun
+from astropy.coordinates.errors import NonRotationTransformationWarning
+from astropy.time import Time
+
+from tasched_ros.core.ephemeris import compute_ephemeris
+from tasched_ros.core.errors import InputError
+from tasched_ros.core.fields import field_set
+from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
+from tasched_ros.core.settings import load_section
+from tasched_ros.core.visibility import VisibilityConfig, compute_visibility
+
+START = 1774008000.0  # 2026-03-20T12:00Z, crossing UTC midnight
+SITES = (Site("west155", "W", -155.48, 19.83, 4139.0, (Telescope("t1"),)),
+         Site("east150", "E", 150.0, -31.3, 1164.0, (Telescope("t1"),)),
+         Site("north52", "N", 9.81, 52.25, 114.0, (Telescope("t1"),)))
+HORIZON = Horizon(START)
+
+
+def catalog():
+    """Shipped fields plus a northern circumpolar and a never-rising (from 52 N) field."""
+    base = field_set(50)
+    extra = FieldCatalog(np.array([-1, -2]), np.array([120.0, 40.0]), np.array([89.0, -80.0]),
+                         np.array([1.0, 1.0]))
+    return FieldCatalog(*(np.concatenate([getattr(base, k), getattr(extra, k)])
+                          for k in ("ids", "ra_deg", "dec_deg", "priority")))
+
+
+@pytest.fixture(scope="module")
+def fields():
+    return catalog()
+
+
+@pytest.fixture(scope="module")
+def ephemeris():
+    return compute_ephemeris(SITES, HORIZON)
+
+
+def observer(site):
+    loc = EarthLocation.from_geodetic(site.lon_deg * u.deg, site.lat_deg * u.deg,
+                                      site.height_m * u.m)
+    return Observer(location=loc, pressure=0 * u.hPa)
+
+
+def astroplan_mask(site, fields, constraints):
+    targets = SkyCoord(fields.ra_deg * u.deg, fields.dec_deg * u.deg)
+    times = Time(HORIZON.slot_mids(), format="unix")
+    obs = observer(site)
+    mask = np.ones((len(fields), HORIZON.n_slots), dtype=bool)
+    with warnings.catch_warnings():  # astroplan's own ICRS->GCRS separation warns
+        warnings.simplefilter("ignore", NonRotationTransformationWarning)
+        for c in constraints:
+            mask &= np.asarray(c(obs, targets, times=times, grid_times_targets=True), dtype=bool)
+    return mask
+
+
+def test_altitude_matches_astropy_and_keeps_circumpolar_and_never_rising(fields, ephemeris):
+    vis = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(), ephemeris=ephemeris)
+    assert vis.mask.shape == vis.altitude_deg.shape == (3, len(fields), HORIZON.n_slots)
+    np.testing.assert_array_equal(vis.field_ids, fields.ids)
+    times = Time(HORIZON.slot_mids()[::4], format="unix")
+    for s, site in enumerate(SITES):
+        frame = AltAz(obstime=times[None, :], location=observer(site).location, pressure=0 * u.hPa)
+        ref = SkyCoord(fields.ra_deg[:, None] * u.deg, fields.dec_deg[:, None] * u.deg)
+        alt = ref.transform_to(frame).alt.deg
+        assert np.abs(vis.altitude_deg[s][:, ::4] - alt).max() < 1 / 3600
+    north = SITES.index(SITES[2])
+    assert (vis.altitude_deg[north, -2] > 30).all()  # circumpolar: up all day
+    assert vis.mask[north, -2].any()
+    assert (vis.altitude_deg[north, -1] < 0).all() and not vis.mask[north, -1].any()
+
+
+CONFIGS = {
+    "default": VisibilityConfig(),
+    "airmass": VisibilityConfig(min_altitude_deg=0.0, max_airmass=1.5,
+                                min_moon_separation_deg=0.0),
+    "moon_up_window": VisibilityConfig(moon_illumination_min=0.0, moon_illumination_max=0.9,
+                                       moon_up="up", min_moon_separation_deg=60.0),
+    "bright_min": VisibilityConfig(moon_illumination_min=0.001, moon_up="up",
+                                   min_altitude_deg=20.0),
+}
+
+
+def astroplan_constraints(cfg):
+    out = [AtNightConstraint(max_solar_altitude=cfg.twilight_deg * u.deg),
+           AltitudeConstraint(min=cfg.altitude_limit_deg * u.deg)]
+    if cfg.min_moon_separation_deg:
+        out.append(MoonSeparationConstraint(min=cfg.min_moon_separation_deg * u.deg))
+    if cfg.moon_up == "up":
+        mx = None if cfg.moon_illumination_max == 1 else cfg.moon_illumination_max
+        out.append(MoonIlluminationConstraint(min=cfg.moon_illumination_min, max=mx))
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_mask_agrees_with_astroplan(fields, ephemeris, name):
+    cfg = CONFIGS[name]
+    vis = compute_visibility(SITES, fields, HORIZON, cfg, ephemeris=ephemeris)
+    cells = agree = 0
+    for s, site in enumerate(SITES):
+        ref = astroplan_mask(site, fields, astroplan_constraints(cfg))
+        cells += ref.size
+        agree += int((ref == vis.mask[s]).sum())
+    assert agree / cells >= 0.9999, (name, cells - agree)
+    assert 0 < vis.mask.sum() < vis.mask.size  # the test exercises both outcomes
+
+
+def test_no_visible_cell_in_daylight_and_no_warnings(fields):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        vis = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(min_altitude_deg=0.0,
+                                                                          min_moon_separation_deg=0))
+    times = Time(HORIZON.slot_mids(), format="unix")
+    for s, site in enumerate(SITES):
+        frame = AltAz(obstime=times, location=observer(site).location, pressure=0 * u.hPa)
+        sun = get_sun(times).transform_to(frame).alt.deg
+        assert not vis.mask[s][:, sun > -18].any()
+        np.testing.assert_array_equal(vis.telescope_time[s], sun <= -18)
+        assert vis.mask[s][:, sun < -19].any(axis=0).all()  # every dark slot shows some field
+
+
+def test_forecast_closes_slots(fields, ephemeris):
+    closed = np.ones((3, HORIZON.n_slots), dtype=bool)
+    closed[1, 0:60] = False
+    cfg = VisibilityConfig()
+    vis = compute_visibility(SITES, fields, HORIZON, cfg, forecast_open=closed,
+                             ephemeris=ephemeris)
+    free = compute_visibility(SITES, fields, HORIZON, cfg, ephemeris=ephemeris)
+    assert not vis.mask[1][:, 0:60].any() and not vis.telescope_time[1, 0:60].any()
+    assert free.mask[1][:, 0:60].any()
+    closed[1, 0:60] = True
+    np.testing.assert_array_equal(vis.mask[[0, 2]], free.mask[[0, 2]])
+    with pytest.raises(InputError, match="forecast_open"):
+        compute_visibility(SITES, fields, HORIZON, cfg, forecast_open=closed[:2])
+    with pytest.raises(InputError, match="ephemeris"):
+        compute_visibility(SITES[:2], fields, HORIZON, cfg, ephemeris=ephemeris)
+
+
+def test_moon_down_and_window_semantics(fields, ephemeris):
+    down = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(moon_up="down"),
+                              ephemeris=ephemeris)
+    up = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(moon_up="up"),
+                            ephemeris=ephemeris)
+    moon_up = ephemeris.moon_alt_deg >= 0
+    assert not down.mask.any(axis=1)[moon_up].any() and not up.mask.any(axis=1)[~moon_up].any()
+    illum = ephemeris.moon_illumination
+    outside = VisibilityConfig(moon_illumination_min=illum.max() + 0.01)
+    assert not compute_visibility(SITES, fields, HORIZON, outside, ephemeris=ephemeris).mask.any()
+
+
+def test_config_is_validated():
+    with pytest.raises(InputError, match="max_airmass"):
+        VisibilityConfig(max_airmass=0.5)
+    with pytest.raises(InputError, match="moon_illumination_min"):
+        VisibilityConfig(moon_illumination_min=0.6, moon_illumination_max=0.5)
+    with pytest.raises(InputError, match="sideways"):
+        load_section(VisibilityConfig, {"moon_up": "sideways"}, "visibility")
+    assert VisibilityConfig(max_airmass=2.0).altitude_limit_deg == pytest.approx(30.0)
