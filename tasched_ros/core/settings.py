@@ -70,6 +70,8 @@ def coerce(f: Field, value: Any, where: str) -> Any:
             raise InputError(f"{value!r} is outside [{lo}, {hi}]", source=where, value=value)
         return value
     if isinstance(default, str):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = str(value)  # a YAML/CLI scalar such as ``fields: 1000``
         if not isinstance(value, str):
             raise InputError(f"expected a string, got {value!r}", source=where, value=value)
         choices = meta.get("choices")

@@ -1,0 +1,151 @@
+"""One run's configuration: every section of ``config/scheduler.yaml`` in one typed object.
+
+The command-line tools and the ROS nodes load the same file, so an offline simulation and a
+night through the node graph are configured identically. Overrides (``--set milp.gap=0.01``)
+pass through the same validation as the file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, fields, replace
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .dispatch import DispatchConfig
+from .errors import InputError
+from .feedback import FeedbackConfig
+from .fields import field_set, load_fields
+from .milp import MilpConfig
+from .model import FieldCatalog, Horizon, Site
+from .paths import config_dir
+from .quality import QualityConfig
+from .settings import load_section, setting
+from .sites import load_sites
+from .visibility import VisibilityConfig
+from .weather import WeatherConfig
+
+
+@dataclass(frozen=True)
+class InputsConfig:
+    sites: str = setting("sites/table1.yaml", "site table: a path, or relative to config/")
+    site_set: str = setting("n20", "named set in the site table ('' = every site)")
+    fields: str = setting("1000", "field file path, or the size of a shipped field set")
+
+
+@dataclass(frozen=True)
+class HorizonConfig:
+    start: str = setting("2026-03-20T12:00:00Z", "UTC start of the first horizon (ISO 8601)")
+    hours: float = setting(24.0, "horizon length (long-term scheduling coverage)", lo=0.5, hi=240)
+    slot_minutes: float = setting(5.0, "time slot length", lo=1.0, hi=60.0)
+    block_minutes: float = setting(30.0, "scheduling block length", lo=1.0, hi=240.0)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    days: int = setting(1, "consecutive horizons to simulate", lo=1, hi=3660)
+    seed: int = setting(0, "seed of weather, faults and solver", lo=0, hi=2**31 - 1)
+    weather: bool = setting(False, "simulate clouds/seeing (else clear, median seeing)")
+    ledger: str = setting("", "ledger SQLite path ('' = in memory, or runs/<stamp>/ledger.sqlite)")
+
+
+SECTIONS: dict[str, type] = {
+    "inputs": InputsConfig, "horizon": HorizonConfig, "visibility": VisibilityConfig,
+    "milp": MilpConfig, "dispatch": DispatchConfig, "quality": QualityConfig,
+    "feedback": FeedbackConfig, "weather": WeatherConfig, "simulation": SimulationConfig,
+}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    inputs: InputsConfig = InputsConfig()
+    horizon: HorizonConfig = HorizonConfig()
+    visibility: VisibilityConfig = VisibilityConfig()
+    milp: MilpConfig = MilpConfig()
+    dispatch: DispatchConfig = DispatchConfig()
+    quality: QualityConfig = QualityConfig()
+    feedback: FeedbackConfig = FeedbackConfig()
+    weather: WeatherConfig = WeatherConfig()
+    simulation: SimulationConfig = SimulationConfig()
+
+    def sites(self) -> tuple[Site, ...]:
+        return load_sites(resolve(self.inputs.sites), set_name=self.inputs.site_set or None)
+
+    def fields(self) -> FieldCatalog:
+        spec = self.inputs.fields
+        return field_set(int(spec)) if spec.isdigit() else load_fields(resolve(spec))
+
+    def horizon_at(self, day: int = 0) -> Horizon:
+        h = self.horizon
+        duration = h.hours * 3600.0
+        return Horizon(parse_utc(h.start, "horizon.start") + day * duration, duration,
+                       h.slot_minutes * 60.0, h.block_minutes * 60.0)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: {f.name: getattr(getattr(self, name), f.name) for f in fields(cls)}
+                for name, cls in SECTIONS.items()}
+
+
+def resolve(path: str) -> Path:
+    """A path as given if it exists, else relative to the shipped config directory."""
+    p = Path(path).expanduser()
+    return p if p.exists() or p.is_absolute() else config_dir() / p
+
+
+def parse_utc(text: str, source: str) -> float:
+    """ISO 8601 instant to POSIX seconds; a time without zone is UTC."""
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as err:
+        raise InputError(f"not an ISO 8601 time: {text!r}", source=source, value=text) from err
+    return (t if t.tzinfo else t.replace(tzinfo=timezone.utc)).timestamp()
+
+
+def load_run_config(path: str | Path | None = None,
+                    overrides: Iterable[str] = ()) -> RunConfig:
+    """Read a YAML run config (default: the shipped scheduler.yaml) and apply ``key=value``s."""
+    source = str(path) if path else str(config_dir() / "scheduler.yaml")
+    try:
+        data = yaml.safe_load(Path(source).read_text()) or {}
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror}", source=source) from err
+    except yaml.YAMLError as err:
+        raise InputError(f"not valid YAML: {err}", source=source) from err
+    return from_mapping(merge(data, overrides), source)
+
+
+def from_mapping(data: Mapping[str, Any], source: str) -> RunConfig:
+    if not isinstance(data, Mapping):
+        raise InputError("expected a mapping of sections", source=source, value=data)
+    unknown = sorted(set(data) - set(SECTIONS))
+    if unknown:
+        raise InputError(f"unknown section {unknown[0]!r}; sections: {', '.join(SECTIONS)}",
+                         source=source, value=unknown[0])
+    parts = {name: load_section(cls, data.get(name), f"{source}: {name}")
+             for name, cls in SECTIONS.items()}
+    return RunConfig(**parts)
+
+
+def merge(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """Apply ``section.key=value`` overrides (values parsed as YAML scalars)."""
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not sep or not dot or not name:
+            raise InputError("expected section.key=value", source="--set", value=item)
+        out.setdefault(section, {})[name] = yaml.safe_load(value)
+    return out
+
+
+def with_overrides(config: RunConfig, **sections: Mapping[str, Any]) -> RunConfig:
+    """A copy with some keys of some sections replaced, validated like the file."""
+    changed = {}
+    for name, values in sections.items():
+        current = config.to_dict()[name]
+        current.update(values)
+        changed[name] = load_section(SECTIONS[name], current, f"override: {name}")
+    return replace(config, **changed)
