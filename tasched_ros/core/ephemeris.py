@@ -81,8 +81,6 @@ def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
     scales = astro.time_scales(t_unix)
     sun, moon = geocentric_bodies(t_unix)
     illumination = illuminated_fraction(sun, moon)
-    gcrs_to_cirs = erfa.c2i06a(scales.tt1, scales.tt2)
-    sun, moon = (np.einsum("tij,tj->ti", gcrs_to_cirs, v) for v in (sun, moon))
     frames = [astro.horizon_frame(s.lon_deg, s.lat_deg, s.height_m, scales) for s in sites]
     matrix = np.stack([f.matrix for f in frames])
     diurab = np.array([f.diurab for f in frames])
@@ -96,16 +94,18 @@ def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
 
 
 def geocentric_bodies(t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Geocentric GCRS sun and moon vectors [time, 3] (m). astropy's ephemeris is evaluated
-    on an hourly grid and interpolated by cubic splines (error < 0.01 arcsec for the moon),
-    because the builtin series cost tens of microseconds per instant."""
+    """Geocentric CIRS sun and moon vectors [time, 3] (m). astropy's ephemeris and the
+    precession-nutation matrix are evaluated on an hourly grid and interpolated by cubic splines
+    (error < 0.01 arcsec for the moon): both series cost tens of microseconds per instant."""
     span = float(t_unix.max() - t_unix.min()) if t_unix.size else 0.0
     n_nodes = max(4, math.ceil(span / BODY_NODE_S) + 1)
     exact = n_nodes >= t_unix.size
     nodes = t_unix if exact else np.linspace(t_unix.min(), t_unix.max(), n_nodes)
     when = Time(nodes, format="unix", scale="utc")
     with astro.known_leap_seconds():
-        bodies = [get_body(b, when).cartesian.xyz.to_value(u.m).T for b in ("sun", "moon")]
+        gcrs_to_cirs = erfa.c2i06a(when.tt.jd1, when.tt.jd2)
+        gcrs = [get_body(b, when).cartesian.xyz.to_value(u.m) for b in ("sun", "moon")]
+    bodies = [np.einsum("tij,jt->ti", gcrs_to_cirs, v) for v in gcrs]
     if exact:
         return bodies[0], bodies[1]
     return tuple(CubicSpline(nodes, v, axis=0)(t_unix) for v in bodies)
