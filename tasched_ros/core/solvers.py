@@ -168,7 +168,7 @@ CBC_STATUS = {"Optimal": SolveStatus.OPTIMAL, "Stopped": SolveStatus.TIME_LIMIT_
 
 def solve_cbc(model: MilpModel, config: MilpConfig, deadline: float) -> SolveResult | None:
     """CBC in a subprocess that is interrupted at the deadline; None if no incumbent."""
-    from pulp.apis.coin_api import PULP_CBC_CMD
+    from pulp.apis.coin_api import pulp_cbc_path
 
     with tempfile.TemporaryDirectory(prefix="tasched_cbc_") as tmp:
         mps, sol, log = Path(tmp, "m.mps"), Path(tmp, "m.sol"), Path(tmp, "m.log")
@@ -176,7 +176,7 @@ def solve_cbc(model: MilpModel, config: MilpConfig, deadline: float) -> SolveRes
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             return None
-        args = [PULP_CBC_CMD().path, str(mps), "-timeMode", "elapsed", "-sec", f"{remaining:.3f}",
+        args = [pulp_cbc_path, str(mps), "-timeMode", "elapsed", "-sec", f"{remaining:.3f}",
                 "-ratio", repr(config.mip_gap), "-threads", str(config.threads),
                 "-randomCbcSeed", str(config.seed), "-randomSeed", str(config.seed),
                 "-solve", "-solution", str(sol)]

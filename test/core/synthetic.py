@@ -67,3 +67,20 @@ def make_instance(n_sites: int, n_fields: int, *, seed: int = 0, telescopes: int
         ids.copy(), count.astype(np.int64), count * 30.0,
         np.where(observed, horizon.start - rng.uniform(0.5, 20.0, n_fields) * 86400.0, np.nan))
     return Instance(sites, fields, visibility, history)
+
+
+def hand_instance(mask: np.ndarray, *, telescopes: int = 1, priority: np.ndarray | None = None,
+                  history: FieldHistory | None = None) -> Instance:
+    """A hand-sized instance from an explicit ``mask[site, field, slot]`` (slots of 5 min)."""
+    n_sites, n_fields, n_slots = mask.shape
+    horizon = Horizon(start=HORIZON_START, duration_s=n_slots * 300.0)
+    sites = tuple(Site(f"s{i}", f"site {i}", 15.0 * i, 0.0, 0.0,
+                       tuple(Telescope(f"t{k + 1}") for k in range(telescopes)))
+                  for i in range(n_sites))
+    ids = np.arange(10, 10 + n_fields, dtype=np.int64)
+    fields = FieldCatalog(ids, np.linspace(0, 300, n_fields), np.zeros(n_fields),
+                          np.ones(n_fields) if priority is None else priority)
+    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask,
+                            np.broadcast_to(np.float32(np.nan), mask.shape), mask.any(axis=1))
+    return Instance(sites, fields, visibility, FieldHistory.empty(ids) if history is None
+                    else history)
