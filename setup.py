@@ -9,9 +9,11 @@ package_name = "tasched_ros"
 
 
 def config_data_files():
-    """Install config/**/*.yaml under share/tasched_ros/config, keeping the folder layout."""
+    """Install config/**/*.{yaml,csv} under share/tasched_ros/config, keeping the layout."""
     by_dir = {}
-    for path in sorted(glob(os.path.join("config", "**", "*.yaml"), recursive=True)):
+    found = [p for ext in ("yaml", "csv")
+             for p in glob(os.path.join("config", "**", "*." + ext), recursive=True)]
+    for path in sorted(found):
         target = os.path.join("share", package_name, os.path.dirname(path))
         by_dir.setdefault(target, []).append(path)
     return sorted(by_dir.items())
@@ -21,7 +23,16 @@ def config_data_files():
 # (`--ros-args --params-file ...`). Keep this list sorted and add new commands here.
 console_scripts = [
     "tasched-echo = tasched_ros.ros.echo:main",
+    "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
+    "tasched-night = tasched_ros.launch.night:main",
+    "tasched-plan = tasched_ros.cli.plan:main",
+    "tasched-sim-clock = tasched_ros.nodes.sim_clock:main",
+    "tasched-simulate = tasched_ros.cli.simulate:main",
+    "tasched-site = tasched_ros.nodes.site_process:main",
+    "tasched-site-scheduler = tasched_ros.nodes.site_scheduler:main",
     "tasched-smoke = tasched_ros.ros.smoke:main",
+    "tasched-telescope-driver = tasched_ros.nodes.telescope_driver:main",
+    "tasched-weather = tasched_ros.nodes.weather:main",
 ]
 
 setup(

@@ -86,19 +86,26 @@ def dispatch_site(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizo
                   available: Iterable[str], now: float,
                   down: Mapping[str, Sequence[Interval]] | None = None,
                   pointing: Mapping[str, tuple[float, float]] | None = None,
+                  reserve_blocks: Sequence[SchedulingBlock] | None = None,
                   visibility: Visibility | None = None, site_index: int | None = None,
                   fields: FieldCatalog | None = None, scores: np.ndarray | None = None,
                   config: DispatchConfig = DispatchConfig()) -> SiteQueues:
     """Build the site's telescope queues from ``now`` on.
 
     ``down`` gives per-telescope unavailable intervals, ``pointing`` each telescope's current
-    (ra, dec) for the first slew. Reserve tasks need ``visibility``/``site_index`` (the site's
-    row), ``fields`` (aligned with ``visibility.field_ids``) and ``scores`` (one per field).
+    (ra, dec) for the first slew. Reserve tasks come from ``reserve_blocks`` (the SitePlan's),
+    or are selected here from ``visibility``/``site_index`` (the site's row), ``fields``
+    (aligned with ``visibility.field_ids``) and ``scores`` (one per field).
     """
     available = frozenset(available)
     _check_inputs(site, blocks, horizon, available)
-    reserve_pool = _reserve_pool(site, blocks, horizon, now, visibility, site_index, fields,
-                                 scores, config)
+    if reserve_blocks is None and visibility is not None and config.n_reserve:
+        if site_index is None or fields is None or scores is None:
+            raise InputError("reserve tasks need site_index, fields and scores with the "
+                             "visibility", source="dispatch_site")
+        reserve_blocks = reserve_candidates(site, blocks, horizon, now, visibility, site_index,
+                                            fields, scores, config)
+    reserve_pool = _reserve_pool(reserve_blocks or (), horizon)
     queues = SiteQueues(site, horizon, {}, [], [], available,
                         {k: tuple(v) for k, v in (down or {}).items()}, tuple(blocks),
                         {r.field_id: s for r, s in reserve_pool})
@@ -278,16 +285,17 @@ def make_task(block: SchedulingBlock, telescope: str, horizon: Horizon, s0: int,
         exposure_s=block.exposure_s, priority=block.priority, mode=block.mode)
 
 
-def _reserve_pool(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizon, now: float,
-                  visibility: Visibility | None, site_index: int | None,
-                  fields: FieldCatalog | None, scores: np.ndarray | None,
-                  config: DispatchConfig) -> list[tuple[ObservationTask, float]]:
-    """Unplanned fields visible at the site from ``now``, best score first, with their window."""
-    if config.n_reserve == 0 or visibility is None:
+def reserve_candidates(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizon,
+                       now: float, visibility: Visibility, site_index: int,
+                       fields: FieldCatalog, scores: np.ndarray,
+                       config: DispatchConfig) -> list[SchedulingBlock]:
+    """Unplanned fields visible at the site from ``now``, best score first, with their window.
+
+    The global level computes these (it holds the scores) and ships them as the SitePlan's
+    reserve blocks; the site turns them into reserve tasks.
+    """
+    if config.n_reserve == 0:
         return []
-    if site_index is None or fields is None or scores is None:
-        raise InputError("reserve tasks need site_index, fields and scores with the visibility",
-                         source="dispatch_site")
     names = visibility.site_names
     if not 0 <= site_index < len(names) or names[site_index] != site.name:
         raise InputError(f"site_index does not point at site {site.name!r}",
@@ -304,13 +312,27 @@ def _reserve_pool(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizo
     ok = ~planned & (hi - lo >= config.min_task_slots) & np.isfinite(scores)
     idx = np.flatnonzero(ok)
     idx = idx[np.lexsort((fields.ids[idx], -scores[idx]))][: config.n_reserve * site.n_telescopes]
-    return [(ObservationTask(
-        task_id="", block_id=f"{site.name}/reserve/{int(fields.ids[i])}",
-        field_id=int(fields.ids[i]), ra_deg=float(fields.ra_deg[i]),
-        dec_deg=float(fields.dec_deg[i]),
-        site=site.name, telescope="", start=slot_time(horizon, lo[i]),
-        end=slot_time(horizon, hi[i]), reserve=True,
-        priority=float(fields.priority[i])), float(scores[i])) for i in idx]
+    spb = horizon.slots_per_block
+    return [SchedulingBlock(
+        block_id=f"{site.name}/reserve/{int(fields.ids[i])}", field_id=int(fields.ids[i]),
+        ra_deg=float(fields.ra_deg[i]), dec_deg=float(fields.dec_deg[i]), site=site.name,
+        block_index=int(lo[i]) // spb, start=slot_time(horizon, lo[i]),
+        end=slot_time(horizon, hi[i]), visible_slots=tuple(range(int(lo[i]), int(hi[i]))),
+        priority=float(fields.priority[i]), score=float(scores[i])) for i in idx]
+
+
+def _reserve_pool(reserve_blocks: Sequence[SchedulingBlock],
+                  horizon: Horizon) -> list[tuple[ObservationTask, float]]:
+    """Reserve task templates (no telescope yet) with their scores."""
+    pool = []
+    for b in reserve_blocks:
+        lo, hi = visible_run(horizon, b.visible_slots, 0)
+        pool.append((ObservationTask(
+            task_id="", block_id=b.block_id, field_id=b.field_id, ra_deg=b.ra_deg,
+            dec_deg=b.dec_deg, site=b.site, telescope="", start=slot_time(horizon, lo),
+            end=slot_time(horizon, hi), reserve=True, filter=b.filter, exposure_s=b.exposure_s,
+            priority=b.priority, mode=b.mode), b.score))
+    return pool
 
 
 def _deal_reserves(queues: dict[str, list[ObservationTask]], names: Sequence[str],
