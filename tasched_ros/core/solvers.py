@@ -257,6 +257,24 @@ def highs_child(model: MilpModel, config: MilpConfig, seconds: float, pipe) -> N
     import pulp
 
     os.dup2(os.open(os.devnull, os.O_WRONLY), 1)  # HiGHS prints its banner regardless of msg
+    prob, cols = to_pulp(model)
+    solver = pulp.HiGHS(msg=False, timeLimit=max(seconds, 0.01), gapRel=config.mip_gap,
+                        threads=config.threads, random_seed=config.seed)
+    prob.solve(solver)
+    highs = prob.solverModel
+    if highs.getInfo().primal_solution_status != highspy.SolutionStatus.kSolutionStatusFeasible:
+        pipe.send(None)
+        return
+    y = np.array([round(v.value() or 0.0) for v in cols[:model.n_y]], np.int64)
+    optimal = highs.getModelStatus() == highspy.HighsModelStatus.kOptimal
+    pipe.send((y, optimal, -float(highs.getInfo().mip_dual_bound)))  # PuLP passes min -c
+    os._exit(0)
+
+
+def to_pulp(model: MilpModel):
+    """The model as a PuLP problem, one LpAffineExpression per sparse row."""
+    import pulp
+
     prob = pulp.LpProblem("tasched", pulp.LpMaximize)
     cols = [pulp.LpVariable(f"x{j}", 0, float(u), pulp.LpInteger if j < model.n_y else
                             pulp.LpContinuous) for j, u in enumerate(model.upper.tolist())]
@@ -269,14 +287,4 @@ def highs_child(model: MilpModel, config: MilpConfig, seconds: float, pipe) -> N
                 zip([cols[j] for j in matrix.indices[lo:hi]], matrix.data[lo:hi].tolist(),
                     strict=True))
             prob += pulp.LpConstraint(expr, sense, rhs=float(rhs[i]))
-    solver = pulp.HiGHS(msg=False, timeLimit=max(seconds, 0.01), gapRel=config.mip_gap,
-                        threads=config.threads, random_seed=config.seed)
-    prob.solve(solver)
-    highs = prob.solverModel
-    if highs.getInfo().primal_solution_status != highspy.SolutionStatus.kSolutionStatusFeasible:
-        pipe.send(None)
-        return
-    y = np.array([round(v.value() or 0.0) for v in cols[:model.n_y]], np.int64)
-    optimal = highs.getModelStatus() == highspy.HighsModelStatus.kOptimal
-    pipe.send((y, optimal, -float(highs.getInfo().mip_dual_bound)))  # PuLP passes min -c
-    os._exit(0)
+    return prob, cols
