@@ -10,7 +10,7 @@ ended); quality is judged in one vectorized batch.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -91,27 +91,66 @@ def judge(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
     return records
 
 
-def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
-              conditions_at: Callable[[float], Conditions], *,
-              pointing: Pointing = UNKNOWN_POINTING, min_altitude_deg: float = 0.0,
-              quality: QualityConfig = DEFAULT_QUALITY
-              ) -> tuple[list[ObservationRecord], Pointing]:
-    """Execute planned tasks in order (reserves are for idle time and are not run here).
+@dataclass
+class Mount:
+    """A telescope's state carried from visit to visit: where it points, when it is free."""
 
-    ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit that starts after its
-    window closed (a late slew) is still reported, as SKIPPED.
+    pointing: Pointing = UNKNOWN_POINTING
+    free_at: float = -np.inf
+
+
+def next_visit(tasks: Sequence[ObservationTask], telescope: Telescope, mount: Mount,
+               done: set[str]) -> tuple[ObservationTask, Visit] | None:
+    """What the telescope does next: its next planned task, or a reserve in the idle time.
+
+    A reserve (queue order = rank) runs only if its window is open and at least one exposure
+    fits before the next planned task starts; it then exposes until that start at the latest.
     """
-    planned = sorted((t for t in tasks if not t.reserve), key=lambda t: (t.start, t.task_id))
-    visits, conds = [], []
-    free_at = -np.inf
-    for task in planned:
-        visit = plan_visit(task, telescope, pointing, now=free_at)
+    planned = [t for t in tasks if not t.reserve and t.task_id not in done]
+    upcoming = min(planned, key=lambda t: (t.start, t.task_id), default=None)
+    idle_until = np.inf if upcoming is None else upcoming.start
+    for reserve in (t for t in tasks if t.reserve and t.task_id not in done):
+        begin = max(reserve.start, mount.free_at)
+        cut = replace(reserve, end=min(reserve.end, idle_until))
+        if begin < cut.end:
+            visit = plan_visit(cut, telescope, mount.pointing, now=begin)
+            if visit.n_exposures > 0:
+                return cut, visit
+    if upcoming is None:
+        return None
+    return upcoming, plan_visit(upcoming, telescope, mount.pointing, now=mount.free_at)
+
+
+def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
+              conditions_at: Callable[[float], Conditions], mount: Mount, done: set[str], *,
+              until: float = np.inf, abort_at: float | None = None, abort_reason: str = "",
+              min_altitude_deg: float = 0.0,
+              quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
+    """Execute the queue's visits that begin before ``until``, updating ``mount`` and ``done``.
+
+    ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit still running at
+    ``abort_at`` (a fault, the dome closing) ends there as ABORTED.
+    """
+    run, visits, conds = [], [], []
+    while (step := next_visit(tasks, telescope, mount, done)) is not None:
+        task, visit = step
+        if visit.start - visit.slew_s >= until:
+            break
         cond = conditions_at(visit.start)
+        done.add(task.task_id)
+        if task.reserve and not cond.dome_open:
+            continue  # a spare is not reported as skipped
+        run.append(task)
         visits.append(visit)
         conds.append(cond)
         if cond.dome_open and visit.n_exposures > 0:
-            pointing = (task.ra_deg, task.dec_deg)
-            free_at = visit.end
-    records = judge(site, telescope, planned, visits, conds, min_altitude_deg=min_altitude_deg,
+            mount.pointing = (task.ra_deg, task.dec_deg)
+            mount.free_at = visit.end
+        else:
+            mount.free_at = max(mount.free_at, visit.start)
+    records = judge(site, telescope, run, visits, conds, min_altitude_deg=min_altitude_deg,
                     quality=quality)
-    return records, pointing
+    if abort_at is None:
+        return records
+    return [replace(r, outcome=Outcome.ABORTED, end=abort_at, reason=abort_reason)
+            if r.outcome == Outcome.COMPLETED and r.end > abort_at else r for r in records]

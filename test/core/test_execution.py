@@ -3,7 +3,7 @@
 import numpy as np
 
 from tasched_ros.core.astro import altaz_deg
-from tasched_ros.core.execution import Conditions, judge, plan_visit, run_queue
+from tasched_ros.core.execution import Conditions, Mount, judge, plan_visit, run_queue
 from tasched_ros.core.model import ObservationTask, Outcome, Site, Telescope
 from tasched_ros.core.slew import angular_distance_deg
 
@@ -38,19 +38,31 @@ def test_queue_runs_in_order_and_outcomes_follow_conditions():
     ra, dec = zenith_radec(T0 + 900.0)
     tasks = [task(2, ra, dec, T0 + 600, T0 + 1200), task(1, ra + 5, dec, T0, T0 + 600),
              task(3, ra, dec, T0 + 1200, T0 + 1800),
-             task(9, ra, dec, T0, T0 + 1800, reserve=True)]
+             task(9, ra, dec, T0, T0 + 2400, reserve=True)]
 
     def conditions(t: float) -> Conditions:
         return Conditions(dome_open=t < T0 + 1200, seeing_arcsec=0.8)
 
-    records, pointing = run_queue(SITE, TEL, tasks, conditions)
+    mount = Mount()
+    records = run_queue(SITE, TEL, tasks, conditions, mount, set())
     assert [r.task_id for r in records] == ["k1", "k2", "k3"]
     assert [r.outcome for r in records] == [Outcome.COMPLETED, Outcome.COMPLETED, Outcome.SKIPPED]
     hop = float(angular_distance_deg(ra + 5, dec, ra, dec))
     assert records[1].start == T0 + 600 + hop / 2.0 + 5.0
     good = records[0]
     assert 1.0 <= good.airmass < 1.1 and 20.0 < good.m5 < 25.0 and good.quality_ok
-    assert pointing == (ra, dec)
+    assert mount.pointing == (ra, dec) and mount.free_at == T0 + 1200  # k3 skipped at its start
+
+    # With the dome open after k3, the spare k9 fills the idle rest of its window.
+    done: set[str] = set()
+    records = run_queue(SITE, TEL, tasks, lambda t: Conditions(), Mount(), done)
+    assert [r.task_id for r in records] == ["k1", "k2", "k3", "k9"]
+    assert records[3].start >= records[2].end and records[3].end <= T0 + 2400
+    assert done == {"k1", "k2", "k3", "k9"}
+
+    again = run_queue(SITE, TEL, tasks[:1], conditions, Mount(), set(), abort_at=T0 + 300,
+                      abort_reason="fault")
+    assert again[0].outcome == Outcome.ABORTED and again[0].end == T0 + 300
 
 
 def test_low_field_fails_and_batch_equals_single():
