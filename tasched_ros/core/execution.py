@@ -152,5 +152,6 @@ def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask]
                     quality=quality)
     if abort_at is None:
         return records
-    return [replace(r, outcome=Outcome.ABORTED, end=abort_at, reason=abort_reason)
+    return [replace(r, outcome=Outcome.ABORTED, start=min(r.start, abort_at), end=abort_at,
+                    reason=abort_reason)
             if r.outcome == Outcome.COMPLETED and r.end > abort_at else r for r in records]

@@ -1,0 +1,1 @@
+"""Command-line tools: offline planning and simulation (no ROS needed)."""

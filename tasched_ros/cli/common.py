@@ -1,0 +1,61 @@
+"""What every command-line tool shares: config options, error reporting, run folders."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from ..core.config import RunConfig, load_run_config
+from ..core.errors import InputError
+
+
+def config_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, default=None,
+                        help="run configuration YAML (default: the shipped config/scheduler.yaml)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="SECTION.KEY=VALUE", help="override one config key (repeatable)")
+
+
+def load_config(args: argparse.Namespace, extra: Sequence[str] = ()) -> RunConfig:
+    return load_run_config(args.config, [*args.overrides, *extra])
+
+
+def run_folder(base: Path | None, prefix: str = "runs") -> Path:
+    """A fresh ``runs/<UTC stamp>/`` (or the folder asked for)."""
+    folder = base or Path(prefix) / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
+    """Turn bad input into one clear line on stderr and exit status 2, not a traceback."""
+    def wrapper(argv: list[str] | None = None) -> int:
+        try:
+            return main(argv)
+        except InputError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+    wrapper.__doc__ = main.__doc__
+    return wrapper
+
+
+def print_table(rows: Sequence[dict[str, str]], out=sys.stdout) -> None:
+    """A markdown table: the paper's tables read the same way."""
+    if not rows:
+        return
+    keys = list(rows[0])
+    widths = [max(len(k), *(len(r[k]) for r in rows)) for k in keys]
+
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
+
+    print(line(keys), file=out)
+    print("|" + "|".join("-" * (w + 2) for w in widths) + "|", file=out)
+    for r in rows:
+        print(line([r[k] for k in keys]), file=out)

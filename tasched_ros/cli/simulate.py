@@ -1,0 +1,66 @@
+"""tasched-simulate: D consecutive horizons planned, executed and fed back, offline."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..core.ledger import Ledger
+from ..core.plan_io import stats_dict
+from ..core.simulator import HorizonOutcome, Simulator
+from .common import config_arguments, guarded, load_config, print_table, run_folder
+
+
+def progress(done: int, total: int, width: int = 30) -> None:
+    if sys.stderr.isatty():
+        filled = width * done // total
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} horizons")
+        sys.stderr.write("\n" if done == total else "")
+        sys.stderr.flush()
+
+
+def row(outcome: HorizonOutcome) -> dict[str, str]:
+    s = outcome.planned.plan.stats
+    return {"day": str(outcome.day + 1), **outcome.metrics.as_row(),
+            "missed": str(len(outcome.missed)),
+            "plan": f"{s.status.name} gap {s.gap:.1e}",
+            "plan s": f"{outcome.timings_s['plan']:.2f}"}
+
+
+@guarded
+def main(argv: list[str] | None = None) -> int:
+    """Simulate consecutive horizons and print the paper's metrics after each (cumulative)."""
+    parser = argparse.ArgumentParser(prog="tasched-simulate", description=main.__doc__)
+    config_arguments(parser)
+    parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
+    parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
+    parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
+    parser.add_argument("--faults-per-day", type=float, default=None,
+                        help="telescope faults per telescope per day (weather.fault_rate_per_day)")
+    parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
+    args = parser.parse_args(argv)
+    extra = [f"simulation.days={args.days}"] if args.days is not None else []
+    extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
+    extra += ["simulation.weather=true"] if args.weather else []
+    extra += ([f"weather.fault_rate_per_day={args.faults_per_day}"]
+              if args.faults_per_day is not None else [])
+    config = load_config(args, extra)
+    folder = run_folder(args.out)
+    (folder / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
+    rows, stats = [], []
+    with Ledger(folder / "ledger.sqlite") as ledger:
+        sim = Simulator(config, ledger)
+        days = config.simulation.days
+        print(f"simulating {days} horizon(s): {len(sim.sites)} sites, "
+              f"{sum(s.n_telescopes for s in sim.sites)} telescopes, {len(sim.fields)} fields")
+        for outcome in sim.run():
+            rows.append(row(outcome))
+            stats.append(stats_dict(outcome.planned.plan.stats))
+            progress(outcome.day + 1, days)
+    print_table(rows)
+    (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))
+    (folder / "metrics.json").write_text(json.dumps(rows, indent=1))
+    print(f"run folder: {folder} (ledger.sqlite, metrics.json, plan_statistics.json)")
+    return 0
