@@ -9,7 +9,8 @@ class InputError(ValueError):
     The message names where the value came from (file and row, or request field) and the value.
     """
 
-    def __init__(self, message: str, *, source: str = "", row: int | None = None, value: object = None):
+    def __init__(self, message: str, *, source: str = "", row: int | None = None,
+                 value: object = None):
         self.source = source
         self.row = row
         self.value = value

@@ -60,7 +60,8 @@ class FieldCatalog:
         return int(hits[0])
 
     def subset(self, index: np.ndarray) -> FieldCatalog:
-        return FieldCatalog(self.ids[index], self.ra_deg[index], self.dec_deg[index], self.priority[index])
+        return FieldCatalog(self.ids[index], self.ra_deg[index], self.dec_deg[index],
+                            self.priority[index])
 
 
 @dataclass(frozen=True)

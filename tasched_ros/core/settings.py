@@ -36,7 +36,8 @@ def load_section(cls: type[T], data: Mapping[str, Any] | None, source: str) -> T
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise InputError(f"expected a mapping, got {type(data).__name__}", source=source, value=data)
+        raise InputError(f"expected a mapping, got {type(data).__name__}", source=source,
+                         value=data)
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(map(str, data)) - set(known))
     if unknown:
@@ -76,7 +77,8 @@ def coerce(f: Field, value: Any, where: str) -> Any:
             raise InputError(f"expected a string, got {value!r}", source=where, value=value)
         choices = meta.get("choices")
         if choices and value not in choices:
-            raise InputError(f"{value!r} is not one of {', '.join(choices)}", source=where, value=value)
+            raise InputError(f"{value!r} is not one of {', '.join(choices)}", source=where,
+                             value=value)
         return value
     if isinstance(default, tuple):
         if not isinstance(value, (list, tuple)):
