@@ -31,15 +31,17 @@ BANDS = {"low": ((-30.0, 30.0),), "mid": ((-60.0, -30.0), (30.0, 60.0)), "high":
 
 
 def read_ztf(path: Path) -> np.ndarray:
-    """(id, ra, dec) rows of a ZTF grid file ('%'-commented header); the offset grids have a
-    few RAs just below 0, wrapped here into [0, 360)."""
+    """Read (id, ra, dec) rows of a ZTF grid file ('%'-commented header).
+
+    The offset grids have a few RAs just below 0, wrapped here into [0, 360).
+    """
     data = np.loadtxt(path, comments="%", usecols=(0, 1, 2))
     data[:, 1] %= 360.0
     return data[np.argsort(data[:, 0], kind="stable")]
 
 
 def fibonacci(n: int, dec_lo: float, dec_hi: float) -> np.ndarray:
-    """n lattice points uniform in area between two declinations, as (ra, dec) degrees."""
+    """N lattice points uniform in area between two declinations, as (ra, dec) degrees."""
     k = np.arange(n) + 0.5
     z_lo, z_hi = np.sin(np.radians(dec_lo)), np.sin(np.radians(dec_hi))
     dec = np.degrees(np.arcsin(z_lo + (z_hi - z_lo) * k / n))

@@ -41,9 +41,11 @@ configure_offline()
 
 @contextmanager
 def known_leap_seconds() -> Iterator[None]:
-    """Silence ERFA's 'dubious year' for UTC past the leap-second table's reach (~5 years after
-    the ERFA release): no future leap second is known, so UTC-TAI is held -- the right answer
-    until one is announced."""
+    """Silence ERFA's 'dubious year' for UTC past the leap-second table's reach.
+
+    That is ~5 years after the ERFA release: no future leap second is known, so UTC-TAI is
+    held -- the right answer until one is announced.
+    """
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*dubious year", category=erfa.ErfaWarning)
         yield
@@ -83,8 +85,11 @@ def unit_vectors(ra_rad: np.ndarray, dec_rad: np.ndarray) -> np.ndarray:
 
 
 def cirs_vectors(ra_deg: np.ndarray, dec_deg: np.ndarray, scales: TimeScales) -> np.ndarray:
-    """Geocentric apparent (CIRS) unit vectors of ICRS directions: light deflection, aberration,
-    precession-nutation. ``ra/dec`` broadcast against the times of ``scales``."""
+    """Geocentric apparent (CIRS) unit vectors of ICRS directions.
+
+    Light deflection, aberration, precession-nutation; ``ra/dec`` broadcast against the times
+    of ``scales``.
+    """
     astrom, _ = erfa.apci13(scales.tt1, scales.tt2)
     ri, di = erfa.atciqz(np.radians(ra_deg), np.radians(dec_deg), astrom)
     return unit_vectors(ri, di)

@@ -69,8 +69,10 @@ def compute_ephemeris(sites: Sequence[Site], horizon: Horizon) -> Ephemeris:
 
 
 def moon_state(site: Site, t_unix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Topocentric apparent moon RA/Dec (deg), altitude (deg) and illuminated fraction at any
-    times (array of any shape): for drivers and quality estimates off the slot grid."""
+    """Topocentric apparent moon RA/Dec (deg), altitude (deg) and illuminated fraction.
+
+    At any times (array of any shape): for drivers and quality estimates off the slot grid.
+    """
     t = np.asarray(t_unix, np.float64)
     sky = sky_state([site], t.ravel())
     return tuple(a.reshape(t.shape) for a in (sky.moon_ra_deg[0], sky.moon_dec_deg[0],
@@ -94,9 +96,12 @@ def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
 
 
 def geocentric_bodies(t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Geocentric CIRS sun and moon vectors [time, 3] (m). astropy's ephemeris and the
-    precession-nutation matrix are evaluated on an hourly grid and interpolated by cubic splines
-    (error < 0.01 arcsec for the moon): both series cost tens of microseconds per instant."""
+    """Geocentric CIRS sun and moon vectors [time, 3] (m).
+
+    astropy's ephemeris and the precession-nutation matrix are evaluated on an hourly grid and
+    interpolated by cubic splines (error < 0.01 arcsec for the moon): both series cost tens of
+    microseconds per instant.
+    """
     span = float(t_unix.max() - t_unix.min()) if t_unix.size else 0.0
     n_nodes = max(4, math.ceil(span / BODY_NODE_S) + 1)
     exact = n_nodes >= t_unix.size

@@ -6,8 +6,11 @@ from pathlib import Path
 
 
 def config_dir() -> Path:
-    """The ``config/`` folder: the installed share dir when ament knows the package, else the
-    repository's ``config/`` next to the package (source checkouts and plain ``pip -e``)."""
+    """Locate the shipped ``config/`` folder.
+
+    The installed share dir when ament knows the package, else the repository's ``config/``
+    next to the package (source checkouts and plain ``pip -e``).
+    """
     try:
         from ament_index_python.packages import get_package_share_directory
     except ImportError:
