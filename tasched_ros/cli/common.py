@@ -7,6 +7,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TextIO
 
 from ..core.config import RunConfig, load_run_config
 from ..core.errors import InputError
@@ -45,8 +46,9 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
     return wrapper
 
 
-def print_table(rows: Sequence[dict[str, str]], out=sys.stdout) -> None:
+def print_table(rows: Sequence[dict[str, str]], out: TextIO | None = None) -> None:
     """A markdown table: the paper's tables read the same way."""
+    out = out or sys.stdout
     if not rows:
         return
     keys = list(rows[0])
