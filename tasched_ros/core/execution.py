@@ -152,6 +152,15 @@ def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask]
                     quality=quality)
     if abort_at is None:
         return records
-    return [replace(r, outcome=Outcome.ABORTED, start=min(r.start, abort_at), end=abort_at,
-                    reason=abort_reason)
-            if r.outcome == Outcome.COMPLETED and r.end > abort_at else r for r in records]
+    return [aborted(r, abort_at, abort_reason) for r in records]
+
+
+def aborted(record: ObservationRecord, at: float, reason: str) -> ObservationRecord:
+    """``record`` cut off at ``at`` (a fault, the dome closing): ABORTED if it was still running.
+
+    Only a COMPLETED exposure ending after ``at`` is cut; other outcomes stand as judged.
+    """
+    if record.outcome != Outcome.COMPLETED or record.end <= at:
+        return record
+    return replace(record, outcome=Outcome.ABORTED, start=min(record.start, at), end=at,
+                   reason=reason)

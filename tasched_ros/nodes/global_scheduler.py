@@ -1,0 +1,445 @@
+"""``/global_scheduler``: plans every horizon for all sites, keeps the ledger, applies feedback.
+
+Per horizon it runs the same :class:`HorizonPlanner` call as the offline simulator once the ROS
+clock reaches the horizon start, publishes one SitePlan per site and the PlanStatistics (the
+sim clock holds at the horizon start until it sees them), ingests results, and at the horizon
+end -- once every site's final SiteReport is in and results have stopped arriving -- folds the
+plan into the feedback weights and the survey metrics. All ledger work (and the planning,
+which reads it) runs in one worker thread: SQLite stays single-threaded, the executor never
+blocks, and results are stored in the order they arrived, before the feedback that needs them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import uuid
+from collections import Counter
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
+from tasched_interfaces.srv import Replan, SubmitTarget
+
+from tasched_ros.core.feedback import update_weights
+from tasched_ros.core.horizon_planner import HorizonPlan, HorizonPlanner
+from tasched_ros.core.ledger import Ledger
+from tasched_ros.core.metrics import survey_metrics
+from tasched_ros.core.model import Horizon, SchedulingBlock
+from tasched_ros.core.plan_io import stats_dict
+from tasched_ros.core.simulator import plan_id_for
+from tasched_ros.core.weather import forecast_open, simulate_weather
+from tasched_ros.nodes.common import (
+    OK,
+    WARN,
+    Diagnostics,
+    declare_run_config,
+    now_s,
+    run_nodes,
+    steady_timer,
+)
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
+from tasched_ros.ros.params import declare
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+
+FOLLOW_UP_NOTE = (
+    "follow-up scheduling of submitted targets is not implemented yet (a later issue): the "
+    "target is stored, not planned"
+)
+
+
+@dataclass
+class HorizonWork:
+    """One horizon in progress: its plan(s) and what the sites reported."""
+
+    day: int
+    horizon: Horizon
+    plan: HorizonPlan | None = None
+    first_visibility: object = None
+    end_seen_wall: float = math.nan
+    reported_missed: set[str] = field(default_factory=set)
+
+
+def validate_target(req: SubmitTarget.Request, filters: set[str]) -> str:
+    """The first problem of a SubmitTarget request ('' if none), naming field and value."""
+    start, end = from_time_msg(req.window_start), from_time_msg(req.window_end)
+    checks = (
+        (
+            math.isfinite(req.ra_deg) and 0.0 <= req.ra_deg < 360.0,
+            f"ra_deg={req.ra_deg} not in [0, 360)",
+        ),
+        (
+            math.isfinite(req.dec_deg) and -90.0 <= req.dec_deg <= 90.0,
+            f"dec_deg={req.dec_deg} not in [-90, 90]",
+        ),
+        (end > start, f"window_end={end} not after window_start={start}"),
+        (
+            math.isfinite(req.duration_s) and req.duration_s > 0,
+            f"duration_s={req.duration_s} not > 0",
+        ),
+        (math.isfinite(req.priority) and req.priority >= 0, f"priority={req.priority} not >= 0"),
+        (req.n_telescopes >= 1, f"n_telescopes={req.n_telescopes} not >= 1"),
+        (
+            req.filter in filters,
+            f"filter={req.filter!r} unknown (known: {', '.join(sorted(filters))})",
+        ),
+    )
+    return next((problem for ok, problem in checks if not ok), "")
+
+
+class GlobalScheduler(Node):
+    """The global level; see the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(names.GLOBAL_SCHEDULER_NODE, **kwargs)
+        self.config = cfg = declare_run_config(self)
+        ledger_path = declare(self, "ledger_path", "", "ledger SQLite path ('' = in memory)")
+        self.run_dir = declare(self, "run_dir", "", "where summary.json goes ('' = nowhere)")
+        days = declare(
+            self, "days", 0, "horizons to run (0 = simulation.days)", int_range=(0, 3660)
+        )
+        self.days = days or cfg.simulation.days
+        self.exit_when_done = declare(self, "exit_when_done", False, "exit after the last day")
+        self.report_timeout_s = declare(
+            self,
+            "report_timeout_s",
+            1800.0,
+            "sim seconds after a horizon end to wait for final site reports",
+            float_range=(0.0, 86400.0),
+        )
+        self.report_wall_timeout_s = declare(
+            self,
+            "report_wall_timeout_s",
+            30.0,
+            "wall seconds after a horizon end to wait for final site reports",
+            float_range=(0.0, 3600.0),
+        )
+        self.settle_s = declare(
+            self,
+            "settle_s",
+            0.5,
+            "wall seconds without new results before closing a horizon",
+            float_range=(0.0, 60.0),
+        )
+        self.sites = cfg.sites()
+        self.fields = cfg.fields()
+        self.planner = HorizonPlanner(
+            self.sites,
+            self.fields,
+            cfg.visibility,
+            cfg.milp,
+            cfg.quality.filter,
+            cfg.quality.exposure_s,
+        )
+        self.filters = {f for s in self.sites for t in s.telescopes for f in t.filters}
+        self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
+        self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
+        self.work = HorizonWork(0, cfg.horizon_at(0))
+        self.phase = "wait"  # wait -> planning -> running -> closing -> wait ... -> done
+        self.pending: Future | None = None
+        self.reports: dict[str, SiteReport] = {}
+        self.visibilities: list = []
+        self.days_summary: list[dict] = []
+        self.all_stats: list[dict] = []
+        self.targets: dict[str, SubmitTarget.Request] = {}
+        self.n_results = 0
+        self.n_stored = 0
+        self.n_replans = 0
+        self.last_input = time.monotonic()
+
+        self.plan_pubs = {
+            s.name: self.create_publisher(
+                SitePlan, names.site_plan_topic(s.name), qos.SITE_PLAN_QOS
+            )
+            for s in self.sites
+        }
+        self.stats_pub = self.create_publisher(
+            PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS
+        )
+        self.create_subscription(
+            ObservationResult,
+            names.OBSERVATION_RESULTS_TOPIC,
+            self.on_result,
+            qos.OBSERVATION_RESULTS_QOS,
+        )
+        for s in self.sites:
+            self.create_subscription(
+                SiteReport, names.site_report_topic(s.name), self.on_report, qos.SITE_REPORT_QOS
+            )
+        self.create_service(SubmitTarget, names.SUBMIT_TARGET_SERVICE, self.submit_target)
+        self.create_service(Replan, names.REPLAN_SERVICE, self.replan)
+        self.step_timer = steady_timer(self, 0.02, self.step)
+        self.diagnostics = Diagnostics(self, self.diagnose)
+        self.get_logger().info(
+            f"global scheduler: {len(self.sites)} sites, {len(self.fields)} fields, "
+            f"{self.days} horizon(s) from {self.work.horizon.start:.0f}"
+        )
+
+    # -- the horizon state machine --------------------------------------------------------
+
+    def step(self) -> None:
+        """Advance the day's phase; runs on the steady clock so it works while sim time holds."""
+        now = now_s(self)
+        work = self.work
+        if self.phase == "wait" and now >= work.horizon.start:
+            self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
+        elif self.phase == "planning" and self.pending.done():
+            self.publish_plan(self.take_pending())
+        elif self.phase == "running" and now >= work.horizon.end and self.horizon_closed(now):
+            plan = work.plan
+            self.pending = self.worker.submit(self.close_horizon, work.day, plan, work)
+            self.phase = "closing"
+        elif self.phase == "closing" and self.pending.done():
+            self.days_summary.append(self.take_pending())
+            if work.day + 1 < self.days:
+                self.work = HorizonWork(work.day + 1, self.config.horizon_at(work.day + 1))
+                self.phase = "wait"
+            else:
+                self.finish()
+
+    def take_pending(self):
+        future, self.pending = self.pending, None
+        return future.result()
+
+    def start_plan(self, horizon: Horizon, plan_id: str, capacity, reason: str) -> None:
+        self.get_logger().info(f"planning {plan_id} ({reason or 'horizon start'})")
+        self.pending = self.worker.submit(
+            self.make_plan, self.work.day, horizon, plan_id, capacity, reason
+        )
+        self.phase = "planning"
+
+    def make_plan(
+        self, day: int, horizon: Horizon, plan_id: str, capacity, reason: str
+    ) -> tuple[HorizonPlan, dict[str, list[SchedulingBlock]]]:
+        """Worker thread: history -> plan -> ledger, as ``Simulator.run_horizon`` does."""
+        cfg = self.config
+        forecast = None
+        if cfg.simulation.weather:
+            seed = cfg.simulation.seed + day
+            trace = simulate_weather(
+                [s.name for s in self.sites], cfg.horizon_at(day), cfg.weather, seed
+            )
+            forecast = forecast_open(trace, cfg.weather, seed)
+            forecast = forecast[:, -horizon.n_slots :]
+        history = self.ledger.history(self.fields.ids, until=horizon.start)
+        planned = self.planner.plan(
+            horizon, history, plan_id=plan_id, forecast_open=forecast, capacity=capacity
+        )
+        if reason:
+            planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
+        self.ledger.record_plan(planned.plan)
+        reserves = {
+            s.name: planned.reserve_blocks(s, self.fields, cfg.dispatch) for s in self.sites
+        }
+        return planned, reserves
+
+    def publish_plan(self, result: tuple[HorizonPlan, dict[str, list[SchedulingBlock]]]) -> None:
+        planned, reserves = result
+        plan, work = planned.plan, self.work
+        if work.plan is None:
+            work.first_visibility = planned.visibility
+        work.plan = planned
+        stamp = to_time_msg(plan.horizon.start)
+        priority = dict(zip(self.fields.ids.tolist(), self.fields.priority.tolist()))
+        for site in self.sites:
+            msg = SitePlan(
+                site=site.name,
+                plan_id=plan.plan_id,
+                horizon_start=to_time_msg(plan.horizon.start),
+                horizon_end=to_time_msg(plan.horizon.end),
+                slot_s=plan.horizon.slot_s,
+                block_s=plan.horizon.block_s,
+            )
+            msg.header.stamp = stamp
+            msg.blocks = [
+                block_to_msg(b, priority.get(b.field_id)) for b in plan.for_site(site.name)
+            ]
+            msg.reserve_blocks = [
+                block_to_msg(b, priority.get(b.field_id)) for b in reserves[site.name]
+            ]
+            self.plan_pubs[site.name].publish(msg)
+        stats = stats_to_msg(plan.stats, plan.plan_id)
+        stats.header.stamp = stamp
+        self.stats_pub.publish(stats)
+        self.all_stats.append({"plan_id": plan.plan_id, **stats_dict(plan.stats)})
+        s = plan.stats
+        self.get_logger().info(
+            f"plan {plan.plan_id}: {s.n_assigned} blocks, {s.status.name}, gap {s.gap:.1e}, "
+            f"solve {s.solve_s:.2f} s"
+        )
+        self.phase = "running"
+
+    def horizon_closed(self, now: float) -> bool:
+        """Every site's final report for the plan is in and results stopped, or timed out."""
+        work = self.work
+        wall = time.monotonic()
+        if math.isnan(work.end_seen_wall):
+            work.end_seen_wall = wall
+        plan_id, end = work.plan.plan.plan_id, work.horizon.end
+        final = [
+            s.name
+            for s in self.sites
+            if (r := self.reports.get(s.name)) is not None
+            and r.plan_id == plan_id
+            and from_time_msg(r.header.stamp) >= end
+        ]
+        if len(final) == len(self.sites) and wall - self.last_input >= self.settle_s:
+            return True
+        waited = wall - work.end_seen_wall
+        if now >= end + self.report_timeout_s or waited > self.report_wall_timeout_s:
+            missing = sorted({s.name for s in self.sites} - set(final))
+            self.get_logger().warn(f"closing {plan_id} without final reports from {missing}")
+            return True
+        return False
+
+    def close_horizon(self, day: int, planned: HorizonPlan, work: HorizonWork) -> dict:
+        """Worker thread: feedback and metrics after the horizon, as the simulator does."""
+        plan_id = planned.plan.plan_id
+        update = update_weights(self.ledger, plan_id, config=self.config.feedback)
+        self.visibilities.append(work.first_visibility)
+        horizon = work.horizon
+        table = self.ledger.observations(until=horizon.end)
+        metrics = survey_metrics(
+            table, self.fields.ids, self.visibilities, {s.name: s.n_telescopes for s in self.sites}
+        )
+        day_rows = self.ledger.observations(since=horizon.start, until=horizon.end)
+        outcomes = Counter(int(o) for o in day_rows.outcome)
+        return {
+            "day": day + 1,
+            "plan_id": plan_id,
+            "horizon_start": horizon.start,
+            "metrics": asdict(metrics),
+            "plan_statistics": stats_dict(planned.plan.stats),
+            "results": {
+                "observations": len(day_rows),
+                "completed": outcomes.get(0, 0),
+                "failed": outcomes.get(1, 0),
+                "aborted": outcomes.get(2, 0),
+                "skipped": outcomes.get(3, 0),
+            },
+            "feedback": {
+                "good": update.n_good,
+                "poor": update.n_poor,
+                "missed": update.n_missed,
+                "applied": update.applied,
+            },
+        }
+
+    def finish(self) -> None:
+        self.phase = "done"
+        if self.run_dir:
+            folder = Path(self.run_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "summary.json").write_text(json.dumps({"days": self.days_summary}, indent=1))
+            (folder / "plan_statistics.json").write_text(json.dumps(self.all_stats, indent=1))
+        self.get_logger().info(f"all {self.days} horizon(s) done")
+        if self.exit_when_done:
+            self.get_logger().info("exit_when_done: shutting down")
+            rclpy.try_shutdown(context=self.context)
+
+    # -- inputs ---------------------------------------------------------------------------
+
+    def on_result(self, msg: ObservationResult) -> None:
+        self.last_input = time.monotonic()
+        stored = self.worker.submit(self.ledger.record, record_from_msg(msg))
+        stored.add_done_callback(self.count_stored)
+        self.n_results += 1
+
+    def count_stored(self, stored: Future) -> None:
+        self.n_stored += int(bool(stored.result()))
+
+    def on_report(self, msg: SiteReport) -> None:
+        self.last_input = time.monotonic()
+        self.reports[msg.site] = msg
+        work = self.work
+        if work.plan is None or msg.plan_id != work.plan.plan.plan_id:
+            return
+        final = from_time_msg(msg.header.stamp) >= work.horizon.end
+        if final and msg.site not in work.reported_missed:
+            work.reported_missed.add(msg.site)
+            planned = {b.block_id for b in work.plan.plan.for_site(msg.site)}
+            done = planned.intersection(msg.completed_block_ids)
+            self.get_logger().info(
+                f"{msg.site}: {len(done)} of {msg.n_blocks_planned} planned blocks completed, "
+                f"{len(msg.missed_block_ids)} missed"
+                + (f" ({', '.join(msg.missed_block_ids[:5])}...)" if msg.missed_block_ids else "")
+            )
+
+    def submit_target(self, request, response):
+        problem = validate_target(request, self.filters)
+        if problem:
+            response.accepted, response.reason = False, f"refused: {problem}"
+            return response
+        target_id = request.target_id or f"target-{uuid.uuid4().hex[:8]}"
+        self.targets[target_id] = request
+        response.accepted, response.target_id = True, target_id
+        response.reason = f"stored as {target_id}; {FOLLOW_UP_NOTE}"
+        return response
+
+    def replan(self, request, response):
+        if self.phase != "running":
+            response.reason = f"cannot replan while {self.phase} (no horizon running)"
+            return response
+        horizon = self.work.horizon
+        t = now_s(self) if request.from_now else from_time_msg(request.start)
+        k = max(0, math.ceil((t - horizon.start) / horizon.block_s))
+        start = horizon.block_start(k)
+        if start >= horizon.end:
+            response.reason = f"nothing left of the horizon after {t:.0f}"
+            return response
+        sub = Horizon(start, horizon.end - start, horizon.slot_s, horizon.block_s)
+        self.n_replans += 1
+        plan_id = f"{plan_id_for(horizon)}-replan{self.n_replans}"
+        counts = [
+            len(r.telescopes_available) if (r := self.reports.get(s.name)) else s.n_telescopes
+            for s in self.sites
+        ]
+        capacity = np.repeat(np.array(counts, np.int64)[:, None], sub.n_blocks, axis=1)
+        self.start_plan(sub, plan_id, capacity, f"replan: {request.reason or 'requested'}")
+        response.accepted, response.plan_id = True, plan_id
+        response.reason = f"planning from {start:.0f}; outcome on /plan_statistics"
+        return response
+
+    def diagnose(self):
+        plan = self.work.plan
+        values = {
+            "phase": self.phase,
+            "day": self.work.day + 1,
+            "days": self.days,
+            "results_ingested": self.n_results,
+            "ledger_rows_written": self.n_stored,
+            "targets_stored": len(self.targets),
+        }
+        if plan is None:
+            return OK, f"day {self.work.day + 1}: {self.phase}", values
+        s = plan.plan.stats
+        values.update(
+            plan_id=plan.plan.plan_id,
+            plan_status=s.status.name,
+            gap=s.gap,
+            solve_s=s.solve_s,
+            blocks_assigned=s.n_assigned,
+        )
+        level = WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") else OK
+        return level, f"day {self.work.day + 1}: {self.phase}, {s.status.name}", values
+
+    def destroy_node(self) -> None:
+        self.worker.submit(self.ledger.close)
+        self.worker.shutdown(wait=True)
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``tasched-global-scheduler``."""
+    return run_nodes(lambda: [GlobalScheduler()], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,141 @@
+"""``/sim_clock``: publishes ``/clock`` for a simulated night, holding while the global plans.
+
+Sim time advances ``speed`` x wall time in ``rate_hz`` steps. With ``hold_for_plans`` it stops
+at each horizon start until a PlanStatistics stamped at or after it arrives: no sim time passes
+while the global level solves, which keeps a night deterministic and the plan inside its first
+slot whatever the solver's wall time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from tasched_interfaces.msg import PlanStatistics
+
+from tasched_ros.core.config import parse_utc
+from tasched_ros.core.errors import InputError
+from tasched_ros.nodes.common import (
+    OK,
+    WARN,
+    Diagnostics,
+    declare_run_config,
+    run_nodes,
+    steady_timer,
+)
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
+
+NS = 1_000_000_000
+LEAD_S = 60.0  # default start: this long before the first horizon
+TAIL_S = 60.0  # default end: this long after the last horizon
+
+
+class SimClock(Node):
+    """The simulation clock; see the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("sim_clock", **kwargs)
+        cfg = declare_run_config(self)
+        days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
+        self.speed = declare(
+            self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)
+        )
+        rate_hz = declare(
+            self, "rate_hz", 50.0, "/clock messages per wall second", float_range=(1.0, 1000.0)
+        )
+        start = declare(self, "start_time", "", "ISO start ('' = first horizon - 60 s)")
+        end = declare(self, "end_time", "", "ISO end ('' = last horizon end + 60 s)")
+        self.hold = declare(self, "hold_for_plans", True, "hold at horizon starts until planned")
+        self.wait_subscribers = declare(
+            self,
+            "wait_for_subscribers",
+            0,
+            "start once this many /clock subscribers matched",
+            int_range=(0, 10000),
+        )
+        self.exit_at_end = declare(self, "exit_at_end", False, "exit when end_time is reached")
+        starts = [cfg.horizon_at(d).start for d in range(days or cfg.simulation.days)]
+        last = cfg.horizon_at(len(starts) - 1).end
+        self.t_ns = self.instant("start_time", start, starts[0] - LEAD_S)
+        self.end_ns = self.instant("end_time", end, last + TAIL_S)
+        if self.end_ns <= self.t_ns:
+            raise ParameterError(self.get_name(), "end_time", "must be after start_time")
+        self.step_ns = round(self.speed * NS / rate_hz)
+        self.holds = [round(s * NS) for s in starts]
+        self.planned_ns = -1
+        self.held_since: float | None = None
+        self.hold_log: list[float] = []
+        self.started = self.ended = False
+        self.pub = self.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+        self.create_subscription(
+            PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
+        )
+        self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
+        self.diagnostics = Diagnostics(self, self.diagnose)
+
+    def instant(self, name: str, text: str, default_s: float) -> int:
+        try:
+            return round((parse_utc(text, name) if text else default_s) * NS)
+        except InputError as exc:
+            raise ParameterError(self.get_name(), name, str(exc)) from exc
+
+    def on_stats(self, msg: PlanStatistics) -> None:
+        self.planned_ns = max(self.planned_ns, time_msg_to_ns(msg.header.stamp))
+
+    def step(self) -> None:
+        if not self.started:
+            if self.pub.get_subscription_count() < self.wait_subscribers:
+                return
+            self.started = True
+            self.get_logger().info(f"clock starts at {self.t_ns / NS:.0f} x{self.speed:g}")
+        if self.ended:
+            return
+        target = min(self.t_ns + self.step_ns, self.end_ns)
+        blocked = next((h for h in self.holds if h > self.planned_ns), None) if self.hold else None
+        if blocked is not None and target >= blocked >= self.t_ns:
+            target = blocked
+            if self.t_ns == blocked and self.held_since is None:
+                self.held_since = time.monotonic()
+        elif self.held_since is not None:
+            self.hold_log.append(time.monotonic() - self.held_since)
+            self.held_since = None
+            self.get_logger().info(
+                f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan"
+            )
+        self.t_ns = target
+        self.pub.publish(Clock(clock=ns_to_time_msg(target)))
+        if target >= self.end_ns:
+            self.ended = True
+            self.get_logger().info(
+                f"clock reached the end {target / NS:.0f}; holds (wall s): "
+                f"{', '.join(f'{h:.2f}' for h in self.hold_log)}"
+            )
+            if self.exit_at_end:
+                rclpy.try_shutdown(context=self.context)
+
+    def diagnose(self):
+        held = self.held_since is not None
+        return (
+            (WARN if held else OK),
+            "holding for a plan" if held else "running",
+            {
+                "sim_time": f"{self.t_ns / NS:.0f}",
+                "speed": self.speed,
+                "holds": len(self.hold_log),
+                "ended": self.ended,
+            },
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``tasched-sim-clock``."""
+    return run_nodes(lambda: [SimClock()], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

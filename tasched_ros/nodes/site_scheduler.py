@@ -1,0 +1,300 @@
+"""``/<site>/site_scheduler``: the site level between the global plan and the telescopes.
+
+A SitePlan becomes one queue per telescope through :func:`dispatch_site`; telescope faults and
+the dome go through :mod:`tasched_ros.core.reassign` exactly as in the offline simulator's
+site loop. Results are forwarded to ``/observation_results`` and summed up in SiteReports.
+A report stamped at or after the horizon end is *final* for its plan.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from rclpy.node import Node
+from tasched_interfaces.msg import (
+    ObservationResult,
+    SiteConditions,
+    SitePlan,
+    SiteReport,
+    TelescopeQueue,
+    TelescopeStatus,
+)
+from tasched_interfaces.srv import GetSitePlan
+
+from tasched_ros.core.dispatch import SiteQueues, dispatch_site
+from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
+from tasched_ros.core.reassign import Reassignment, close_site, reassign, reopen, restore
+from tasched_ros.nodes.common import (
+    OK,
+    TICK_S,
+    WARN,
+    Diagnostics,
+    declare_run_config,
+    now_s,
+    run_nodes,
+)
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.convert import block_from_msg, task_to_msg
+from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+
+OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)
+
+
+def site_from_config(node: Node, sites: Sequence[Site]) -> Site:
+    """Declare the ``site`` parameter and return that site of the config."""
+    name = declare(node, "site", "", "site name (as in the site table)")
+    found = next((s for s in sites if s.name == name), None)
+    if found is None:
+        known = ", ".join(s.name for s in sites)
+        raise ParameterError(node.get_name(), "site", f"no site {name!r} (known: {known})")
+    return found
+
+
+def plan_horizon(msg: SitePlan) -> Horizon:
+    start = from_time_msg(msg.horizon_start)
+    return Horizon(start, from_time_msg(msg.horizon_end) - start, msg.slot_s, msg.block_s)
+
+
+@dataclass
+class PlanProgress:
+    """What the site did with one plan: the SiteReport's content."""
+
+    plan: SitePlan
+    horizon: Horizon
+    state: SiteQueues
+    completed: set[str] = field(default_factory=set)
+    missed: set[str] = field(default_factory=set)
+    outcomes: Counter = field(default_factory=Counter)
+    final_sent: bool = False
+
+
+class SiteScheduler(Node):
+    """One site's scheduler; see the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(names.SITE_SCHEDULER_NODE, **kwargs)
+        self.config = declare_run_config(self)
+        self.site = site_from_config(self, self.config.sites())
+        site = self.site.name
+        self.tel_names = [t.name for t in self.site.telescopes]
+        self.tel_state = {n: TelescopeStatus.IDLE for n in self.tel_names}
+        self.revision = dict.fromkeys(self.tel_names, 0)
+        self.sent: dict[str, tuple[ObservationTask, ...]] = {}
+        self.dome_open = True
+        self.progress: PlanProgress | None = None
+        self.n_forwarded = 0
+
+        self.queue_pubs = {
+            n: self.create_publisher(
+                TelescopeQueue, names.queue_topic(site, n), qos.TELESCOPE_QUEUE_QOS
+            )
+            for n in self.tel_names
+        }
+        self.report_pub = self.create_publisher(
+            SiteReport, names.site_report_topic(site), qos.SITE_REPORT_QOS
+        )
+        self.forward_pub = self.create_publisher(
+            ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_QOS
+        )
+        self.create_subscription(
+            SitePlan, names.site_plan_topic(site), self.on_plan, qos.SITE_PLAN_QOS
+        )
+        self.create_subscription(
+            SiteConditions,
+            names.site_conditions_topic(site),
+            self.on_conditions,
+            qos.SITE_CONDITIONS_QOS,
+        )
+        for n in self.tel_names:
+            self.create_subscription(
+                TelescopeStatus,
+                names.status_topic(site, n),
+                lambda msg, n=n: self.on_status(n, msg),
+                qos.TELESCOPE_STATUS_QOS,
+            )
+            self.create_subscription(
+                ObservationResult,
+                names.result_topic(site, n),
+                self.on_result,
+                qos.TELESCOPE_RESULT_QOS,
+            )
+        self.create_service(GetSitePlan, names.get_site_plan_service(site), self.get_site_plan)
+        self.tick_timer = self.create_timer(TICK_S, self.tick)
+        self.diagnostics = Diagnostics(self, self.diagnose)
+        self.get_logger().info(f"site scheduler of {site} ({len(self.tel_names)} telescopes)")
+
+    # -- plan and queues ------------------------------------------------------------------
+
+    def on_plan(self, msg: SitePlan) -> None:
+        if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
+            return
+        horizon = plan_horizon(msg)
+        now = now_s(self)
+        on_time = now < horizon.start + horizon.slot_s
+        start = horizon.start if on_time else now
+        state = dispatch_site(
+            self.site,
+            [block_from_msg(b) for b in msg.blocks],
+            horizon,
+            available=self.in_service(),
+            now=start,
+            reserve_blocks=[block_from_msg(b) for b in msg.reserve_blocks],
+            config=self.config.dispatch,
+        )
+        self.progress = PlanProgress(msg, horizon, state)
+        if not self.dome_open:
+            self.apply(close_site(state, start))
+        log = self.get_logger().info if on_time else self.get_logger().warn
+        log(
+            f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
+            f"{'the horizon start' if on_time else f'now ({start - horizon.start:.0f} s late)'}"
+            f" to {len(state.available)} telescopes"
+        )
+        self.publish_queues()
+
+    def in_service(self) -> list[str]:
+        return [n for n in self.tel_names if self.tel_state[n] not in OUT_OF_SERVICE]
+
+    def apply(self, change: Reassignment) -> None:
+        assert self.progress is not None
+        self.progress.state = change.queues
+        self.progress.missed |= {t.block_id for t in change.missed if not t.reserve}
+
+    def publish_queues(self) -> None:
+        """Publish every telescope queue that changed (revision + 1), then a report."""
+        progress = self.progress
+        assert progress is not None
+        for n in self.tel_names:
+            tasks = tuple(progress.state.queues.get(n, ()))
+            if self.sent.get(n) == tasks and self.revision[n]:
+                continue
+            self.sent[n] = tasks
+            self.revision[n] += 1
+            msg = TelescopeQueue(
+                site=self.site.name,
+                telescope=n,
+                plan_id=progress.plan.plan_id,
+                revision=self.revision[n],
+                tasks=[task_to_msg(t) for t in tasks],
+            )
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.frame_id = self.site.name
+            self.queue_pubs[n].publish(msg)
+        self.publish_report()
+
+    # -- events ---------------------------------------------------------------------------
+
+    def on_status(self, name: str, msg: TelescopeStatus) -> None:
+        before, self.tel_state[name] = self.tel_state[name], msg.state
+        progress = self.progress
+        if progress is None:
+            return
+        t = from_time_msg(msg.header.stamp)
+        if msg.state in OUT_OF_SERVICE and name in progress.state.available:
+            self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigning")
+            self.apply(reassign(progress.state, name, t, config=self.config.dispatch))
+            self.publish_queues()
+        elif (
+            msg.state == TelescopeStatus.IDLE
+            and before in OUT_OF_SERVICE
+            and name not in progress.state.available
+        ):
+            self.get_logger().info(f"{name} back in service: re-dispatching")
+            progress.state = restore(progress.state, name, t, config=self.config.dispatch)
+            self.publish_queues()
+
+    def on_conditions(self, msg: SiteConditions) -> None:
+        t = from_time_msg(msg.header.stamp)
+        was_open, self.dome_open = self.dome_open, bool(msg.dome_open)
+        progress = self.progress
+        if progress is None or was_open == self.dome_open:
+            return
+        if not self.dome_open:
+            self.get_logger().info("dome closed: pending tasks missed")
+            self.apply(close_site(progress.state, t))
+        else:
+            self.get_logger().info("dome open: re-dispatching")
+            progress.state = reopen(progress.state, t, config=self.config.dispatch)
+        self.publish_queues()
+
+    def on_result(self, msg: ObservationResult) -> None:
+        self.forward_pub.publish(msg)
+        self.n_forwarded += 1
+        progress = self.progress
+        if progress is None:
+            return
+        progress.outcomes[Outcome(msg.outcome)] += 1
+        if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:
+            progress.completed.add(msg.block_id)
+        self.publish_report()
+
+    def tick(self) -> None:
+        progress = self.progress
+        if progress is not None and not progress.final_sent:
+            if now_s(self) >= progress.horizon.end:
+                self.publish_report()
+
+    # -- reports --------------------------------------------------------------------------
+
+    def publish_report(self) -> None:
+        progress = self.progress
+        assert progress is not None
+        now = now_s(self)
+        blocks = progress.plan.blocks
+        passed = {b.block_id for b in blocks if from_time_msg(b.end) <= now}
+        missed = (passed | progress.missed) - progress.completed
+        queued = sum(len(q) for q in progress.state.queues.values())
+        available = self.in_service() if self.dome_open else []
+        report = SiteReport(
+            site=self.site.name,
+            plan_id=progress.plan.plan_id,
+            completed_block_ids=sorted(progress.completed),
+            missed_block_ids=sorted(missed),
+            telescopes_available=[n for n in available if n in progress.state.available],
+            n_blocks_planned=len(blocks),
+            n_tasks_queued=queued,
+            n_completed=progress.outcomes[Outcome.COMPLETED],
+            n_failed=progress.outcomes[Outcome.FAILED],
+            n_aborted=progress.outcomes[Outcome.ABORTED],
+            n_skipped=progress.outcomes[Outcome.SKIPPED],
+        )
+        report.header.stamp = to_time_msg(now)
+        report.header.frame_id = self.site.name
+        progress.final_sent = progress.final_sent or now >= progress.horizon.end
+        self.report_pub.publish(report)
+
+    def get_site_plan(self, request, response):
+        response.found = self.progress is not None and request.site == self.site.name
+        response.plan = self.progress.plan if response.found else SitePlan()
+        return response
+
+    def diagnose(self):
+        progress = self.progress
+        if progress is None:
+            return WARN, "waiting for a site plan", {"results_forwarded": self.n_forwarded}
+        down = [n for n in self.tel_names if n not in progress.state.available]
+        return (
+            (WARN if down or not self.dome_open else OK),
+            (f"plan {progress.plan.plan_id}" + (f", down: {', '.join(down)}" if down else "")),
+            {
+                "plan_id": progress.plan.plan_id,
+                "blocks_planned": len(progress.plan.blocks),
+                "blocks_completed": len(progress.completed),
+                "blocks_missed": len(progress.missed),
+                "dome_open": self.dome_open,
+                "results_forwarded": self.n_forwarded,
+                "queue_revisions": ",".join(f"{n}:{r}" for n, r in self.revision.items()),
+            },
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``tasched-site-scheduler`` (``-r __ns:=/<site>``)."""
+    return run_nodes(lambda: [SiteScheduler()], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,119 @@
+"""``/weather``: SiteConditions of many sites at every slot boundary of the ROS clock.
+
+With ``simulation.weather`` the values are the simulator's trace of the same day and seed
+(:func:`simulate_weather`), else the clear default (dome open, no cloud, median seeing).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from rclpy.node import Node
+from tasched_interfaces.msg import SiteConditions
+
+from tasched_ros.core.model import Horizon
+from tasched_ros.core.weather import WeatherTrace, simulate_weather
+from tasched_ros.nodes.common import (
+    OK,
+    TICK_S,
+    Diagnostics,
+    declare_run_config,
+    declare_strings,
+    horizon_of,
+    now_s,
+    run_nodes,
+)
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.params import ParameterError
+from tasched_ros.ros.timeconv import to_time_msg
+
+
+class Weather(Node):
+    """Weather station(s); see the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("weather", **kwargs)
+        self.config = declare_run_config(self)
+        known = [s.name for s in self.config.sites()]
+        self.site_names = declare_strings(self, "sites", "sites to publish ([] = all)") or known
+        unknown = sorted(set(self.site_names) - set(known))
+        if unknown:
+            raise ParameterError(self.get_name(), "sites", f"unknown site(s) {unknown}")
+        self.pubs = {
+            s: self.create_publisher(
+                SiteConditions, names.site_conditions_topic(s), qos.SITE_CONDITIONS_QOS
+            )
+            for s in self.site_names
+        }
+        self.traces: dict[float, WeatherTrace] = {}
+        self.last_slot = -1.0
+        self.n_published = 0
+        self.timer = self.create_timer(TICK_S, self.tick)
+        self.diagnostics = Diagnostics(self, self.diagnose)
+
+    def tick(self) -> None:
+        now = now_s(self)
+        horizon = horizon_of(self.config, now)
+        if now < horizon.start:
+            return
+        slot = int((now - horizon.start) // horizon.slot_s)
+        if self.last_slot >= horizon.start:  # catch up slots a clock jump skipped
+            first = int((self.last_slot - horizon.start) // horizon.slot_s) + 1
+        else:  # a new horizon: from its start if the previous one was published
+            first = 0 if self.last_slot >= 0 else slot
+        for k in range(first, slot + 1):
+            self.publish(horizon, k)
+
+    def trace(self, horizon: Horizon) -> WeatherTrace | None:
+        cfg = self.config
+        if not cfg.simulation.weather:
+            return None
+        if horizon.start not in self.traces:
+            day = round((horizon.start - cfg.horizon_at(0).start) / horizon.duration_s)
+            self.traces = {
+                horizon.start: simulate_weather(
+                    self.site_names, horizon, cfg.weather, cfg.simulation.seed + day
+                )
+            }
+        return self.traces[horizon.start]
+
+    def publish(self, horizon: Horizon, slot: int) -> None:
+        w = self.config.weather
+        start = horizon.start + slot * horizon.slot_s
+        trace = self.trace(horizon)
+        for i, site in enumerate(self.site_names):
+            msg = SiteConditions(
+                site=site,
+                dome_open=True,
+                cloud_fraction=0.0,
+                seeing_arcsec=w.seeing_median_arcsec,
+                wind_speed_m_s=w.wind_mean_m_s,
+                humidity_percent=w.humidity_mean,
+            )
+            if trace is not None:
+                msg.dome_open = bool(trace.dome_open[i, slot])
+                msg.cloud_fraction = float(trace.cloud_fraction[i, slot])
+                msg.seeing_arcsec = float(trace.seeing_arcsec[i, slot])
+                msg.wind_speed_m_s = float(trace.wind_speed_m_s[i, slot])
+                msg.humidity_percent = float(trace.humidity_percent[i, slot])
+            msg.header.stamp = to_time_msg(start)
+            msg.header.frame_id = site
+            self.pubs[site].publish(msg)
+        self.last_slot = start
+        self.n_published += 1
+
+    def diagnose(self):
+        return (
+            OK,
+            f"{len(self.site_names)} site(s)",
+            {"slots_published": self.n_published, "simulated": self.config.simulation.weather},
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``tasched-weather``."""
+    return run_nodes(lambda: [Weather()], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
