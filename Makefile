@@ -2,7 +2,7 @@
 #
 #   make setup        venv + pinned wheels + tasched_interfaces (rosidl) + tasched_ros (editable)
 #   make test         the whole pytest suite (style, contract over DDS, core)
-#   make night        one simulated night (for now: a smoke demo over DDS, says so)
+#   make night        one simulated 24 h night, 20 sites, 1000 fields (make night-small: 2 sites)
 #   make lint         ruff over the tree
 #   make interfaces   rebuild tasched_interfaces (done automatically when msg_defs/ changes)
 #   make clean        remove build products (never the venv); `make distclean` also the venv
@@ -34,7 +34,7 @@ endif
 MSG_SOURCES := $(shell find msg_defs -type f -not -name '*~' | sort)
 PKG_SOURCES := setup.py setup.cfg package.xml resource/tasched_ros tools/ros_venv.py
 
-.PHONY: help setup test night lint interfaces clean distclean
+.PHONY: help setup test night night-small lint interfaces clean distclean
 
 help:
 	@sed -n '2,11p' Makefile | sed 's/^# \{0,1\}//'
@@ -79,9 +79,14 @@ interfaces: $(STAMPS)/interfaces
 test: setup
 	TASCHED_REQUIRE_ROS=1 $(VPY) -m pytest test
 
+# NIGHT_ARGS passes options on: make night NIGHT_ARGS="--single-process --days 2"
+NIGHT_ARGS ?=
 night: setup
-	@echo "The night simulation does not exist yet (separate issue): running the DDS smoke demo."
-	$(VENV)/bin/tasched-smoke
+	$(VENV)/bin/tasched-night $(NIGHT_ARGS)
+
+night-small: setup
+	$(VENV)/bin/tasched-night --set inputs.site_set=n2 --set inputs.fields=100 --speed 4000 \
+	  $(NIGHT_ARGS)
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -1,0 +1,1 @@
+"""Running the whole node graph: the night supervisor and its process-group helper."""

@@ -1,0 +1,124 @@
+"""Child processes that each lead their own process group, stopped as a whole.
+
+A node process may start helpers (solver threads, a re-exec by the ROS-wheels bootstrap), so
+stopping sends signals to the whole group, not just the pid: SIGINT first (rclpy shuts down
+cleanly), then SIGTERM and SIGKILL to whatever is left after a grace period. Children run in
+their own session so a Ctrl-C in the terminal reaches only the supervisor, which then stops
+them in order. ``PR_SET_PDEATHSIG`` makes a child get SIGTERM if the supervisor itself dies.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """Runs in the child between fork and exec: SIGTERM when the parent goes away."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    except (OSError, AttributeError):  # not Linux: the session still isolates the child
+        pass
+
+
+def process_groups() -> dict[int, list[int]]:
+    """Process group id -> pids of its live (non-zombie) members, from one /proc scan."""
+    groups: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path("/proc", entry, "stat").read_text()
+        except OSError:
+            continue
+        # the fields after the parenthesised command: state ppid pgrp ...
+        state, _ppid, pgrp = stat.rsplit(")", 1)[1].split()[:3]
+        if state != "Z":
+            groups.setdefault(int(pgrp), []).append(int(entry))
+    return groups
+
+
+def group_members(pgid: int) -> list[int]:
+    """Pids of the live processes in process group ``pgid``."""
+    return process_groups().get(pgid, [])
+
+
+@dataclass
+class Child:
+    """One started process: its name, Popen handle and log file."""
+
+    name: str
+    proc: subprocess.Popen
+    log_path: Path
+
+    @property
+    def pgid(self) -> int:
+        return self.proc.pid  # a session leader's group id is its pid
+
+    def signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.pgid, sig)
+        except ProcessLookupError:
+            pass
+
+
+@dataclass
+class ProcessGroup:
+    """The supervisor's children; ``stop()`` ends them all, however they behave."""
+
+    environ: Mapping[str, str]
+    log_dir: Path
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, name: str, cmd: Sequence[str]) -> Child:
+        """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        with open(log_path, "wb") as log:
+            proc = subprocess.Popen(
+                list(cmd),
+                env=dict(self.environ),
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+                preexec_fn=_die_with_parent,  # noqa: PLW1509  (started before any thread)
+            )
+        child = Child(name, proc, log_path)
+        self.children.append(child)
+        return child
+
+    def exited(self) -> dict[str, int]:
+        """Name -> exit status of every child that has ended."""
+        return {c.name: c.proc.returncode for c in self.children if c.proc.poll() is not None}
+
+    def pids(self) -> list[int]:
+        return [c.proc.pid for c in self.children]
+
+    def stop(self, grace_s: float = 5.0, children: Sequence[Child] | None = None) -> None:
+        """SIGINT every group, then SIGTERM after ``grace_s``, then SIGKILL; reap all."""
+        targets = list(self.children if children is None else children)
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = self._alive(targets)
+            if not alive:
+                return
+            for child in alive:
+                child.signal_group(sig)
+            deadline = time.monotonic() + grace_s
+            while alive and time.monotonic() < deadline:
+                time.sleep(0.05)
+                alive = self._alive(alive)
+
+    @staticmethod
+    def _alive(children: Sequence[Child]) -> list[Child]:
+        """Children whose leader runs or whose group still has a member."""
+        groups = process_groups()
+        return [c for c in children if c.proc.poll() is None or c.pgid in groups]

@@ -1,0 +1,108 @@
+"""``tasched-night`` runs the whole graph as separate processes and matches the simulator.
+
+One short night (2 sites x 2 telescopes, 50 fields, a 3 h horizon) through every node, each
+in its own process; its ledger must hold a result for every planned task and equal, record by
+record, the offline :class:`Simulator` for the same config and seed (no faults).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.ledger import Ledger
+from tasched_ros.launch.procgroup import process_groups
+from tasched_ros.launch.verify import compare, early_starts, simulate_offline
+
+pytestmark = pytest.mark.ros
+NIGHT = str(Path(sys.executable).parent / "tasched-night")
+
+
+def night(config: Path, out: Path, *extra: str) -> list[str]:
+    return [NIGHT, "--config", str(config), "--out", str(out), "--speed", "2000", *extra]
+
+
+def children_of(pid: int) -> list[int]:
+    """Pids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = Path("/proc", entry, "stat").read_text()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            found.append(int(entry))
+    return found
+
+
+@pytest.fixture(scope="module")
+def finished_night(pair_config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("night") / "run"
+    t0 = time.monotonic()
+    proc = subprocess.run(night(pair_config, out), capture_output=True, text=True, timeout=120)
+    return proc, out, time.monotonic() - t0
+
+
+def test_night_exits_cleanly_and_leaves_the_run_folder(finished_night):
+    proc, out, wall = finished_night
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ("ledger.sqlite", "plan_statistics.json", "summary.json", "summary.md",
+                 "night.json", "config.json"):
+        assert (out / name).exists(), name
+    logs = sorted(p.stem for p in (out / "logs").glob("*.log"))
+    assert logs == ["global_scheduler", "sim_clock", "site_alma", "site_cerro_tololo",
+                    "weather"]
+    assert sorted(p.stem for p in (out / "params").glob("*.yaml")) == logs
+    info = json.loads((out / "night.json").read_text())
+    assert all(p["status"] is not None for p in info["processes"].values())
+    assert "UNO" in proc.stdout and "TAR" in proc.stdout  # the metrics table
+    assert info["results_seen"] > 0
+    print(f"night wall {wall:.1f} s")
+
+
+def test_every_planned_task_has_a_result_equal_to_the_offline_simulator(finished_night,
+                                                                        pair_config):
+    proc, out, _ = finished_night
+    assert proc.returncode == 0, proc.stderr
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        graph = ledger.observations()
+        plan_ids = [p["plan_id"] for p in json.loads((out / "night.json").read_text())["plans"]]
+        assert early_starts(ledger, plan_ids) == 0
+    assert offline.planned_task_ids and len(graph) > 0
+    assert offline.planned_task_ids <= set(graph.task_id.tolist()), "a task without result"
+    result = compare(graph, offline.table)
+    assert result.identical, result
+
+
+def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_path):
+    proc = subprocess.Popen(night(pair_config, tmp_path / "run", "--speed", "100"),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(children_of(proc.pid)) < 5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        kids = children_of(proc.pid)
+        assert len(kids) == 5, kids
+        time.sleep(4.0)  # mid-run: nodes up, planning or executing
+        assert proc.poll() is None
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+        stopped_in = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0, out
+    assert stopped_in < 10.0
+    groups = process_groups()
+    assert [k for k in kids if k in groups] == [], "a child's process group survived"
+    assert all(not Path(f"/proc/{k}").exists() for k in kids)
