@@ -269,8 +269,8 @@ class Night:
         params = self.folder / "params"
         (self.folder / "config.json").write_text(json.dumps(self.config.to_dict(), indent=1))
         if self.args.single_process:
-            files = [write_params(s, params) for s in self.specs]
-            cmd = [sys.executable, "-m", "tasched_ros.launch.single", *map(str, files)]
+            pairs = [f"{s.executable}={write_params(s, params)}" for s in self.specs]
+            cmd = [sys.executable, "-m", "tasched_ros.launch.single", *pairs]
             self.group.start("graph", cmd)
             self.global_name = "graph"
             return
