@@ -14,11 +14,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .astro import altaz_deg, angular_separation_deg
+from .astro import altaz_deg
 from .ephemeris import moon_state
 from .model import ObservationRecord, ObservationTask, Outcome, Site, Telescope
 from .quality import DEFAULT_QUALITY, QualityConfig, assess
-from .slew import angular_distance_deg, slew_time_s
+from .slew import slew_time_s
+from .sphere import angular_separation_deg
 
 Pointing = tuple[float, float]
 UNKNOWN_POINTING: Pointing = (float("nan"), float("nan"))
@@ -47,7 +48,7 @@ def plan_visit(task: ObservationTask, telescope: Telescope, pointing: Pointing,
                *, now: float | None = None) -> Visit:
     """Slew from ``pointing`` at the later of the task start and ``now``, then expose."""
     begin = task.start if now is None else max(task.start, now)
-    distance = float(angular_distance_deg(pointing[0], pointing[1], task.ra_deg, task.dec_deg))
+    distance = float(angular_separation_deg(pointing[0], pointing[1], task.ra_deg, task.dec_deg))
     slew = 0.0 if np.isnan(distance) else float(slew_time_s(telescope, distance))
     cycle = task.exposure_s + telescope.readout_s
     n = int(max(0.0, task.end - begin - slew) // cycle)

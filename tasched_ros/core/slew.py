@@ -12,16 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .model import Telescope
-
-
-def angular_distance_deg(ra1: np.ndarray | float, dec1: np.ndarray | float,
-                         ra2: np.ndarray | float, dec2: np.ndarray | float) -> np.ndarray:
-    """Great-circle separation (haversine: accurate for the small slews that dominate)."""
-    ra1, dec1, ra2, dec2 = (np.radians(np.asarray(x, dtype=np.float64))
-                            for x in (ra1, dec1, ra2, dec2))
-    h = (np.sin(0.5 * (dec2 - dec1)) ** 2
-         + np.cos(dec1) * np.cos(dec2) * np.sin(0.5 * (ra2 - ra1)) ** 2)
-    return np.degrees(2.0 * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0))))
+from .sphere import angular_separation_deg
 
 
 def slew_time_s(telescope: Telescope, distance_deg: np.ndarray | float) -> np.ndarray:
@@ -39,7 +30,7 @@ def visit_overhead_s(telescope: Telescope, distance_deg: np.ndarray | float,
 def slew_matrix_s(telescopes: Sequence[Telescope], from_ra: np.ndarray, from_dec: np.ndarray,
                   to_ra: np.ndarray, to_dec: np.ndarray) -> np.ndarray:
     """Slew seconds [telescope, target]; a NaN start pointing (unknown) costs nothing."""
-    d = angular_distance_deg(np.asarray(from_ra)[:, None], np.asarray(from_dec)[:, None],
+    d = angular_separation_deg(np.asarray(from_ra)[:, None], np.asarray(from_dec)[:, None],
                              np.asarray(to_ra)[None, :], np.asarray(to_dec)[None, :])
     rate = np.array([t.slew_rate_deg_s for t in telescopes], dtype=np.float64)[:, None]
     settle = np.array([t.settle_s for t in telescopes], dtype=np.float64)[:, None]

@@ -22,7 +22,8 @@ from tasched_ros.core.model import (
     Visibility,
 )
 from tasched_ros.core.settings import load_section
-from tasched_ros.core.slew import angular_distance_deg, slew_time_s, visit_overhead_s
+from tasched_ros.core.slew import slew_time_s, visit_overhead_s
+from tasched_ros.core.sphere import angular_separation_deg
 
 H = Horizon(start=1_700_000_000.0, duration_s=4 * 3600.0)
 SPB = H.slots_per_block
@@ -121,7 +122,7 @@ def test_split_block_order_cuts_slew_against_input_order():
 
     def path(order):
         ra = np.array([0.0] + [ras[i] for i in order])
-        hops = angular_distance_deg(ra[:-1], 0, ra[1:], 0)
+        hops = angular_separation_deg(ra[:-1], 0, ra[1:], 0)
         return float(slew_time_s(site.telescopes[0], hops).sum())
 
     assert path([t.field_id for t in tasks]) < path([0, 1, 2, 3])
@@ -258,8 +259,8 @@ def test_longest_runs_rows():
 
 def test_slew_model():
     tel = Telescope("t", slew_rate_deg_s=2.0, settle_s=5.0, readout_s=10.0)
-    assert angular_distance_deg(0.0, 0.0, 90.0, 0.0) == pytest.approx(90.0)
-    assert angular_distance_deg(10.0, 89.999, 190.0, 89.999) == pytest.approx(0.002, abs=1e-6)
+    assert angular_separation_deg(0.0, 0.0, 90.0, 0.0) == pytest.approx(90.0)
+    assert angular_separation_deg(10.0, 89.999, 190.0, 89.999) == pytest.approx(0.002, abs=1e-6)
     assert float(slew_time_s(tel, 0.0)) == 0.0
     assert float(slew_time_s(tel, 20.0)) == pytest.approx(15.0)
     assert float(visit_overhead_s(tel, 20.0, n_exposures=3)) == pytest.approx(45.0)

@@ -5,7 +5,7 @@ import numpy as np
 from tasched_ros.core.astro import altaz_deg
 from tasched_ros.core.execution import Conditions, Mount, judge, plan_visit, run_queue
 from tasched_ros.core.model import ObservationTask, Outcome, Site, Telescope
-from tasched_ros.core.slew import angular_distance_deg
+from tasched_ros.core.sphere import angular_separation_deg
 
 TEL = Telescope("t1", slew_rate_deg_s=2.0, readout_s=10.0, settle_s=5.0)
 SITE = Site("paranal", "Paranal", -70.40, -24.63, 2669.0, (TEL,))
@@ -47,7 +47,7 @@ def test_queue_runs_in_order_and_outcomes_follow_conditions():
     records = run_queue(SITE, TEL, tasks, conditions, mount, set())
     assert [r.task_id for r in records] == ["k1", "k2", "k3"]
     assert [r.outcome for r in records] == [Outcome.COMPLETED, Outcome.COMPLETED, Outcome.SKIPPED]
-    hop = float(angular_distance_deg(ra + 5, dec, ra, dec))
+    hop = float(angular_separation_deg(ra + 5, dec, ra, dec))
     assert records[1].start == T0 + 600 + hop / 2.0 + 5.0
     good = records[0]
     assert 1.0 <= good.airmass < 1.1 and 20.0 < good.m5 < 25.0 and good.quality_ok
