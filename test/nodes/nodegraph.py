@@ -1,0 +1,56 @@
+"""Helpers of the node tests: params of a node under test, a probe graph with a fake /clock."""
+
+from __future__ import annotations
+
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.timeconv import to_time_msg
+
+OVERRIDES = ["inputs.site_set=n2", "inputs.fields=50", "horizon.hours=3"]
+
+
+def node_params(*extra: Parameter, sim_time: bool = True) -> list[Parameter]:
+    params = [Parameter("overrides", Parameter.Type.STRING_ARRAY, OVERRIDES), *extra]
+    return params + ([Parameter("use_sim_time", value=True)] if sim_time else [])
+
+
+class Graph:
+    """The probe harness plus nodes under test spun by its executor, and a settable clock."""
+
+    def __init__(self, ros: RosHarness) -> None:
+        self.ros = ros
+        self.nodes = []
+        self.clock_pub = ros.node.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+
+    def add(self, factory, *args, **kwargs):
+        node = factory(*args, context=self.ros.context, **kwargs)
+        self.nodes.append(node)
+        self.ros.executor.add_node(node)
+        return node
+
+    def set_time(self, t: float) -> None:
+        self.clock_pub.publish(Clock(clock=to_time_msg(t)))
+
+    def run_clock(self, start: float, until, step_s: float = 20.0, timeout: float = 20.0) -> float:
+        """Step the clock from ``start`` until ``until(t)`` is truthy; return the last time."""
+        t = start
+        self.set_time(t)
+        self.ros.wait_for(
+            lambda: self.clock_pub.get_subscription_count() >= len(self.nodes),
+            10.0,
+            "the nodes' /clock subscriptions",
+        )
+
+        def step():
+            nonlocal t
+            if until(t):
+                return True
+            t += step_s
+            self.set_time(t)
+            return False
+
+        self.ros.wait_for(step, timeout, "the clock condition")
+        return t

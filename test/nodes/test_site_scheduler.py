@@ -1,0 +1,111 @@
+"""Site scheduler: SitePlan -> queues; a FAULT moves work; latched queues; GetSitePlan."""
+
+from __future__ import annotations
+
+import pytest
+from nodegraph import OVERRIDES, node_params
+from rclpy.parameter import Parameter
+from tasched_interfaces.msg import (
+    SchedulingBlock,
+    SitePlan,
+    SkyField,
+    TelescopeQueue,
+    TelescopeStatus,
+)
+from tasched_interfaces.srv import GetSitePlan
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.nodes.site_scheduler import SiteScheduler
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.timeconv import to_time_msg
+
+pytestmark = pytest.mark.ros
+
+CONFIG = load_run_config(None, OVERRIDES)
+HORIZON = CONFIG.horizon_at(0)
+SITE = CONFIG.sites()[0]
+TELS = [t.name for t in SITE.telescopes]
+
+
+def site_plan() -> SitePlan:
+    h = HORIZON
+    plan = SitePlan(
+        site=SITE.name,
+        plan_id="plan-test",
+        slot_s=h.slot_s,
+        block_s=h.block_s,
+        horizon_start=to_time_msg(h.start),
+        horizon_end=to_time_msg(h.end),
+    )
+    per = h.slots_per_block
+    for k, (ra, dec) in enumerate([(150.0, 20.0), (160.0, 25.0), (170.0, 10.0)]):
+        b = 1 + k // 2  # two blocks share block 1: one field per telescope
+        plan.blocks.append(
+            SchedulingBlock(
+                block_id=f"plan-test/b{k}",
+                field=SkyField(id=k, ra_deg=ra, dec_deg=dec, priority=1.0),
+                site=SITE.name,
+                block_index=b,
+                start=to_time_msg(h.block_start(b)),
+                end=to_time_msg(h.block_start(b + 1)),
+                visible_slots=list(range(b * per, (b + 1) * per)),
+                priority=1.0,
+                score=1.0 - 0.1 * k,
+                filter="z",
+                exposure_s=30.0,
+                n_telescopes=1,
+            )
+        )
+    plan.header.stamp = to_time_msg(h.start)
+    return plan
+
+
+def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
+    graph.add(
+        SiteScheduler,
+        namespace=names.site_ns(SITE.name),
+        parameter_overrides=node_params(Parameter("site", value=SITE.name)),
+    )
+    queues = {
+        n: graph.ros.collect(
+            TelescopeQueue, names.queue_topic(SITE.name, n), qos.TELESCOPE_QUEUE_QOS
+        )
+        for n in TELS
+    }
+    graph.set_time(HORIZON.start)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    plan = site_plan()
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        plan
+    )
+    graph.ros.wait_for(lambda: all(queues[n] for n in TELS), 10, "a queue per telescope")
+    first = {n: queues[n][-1] for n in TELS}
+    assert {q.revision for q in first.values()} == {1}
+    planned = {t.block_id for q in first.values() for t in q.tasks if not t.reserve}
+    assert planned == {b.block_id for b in plan.blocks}
+    victim = max(TELS, key=lambda n: sum(not t.reserve for t in first[n].tasks))
+    other = next(n for n in TELS if n != victim)
+    moved = {t.block_id for t in first[victim].tasks if not t.reserve}
+
+    status = TelescopeStatus(
+        site=SITE.name, telescope=victim, state=TelescopeStatus.FAULT, reason="test fault"
+    )
+    status.header.stamp = to_time_msg(HORIZON.start + 60.0)
+    graph.ros.publisher(
+        TelescopeStatus, names.status_topic(SITE.name, victim), qos.TELESCOPE_STATUS_QOS
+    ).publish(status)
+    graph.ros.wait_for(lambda: queues[other][-1].revision == 2, 10, "revision 2")
+    assert queues[victim][-1].revision == 2 and not queues[victim][-1].tasks
+    now_on_other = {t.block_id for t in queues[other][-1].tasks if not t.reserve}
+    assert moved and moved <= now_on_other  # block 1's field shares the other telescope
+
+    late = graph.ros.collect(
+        TelescopeQueue, names.queue_topic(SITE.name, other), qos.TELESCOPE_QUEUE_QOS
+    )
+    graph.ros.wait_for(lambda: late, 10, "the latched queue on a late joiner")
+    assert late[-1].revision == 2 and late[-1].tasks == queues[other][-1].tasks
+
+    service = names.get_site_plan_service(SITE.name)
+    got = graph.ros.call(GetSitePlan, service, GetSitePlan.Request(site=SITE.name))
+    assert got.found and got.plan.plan_id == "plan-test" and got.plan.blocks == plan.blocks
+    assert not graph.ros.call(GetSitePlan, service, GetSitePlan.Request(site="nowhere")).found

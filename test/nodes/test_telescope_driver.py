@@ -1,0 +1,141 @@
+"""The mock driver executes a queue on a sim clock exactly like core.execution; faults abort."""
+
+from __future__ import annotations
+
+import pytest
+from nodegraph import OVERRIDES, node_params
+from rclpy.parameter import Parameter
+from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeStatus
+from tasched_interfaces.srv import SetTelescopeState
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.execution import UNKNOWN_POINTING, plan_visit
+from tasched_ros.core.model import ObservationTask, Outcome
+from tasched_ros.nodes.sim_clock import SimClock
+from tasched_ros.nodes.telescope_driver import TelescopeDriver
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.convert import record_from_msg, task_to_msg
+from tasched_ros.ros.params import ParameterError
+
+pytestmark = pytest.mark.ros
+
+CONFIG = load_run_config(None, OVERRIDES)
+H0 = CONFIG.horizon_at(0).start
+SITE = CONFIG.sites()[0]
+TEL = SITE.telescopes[0]
+
+
+def task(k: int, start: float, end: float, ra: float, dec: float) -> ObservationTask:
+    return ObservationTask(
+        f"task{k}",
+        f"block{k}",
+        100 + k,
+        ra,
+        dec,
+        SITE.name,
+        TEL.name,
+        H0 + start,
+        H0 + end,
+        exposure_s=30.0,
+    )
+
+
+def start_driver(graph):
+    graph.add(
+        TelescopeDriver,
+        namespace=names.telescope_ns(SITE.name, TEL.name),
+        parameter_overrides=node_params(
+            Parameter("site", value=SITE.name), Parameter("telescope", value=TEL.name)
+        ),
+    )
+    results = graph.ros.collect(
+        ObservationResult, names.result_topic(SITE.name, TEL.name), qos.TELESCOPE_RESULT_QOS
+    )
+    status = graph.ros.collect(
+        TelescopeStatus, names.status_topic(SITE.name, TEL.name), qos.TELESCOPE_STATUS_QOS
+    )
+    queue_pub = graph.ros.publisher(
+        TelescopeQueue, names.queue_topic(SITE.name, TEL.name), qos.TELESCOPE_QUEUE_QOS
+    )
+    return results, status, queue_pub
+
+
+def send(queue_pub, tasks, revision=1):
+    queue_pub.publish(
+        TelescopeQueue(
+            site=SITE.name,
+            telescope=TEL.name,
+            plan_id="p",
+            revision=revision,
+            tasks=[task_to_msg(t) for t in tasks],
+        )
+    )
+
+
+def test_queue_results_match_plan_visit(graph):
+    results, status, queue_pub = start_driver(graph)
+    tasks = [task(0, 600, 1200, 150.0, 20.0), task(1, 1200, 1800, 170.0, -10.0)]
+    graph.set_time(H0)
+    send(queue_pub, tasks)
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    graph.run_clock(H0, lambda t: len(results) >= 2, step_s=5.0)
+    first = plan_visit(tasks[0], TEL, UNKNOWN_POINTING, now=H0)
+    second = plan_visit(tasks[1], TEL, (150.0, 20.0), now=first.end)
+    got = [record_from_msg(r) for r in results]
+    assert [r.task_id for r in got] == ["task0", "task1"]
+    for rec, visit in zip(got, (first, second)):
+        assert (rec.start, rec.end) == pytest.approx((visit.start, visit.end), abs=1e-6)
+        assert rec.outcome in (Outcome.COMPLETED, Outcome.FAILED)
+    assert second.slew_s > 0  # the second visit slewed from the first field
+    states = [s.state for s in status]
+    assert TelescopeStatus.SLEWING in states and TelescopeStatus.EXPOSING in states
+
+
+def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
+    results, status, queue_pub = start_driver(graph)
+    graph.set_time(H0)
+    send(queue_pub, [task(2, 600, 3600, 150.0, 20.0)])
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    t = graph.run_clock(H0, lambda t: t >= H0 + 900)
+    graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 5, "exposing")
+    service = names.set_state_service(SITE.name, TEL.name)
+    wrong = graph.ros.call(
+        SetTelescopeState,
+        service,
+        SetTelescopeState.Request(site=SITE.name, telescope="t9", state=TelescopeStatus.FAULT),
+    )
+    assert not wrong.success and "t9" in wrong.reason
+    odd = graph.ros.call(
+        SetTelescopeState,
+        service,
+        SetTelescopeState.Request(site=SITE.name, telescope=TEL.name, state=42),
+    )
+    assert not odd.success and "42" in odd.reason
+    answer = graph.ros.call(
+        SetTelescopeState,
+        service,
+        SetTelescopeState.Request(
+            site=SITE.name, telescope=TEL.name, state=TelescopeStatus.FAULT, reason="test fault"
+        ),
+    )
+    assert answer.success and answer.previous_state == TelescopeStatus.EXPOSING
+    graph.ros.wait_for(lambda: results, 10, "the aborted result")
+    rec = record_from_msg(results[0])
+    assert rec.outcome == Outcome.ABORTED and "test fault" in rec.reason
+    assert rec.start == H0 + 600 and H0 + 600 < rec.end <= t + 1e-6
+    assert status[-1].state == TelescopeStatus.FAULT
+
+
+def test_out_of_range_parameters_are_refused(graph):
+    with pytest.raises(ParameterError, match="'speed'.*0.1"):
+        graph.add(
+            SimClock,
+            parameter_overrides=node_params(Parameter("speed", value=0.0), sim_time=False),
+        )
+    with pytest.raises(ParameterError, match="'telescope'.*t9"):
+        graph.add(
+            TelescopeDriver,
+            parameter_overrides=node_params(
+                Parameter("site", value=SITE.name), Parameter("telescope", value="t9")
+            ),
+        )
