@@ -260,7 +260,9 @@ class Night:
         self.stop_signal: int | None = None
         h = self.config.horizon_at(0)
         sim_s = self.config.simulation.days * h.duration_s
-        self.timeout_s = args.timeout or 120.0 + 3.0 * sim_s / args.speed
+        # the sim clock validates --speed itself (its parameter range); here just no nonsense
+        self.timeout_s = args.timeout or 120.0 + 3.0 * sim_s / (args.speed if args.speed > 0
+                                                              else 1.0)
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stop_signal = signum

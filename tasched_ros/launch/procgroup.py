@@ -4,7 +4,8 @@ A node process may start helpers (solver threads, a re-exec by the ROS-wheels bo
 stopping sends signals to the whole group, not just the pid: SIGINT first (rclpy shuts down
 cleanly), then SIGTERM and SIGKILL to whatever is left after a grace period. Children run in
 their own session so a Ctrl-C in the terminal reaches only the supervisor, which then stops
-them in order. ``PR_SET_PDEATHSIG`` makes a child get SIGTERM if the supervisor itself dies.
+them in order. ``PR_SET_PDEATHSIG`` makes a child get SIGTERM if the supervisor itself dies
+(Linux ties it to the thread that started the child: start children from the main thread).
 """
 
 from __future__ import annotations
@@ -19,14 +20,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 _PR_SET_PDEATHSIG = 1
+try:  # resolved here, in the parent: the child only calls it (no dlopen between fork and exec)
+    _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: the session still isolates the child
+    _PRCTL = None
 
 
 def _die_with_parent() -> None:
     """Runs in the child between fork and exec: SIGTERM when the parent goes away."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
-    except (OSError, AttributeError):  # not Linux: the session still isolates the child
-        pass
+    if _PRCTL is not None:
+        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
 
 
 def process_groups() -> dict[int, list[int]]:
@@ -90,7 +93,7 @@ class ProcessGroup:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
-                preexec_fn=_die_with_parent,  # noqa: PLW1509  (started before any thread)
+                preexec_fn=_die_with_parent,  # only a resolved prctl call: fork-safe
             )
         child = Child(name, proc, log_path)
         self.children.append(child)

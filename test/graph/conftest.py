@@ -6,6 +6,8 @@ night at both for every slot (checked with the core's visibility: telescope_time
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -44,3 +46,14 @@ def write_pair_config(folder: Path) -> Path:
 @pytest.fixture(scope="module")
 def pair_config(tmp_path_factory) -> Path:
     return write_pair_config(tmp_path_factory.mktemp("pair"))
+
+
+@pytest.fixture(scope="session")
+def night() -> Callable[..., list[str]]:
+    """The ``tasched-night`` command line for a config and run folder (2000x sim time)."""
+    executable = str(Path(sys.executable).parent / "tasched-night")
+
+    def command(config: Path, out: Path, *extra: str) -> list[str]:
+        return [executable, "--config", str(config), "--out", str(out), "--speed", "2000",
+                *extra]
+    return command

@@ -11,7 +11,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,11 +22,6 @@ from tasched_ros.launch.procgroup import process_groups
 from tasched_ros.launch.verify import compare, early_starts, simulate_offline
 
 pytestmark = pytest.mark.ros
-NIGHT = str(Path(sys.executable).parent / "tasched-night")
-
-
-def night(config: Path, out: Path, *extra: str) -> list[str]:
-    return [NIGHT, "--config", str(config), "--out", str(out), "--speed", "2000", *extra]
 
 
 def children_of(pid: int) -> list[int]:
@@ -44,7 +38,7 @@ def children_of(pid: int) -> list[int]:
 
 
 @pytest.fixture(scope="module")
-def finished_night(pair_config, tmp_path_factory):
+def finished_night(pair_config, tmp_path_factory, night):
     out = tmp_path_factory.mktemp("night") / "run"
     t0 = time.monotonic()
     proc = subprocess.run(night(pair_config, out), capture_output=True, text=True, timeout=120)
@@ -83,7 +77,7 @@ def test_every_planned_task_has_a_result_equal_to_the_offline_simulator(finished
     assert result.identical, result
 
 
-def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_path):
+def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_path, night):
     proc = subprocess.Popen(night(pair_config, tmp_path / "run", "--speed", "100"),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
