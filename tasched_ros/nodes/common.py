@@ -6,23 +6,18 @@ the offline simulator, so the graph and ``tasched-simulate`` are configured iden
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tasched_ros.core.config import RunConfig, load_run_config
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import Horizon
-from tasched_ros.ros import env, names, qos
+from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare
-from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
 
 #: Period of the ROS-time timers that advance node state machines (sim seconds).
 TICK_S = 1.0
@@ -94,33 +89,3 @@ class Diagnostics:
 def node_path(node: Node) -> str:
     """Fully qualified node name, e.g. ``/site_a/t1/telescope_driver``."""
     return node.get_fully_qualified_name()
-
-
-def run_nodes(factory: Callable[[], Sequence[Node]], args: Sequence[str] | None = None) -> int:
-    """Build nodes with ``factory``, spin them in one MultiThreadedExecutor; the exit status.
-
-    SIGINT and SIGTERM (rclpy's signal handlers) end the spin; the nodes are destroyed and rclpy
-    shut down cleanly. A rejected parameter is one line on stderr and exit status 2.
-    """
-    argv = list(sys.argv if args is None else args)
-    prog = argv[0].rsplit("/", 1)[-1] if argv else "tasched"
-    env.apply_defaults()
-    rclpy.init(args=argv)
-    nodes: list[Node] = []
-    executor = MultiThreadedExecutor()
-    try:
-        nodes = list(factory())
-        for node in nodes:
-            executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, ParameterException) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
-        return EXIT_BAD_PARAMETER
-    finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0

@@ -41,12 +41,12 @@ from tasched_ros.nodes.common import (
     Diagnostics,
     declare_run_config,
     now_s,
-    run_nodes,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
 from tasched_ros.ros.params import declare
+from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 FOLLOW_UP_NOTE = (

@@ -23,11 +23,11 @@ from tasched_ros.nodes.common import (
     WARN,
     Diagnostics,
     declare_run_config,
-    run_nodes,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
 
 NS = 1_000_000_000

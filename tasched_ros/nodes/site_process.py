@@ -14,10 +14,11 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tasched_ros.nodes.common import declare_run_config, run_nodes
+from tasched_ros.nodes.common import declare_run_config
 from tasched_ros.nodes.site_scheduler import SiteScheduler, site_from_config
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names
+from tasched_ros.ros.runner import run_nodes
 
 
 def site_nodes(

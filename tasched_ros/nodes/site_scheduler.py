@@ -33,11 +33,11 @@ from tasched_ros.nodes.common import (
     Diagnostics,
     declare_run_config,
     now_s,
-    run_nodes,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_from_msg, task_to_msg
 from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)

@@ -40,12 +40,12 @@ from tasched_ros.nodes.common import (
     declare_run_config,
     horizon_of,
     now_s,
-    run_nodes,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_to_msg, task_from_msg
 from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg
 
 STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstance(v, int)}
@@ -61,6 +61,7 @@ class Step:
     task: ObservationTask
     visit: Visit
     started: bool = False
+    exposing: bool = False
     condition: Conditions | None = None
 
     @property
@@ -204,11 +205,12 @@ class TelescopeDriver(Node):
             if now < step.begin:
                 self.set_state(Status.IDLE, f"next task {step.task.task_id} at {step.begin:.0f}")
                 return
-            if not step.started:
+            if not step.started:  # announced even when the clock jumped past the slew
                 step.started = True
                 self.done.add(step.task.task_id)
+                if step.visit.slew_s > 0:
+                    self.set_state(Status.SLEWING, f"slewing to field {step.task.field_id}")
             if now < step.visit.start:
-                self.set_state(Status.SLEWING, f"slewing to field {step.task.field_id}")
                 return
             if step.condition is None:
                 cond = self.condition_at(step.visit.start)
@@ -223,8 +225,10 @@ class TelescopeDriver(Node):
                     self.mount.free_at = step.visit.end
                 else:
                     self.mount.free_at = max(self.mount.free_at, step.visit.start)
-            if now < step.visit.end:
+            if not step.exposing and step.condition.dome_open and step.visit.n_exposures > 0:
+                step.exposing = True
                 self.set_state(Status.EXPOSING, f"exposing field {step.task.field_id}")
+            if now < step.visit.end:
                 return
             self.publish_result(self.judged(step))
             self.step = None

@@ -21,10 +21,10 @@ from tasched_ros.nodes.common import (
     declare_strings,
     horizon_of,
     now_s,
-    run_nodes,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError
+from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import to_time_msg
 
 

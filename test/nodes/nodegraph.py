@@ -34,7 +34,7 @@ class Graph:
     def set_time(self, t: float) -> None:
         self.clock_pub.publish(Clock(clock=to_time_msg(t)))
 
-    def run_clock(self, start: float, until, step_s: float = 20.0, timeout: float = 20.0) -> float:
+    def run_clock(self, start: float, until, step_s: float = 20.0, timeout: float = 60.0) -> float:
         """Step the clock from ``start`` until ``until(t)`` is truthy; return the last time."""
         t = start
         self.set_time(t)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from nodegraph import OVERRIDES, node_params
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeStatus
 from tasched_interfaces.srv import SetTelescopeState
 
@@ -51,9 +52,9 @@ def start_driver(graph):
     results = graph.ros.collect(
         ObservationResult, names.result_topic(SITE.name, TEL.name), qos.TELESCOPE_RESULT_QOS
     )
-    status = graph.ros.collect(
-        TelescopeStatus, names.status_topic(SITE.name, TEL.name), qos.TELESCOPE_STATUS_QOS
-    )
+    deep = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # every change, however fast
+    status = graph.ros.collect(TelescopeStatus, names.status_topic(SITE.name, TEL.name), deep)
     queue_pub = graph.ros.publisher(
         TelescopeQueue, names.queue_topic(SITE.name, TEL.name), qos.TELESCOPE_QUEUE_QOS
     )
