@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..core.errors import InputError
 from ..core.ledger import Ledger
 from ..core.plan_io import stats_dict
 from ..core.simulator import HorizonOutcome, Simulator
@@ -48,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
               if args.faults_per_day is not None else [])
     config = load_config(args, extra)
     folder = run_folder(args.out)
+    if (folder / "ledger.sqlite").exists():
+        raise InputError("holds the ledger of an earlier run; choose another --out",
+                         source=str(folder), value=str(folder / "ledger.sqlite"))
     (folder / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
     rows, stats = [], []
     with Ledger(folder / "ledger.sqlite") as ledger:

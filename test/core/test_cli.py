@@ -26,6 +26,9 @@ def test_simulate_prints_a_row_per_day_and_keeps_the_ledger(tmp_path, capsys):
     assert [r["day"] for r in rows] == ["1", "2"] and rows[1]["Violations"] == "0"
     with Ledger(tmp_path / "ledger.sqlite", read_only=True) as ledger:
         assert len(ledger.observations()) == int(rows[1]["Observations"])
+    # a second run into the same folder would mix two surveys in one ledger: refused
+    assert simulate.main([*SMALL, "--out", str(tmp_path)]) == 2
+    assert "holds the ledger of an earlier run" in capsys.readouterr().err
 
 
 def test_bad_input_is_one_clear_line(tmp_path, capsys):
