@@ -7,7 +7,8 @@ publication, result count, whether the executed schedules are identical (and how
 differ), constraint violations and early starts. Targets on a 2-core machine: <= 120 s wall,
 plan <= 5 s after the horizon start.
 
-Usage: ``.venv/bin/python bench/bench_night.py [--single-process] [--set k=v ...]``.
+Usage: ``.venv/bin/python bench/bench_night.py [--single-process] [--speed X] [--clock-rate HZ]
+[--set k=v ...]``.
 """
 
 from __future__ import annotations
@@ -32,11 +33,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--speed", type=float, default=1000.0)
+    parser.add_argument("--clock-rate", type=float, default=50.0)
     parser.add_argument("--single-process", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_night_")) / "run"
-    cmd = [NIGHT, "--out", str(out), "--speed", str(args.speed)]
+    cmd = [NIGHT, "--out", str(out), "--speed", str(args.speed),
+           "--clock-rate", str(args.clock_rate)]
     cmd += [f"--set={o}" for o in args.overrides]
     cmd += ["--single-process"] if args.single_process else []
     print("running:", " ".join(cmd), flush=True)

@@ -61,7 +61,7 @@ class Progress:
 
 
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
-                  run_dir: Path, speed: float, clock_rate_hz: float = 10.0) -> list[ProcessSpec]:
+                  run_dir: Path, speed: float, clock_rate_hz: float = 50.0) -> list[ProcessSpec]:
     """Every process of the night and its parameters (identical to what the nodes read)."""
     # days and seed are always spelled out: the params files then say which night this was,
     # and ``overrides`` is never an empty list (which a params file cannot type)
@@ -120,9 +120,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
     parser.add_argument("--speed", type=float, default=1000.0,
                         help="sim seconds per wall second (default 1000)")
-    parser.add_argument("--clock-rate", type=float, default=10.0, metavar="HZ",
-                        help="/clock messages per wall second (default 10: every node wakes "
-                             "on each one, so this is the graph's idle load)")
+    parser.add_argument("--clock-rate", type=float, default=50.0, metavar="HZ",
+                        help="/clock messages per wall second (default 50; every node wakes "
+                             "on each, so lower means less idle load)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help=f"ROS_DOMAIN_ID (default: the environment's, else "
