@@ -1,12 +1,14 @@
 """``/global_scheduler``: plans every horizon for all sites, keeps the ledger, applies feedback.
 
-Per horizon it runs the same :class:`HorizonPlanner` call as the offline simulator once the ROS
-clock reaches the horizon start, publishes one SitePlan per site and the PlanStatistics (the
-sim clock holds at the horizon start until it sees them), ingests results, and at the horizon
-end -- once every site's final SiteReport is in and results have stopped arriving -- folds the
-plan into the feedback weights and the survey metrics. All ledger work (and the planning,
-which reads it) runs in one worker thread: SQLite stays single-threaded, the executor never
-blocks, and results are stored in the order they arrived, before the feedback that needs them.
+Per horizon it runs the same :class:`HorizonPlanner` call as the offline simulator ahead of
+time -- at start-up for the first horizon, as soon as the previous one closed for the next --
+and when the ROS clock reaches the horizon start publishes one SitePlan per site and the
+PlanStatistics (the sim clock holds at the horizon start until it sees them), ingests results,
+and at the horizon end -- once every site's final SiteReport (stamped a slot after the end) is
+in and results have stopped arriving -- folds the plan into the feedback weights and the survey
+metrics. All ledger work (and the planning, which reads it) runs in one worker thread: SQLite
+stays single-threaded, the executor never blocks, and results are stored in the order they
+arrived, before the feedback that needs them.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from tasched_ros.nodes.common import (
     Diagnostics,
     declare_run_config,
     now_s,
+    report_is_final,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
@@ -142,7 +145,9 @@ class GlobalScheduler(Node):
         self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
         self.work = HorizonWork(0, cfg.horizon_at(0))
-        self.phase = "wait"  # wait -> planning -> running -> closing -> wait ... -> done
+        self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
+        self.ready: tuple[HorizonPlan, dict[str, list[SchedulingBlock]]] | None = None
+        self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
         self.pending: Future | None = None
         self.reports: dict[str, SiteReport] = {}
         self.visibilities: list = []
@@ -188,10 +193,14 @@ class GlobalScheduler(Node):
         """Advance the day's phase; runs on the steady clock so it works while sim time holds."""
         now = now_s(self)
         work = self.work
-        if self.phase == "wait" and now >= work.horizon.start:
+        if self.phase == "wait":  # plan ahead: the history is complete once the last day closed
             self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
         elif self.phase == "planning" and self.pending.done():
-            self.publish_plan(self.take_pending())
+            self.ready = self.take_pending()
+            self.phase = "ready"
+        if self.phase == "ready" and (now >= work.horizon.start or self.replanning):
+            self.publish_plan(self.ready)
+            self.ready, self.replanning = None, False
         elif self.phase == "running" and now >= work.horizon.end and self.horizon_closed(now):
             plan = work.plan
             self.pending = self.worker.submit(self.close_horizon, work.day, plan, work)
@@ -209,7 +218,8 @@ class GlobalScheduler(Node):
         return future.result()
 
     def start_plan(self, horizon: Horizon, plan_id: str, capacity, reason: str) -> None:
-        self.get_logger().info(f"planning {plan_id} ({reason or 'horizon start'})")
+        self.get_logger().info(f"planning {plan_id} ({reason or 'ahead of its horizon'})")
+        self.replanning = bool(reason)
         self.pending = self.worker.submit(
             self.make_plan, self.work.day, horizon, plan_id, capacity, reason
         )
@@ -288,7 +298,7 @@ class GlobalScheduler(Node):
             for s in self.sites
             if (r := self.reports.get(s.name)) is not None
             and r.plan_id == plan_id
-            and from_time_msg(r.header.stamp) >= end
+            and report_is_final(from_time_msg(r.header.stamp), work.horizon)
         ]
         if len(final) == len(self.sites) and wall - self.last_input >= self.settle_s:
             return True
@@ -361,7 +371,7 @@ class GlobalScheduler(Node):
         work = self.work
         if work.plan is None or msg.plan_id != work.plan.plan.plan_id:
             return
-        final = from_time_msg(msg.header.stamp) >= work.horizon.end
+        final = report_is_final(from_time_msg(msg.header.stamp), work.horizon)
         if final and msg.site not in work.reported_missed:
             work.reported_missed.add(msg.site)
             planned = {b.block_id for b in work.plan.plan.for_site(msg.site)}

@@ -33,13 +33,9 @@ def site_nodes(
             Parameter(n, value=probe.get_parameter(n).value)
             for n in ("site", "config_file", "use_sim_time")
         ]
-        shared.append(
-            Parameter(
-                "overrides",
-                Parameter.Type.STRING_ARRAY,
-                list(probe.get_parameter("overrides").value or []),
-            )
-        )
+        overrides = probe.get_parameter_or("overrides", None).value  # None when not given
+        if overrides:  # an empty list would arrive typed BYTE_ARRAY
+            shared.append(Parameter("overrides", Parameter.Type.STRING_ARRAY, list(overrides)))
     finally:
         probe.destroy_node()
     nodes: list[Node] = [

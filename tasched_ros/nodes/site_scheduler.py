@@ -3,7 +3,7 @@
 A SitePlan becomes one queue per telescope through :func:`dispatch_site`; telescope faults and
 the dome go through :mod:`tasched_ros.core.reassign` exactly as in the offline simulator's
 site loop. Results are forwarded to ``/observation_results`` and summed up in SiteReports.
-A report stamped at or after the horizon end is *final* for its plan.
+A report stamped one slot or more after the horizon end is *final* for its plan.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from tasched_ros.nodes.common import (
     Diagnostics,
     declare_run_config,
     now_s,
+    report_is_final,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_from_msg, task_to_msg
@@ -227,14 +228,14 @@ class SiteScheduler(Node):
         if progress is None:
             return
         progress.outcomes[Outcome(msg.outcome)] += 1
-        if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:
+        if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:  # see SiteReport.msg
             progress.completed.add(msg.block_id)
         self.publish_report()
 
     def tick(self) -> None:
         progress = self.progress
         if progress is not None and not progress.final_sent:
-            if now_s(self) >= progress.horizon.end:
+            if report_is_final(now_s(self), progress.horizon):
                 self.publish_report()
 
     # -- reports --------------------------------------------------------------------------
@@ -244,7 +245,9 @@ class SiteScheduler(Node):
         assert progress is not None
         now = now_s(self)
         blocks = progress.plan.blocks
-        passed = {b.block_id for b in blocks if from_time_msg(b.end) <= now}
+        # a block's result is published at its visit's end: give it one slot to arrive
+        grace = progress.horizon.slot_s
+        passed = {b.block_id for b in blocks if from_time_msg(b.end) + grace <= now}
         missed = (passed | progress.missed) - progress.completed
         queued = sum(len(q) for q in progress.state.queues.values())
         available = self.in_service() if self.dome_open else []
@@ -263,7 +266,7 @@ class SiteScheduler(Node):
         )
         report.header.stamp = to_time_msg(now)
         report.header.frame_id = self.site.name
-        progress.final_sent = progress.final_sent or now >= progress.horizon.end
+        progress.final_sent = progress.final_sent or report_is_final(now, progress.horizon)
         self.report_pub.publish(report)
 
     def get_site_plan(self, request, response):
