@@ -118,10 +118,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
     parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
     parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
-    parser.add_argument("--speed", type=float, default=1000.0,
-                        help="sim seconds per wall second (default 1000)")
-    parser.add_argument("--clock-rate", type=float, default=50.0, metavar="HZ",
-                        help="/clock messages per wall second (default 50; every node wakes "
+    parser.add_argument("--speed", type=float, default=2000.0,
+                        help="sim seconds per wall second (default 2000)")
+    parser.add_argument("--clock-rate", type=float, default=10.0, metavar="HZ",
+                        help="/clock messages per wall second (default 10; every node wakes "
                              "on each, so lower means less idle load)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
     parser.add_argument("--domain-id", type=int, default=None,

@@ -20,7 +20,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare
 
 #: Period of the ROS-time timers that advance node state machines (sim seconds).
-TICK_S = 1.0
+TICK_S = 30.0
 STEADY = ClockType.STEADY_TIME
 
 

@@ -8,6 +8,7 @@ slot whatever the solver's wall time.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -31,8 +32,9 @@ from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
 
 NS = 1_000_000_000
+HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
 LEAD_S = 60.0  # default start: this long before the first horizon
-TAIL_S = 60.0  # default end: this long after the last horizon
+TAIL_S = 900.0  # default end: after the last horizon, past its final site reports (one slot)
 
 
 class SimClock(Node):
@@ -71,6 +73,7 @@ class SimClock(Node):
         self.held_since: float | None = None
         self.hold_log: list[float] = []
         self.started = self.ended = False
+        self.published_wall = -math.inf
         self.pub = self.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
@@ -107,8 +110,12 @@ class SimClock(Node):
             self.get_logger().info(
                 f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan"
             )
-        self.t_ns = target
-        self.pub.publish(Clock(clock=ns_to_time_msg(target)))
+        moved, self.t_ns = target != self.t_ns, target
+        # While held, every node would wake at rate_hz for nothing and starve the planner:
+        # repeat the held time only once a second (for late joiners).
+        if moved or time.monotonic() - self.published_wall >= HELD_REPEAT_S:
+            self.pub.publish(Clock(clock=ns_to_time_msg(target)))
+            self.published_wall = time.monotonic()
         if target >= self.end_ns:
             self.ended = True
             self.get_logger().info(
