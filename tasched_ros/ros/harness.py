@@ -23,7 +23,7 @@ from typing import Any
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
@@ -44,6 +44,7 @@ class RosHarness:
         domain_id: int | None = None,
         namespace: str = "",
         args: Sequence[str] | None = None,
+        executor_type: type[Executor] = SingleThreadedExecutor,
     ) -> None:
         env.apply_defaults()  # rcl reads the environment at init
         self.context = Context()
@@ -52,7 +53,7 @@ class RosHarness:
             init_kwargs["domain_id"] = int(domain_id)
         rclpy.init(**init_kwargs)
         self.node = Node(node_name, namespace=namespace, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = executor_type(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=f"{node_name}-spin", daemon=True)
         self._thread.start()

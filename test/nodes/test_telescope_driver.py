@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
-from nodegraph import OVERRIDES, node_params
+from nodegraph import OVERRIDES, Graph, node_params
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from tasched_interfaces.action import ExecuteObservation
 from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeStatus
 from tasched_interfaces.srv import SetTelescopeState
 
@@ -16,6 +21,7 @@ from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_from_msg, task_to_msg
+from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.params import ParameterError
 
 pytestmark = pytest.mark.ros
@@ -140,3 +146,37 @@ def test_out_of_range_parameters_are_refused(graph):
                 Parameter("site", value=SITE.name), Parameter("telescope", value="t9")
             ),
         )
+
+
+def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id):
+    """The action blocks its callback while the visit runs: it needs a multi-threaded spin."""
+    ros = RosHarness(f"action_probe_{os.getpid()}", domain_id=ros_domain_id,
+                     executor_type=MultiThreadedExecutor)
+    graph = Graph(ros)
+    try:
+        results, status, _ = start_driver(graph)
+        graph.set_time(H0)
+        graph.ros.wait_for(lambda: status, 10, "the driver's first status")
+        client = ActionClient(ros.node, ExecuteObservation,
+                              names.execute_observation_action(SITE.name, TEL.name))
+        assert client.wait_for_server(timeout_sec=10)
+        job = task(7, 0, 600, 150.0, 20.0)
+        feedback: list = []
+        sent = client.send_goal_async(ExecuteObservation.Goal(task=task_to_msg(job)),
+                                      feedback_callback=lambda m: feedback.append(m.feedback))
+        handle = ros.wait_for(lambda: sent.done() and sent.result(), 10, "goal acceptance")
+        assert handle.accepted
+        done = handle.get_result_async()
+        graph.run_clock(H0, lambda t: done.done(), step_s=20.0)
+        rec = record_from_msg(done.result().result.result)
+        visit = plan_visit(job, TEL, UNKNOWN_POINTING, now=H0)
+        assert rec.task_id == "task7" and rec.end == pytest.approx(visit.end, abs=1e-6)
+        assert [r.task_id for r in results] == ["task7"]  # also published on the result topic
+        assert {f.phase for f in feedback} >= {"expose", "readout"}
+        assert feedback[-1].progress == pytest.approx(1.0)
+        client.destroy()
+    finally:
+        ros.executor.shutdown(timeout_sec=2.0)
+        for node in graph.nodes:
+            node.destroy_node()
+        ros.close()
