@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
-from nodegraph import node_params
+from nodegraph import OVERRIDES, node_params
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from tasched_interfaces.msg import PlanStatistics, SitePlan
 from tasched_interfaces.srv import Replan, SubmitTarget
 
+from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.global_scheduler import GlobalScheduler
-from tasched_ros.ros import names
-from tasched_ros.ros.timeconv import to_time_msg
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
 
@@ -47,3 +52,27 @@ def test_submit_target_and_replan_answers(graph):
     assert ok.accepted and ok.target_id == "t-1" and "later issue" in ok.reason
     replan = graph.ros.call(Replan, names.REPLAN_SERVICE, Replan.Request(from_now=True))
     assert not replan.accepted and "no horizon running" in replan.reason
+
+
+def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
+    config = load_run_config(None, OVERRIDES)
+    h = config.horizon_at(0)
+    graph.add(GlobalScheduler, parameter_overrides=node_params())
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    deep = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    plans = graph.ros.collect(SitePlan, names.site_plan_topic("subaru"), deep)
+    graph.run_clock(h.start - 600, lambda t: t >= h.start - 60, step_s=60.0)
+    time.sleep(1.0)  # planned ahead by now, but not published before the horizon starts
+    assert not stats and not plans
+    t = graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    assert t == h.start and stats[0].plan_id == plans[0].plan_id
+    assert stats[0].status == PlanStatistics.OPTIMAL
+    graph.run_clock(h.start, lambda t: t >= h.start + 3600, step_s=600.0)
+    answer = graph.ros.call(Replan, names.REPLAN_SERVICE,
+                            Replan.Request(reason="test", from_now=True))
+    assert answer.accepted and answer.plan_id.endswith("-replan1"), answer.reason
+    graph.ros.wait_for(lambda: len(plans) >= 2, 20, "the replanned SitePlan")
+    new = plans[-1]
+    assert new.plan_id == answer.plan_id and "replan: test" in stats[-1].detail
+    assert all(from_time_msg(b.start) >= h.start + 3600 for b in new.blocks)
