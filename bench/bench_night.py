@@ -32,8 +32,8 @@ NIGHT = str(Path(sys.executable).parent / "tasched-night")
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--speed", type=float, default=1000.0)
-    parser.add_argument("--clock-rate", type=float, default=50.0)
+    parser.add_argument("--speed", type=float, default=2000.0)  # tasched-night's defaults
+    parser.add_argument("--clock-rate", type=float, default=10.0)
     parser.add_argument("--single-process", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
