@@ -251,6 +251,9 @@ class TelescopeDriver(Node):
         if step is None or not step.started:
             return
         at = now_s(self) if at is None else at
+        if step.begin >= at:  # it had not begun at that instant: as offline, it never ran
+            self.done.discard(step.task.task_id)
+            return
         self.publish_result(aborted(self.judged(step), at, reason))
 
     def publish_result(self, record: ObservationRecord) -> ObservationResult:
