@@ -15,6 +15,11 @@ visibility:
   min_altitude_deg: 30.0
   min_moon_separation_deg: 30.0
 milp:
+  # Uniformity over priority: with 0.3 / 0.1 (instead of the code defaults 1 / 1) UNO after
+  # 10 days fell from 4.41 to 3.73 (20 sites x 1000 fields) and 15.23 to 12.15 (10 x 200) with
+  # TAR unchanged (docs/paper-comparison.md).
+  w_priority: 0.3
+  rho: 0.1
   solver: cbc                # cbc (default) or highs, both through PuLP
   lp_fast_path: true         # exact when the LP relaxation is integral; else the full MILP
   time_limit_s: 30.0
