@@ -120,7 +120,7 @@ class GlobalScheduler(Node):
         self.report_wall_timeout_s = declare(
             self,
             "report_wall_timeout_s",
-            30.0,
+            120.0,
             "wall seconds after a horizon end to wait for final site reports",
             float_range=(0.0, 3600.0),
         )

@@ -69,7 +69,13 @@ class PlanProgress:
     completed: set[str] = field(default_factory=set)
     missed: set[str] = field(default_factory=set)
     outcomes: Counter = field(default_factory=Counter)
+    reported: set[str] = field(default_factory=set)  # task ids with a result
     final_sent: bool = False
+
+    def all_reported(self) -> bool:
+        """Every planned task still queued for a telescope in service has its result."""
+        return all(t.task_id in self.reported for name in self.state.available
+                   for t in self.state.planned(name))
 
 
 class SiteScheduler(Node):
@@ -228,6 +234,7 @@ class SiteScheduler(Node):
         if progress is None:
             return
         progress.outcomes[Outcome(msg.outcome)] += 1
+        progress.reported.add(msg.task_id)
         if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:  # see SiteReport.msg
             progress.completed.add(msg.block_id)
         self.publish_report()
@@ -244,6 +251,8 @@ class SiteScheduler(Node):
         progress = self.progress
         assert progress is not None
         now = now_s(self)
+        if report_is_final(now, progress.horizon) and not progress.all_reported():
+            return  # a final report waits for the drivers' last results (they may lag the clock)
         blocks = progress.plan.blocks
         # a block's result is published at its visit's end: give it one slot to arrive
         grace = progress.horizon.slot_s

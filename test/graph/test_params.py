@@ -13,7 +13,7 @@ pytestmark = pytest.mark.ros
 def test_sim_clock_speed_out_of_range_fails_the_night_naming_it(pair_config, tmp_path, night):
     out = tmp_path / "run"
     proc = subprocess.run(night(pair_config, out, "--speed", "-1"), capture_output=True,
-                          text=True, timeout=60)
+                          text=True, timeout=180)
     assert proc.returncode != 0
     assert "sim_clock exited early with status 2" in proc.stderr, proc.stderr
     assert "invalid parameter 'speed' of node 'sim_clock'" in proc.stderr, proc.stderr
