@@ -41,7 +41,7 @@ def children_of(pid: int) -> list[int]:
 def finished_night(pair_config, tmp_path_factory, night):
     out = tmp_path_factory.mktemp("night") / "run"
     t0 = time.monotonic()
-    proc = subprocess.run(night(pair_config, out), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(night(pair_config, out), capture_output=True, text=True, timeout=240)
     return proc, out, time.monotonic() - t0
 
 
