@@ -265,7 +265,8 @@ class Night:
         h = self.config.horizon_at(0)
         sim_s = self.config.simulation.days * h.duration_s
         # the sim clock validates --speed itself (its parameter range); here just no nonsense
-        self.timeout_s = args.timeout or 120.0 + 3.0 * sim_s / (args.speed if args.speed > 0
+        # generous: on a loaded machine the drivers lag the clock and start-up is slow
+        self.timeout_s = args.timeout or 300.0 + 5.0 * sim_s / (args.speed if args.speed > 0
                                                               else 1.0)
 
     def _on_signal(self, signum: int, _frame: object) -> None:
