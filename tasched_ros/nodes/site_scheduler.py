@@ -140,7 +140,9 @@ class SiteScheduler(Node):
             return
         horizon = plan_horizon(msg)
         now = now_s(self)
-        on_time = now < horizon.start + horizon.slot_s
+        # on time within one block: in simulation the clock may run on for a moment before a
+        # loaded process takes the latched plan; later plans dispatch from now
+        on_time = now < horizon.start + horizon.block_s
         start = horizon.start if on_time else now
         state = dispatch_site(
             self.site,
