@@ -33,7 +33,7 @@ from tasched_ros.core.feedback import update_weights
 from tasched_ros.core.horizon_planner import HorizonPlan, HorizonPlanner
 from tasched_ros.core.ledger import Ledger
 from tasched_ros.core.metrics import survey_metrics
-from tasched_ros.core.model import Horizon, SchedulingBlock
+from tasched_ros.core.model import Horizon, SchedulingBlock, Visibility
 from tasched_ros.core.plan_io import stats_dict
 from tasched_ros.core.simulator import plan_id_for
 from tasched_ros.core.weather import forecast_open, simulate_weather
@@ -65,7 +65,7 @@ class HorizonWork:
     day: int
     horizon: Horizon
     plan: HorizonPlan | None = None
-    first_visibility: object = None
+    first_visibility: Visibility | None = None  # the day's original plan, for the metrics
     end_seen_wall: float = math.nan
     reported_missed: set[str] = field(default_factory=set)
 
