@@ -22,10 +22,12 @@ from dataclasses import dataclass
 import erfa
 import numpy as np
 from astropy.coordinates import solar_system_ephemeris
-from astropy.time import Time
 from astropy.utils import iers
 
+from .eop import earth_orientation
+
 ARCSEC = np.pi / (180.0 * 3600.0)
+UNIX_EPOCH_JD = 2440587.5
 
 
 def configure_offline() -> None:
@@ -64,18 +66,19 @@ class TimeScales:
 
 
 def time_scales(t_unix: np.ndarray) -> TimeScales:
-    """TT, UT1 and polar motion for UTC POSIX seconds (IERS clipped to the bundled table)."""
-    t = Time(np.asarray(t_unix, dtype=np.float64), format="unix", scale="utc")
-    utc1, utc2 = t.utc.jd1, t.utc.jd2
-    table = iers.earth_orientation_table.get()
-    dut1 = np.asarray(table.ut1_utc(utc1, utc2).to_value("s"))
-    pm_x, pm_y = table.pm_xy(utc1, utc2)
-    t.delta_ut1_utc = dut1  # astropy then handles leap-second days
+    """TT, UT1 and polar motion for UTC POSIX seconds (IERS clipped to the bundled table).
+
+    The same ERFA chain as astropy's ``Time(..., format="unix").tt / .ut1`` with the IERS-A
+    table, without astropy ``Time`` objects: this runs per visit in every driver.
+    """
+    t = np.asarray(t_unix, dtype=np.float64)
+    days = np.floor(t / 86400.0)
+    utc1, utc2 = UNIX_EPOCH_JD + days, (t - days * 86400.0) / 86400.0
+    dut1, pm_x, pm_y = earth_orientation().at(utc1, utc2)
     with known_leap_seconds():
-        tt, ut1 = t.tt, t.ut1
-    return TimeScales(tt.jd1, tt.jd2, ut1.jd1, ut1.jd2,
-                      np.asarray(pm_x.to_value("arcsec")) * ARCSEC,
-                      np.asarray(pm_y.to_value("arcsec")) * ARCSEC)
+        tt1, tt2 = erfa.taitt(*erfa.utctai(utc1, utc2))
+        ut11, ut12 = erfa.utcut1(utc1, utc2, dut1)
+    return TimeScales(tt1, tt2, ut11, ut12, pm_x * ARCSEC, pm_y * ARCSEC)
 
 
 def unit_vectors(ra_rad: np.ndarray, dec_rad: np.ndarray) -> np.ndarray:
