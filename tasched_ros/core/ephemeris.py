@@ -8,9 +8,9 @@ Illumination is astroplan's: (1 + cos(phase angle)) / 2 from the geocentric elon
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import astropy.units as u
 import erfa
@@ -23,6 +23,7 @@ from . import astro
 from .model import Horizon, Site
 
 BODY_NODE_S = 3600.0
+DAY_S = 86400.0
 
 
 @dataclass(eq=False)
@@ -98,22 +99,32 @@ def sky_state(sites: Sequence[Site], t_unix: np.ndarray) -> SkyState:
 def geocentric_bodies(t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Geocentric CIRS sun and moon vectors [time, 3] (m).
 
-    astropy's ephemeris and the precession-nutation matrix are evaluated on an hourly grid and
-    interpolated by cubic splines (error < 0.01 arcsec for the moon): both series cost tens of
-    microseconds per instant.
+    astropy's ephemeris and the precession-nutation matrix are evaluated at whole hours and
+    interpolated by cubic splines (error < 0.01 arcsec for the moon). The nodes depend only on
+    the UTC day, so a planner's slot grid, a simulator's batch of visits and a driver's single
+    visit get the same values, and a process pays for astropy once a day.
     """
-    span = float(t_unix.max() - t_unix.min()) if t_unix.size else 0.0
-    n_nodes = max(4, math.ceil(span / BODY_NODE_S) + 1)
-    exact = n_nodes >= t_unix.size
-    nodes = t_unix if exact else np.linspace(t_unix.min(), t_unix.max(), n_nodes)
+    t = np.asarray(t_unix, np.float64)
+    sun, moon = np.empty((*t.shape, 3)), np.empty((*t.shape, 3))
+    days = np.floor(t / DAY_S)
+    for day in np.unique(days):
+        at = days == day
+        sun_spline, moon_spline = _day_bodies(int(day))
+        sun[at], moon[at] = sun_spline(t[at]), moon_spline(t[at])
+    return sun, moon
+
+
+@lru_cache(maxsize=8)
+def _day_bodies(day: int) -> tuple[CubicSpline, CubicSpline]:
+    """Splines of the sun and moon through hourly nodes over UTC day ``day`` (3 h margins)."""
+    nodes = day * DAY_S + BODY_NODE_S * np.arange(-3, DAY_S / BODY_NODE_S + 4)
     when = Time(nodes, format="unix", scale="utc")
     with astro.known_leap_seconds():
         gcrs_to_cirs = erfa.c2i06a(when.tt.jd1, when.tt.jd2)
         gcrs = [get_body(b, when).cartesian.xyz.to_value(u.m) for b in ("sun", "moon")]
-    bodies = [np.einsum("tij,jt->ti", gcrs_to_cirs, v) for v in gcrs]
-    if exact:
-        return bodies[0], bodies[1]
-    return tuple(CubicSpline(nodes, v, axis=0)(t_unix) for v in bodies)
+    sun, moon = (CubicSpline(nodes, np.einsum("tij,jt->ti", gcrs_to_cirs, v), axis=0)
+                 for v in gcrs)
+    return sun, moon
 
 
 def altitude(matrix: np.ndarray, diurab: np.ndarray, v: np.ndarray) -> np.ndarray:
