@@ -14,7 +14,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .errors import InputError
 from .model import Horizon
@@ -176,7 +175,12 @@ def _ar1(white: np.ndarray, dt_over_tau: float) -> np.ndarray:
     a = float(np.exp(-dt_over_tau))
     drive = white * np.sqrt(1.0 - a * a)
     drive[..., 0] = white[..., 0]
-    return lfilter([1.0], [1.0, -a], drive, axis=-1)
+    # a recurrence, so one step at a time (a few hundred slots, all sites at once); this is
+    # scipy.signal.lfilter's arithmetic without importing scipy.signal (0.7 s) in every node
+    out = drive
+    for k in range(1, out.shape[-1]):
+        out[..., k] += a * out[..., k - 1]
+    return out
 
 
 def _open(config: WeatherConfig, cloud: np.ndarray, wind: np.ndarray,
