@@ -427,6 +427,9 @@ class GlobalScheduler(Node):
             "ledger_rows_written": self.n_stored,
             "targets_stored": len(self.targets),
         }
+        # a site whose scheduler never matched its plan topic would silently observe nothing
+        unmatched = [n for n, pub in self.plan_pubs.items() if pub.get_subscription_count() == 0]
+        values["sites_without_plan_subscriber"] = ",".join(unmatched)
         if plan is None:
             return OK, f"day {self.work.day + 1}: {self.phase}", values
         s = plan.plan.stats
@@ -437,7 +440,7 @@ class GlobalScheduler(Node):
             solve_s=s.solve_s,
             blocks_assigned=s.n_assigned,
         )
-        level = WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") else OK
+        level = WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") or unmatched else OK
         return level, f"day {self.work.day + 1}: {self.phase}, {s.status.name}", values
 
     def destroy_node(self) -> None:

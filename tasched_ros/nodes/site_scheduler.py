@@ -106,7 +106,7 @@ class SiteScheduler(Node):
         self.forward_pub = self.create_publisher(
             ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_QOS
         )
-        self.create_subscription(
+        self.plan_sub = self.create_subscription(
             SitePlan, names.site_plan_topic(site), self.on_plan, qos.SITE_PLAN_QOS
         )
         self.create_subscription(
@@ -288,7 +288,10 @@ class SiteScheduler(Node):
     def diagnose(self):
         progress = self.progress
         if progress is None:
-            return WARN, "waiting for a site plan", {"results_forwarded": self.n_forwarded}
+            return WARN, "waiting for a site plan", {
+                "results_forwarded": self.n_forwarded,
+                "plan_publishers": self.plan_sub.get_publisher_count(),
+            }
         down = [n for n in self.tel_names if n not in progress.state.available]
         return (
             (WARN if down or not self.dome_open else OK),
