@@ -1,7 +1,8 @@
 """``tasched-night``: one simulated night through the whole node graph, as separate processes.
 
 Starts one ``tasched-site`` process per site (its site scheduler and telescope drivers), the
-global scheduler, the sim clock and the weather, all on one ROS domain with localhost-only
+global scheduler, the sim clock and the weather (forked after importing the core, see
+:mod:`.prefork`; ``--exec`` for fresh interpreters), all on one ROS domain with localhost-only
 discovery and sim time; shows progress from ``/clock`` and ``/observation_results``; waits for
 the global scheduler to exit after the last horizon's results; then stops everything (SIGINT,
 then SIGTERM/SIGKILL, whole process groups) and prints the paper's metrics. Ctrl-C stops it all
@@ -27,6 +28,8 @@ import yaml
 from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
 from ..core.config import RunConfig
 from ..core.metrics import SurveyMetrics
+from ..ros.env import DEFAULT_TRANSPORTS, TRANSPORTS_VAR
+from .prefork import preload
 from .procgroup import ProcessGroup
 
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
@@ -104,6 +107,7 @@ def child_environment(domain_id: int) -> dict[str, str]:
     environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range
     environ["ROS_DOMAIN_ID"] = str(domain_id)
     environ["PYTHONUNBUFFERED"] = "1"  # logs show progress as it happens
+    environ.setdefault(TRANSPORTS_VAR, DEFAULT_TRANSPORTS)  # see tasched_ros.ros.env
     return environ
 
 
@@ -129,6 +133,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                              f"{DEFAULT_DOMAIN_ID})")
     parser.add_argument("--single-process", action="store_true",
                         help="all nodes in one process and one MultiThreadedExecutor")
+    parser.add_argument("--exec", action="store_true",
+                        help="start each process as a fresh interpreter (as on separate "
+                             "hosts) instead of forking this one, which has the nodes imported")
     parser.add_argument("--timeout", type=float, default=None,
                         help="give up after this many wall seconds (default: from the horizon)")
     parser.add_argument("--grace", type=float, default=5.0,
@@ -281,10 +288,13 @@ class Night:
             self.group.start("graph", cmd)
             self.global_name = "graph"
             return
+        if not self.args.exec:
+            preload()
+        start = self.group.start if self.args.exec else self.group.fork
         for spec in self.specs:
             path = write_params(spec, params)
-            self.group.start(spec.name, [executable(spec.executable), "--ros-args",
-                                         "--params-file", str(path)])
+            start(spec.name, [executable(spec.executable), "--ros-args",
+                              "--params-file", str(path)])
         self.global_name = "global_scheduler"
 
     def watch(self) -> int | None:

@@ -19,6 +19,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .prefork import ForkedProcess, fork_entry_point
+
 _PR_SET_PDEATHSIG = 1
 try:  # resolved here, in the parent: the child only calls it (no dlopen between fork and exec)
     _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
@@ -30,6 +32,12 @@ def _die_with_parent() -> None:
     """Runs in the child between fork and exec: SIGTERM when the parent goes away."""
     if _PRCTL is not None:
         _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+
+
+def _new_session() -> None:
+    """In a forked child: its own session (and group), SIGTERM when the parent goes away."""
+    os.setsid()
+    _die_with_parent()
 
 
 def process_groups() -> dict[int, list[int]]:
@@ -59,7 +67,7 @@ class Child:
     """One started process: its name, Popen handle and log file."""
 
     name: str
-    proc: subprocess.Popen
+    proc: subprocess.Popen | ForkedProcess
     log_path: Path
 
     @property
@@ -95,6 +103,16 @@ class ProcessGroup:
                 start_new_session=True,
                 preexec_fn=_die_with_parent,  # only a resolved prctl call: fork-safe
             )
+        child = Child(name, proc, log_path)
+        self.children.append(child)
+        return child
+
+    def fork(self, name: str, cmd: Sequence[str]) -> Child:
+        """Like :meth:`start`, but fork this (already imported) interpreter: see prefork."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        with open(log_path, "wb") as log:
+            proc = fork_entry_point(cmd, self.environ, log.fileno(), _new_session)
         child = Child(name, proc, log_path)
         self.children.append(child)
         return child

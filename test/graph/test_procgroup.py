@@ -27,3 +27,37 @@ def test_stop_escalates_to_sigkill_and_reaps_the_whole_group(tmp_path):
     assert stubborn.proc.returncode == -9  # needed SIGKILL after SIGINT and SIGTERM
     assert time.monotonic() - t0 < 3.0
     assert (tmp_path / "logs" / "stubborn.log").exists()
+
+
+FORKING = """
+import os, sys, time
+from pathlib import Path
+from tasched_ros.launch.prefork import preload
+from tasched_ros.launch.procgroup import ProcessGroup
+
+preload()
+group = ProcessGroup({**os.environ, "TASCHED_PROBE": "child"}, Path(sys.argv[1]))
+ok = group.fork("plan", ["tasched-plan", "--help"])
+bad = group.fork("bad", ["tasched-plan", "--set", "milp.no_such_key=1"])
+assert ok.pgid != os.getpgrp()
+while len(group.exited()) < 2:
+    time.sleep(0.05)
+print(ok.proc.returncode, bad.proc.returncode)
+import rclpy  # noqa: E402 -- after this, forking must be refused
+try:
+    group.fork("late", ["tasched-plan", "--help"])
+except RuntimeError as exc:
+    print("refused:", exc)
+"""
+
+
+def test_fork_runs_the_console_script_in_its_own_session(tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", FORKING, str(tmp_path)], capture_output=True,
+                         text=True, timeout=120, check=True).stdout.splitlines()
+    assert out[0] == "0 2"  # --help exits 0; a bad --set is refused with status 2
+    assert out[1].startswith("refused: rclpy was imported")
+    assert "usage: tasched-plan" in (tmp_path / "plan.log").read_text()
+    assert "no_such_key" in (tmp_path / "bad.log").read_text()
