@@ -8,6 +8,7 @@ A report stamped one slot or more after the horizon end is *final* for its plan.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ from tasched_ros.nodes.common import (
     WARN,
     Diagnostics,
     declare_run_config,
+    horizon_of,
     now_s,
     report_is_final,
 )
@@ -106,9 +108,8 @@ class SiteScheduler(Node):
         self.forward_pub = self.create_publisher(
             ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_QOS
         )
-        self.plan_sub = self.create_subscription(
-            SitePlan, names.site_plan_topic(site), self.on_plan, qos.SITE_PLAN_QOS
-        )
+        self.plan_sub = self.subscribe_plan()
+        self.resubscribed_at = -math.inf
         self.create_subscription(
             SiteConditions,
             names.site_conditions_topic(site),
@@ -134,6 +135,31 @@ class SiteScheduler(Node):
         self.get_logger().info(f"site scheduler of {site} ({len(self.tel_names)} telescopes)")
 
     # -- plan and queues ------------------------------------------------------------------
+
+    def subscribe_plan(self):
+        return self.create_subscription(
+            SitePlan, names.site_plan_topic(self.site.name), self.on_plan, qos.SITE_PLAN_QOS
+        )
+
+    def check_plan_arrived(self, now: float) -> None:
+        """No plan a slot into a planned horizon: subscribe afresh (once per block).
+
+        The plan is latched, so a new reader gets it as soon as it matches. Seen in about one
+        night in eight of 24 processes: the subscription matched the global scheduler's
+        publisher but the plan never came (docs/performance.md); a new reader recovers it.
+        """
+        horizon = horizon_of(self.config, now)
+        last = self.config.horizon_at(self.config.simulation.days - 1)
+        have = self.progress is not None and self.progress.horizon.start >= horizon.start
+        due = horizon.start + horizon.slot_s <= now < last.end
+        if have or not due or now < self.resubscribed_at + horizon.block_s:
+            return
+        self.get_logger().warn(
+            f"no plan {now - horizon.start:.0f} s into the horizon: subscribing to it afresh"
+        )
+        self.destroy_subscription(self.plan_sub)
+        self.plan_sub = self.subscribe_plan()
+        self.resubscribed_at = now
 
     def on_plan(self, msg: SitePlan) -> None:
         if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
@@ -242,6 +268,7 @@ class SiteScheduler(Node):
         self.publish_report()
 
     def tick(self) -> None:
+        self.check_plan_arrived(now_s(self))
         progress = self.progress
         if progress is not None and not progress.final_sent:
             if report_is_final(now_s(self), progress.horizon):

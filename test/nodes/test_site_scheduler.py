@@ -109,3 +109,24 @@ def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
     got = graph.ros.call(GetSitePlan, service, GetSitePlan.Request(site=SITE.name))
     assert got.found and got.plan.plan_id == "plan-test" and got.plan.blocks == plan.blocks
     assert not graph.ros.call(GetSitePlan, service, GetSitePlan.Request(site="nowhere")).found
+
+
+def test_no_plan_a_slot_into_the_horizon_subscribes_afresh_and_dispatches_it(graph):
+    site = graph.add(
+        SiteScheduler,
+        namespace=names.site_ns(SITE.name),
+        parameter_overrides=node_params(Parameter("site", value=SITE.name)),
+    )
+    queues = graph.ros.collect(
+        TelescopeQueue, names.queue_topic(SITE.name, TELS[0]), qos.TELESCOPE_QUEUE_QOS
+    )
+    first_sub = site.plan_sub
+    graph.run_clock(HORIZON.start, lambda t: site.plan_sub is not first_sub, step_s=30.0)
+    assert HORIZON.start + HORIZON.slot_s <= site.resubscribed_at < HORIZON.start + 2 * 600.0
+    plan = site_plan()
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        plan
+    )
+    graph.ros.wait_for(lambda: queues, 10, "a queue from the late plan")
+    dispatched = {t.block_id for n in TELS for t in site.progress.state.planned(n)}
+    assert dispatched == {b.block_id for b in plan.blocks}
