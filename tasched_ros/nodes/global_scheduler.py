@@ -1,7 +1,8 @@
 """``/global_scheduler``: plans every horizon for all sites, keeps the ledger, applies feedback.
 
 Per horizon it runs the same :class:`HorizonPlanner` call as the offline simulator ahead of
-time -- at start-up for the first horizon, as soon as the previous one closed for the next --
+time -- at start-up for the first horizon (once /clock runs, in simulation), as soon as the
+previous one closed for the next --
 and when the ROS clock reaches the horizon start publishes one SitePlan per site and the
 PlanStatistics (the sim clock holds at the horizon start until it sees them), ingests results,
 and at the horizon end -- once every site's final SiteReport (stamped a slot after the end) is
@@ -193,7 +194,10 @@ class GlobalScheduler(Node):
         """Advance the day's phase; runs on the steady clock so it works while sim time holds."""
         now = now_s(self)
         work = self.work
-        if self.phase == "wait":  # plan ahead: the history is complete once the last day closed
+        # plan ahead: the history is complete once the last day closed. In simulation not before
+        # /clock runs: the clock starts once every node subscribed, and planning during the
+        # start-up of two dozen processes starved this one while discovery was under way
+        if self.phase == "wait" and now > 0.0:
             self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
         elif self.phase == "planning" and self.pending.done():
             self.ready = self.take_pending()
