@@ -4,8 +4,7 @@
 * ``ROS_DOMAIN_ID``: each pytest process (each xdist worker too) takes a domain in 1..101 that
   no other process on this machine holds, by locking ``$TMPDIR/tasched_ros_domain_<id>.lock``;
   the lock is held until the process exits, so two test runs never see each other.
-* ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` and ``AMENT_PREFIX_PATH`` with the venv prefix, unless
-  set (``tasched_ros.ros.env``).
+* ``AMENT_PREFIX_PATH`` gains the venv prefix (``tasched_ros.ros.env``).
 """
 
 from __future__ import annotations

@@ -28,7 +28,6 @@ import yaml
 from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
 from ..core.config import RunConfig
 from ..core.metrics import SurveyMetrics
-from ..ros.env import DEFAULT_TRANSPORTS, TRANSPORTS_VAR
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -107,7 +106,6 @@ def child_environment(domain_id: int) -> dict[str, str]:
     environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range
     environ["ROS_DOMAIN_ID"] = str(domain_id)
     environ["PYTHONUNBUFFERED"] = "1"  # logs show progress as it happens
-    environ.setdefault(TRANSPORTS_VAR, DEFAULT_TRANSPORTS)  # see tasched_ros.ros.env
     return environ
 
 

@@ -2,11 +2,6 @@
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: DDS discovery stays on this machine unless the
   operator explicitly sets another range (a real multi-host deployment does).
-* ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``: Fast DDS talks over (loopback) UDP only, without its
-  shared-memory transport. With the shared-memory transport, a night of 24 participants
-  started together lost a whole topic now and then (a site scheduler matched its plan
-  publisher and never got the plan; a site's results never arrived; "open_and_lock_file
-  failed" in the logs): 4 such nights in 7, none in 7 with UDP only (docs/performance.md).
 * ``AMENT_PREFIX_PATH`` gains ``sys.prefix`` when the package is installed into a plain venv
   (PyPI ROS wheels), so ``get_package_share_directory('tasched_ros')`` works without sourcing a
   ROS setup script.
@@ -23,8 +18,6 @@ from pathlib import Path
 
 DISCOVERY_RANGE_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DEFAULT_DISCOVERY_RANGE = "LOCALHOST"
-TRANSPORTS_VAR = "FASTDDS_BUILTIN_TRANSPORTS"
-DEFAULT_TRANSPORTS = "UDPv4"
 
 
 def _prefix_has_ament_index(prefix: str) -> bool:
@@ -35,7 +28,6 @@ def apply_defaults(environ: os._Environ[str] | dict[str, str] | None = None) -> 
     """Set the defaults in ``environ`` (``os.environ`` by default) without overriding the user."""
     env = os.environ if environ is None else environ
     env.setdefault(DISCOVERY_RANGE_VAR, DEFAULT_DISCOVERY_RANGE)
-    env.setdefault(TRANSPORTS_VAR, DEFAULT_TRANSPORTS)
     if _prefix_has_ament_index(sys.prefix):
         parts = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
         if sys.prefix not in parts:
