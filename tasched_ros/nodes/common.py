@@ -79,6 +79,8 @@ class Diagnostics:
 
     def publish(self) -> None:
         level, message, values = self.report()
+        # the node's own ROS time: a node in simulation that hears no /clock shows 0 here
+        values = {**values, "ros_time_s": f"{now_s(self.node):.0f}"}
         status = DiagnosticStatus(
             level=level,
             name=node_path(self.node),
