@@ -195,8 +195,8 @@ class GlobalScheduler(Node):
         now = now_s(self)
         work = self.work
         # plan ahead: the history is complete once the last day closed. In simulation not before
-        # /clock runs: the clock starts once every node subscribed, and planning during the
-        # start-up of two dozen processes starved this one while discovery was under way
+        # /clock runs: the clock starts once every node subscribed, so planning no longer
+        # competes for the two cores with the start-up of two dozen processes
         if self.phase == "wait" and now > 0.0:
             self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
         elif self.phase == "planning" and self.pending.done():
