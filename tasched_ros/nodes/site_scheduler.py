@@ -108,7 +108,10 @@ class SiteScheduler(Node):
         self.forward_pub = self.create_publisher(
             ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_QOS
         )
-        self.plan_sub = self.subscribe_plan()
+        # the plan readers, newest last; never destroyed while spinning: rclpy's
+        # MultiThreadedExecutor may be adding a subscription to its wait set in another thread
+        # (destroying one mid-night crashed a site with InvalidHandle)
+        self.plan_subs = [self.subscribe_plan()]
         self.resubscribed_at = -math.inf
         self.create_subscription(
             SiteConditions,
@@ -144,9 +147,9 @@ class SiteScheduler(Node):
     def check_plan_arrived(self, now: float) -> None:
         """No plan a slot into a planned horizon: subscribe afresh (once per block).
 
-        The plan is latched, so a new reader gets it as soon as it matches. Seen in about one
-        night in eight of 24 processes: the subscription matched the global scheduler's
-        publisher but the plan never came (docs/performance.md); a new reader recovers it.
+        The plan is latched, so a new reader gets it as soon as it matches. In about one
+        night in ten a site heard /clock but never got its plan from a matched publisher
+        (docs/performance.md); a second reader is the cheap way out.
         """
         horizon = horizon_of(self.config, now)
         last = self.config.horizon_at(self.config.simulation.days - 1)
@@ -157,8 +160,7 @@ class SiteScheduler(Node):
         self.get_logger().warn(
             f"no plan {now - horizon.start:.0f} s into the horizon: subscribing to it afresh"
         )
-        self.destroy_subscription(self.plan_sub)
-        self.plan_sub = self.subscribe_plan()
+        self.plan_subs.append(self.subscribe_plan())
         self.resubscribed_at = now
 
     def on_plan(self, msg: SitePlan) -> None:
@@ -317,7 +319,7 @@ class SiteScheduler(Node):
         if progress is None:
             return WARN, "waiting for a site plan", {
                 "results_forwarded": self.n_forwarded,
-                "plan_publishers": self.plan_sub.get_publisher_count(),
+                "plan_publishers": self.plan_subs[-1].get_publisher_count(),
             }
         down = [n for n in self.tel_names if n not in progress.state.available]
         return (

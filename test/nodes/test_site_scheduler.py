@@ -120,8 +120,7 @@ def test_no_plan_a_slot_into_the_horizon_subscribes_afresh_and_dispatches_it(gra
     queues = graph.ros.collect(
         TelescopeQueue, names.queue_topic(SITE.name, TELS[0]), qos.TELESCOPE_QUEUE_QOS
     )
-    first_sub = site.plan_sub
-    graph.run_clock(HORIZON.start, lambda t: site.plan_sub is not first_sub, step_s=30.0)
+    graph.run_clock(HORIZON.start, lambda t: len(site.plan_subs) > 1, step_s=30.0)
     assert HORIZON.start + HORIZON.slot_s <= site.resubscribed_at < HORIZON.start + 2 * 600.0
     plan = site_plan()
     graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
