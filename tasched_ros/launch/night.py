@@ -33,6 +33,10 @@ from .procgroup import ProcessGroup
 
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
 DEFAULT_DOMAIN_ID = 17
+#: Wall seconds between two process starts. Forked processes create their DDS participants
+#: within a second of each other otherwise, and then about one night in four had a site
+#: process that never received from the global scheduler or the clock (docs/performance.md).
+START_INTERVAL_S = 0.3
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 
@@ -289,8 +293,9 @@ class Night:
         if not self.args.exec:
             preload()
         start = self.group.start if self.args.exec else self.group.fork
-        for spec in self.specs:
+        for k, spec in enumerate(self.specs):
             path = write_params(spec, params)
+            time.sleep(START_INTERVAL_S if k else 0.0)
             start(spec.name, [executable(spec.executable), "--ros-args",
                               "--params-file", str(path)])
         self.global_name = "global_scheduler"
