@@ -44,6 +44,8 @@ from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)
+#: New plan readers a site adds for one horizon before it gives up (see check_plan_arrived).
+MAX_FRESH_READERS = 10
 
 
 def site_from_config(node: Node, sites: Sequence[Site]) -> Site:
@@ -113,6 +115,7 @@ class SiteScheduler(Node):
         # (destroying one mid-night crashed a site with InvalidHandle)
         self.plan_subs = [self.subscribe_plan()]
         self.resubscribed_at = -math.inf
+        self.fresh_readers: dict[float, int] = {}  # horizon start -> readers added for it
         self.create_subscription(
             SiteConditions,
             names.site_conditions_topic(site),
@@ -145,22 +148,28 @@ class SiteScheduler(Node):
         )
 
     def check_plan_arrived(self, now: float) -> None:
-        """No plan a slot into a planned horizon: subscribe afresh (once per block).
+        """No plan a slot into a planned horizon: another plan reader, once a slot, a few times.
 
         The plan is latched, so a new reader gets it as soon as it matches. In about one
-        night in ten a site heard /clock but never got its plan from a matched publisher
-        (docs/performance.md); a second reader is the cheap way out.
+        night in ten a site heard /clock but never got its plan from a matched publisher; one
+        night needed four new readers (docs/performance.md). A plan that comes within the first
+        block is still dispatched from the horizon start.
         """
         horizon = horizon_of(self.config, now)
         last = self.config.horizon_at(self.config.simulation.days - 1)
         have = self.progress is not None and self.progress.horizon.start >= horizon.start
         due = horizon.start + horizon.slot_s <= now < last.end
-        if have or not due or now < self.resubscribed_at + horizon.block_s:
+        if have or not due or now < self.resubscribed_at + horizon.slot_s:
+            return
+        tries = self.fresh_readers.get(horizon.start, 0)
+        if tries >= MAX_FRESH_READERS:
             return
         self.get_logger().warn(
-            f"no plan {now - horizon.start:.0f} s into the horizon: subscribing to it afresh"
+            f"no plan {now - horizon.start:.0f} s into the horizon: another plan reader "
+            f"({tries + 1} of {MAX_FRESH_READERS})"
         )
         self.plan_subs.append(self.subscribe_plan())
+        self.fresh_readers[horizon.start] = tries + 1
         self.resubscribed_at = now
 
     def on_plan(self, msg: SitePlan) -> None:

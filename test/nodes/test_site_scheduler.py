@@ -122,6 +122,8 @@ def test_no_plan_a_slot_into_the_horizon_subscribes_afresh_and_dispatches_it(gra
     )
     graph.run_clock(HORIZON.start, lambda t: len(site.plan_subs) > 1, step_s=30.0)
     assert HORIZON.start + HORIZON.slot_s <= site.resubscribed_at < HORIZON.start + 2 * 600.0
+    graph.run_clock(site.resubscribed_at, lambda t: len(site.plan_subs) > 2, step_s=30.0)
+    assert site.fresh_readers == {HORIZON.start: 2}  # one more a slot later
     plan = site_plan()
     graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
         plan
