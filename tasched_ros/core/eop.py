@@ -83,8 +83,7 @@ def earth_orientation(path: str = IERS_A_FILE) -> EarthOrientation:
     ut1_a, ut1_b = _floats(rows, "ut1_utc_a"), _floats(rows, "ut1_utc_b")
     pm_a = _floats(rows, "pm_x_a"), _floats(rows, "pm_y_a")
     pm_b = _floats(rows, "pm_x_b"), _floats(rows, "pm_y_b")
-    start, stop = COLUMNS["pm_flag_a"]
-    keep = np.isfinite(ut1_a) & (rows[:, start] != ord(" "))
+    keep = np.isfinite(ut1_a) & (rows[:, COLUMNS["pm_flag_a"][0]] != ord(" "))
     b_pm = np.isfinite(pm_b[0]) & np.isfinite(pm_b[1])
     return EarthOrientation(
         _floats(rows, "mjd")[keep],

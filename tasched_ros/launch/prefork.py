@@ -17,6 +17,7 @@ import signal
 import sys
 import traceback
 from collections.abc import Callable, Mapping, Sequence
+from functools import cache
 from importlib import import_module
 from importlib.metadata import EntryPoint, entry_points
 
@@ -30,6 +31,7 @@ def preload(modules: Sequence[str] = PRELOAD) -> None:
         import_module(name)
 
 
+@cache  # a metadata scan of every installed distribution, once per script
 def entry_point(executable: str) -> EntryPoint:
     """The console script ``executable`` (a path or a name) of an installed package."""
     name = os.path.basename(executable)

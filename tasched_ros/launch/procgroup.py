@@ -15,9 +15,10 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 from .prefork import ForkedProcess, fork_entry_point
 
@@ -91,29 +92,27 @@ class ProcessGroup:
 
     def start(self, name: str, cmd: Sequence[str]) -> Child:
         """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``."""
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        log_path = self.log_dir / f"{name}.log"
-        with open(log_path, "wb") as log:
-            proc = subprocess.Popen(
-                list(cmd),
-                env=dict(self.environ),
-                stdin=subprocess.DEVNULL,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-                preexec_fn=_die_with_parent,  # only a resolved prctl call: fork-safe
-            )
-        child = Child(name, proc, log_path)
-        self.children.append(child)
-        return child
+        return self._launch(name, lambda log: subprocess.Popen(
+            list(cmd),
+            env=dict(self.environ),
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,  # only a resolved prctl call: fork-safe
+        ))
 
     def fork(self, name: str, cmd: Sequence[str]) -> Child:
         """Like :meth:`start`, but fork this (already imported) interpreter: see prefork."""
+        return self._launch(name, lambda log: fork_entry_point(
+            cmd, self.environ, log.fileno(), _new_session))
+
+    def _launch(self, name: str, spawn: Callable[[BinaryIO], subprocess.Popen | ForkedProcess]
+                ) -> Child:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
         with open(log_path, "wb") as log:
-            proc = fork_entry_point(cmd, self.environ, log.fileno(), _new_session)
-        child = Child(name, proc, log_path)
+            child = Child(name, spawn(log), log_path)
         self.children.append(child)
         return child
 

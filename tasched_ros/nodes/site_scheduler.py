@@ -279,10 +279,11 @@ class SiteScheduler(Node):
         self.publish_report()
 
     def tick(self) -> None:
-        self.check_plan_arrived(now_s(self))
+        now = now_s(self)
+        self.check_plan_arrived(now)
         progress = self.progress
         if progress is not None and not progress.final_sent:
-            if report_is_final(now_s(self), progress.horizon):
+            if report_is_final(now, progress.horizon):
                 self.publish_report()
 
     # -- reports --------------------------------------------------------------------------
