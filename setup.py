@@ -22,15 +22,13 @@ def config_data_files():
 # Console scripts: `<command> = <module>:<function>`. Node entry points take ROS args
 # (`--ros-args --params-file ...`). Keep this list sorted and add new commands here.
 console_scripts = [
-    "tasched-echo = tasched_ros.ros.echo:main",
     "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
-    "tasched-night = tasched_ros.launch.night:main",
+    "tasched-night = tasched_ros.supervisor.night:main",
     "tasched-plan = tasched_ros.cli.plan:main",
     "tasched-sim-clock = tasched_ros.nodes.sim_clock:main",
     "tasched-simulate = tasched_ros.cli.simulate:main",
     "tasched-site = tasched_ros.nodes.site_process:main",
     "tasched-site-scheduler = tasched_ros.nodes.site_scheduler:main",
-    "tasched-smoke = tasched_ros.ros.smoke:main",
     "tasched-telescope-driver = tasched_ros.nodes.telescope_driver:main",
     "tasched-weather = tasched_ros.nodes.weather:main",
 ]

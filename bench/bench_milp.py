@@ -23,9 +23,9 @@ sys.path[:0] = [str(ROOT), str(ROOT / "test" / "core")]
 import numpy as np  # noqa: E402
 from synthetic import make_instance  # noqa: E402
 
-from tasched_ros.core import greedy, solvers  # noqa: E402
-from tasched_ros.core.global_plan import align_history  # noqa: E402
-from tasched_ros.core.milp import MilpConfig, build_model  # noqa: E402
+from tasched_ros.core.planning import greedy, solvers  # noqa: E402
+from tasched_ros.core.planning.global_plan import align_history  # noqa: E402
+from tasched_ros.core.planning.milp import MilpConfig, build_model  # noqa: E402
 
 SIZES = [(1, 50), (5, 100), (10, 200), (20, 500), (20, 1000), (20, 5000), (50, 10000)]
 

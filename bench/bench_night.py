@@ -22,9 +22,9 @@ import time
 from pathlib import Path
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.ledger import Ledger
-from tasched_ros.core.metrics import count_violations
-from tasched_ros.launch.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.sim.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.metrics import count_violations
 
 NIGHT = str(Path(sys.executable).parent / "tasched-night")
 

@@ -19,11 +19,11 @@ import time
 import numpy as np
 from bench_visibility import CASES, HORIZON, astroplan_masks, sites_for
 
-from tasched_ros.core.fields import field_set
-from tasched_ros.core.horizon_planner import HorizonPlanner
-from tasched_ros.core.milp import MilpConfig
+from tasched_ros.core.inputs.fields import field_set
 from tasched_ros.core.model import FieldHistory
-from tasched_ros.core.visibility import VisibilityConfig
+from tasched_ros.core.planning.horizon_planner import HorizonPlanner
+from tasched_ros.core.planning.milp import MilpConfig
+from tasched_ros.core.sky.visibility import VisibilityConfig
 
 
 def history(ids: np.ndarray) -> FieldHistory:

@@ -22,10 +22,10 @@ from astropy.coordinates import EarthLocation, SkyCoord
 from astropy.coordinates.errors import NonRotationTransformationWarning
 from astropy.time import Time
 
-from tasched_ros.core.fields import field_set
+from tasched_ros.core.inputs.fields import field_set
+from tasched_ros.core.inputs.sites import site_set
 from tasched_ros.core.model import Horizon, Site
-from tasched_ros.core.sites import site_set
-from tasched_ros.core.visibility import VisibilityConfig, compute_visibility
+from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility
 
 HORIZON = Horizon(Time("2026-03-20T12:00:00", scale="utc").unix)
 CONFIG = VisibilityConfig()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.ledger import Ledger
-from ..core.plan_io import write_plan
-from ..core.simulator import Simulator
+from ..core.inputs.plan_io import write_plan
+from ..core.sim.simulator import Simulator
+from ..core.survey.ledger import Ledger
 from .common import config_arguments, guarded, load_config, print_table
 
 

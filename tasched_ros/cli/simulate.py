@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.ledger import Ledger
-from ..core.plan_io import stats_dict
-from ..core.simulator import HorizonOutcome, Simulator
+from ..core.inputs.plan_io import stats_dict
+from ..core.sim.simulator import HorizonOutcome, Simulator
+from ..core.survey.ledger import Ledger
 from .common import config_arguments, guarded, load_config, print_table, run_folder
 
 

@@ -15,18 +15,18 @@ from typing import Any
 
 import yaml
 
-from .dispatch import DispatchConfig
 from .errors import InputError
-from .feedback import FeedbackConfig
-from .fields import field_set, load_fields
-from .milp import MilpConfig
+from .inputs.fields import field_set, load_fields
+from .inputs.paths import config_dir
+from .inputs.settings import load_section, setting
+from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
-from .paths import config_dir
-from .quality import QualityConfig
-from .settings import load_section, setting
-from .sites import load_sites
-from .visibility import VisibilityConfig
-from .weather import WeatherConfig
+from .planning.milp import MilpConfig
+from .site.dispatch import DispatchConfig
+from .sky.photometry import QualityConfig
+from .sky.visibility import VisibilityConfig
+from .survey.feedback import FeedbackConfig
+from .world.weather import WeatherConfig
 
 
 @dataclass(frozen=True)

@@ -268,3 +268,13 @@ class FieldHistory:
     def empty(cls, field_ids: np.ndarray) -> FieldHistory:
         n = field_ids.shape[0]
         return cls(field_ids.copy(), np.zeros(n, np.int64), np.zeros(n), np.full(n, np.nan))
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A telescope out of service over [start, end) (UTC POSIX seconds)."""
+
+    site: str
+    telescope: str
+    start: float
+    end: float

@@ -30,14 +30,14 @@ from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
 from tasched_interfaces.srv import Replan, SubmitTarget
 
-from tasched_ros.core.feedback import update_weights
-from tasched_ros.core.horizon_planner import HorizonPlan, HorizonPlanner
-from tasched_ros.core.ledger import Ledger
-from tasched_ros.core.metrics import survey_metrics
+from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.model import Horizon, SchedulingBlock, Visibility
-from tasched_ros.core.plan_io import stats_dict
-from tasched_ros.core.simulator import plan_id_for
-from tasched_ros.core.weather import forecast_open, simulate_weather
+from tasched_ros.core.planning.horizon_planner import HorizonPlan, HorizonPlanner
+from tasched_ros.core.sim.simulator import plan_id_for
+from tasched_ros.core.survey.feedback import update_weights
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.metrics import survey_metrics
+from tasched_ros.core.world.weather import forecast_open, simulate_weather
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -250,7 +250,9 @@ class GlobalScheduler(Node):
             planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
         self.ledger.record_plan(planned.plan)
         reserves = {
-            s.name: planned.reserve_blocks(s, self.fields, cfg.dispatch) for s in self.sites
+            s.name: planned.reserve_blocks(
+                s, self.fields, n_per_telescope=cfg.dispatch.n_reserve,
+                min_task_slots=cfg.dispatch.min_task_slots) for s in self.sites
         }
         return planned, reserves
 

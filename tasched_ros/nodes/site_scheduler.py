@@ -1,7 +1,7 @@
 """``/<site>/site_scheduler``: the site level between the global plan and the telescopes.
 
 A SitePlan becomes one queue per telescope through :func:`dispatch_site`; telescope faults and
-the dome go through :mod:`tasched_ros.core.reassign` exactly as in the offline simulator's
+the dome go through :mod:`tasched_ros.core.site.reassign` exactly as in the offline simulator's
 site loop. Results are forwarded to ``/observation_results`` and summed up in SiteReports.
 A report stamped one slot or more after the horizon end is *final* for its plan.
 """
@@ -24,9 +24,9 @@ from tasched_interfaces.msg import (
 )
 from tasched_interfaces.srv import GetSitePlan
 
-from tasched_ros.core.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
-from tasched_ros.core.reassign import Reassignment, close_site, reassign, reopen, restore
+from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
+from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,

@@ -1,9 +1,10 @@
 """``/<site>/<tel>/telescope_driver``: a mock telescope executing its queue on the ROS clock.
 
-Every time in a result comes from :mod:`tasched_ros.core.execution` (``next_visit`` on the
-queue, ``plan_visit`` timing, ``judge`` quality) evaluated at the visit's own instants, never at
-the moment a callback happened to run: a night through the graph then records exactly what the
-offline simulator records. The ROS clock only decides *when* a result is published.
+Every time in a result comes from :mod:`tasched_ros.core.telescope.execution`
+(``next_visit`` on the queue, ``plan_visit`` timing, ``judge`` quality) evaluated at the
+visit's own instants, never at the moment a callback happened to run: a night through the
+graph then records exactly what the offline simulator records. The ROS clock only decides
+*when* a result is published.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from tasched_interfaces.msg import ObservationResult, SiteConditions, TelescopeQ
 from tasched_interfaces.msg import TelescopeStatus as Status
 from tasched_interfaces.srv import SetTelescopeState
 
-from tasched_ros.core.astro import altaz_deg
-from tasched_ros.core.execution import (
+from tasched_ros.core.model import ObservationRecord, ObservationTask
+from tasched_ros.core.sky.astro import altaz_deg
+from tasched_ros.core.telescope.execution import (
     Conditions,
     Mount,
     Visit,
@@ -31,7 +33,6 @@ from tasched_ros.core.execution import (
     next_visit,
     plan_visit,
 )
-from tasched_ros.core.model import ObservationRecord, ObservationTask
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from tasched_interfaces.msg import SiteConditions
 
 from tasched_ros.core.model import Horizon
-from tasched_ros.core.weather import WeatherTrace, simulate_weather
+from tasched_ros.core.world.weather import WeatherTrace, simulate_weather
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,

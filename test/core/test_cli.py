@@ -3,7 +3,7 @@
 import json
 
 from tasched_ros.cli import plan, simulate
-from tasched_ros.core.ledger import Ledger
+from tasched_ros.core.survey.ledger import Ledger
 
 SMALL = ["--set", "inputs.site_set=n2", "--set", "inputs.fields=50"]
 

@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tasched_ros.core.dispatch import (
-    DispatchConfig,
-    SiteQueues,
-    dispatch_site,
-    longest_runs,
-    take_reserve,
-)
 from tasched_ros.core.errors import InputError
+from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import (
     FieldCatalog,
     Horizon,
@@ -21,9 +15,16 @@ from tasched_ros.core.model import (
     Telescope,
     Visibility,
 )
-from tasched_ros.core.settings import load_section
-from tasched_ros.core.slew import slew_time_s, visit_overhead_s
-from tasched_ros.core.sphere import angular_separation_deg
+from tasched_ros.core.planning.reserves import reserve_candidates
+from tasched_ros.core.site.dispatch import (
+    DispatchConfig,
+    SiteQueues,
+    dispatch_site,
+    take_reserve,
+)
+from tasched_ros.core.sky.sphere import angular_separation_deg
+from tasched_ros.core.slots import longest_runs
+from tasched_ros.core.telescope.slew import slew_time_s, visit_overhead_s
 
 H = Horizon(start=1_700_000_000.0, duration_s=4 * 3600.0)
 SPB = H.slots_per_block
@@ -199,11 +200,16 @@ def reserve_inputs():
     return fields, vis, scores
 
 
-def test_reserves_are_best_unplanned_visible_fields_dealt_without_repeats():
+def reserves_for(site, planned, now, n_per_telescope=1):
     fields, vis, scores = reserve_inputs()
+    return reserve_candidates(site, planned, H, now, vis, 0, fields, scores, n_per_telescope, 1)
+
+
+def test_reserves_are_best_unplanned_visible_fields_dealt_without_repeats():
     now = H.start + 2 * H.slot_s
-    q = dispatch_site(make_site(2), [block(1, 1)], H, available={"t0", "t1"}, now=now,
-                      visibility=vis, site_index=0, fields=fields, scores=scores,
+    site = make_site(2)
+    q = dispatch_site(site, [block(1, 1)], H, available={"t0", "t1"}, now=now,
+                      reserve_blocks=reserves_for(site, [block(1, 1)], now),
                       config=DispatchConfig(n_reserve=1))
     reserves = {n: q.reserves(n) for n in q.queues}
     # field 1 is planned, field 6 never visible: best remaining are 4 (7.0) then 3 (5.0)
@@ -217,10 +223,18 @@ def test_reserves_are_best_unplanned_visible_fields_dealt_without_repeats():
     assert_valid(q, now)
 
 
+def test_reserves_skip_fields_planned_at_other_sites():
+    elsewhere = SchedulingBlock("b/other/4", 4, 0.0, 0.0, "other", 1, H.start + 1800,
+                                H.start + 3600, (6, 7), 1.0, 1.0)
+    got = [b.field_id for b in reserves_for(make_site(2), [block(1, 1), elsewhere], H.start)]
+    assert 4 not in got and 1 not in got
+    assert got == [3, 5]
+
+
 def test_take_reserve_prefers_own_then_borrows_and_consumes():
-    fields, vis, scores = reserve_inputs()
-    q = dispatch_site(make_site(2), [], H, available={"t0", "t1"}, now=H.start, visibility=vis,
-                      site_index=0, fields=fields, scores=scores,
+    site = make_site(2)
+    q = dispatch_site(site, [], H, available={"t0", "t1"}, now=H.start,
+                      reserve_blocks=reserves_for(site, [], H.start),
                       config=DispatchConfig(n_reserve=1))
     t = H.start + 5 * H.slot_s + 10.0  # t1's own reserve (field 4) is not visible yet
     assert [r.field_id for r in q.reserves("t0")] == [1]
@@ -245,8 +259,7 @@ def test_bad_inputs_name_the_value():
         dispatch_site(site, [], H, available={"zz"}, now=H.start)
     fields, vis, scores = reserve_inputs()
     with pytest.raises(InputError, match="scores"):
-        dispatch_site(site, [], H, available={"t0"}, now=H.start, visibility=vis, site_index=0,
-                      fields=fields, scores=scores[:3])
+        reserve_candidates(site, [], H, H.start, vis, 0, fields, scores[:3], 1, 2)
     with pytest.raises(InputError, match="n_reserve"):
         load_section(DispatchConfig, {"n_reserve": -1}, "site.yaml")
 

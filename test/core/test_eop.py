@@ -7,9 +7,9 @@ import pytest
 from astropy.time import Time
 from astropy.utils import iers
 
-from tasched_ros.core import astro
-from tasched_ros.core.eop import earth_orientation
 from tasched_ros.core.errors import InputError
+from tasched_ros.core.sky import astro
+from tasched_ros.core.sky.eop import earth_orientation
 
 TIMES = np.concatenate([np.random.default_rng(3).uniform(1.0e8, 2.3e9, 500),
                         [1774008000.0, 1.0, 4.0e9]])  # inside, before and after the table

@@ -8,11 +8,11 @@ from astroplan import moon_illumination
 from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_body, get_sun
 from astropy.time import Time
 
-from tasched_ros.core.astro import altaz_deg
-from tasched_ros.core.ephemeris import compute_ephemeris, moon_state
+from tasched_ros.core.inputs.sites import site_set
 from tasched_ros.core.model import Horizon, Site, Telescope
-from tasched_ros.core.sites import site_set
-from tasched_ros.core.sphere import angular_separation_deg
+from tasched_ros.core.sky.astro import altaz_deg
+from tasched_ros.core.sky.ephemeris import compute_ephemeris, moon_state
+from tasched_ros.core.sky.sphere import angular_separation_deg
 
 START = 1774008000.0  # 2026-03-20T12:00Z: the 24 h horizon crosses UTC midnight
 ARCSEC = 1 / 3600

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from tasched_ros.core.astro import altaz_deg
-from tasched_ros.core.execution import Conditions, Mount, judge, plan_visit, run_queue
 from tasched_ros.core.model import ObservationTask, Outcome, Site, Telescope
-from tasched_ros.core.sphere import angular_separation_deg
+from tasched_ros.core.sky.astro import altaz_deg
+from tasched_ros.core.sky.sphere import angular_separation_deg
+from tasched_ros.core.telescope.execution import Conditions, Mount, judge, plan_visit, run_queue
 
 TEL = Telescope("t1", slew_rate_deg_s=2.0, readout_s=10.0, settle_s=5.0)
 SITE = Site("paranal", "Paranal", -70.40, -24.63, 2669.0, (TEL,))

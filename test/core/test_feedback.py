@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.feedback import FeedbackConfig, update_weights
-from tasched_ros.core.ledger import Ledger
+from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import (
     GlobalPlan,
     Horizon,
@@ -14,7 +13,8 @@ from tasched_ros.core.model import (
     PlanStatistics,
     SchedulingBlock,
 )
-from tasched_ros.core.settings import load_section
+from tasched_ros.core.survey.feedback import FeedbackConfig, update_weights
+from tasched_ros.core.survey.ledger import Ledger
 
 
 def rec(task, field, end, outcome=Outcome.COMPLETED, ok=True, block=""):

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.fields import field_set, load_fields, load_refimpl_resources
-from tasched_ros.core.paths import config_dir
+from tasched_ros.core.inputs.fields import field_set, load_fields, load_refimpl_resources
+from tasched_ros.core.inputs.paths import config_dir
 
 REPO = Path(__file__).resolve().parents[2]
 ZTF = Path("/work/shared/data/ztf")

@@ -7,10 +7,10 @@ import pytest
 from synthetic import hand_instance, make_instance
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.global_plan import plan_horizon
-from tasched_ros.core.milp import MilpConfig
+from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldHistory, Mode, SolveStatus
-from tasched_ros.core.settings import load_section
+from tasched_ros.core.planning.global_plan import plan_horizon
+from tasched_ros.core.planning.milp import MilpConfig
 
 
 def plan(inst, config=None, **kw):

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.ledger import Ledger, ObservationTable
 from tasched_ros.core.model import (
     GlobalPlan,
     Horizon,
@@ -19,6 +18,7 @@ from tasched_ros.core.model import (
     SchedulingBlock,
     SolveStatus,
 )
+from tasched_ros.core.survey.ledger import Ledger, ObservationTable
 
 
 def rec(task, field, start, end, outcome=Outcome.COMPLETED, ok=True, block="", site="s1",
@@ -85,7 +85,7 @@ def test_reader_sees_commits_and_does_not_block_the_writer(tmp_path):
     assert len(reader.observations()) == 2
     with pytest.raises(sqlite3.OperationalError):
         reader.record(rec("c", 1, 0.0, 1.0))  # a failed write raises
-    code = ("import sys; from tasched_ros.core.ledger import Ledger; "
+    code = ("import sys; from tasched_ros.core.survey.ledger import Ledger; "
             "print(len(Ledger(sys.argv[1], read_only=True).observations()))")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
                          text=True, check=True, timeout=60)

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.ledger import ObservationTable
-from tasched_ros.core.metrics import (
+from tasched_ros.core.model import (
+    Horizon,
+    ObservationRecord,
+    ObservationTask,
+    Outcome,
+    SchedulingBlock,
+    Visibility,
+)
+from tasched_ros.core.survey.ledger import ObservationTable
+from tasched_ros.core.survey.metrics import (
     available_time_s,
     cadence_intervals,
     count_violations,
@@ -16,14 +24,6 @@ from tasched_ros.core.metrics import (
     survey_metrics,
     task_allocation_s,
     time_allocated_ratio,
-)
-from tasched_ros.core.model import (
-    Horizon,
-    ObservationRecord,
-    ObservationTask,
-    Outcome,
-    SchedulingBlock,
-    Visibility,
 )
 
 SLOT = 300.0

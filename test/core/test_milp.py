@@ -5,10 +5,10 @@ import pytest
 from scipy import optimize
 from synthetic import hand_instance, make_instance
 
-from tasched_ros.core import greedy, solvers
-from tasched_ros.core.global_plan import align_history
-from tasched_ros.core.milp import MilpConfig, build_model
 from tasched_ros.core.model import SolveStatus
+from tasched_ros.core.planning import greedy, solvers
+from tasched_ros.core.planning.global_plan import align_history
+from tasched_ros.core.planning.milp import MilpConfig, build_model
 
 
 def model_of(inst, config, capacity=None, max_per_block=None):

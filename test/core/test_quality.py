@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from tasched_ros.core import quality as q
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.settings import load_section
+from tasched_ros.core.inputs.settings import load_section
+from tasched_ros.core.sky import photometry as q
 
 # Ivezic et al. (2019) Table 2, m5 of a 30 s visit, dark sky, zenith, fiducial seeing.
 TABLE2_M5 = {"u": 23.78, "g": 24.81, "r": 24.35, "i": 23.92, "z": 23.34, "y": 22.45}

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from test_dispatch import SPB, H, assert_valid, block, make_site, planned, slot
 
-from tasched_ros.core.dispatch import DispatchConfig, SiteQueues, dispatch_site, make_task
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.reassign import close_site, reassign, reopen, restore
+from tasched_ros.core.site.dispatch import DispatchConfig, SiteQueues, dispatch_site, make_task
+from tasched_ros.core.site.reassign import close_site, reassign, reopen, restore
 
 
 def busy_plan(n_tel: int = 3, seed: int = 3) -> tuple[SiteQueues, list]:

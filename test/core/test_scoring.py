@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from tasched_ros.core import scoring
 from tasched_ros.core.model import FieldHistory
+from tasched_ros.core.planning import scoring
 
 
 def test_priority_scaled_by_feedback_weight():

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.settings import load_section, setting
+from tasched_ros.core.inputs.settings import load_section, setting
 
 
 @dataclass(frozen=True)

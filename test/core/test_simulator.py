@@ -3,12 +3,12 @@
 import numpy as np
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.dispatch import dispatch_site
-from tasched_ros.core.ledger import Ledger
-from tasched_ros.core.metrics import count_violations
 from tasched_ros.core.model import Outcome
-from tasched_ros.core.simulator import Simulator
-from tasched_ros.core.weather import simulate_faults
+from tasched_ros.core.sim.simulator import Simulator
+from tasched_ros.core.site.dispatch import dispatch_site
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.metrics import count_violations
+from tasched_ros.core.world.weather import simulate_faults
 
 
 def small(*extra: str):

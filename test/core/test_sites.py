@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.paths import config_dir
-from tasched_ros.core.sites import NAME, load_sites, site_set
+from tasched_ros.core.inputs.paths import config_dir
+from tasched_ros.core.inputs.sites import NAME, load_sites, site_set
 
 TABLE = config_dir() / "sites" / "table1.yaml"
 

@@ -16,12 +16,12 @@ from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_sun
 from astropy.coordinates.errors import NonRotationTransformationWarning
 from astropy.time import Time
 
-from tasched_ros.core.ephemeris import compute_ephemeris
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.fields import field_set
+from tasched_ros.core.inputs.fields import field_set
+from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
-from tasched_ros.core.settings import load_section
-from tasched_ros.core.visibility import VisibilityConfig, compute_visibility
+from tasched_ros.core.sky.ephemeris import compute_ephemeris
+from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility
 
 START = 1774008000.0  # 2026-03-20T12:00Z, crossing UTC midnight
 SITES = (Site("west155", "W", -155.48, 19.83, 4139.0, (Telescope("t1"),)),

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.errors import InputError
+from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import Horizon
-from tasched_ros.core.settings import load_section
-from tasched_ros.core.weather import (
+from tasched_ros.core.world.weather import (
     WeatherConfig,
     down_intervals,
     forecast_open,

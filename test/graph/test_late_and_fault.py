@@ -20,19 +20,19 @@ from tasched_interfaces.msg import PlanStatistics, SiteReport, TelescopeQueue, T
 from tasched_interfaces.srv import SetTelescopeState
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.ledger import Ledger
 from tasched_ros.core.model import Outcome
-from tasched_ros.launch.night import (
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.timeconv import from_time_msg
+from tasched_ros.supervisor.night import (
     ProcessSpec,
     child_environment,
     executable,
     process_specs,
     write_params,
 )
-from tasched_ros.launch.procgroup import ProcessGroup
-from tasched_ros.ros import names, qos
-from tasched_ros.ros.harness import RosHarness
-from tasched_ros.ros.timeconv import from_time_msg
+from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall: time for late processes to come up

@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.ledger import Ledger
-from tasched_ros.launch.procgroup import process_groups
-from tasched_ros.launch.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.sim.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.supervisor.procgroup import process_groups
 
 pytestmark = pytest.mark.ros
 

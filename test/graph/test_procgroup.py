@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import time
 
-from tasched_ros.launch.procgroup import ProcessGroup, group_members
+from tasched_ros.supervisor.procgroup import ProcessGroup, group_members
 
 # a leader that ignores SIGINT and SIGTERM and has a grandchild doing the same
 STUBBORN = "trap '' INT TERM; sh -c \"trap '' INT TERM; sleep 60\" & sleep 60; wait"
@@ -32,8 +32,8 @@ def test_stop_escalates_to_sigkill_and_reaps_the_whole_group(tmp_path):
 FORKING = """
 import os, sys, time
 from pathlib import Path
-from tasched_ros.launch.prefork import preload
-from tasched_ros.launch.procgroup import ProcessGroup
+from tasched_ros.supervisor.prefork import preload
+from tasched_ros.supervisor.procgroup import ProcessGroup
 
 preload()
 group = ProcessGroup({**os.environ, "TASCHED_PROBE": "child"}, Path(sys.argv[1]))

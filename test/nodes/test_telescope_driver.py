@@ -15,8 +15,8 @@ from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeS
 from tasched_interfaces.srv import SetTelescopeState
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.execution import UNKNOWN_POINTING, plan_visit
 from tasched_ros.core.model import ObservationTask, Outcome
+from tasched_ros.core.telescope.execution import UNKNOWN_POINTING, plan_visit
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos

@@ -17,7 +17,7 @@ except ImportError as exc:  # pragma: no cover - only without `make setup`
         f"ROS 2 not installed in this venv ({exc}); run `make setup`", allow_module_level=True
     )
 
-from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
+from tasched_ros.ros.harness import RosHarness, node_command, start_process, stop_process
 
 ECHO_PARAMS = textwrap.dedent(
     """\
@@ -42,7 +42,7 @@ def ros(ros_domain_id, request):
 
 @pytest.fixture(scope="module")
 def echo(ros_domain_id, tmp_path_factory):
-    """A ``tasched-echo`` process started through its console script with a params file.
+    """An echo process (``python -m tasched_ros.testing.echo``) started with a params file.
 
     Yields its namespace. Each module gets a distinct namespace, so a late message from one
     module's echo cannot reach another's probes.
@@ -51,7 +51,7 @@ def echo(ros_domain_id, tmp_path_factory):
     params.write_text(ECHO_PARAMS)
     namespace = f"/echo_{os.getpid()}_{abs(hash(params)) % 10_000}"
     cmd = [
-        console_script("tasched-echo"),
+        *node_command("tasched_ros.testing.echo"),
         "--ros-args",
         "--params-file",
         str(params),

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from tasched_ros.ros.harness import console_script, start_process
+from tasched_ros.ros.harness import node_command, start_process
 from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
 
 pytestmark = pytest.mark.ros
@@ -24,7 +24,7 @@ def test_bad_params_file_rejected(tmp_path, ros_domain_id, yaml_value, expected)
     params = tmp_path / "bad.yaml"
     params.write_text(f"/**/tasched_echo:\n  ros__parameters:\n    depth: {yaml_value}\n")
     proc = start_process(
-        [console_script("tasched-echo"), "--ros-args", "--params-file", str(params)],
+        node_command("tasched_ros.testing.echo", "--params-file", str(params)),
         domain_id=ros_domain_id,
     )
     try:

@@ -14,8 +14,8 @@ from tasched_interfaces import srv as tsrv
 from tasched_interfaces.action import ExecuteObservation
 
 from tasched_ros.ros import qos
-from tasched_ros.ros.echo import MESSAGE_TYPES, PHASES, snake
-from tasched_ros.ros.samples import default_fields, filled
+from tasched_ros.testing.echo import MESSAGE_TYPES, PHASES, snake
+from tasched_ros.testing.samples import default_fields, filled
 
 pytestmark = pytest.mark.ros
 

@@ -1,0 +1,1 @@
+"""What a run is given: sites, fields, typed settings and plan files, validated on load."""

@@ -1,0 +1,89 @@
+"""Typed, validated configuration sections.
+
+Every tunable of the core lives in a frozen dataclass whose fields carry their range; YAML
+sections, CLI overrides and ROS parameters all go through :func:`load_section`, so a bad value
+is refused in one place with a message naming the key and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import MISSING, Field, field, fields
+from typing import Any, TypeVar
+
+from ..errors import InputError
+
+T = TypeVar("T")
+
+
+def setting(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,
+            choices: tuple[str, ...] | None = None) -> Any:
+    """Declare a config field with its documentation and admissible range (inclusive)."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "choices": choices}
+    if isinstance(default, (list, dict, set)):
+        raise TypeError("mutable defaults: use a tuple")
+    return field(default=default, metadata=meta)
+
+
+def describe(cls: type) -> list[tuple[str, Any, str]]:
+    """(name, default, doc) of each field: used for --help texts and ROS parameter descriptors."""
+    return [(f.name, f.default, f.metadata.get("doc", "")) for f in fields(cls)]
+
+
+def load_section(cls: type[T], data: Mapping[str, Any] | None, source: str) -> T:
+    """Build ``cls`` from a mapping, refusing unknown keys, wrong types and out-of-range values."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise InputError(f"expected a mapping, got {type(data).__name__}", source=source,
+                         value=data)
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(map(str, data)) - set(known))
+    if unknown:
+        raise InputError(f"unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}",
+                         source=source, value=unknown[0])
+    values = {key: coerce(known[key], value, f"{source}: {key}") for key, value in data.items()}
+    return cls(**values)
+
+
+def coerce(f: Field, value: Any, where: str) -> Any:
+    """Check one value against its field's default type and declared range."""
+    default = f.default if f.default is not MISSING else None
+    meta = f.metadata
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise InputError(f"expected true/false, got {value!r}", source=where, value=value)
+        return value
+    if isinstance(default, (int, float)) or (default is None and isinstance(value, (int, float))):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"expected a number, got {value!r}", source=where, value=value)
+        if not math.isfinite(value):
+            raise InputError(f"expected a finite number, got {value!r}", source=where, value=value)
+        if isinstance(default, int) and not isinstance(default, bool):
+            if float(value) != int(value):
+                raise InputError(f"expected an integer, got {value!r}", source=where, value=value)
+            value = int(value)
+        elif isinstance(default, float):
+            value = float(value)
+        lo, hi = meta.get("lo"), meta.get("hi")
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            raise InputError(f"{value!r} is outside [{lo}, {hi}]", source=where, value=value)
+        return value
+    if isinstance(default, str):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = str(value)  # a YAML/CLI scalar such as ``fields: 1000``
+        if not isinstance(value, str):
+            raise InputError(f"expected a string, got {value!r}", source=where, value=value)
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise InputError(f"{value!r} is not one of {', '.join(choices)}", source=where,
+                             value=value)
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise InputError(f"expected a list, got {value!r}", source=where, value=value)
+        return tuple(value)
+    if default is None and value is None:
+        return None
+    raise InputError(f"unsupported value {value!r}", source=where, value=value)

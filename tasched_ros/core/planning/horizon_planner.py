@@ -1,0 +1,85 @@
+"""The global level's one job per horizon: visibility, then the MILP, timed and reported.
+
+Shared by the offline simulator and the ``global_scheduler`` node so that both plan
+identically from the same configuration, history and forecast.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..model import (
+    FieldCatalog,
+    FieldHistory,
+    GlobalPlan,
+    Horizon,
+    Mode,
+    SchedulingBlock,
+    Site,
+    Visibility,
+)
+from ..sky.ephemeris import Ephemeris, compute_ephemeris
+from ..sky.visibility import VisibilityConfig, compute_visibility
+from .global_plan import plan_horizon
+from .milp import MilpConfig
+from .reserves import reserve_candidates
+from .scoring import priority_term, uniformity_term
+
+
+@dataclass(eq=False)
+class HorizonPlan:
+    plan: GlobalPlan
+    visibility: Visibility
+    ephemeris: Ephemeris
+    field_scores: np.ndarray
+
+    def site_index(self, site: str) -> int:
+        return self.visibility.site_names.index(site)
+
+    def reserve_blocks(self, site: Site, fields: FieldCatalog, *, n_per_telescope: int,
+                       min_task_slots: int) -> list[SchedulingBlock]:
+        """The spares shipped with a site's plan (see :func:`reserve_candidates`).
+
+        No spare repeats a field planned at any site of this horizon: a reserve is extra
+        coverage, never a second visit of a field another site already has.
+        """
+        horizon = self.plan.horizon
+        return reserve_candidates(site, self.plan.blocks, horizon, horizon.start,
+                                  self.visibility, self.site_index(site.name), fields,
+                                  self.field_scores, n_per_telescope, min_task_slots)
+
+
+@dataclass(frozen=True)
+class HorizonPlanner:
+    sites: tuple[Site, ...]
+    fields: FieldCatalog
+    visibility_config: VisibilityConfig
+    milp_config: MilpConfig
+    survey_filter: str = "z"
+    exposure_s: float = 30.0
+
+    def plan(self, horizon: Horizon, history: FieldHistory, *, plan_id: str,
+             forecast_open: np.ndarray | None = None,
+             capacity: np.ndarray | None = None) -> HorizonPlan:
+        """Plan ``horizon``; ``capacity[site, block]`` defaults to every telescope in service."""
+        t0 = time.perf_counter()
+        ephemeris = compute_ephemeris(self.sites, horizon)
+        vis = compute_visibility(self.sites, self.fields, horizon, self.visibility_config,
+                                 forecast_open=forecast_open, ephemeris=ephemeris)
+        visibility_s = time.perf_counter() - t0
+        plan = plan_horizon(self.sites, self.fields, vis, history, self.milp_config,
+                            capacity=capacity, plan_id=plan_id)
+        plan.stats.visibility_s = visibility_s
+        plan.blocks = [replace(b, filter=self.survey_filter, exposure_s=self.exposure_s)
+                       if b.mode == Mode.SURVEY else b for b in plan.blocks]
+        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, horizon))
+
+    def field_scores(self, history: FieldHistory, horizon: Horizon) -> np.ndarray:
+        """Per-field worth at the horizon start: ranks reserve tasks at the sites."""
+        c = self.milp_config
+        uniform = uniformity_term(history, np.array([horizon.start]), c.rho)[:, 0]
+        return (c.w_priority * priority_term(self.fields.priority, history.weight)
+                + c.w_uniformity * uniform)

@@ -1,0 +1,202 @@
+"""The global MILP as sparse matrices: which field each site observes in each scheduling block.
+
+Variables (columns), all with lower bound 0:
+
+* ``y[s, f, b]`` integer, one per candidate triple (the paper's Y_ijs): field ``f`` visible at
+  least ``min_block_slots`` slots of block ``b`` from site ``s`` with ``capacity[s, b] > 0``.
+  Upper bound ``min(max_per_block[f], capacity[s, b])``: 1 for survey fields (binary, eq. 5),
+  up to n telescopes at one site for a target of opportunity.
+* ``z[f, k]`` continuous, k = 1..min(K_f, repeat_levels): the k-th visit of field ``f`` in this
+  horizon, in [0, 1] and worth :func:`scoring.repeat_penalty` (decreasing); the last rank takes
+  every further visit (upper bound ``K_f - k + 1``). Linked by ``sum_k z[f, k] = sum y[., f, .]``.
+  ``K_f`` is the most visits the field could get, or ``max_visits_per_field`` if smaller -- so the
+  visit cap is a bound, not an extra row. Omitted when ``w_repeat = 0`` and no cap is set.
+
+Rows (``A_ub x <= b_ub``, ``A_eq x = b_eq``):
+
+1. capacity: ``sum_f y[s, f, b] <= capacity[s, b]`` (telescopes available at the site);
+2. field per block: ``sum_s y[s, f, b] <= max_per_block[f]`` (one site per block for a survey
+   field; n telescopes at one site or split over sites for a target of opportunity);
+3. visit link (equality, above);
+4. revisit gap ``g = min_revisit_blocks >= 2``: ``sum y[., f, w..w+g-1] <= max_per_block[f]`` for
+   every window start ``w``: two visits of a field are >= g blocks apart (replaces rows 2).
+
+Rows that cannot bind (the sum of their variables' upper bounds is within the right-hand side)
+are dropped. Without row family 4 the matrix is a network matrix (two laminar families: (s, b)
+and (f, b) ⊂ f), so every LP vertex is integral and the LP *is* the MILP; the sliding windows
+break that. Objective (maximised): ``sum c y + sum d z`` with ``c`` from :mod:`scoring`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+from ..inputs.settings import setting
+from ..model import FieldHistory, Visibility
+from . import scoring
+
+
+@dataclass(frozen=True)
+class MilpConfig:
+    """Objective weights, model options and solver controls of the global scheduler."""
+
+    w_priority: float = setting(1.0, "weight of eq. (1): priority x feedback weight", lo=0.0)
+    w_length: float = setting(1.0, "weight of eq. (2): visible fraction of the block", lo=0.0)
+    w_uniformity: float = setting(1.0, "weight of eq. (3): squashed uniformity score", lo=0.0)
+    rho: float = setting(1.0, "eq. (3) constant (T in hours); a score of 1 maps to 0.5", lo=0.0)
+    w_repeat: float = setting(1.0, "the k-th visit of a field in the horizon loses "
+                                   "w_repeat * (1 - 1/k); 0 = off", lo=0.0)
+    min_block_slots: int = setting(1, "visible slots a block needs to be a candidate", lo=1)
+    max_visits_per_field: int = setting(0, "visits of one field per horizon; 0 = no cap", lo=0)
+    min_revisit_blocks: int = setting(0, "blocks between visits of a field; 0/1 = off", lo=0)
+    solver: str = setting("cbc", "MILP backend (bundled with PuLP)", choices=("cbc", "highs"))
+    lp_fast_path: bool = setting(True, "accept the simplex LP when integral (exact without "
+                                       "revisit gap); else always run the MILP")
+    time_limit_s: float = setting(30.0, "wall-clock deadline of the solve phase", lo=0.0)
+    mip_gap: float = setting(1e-3, "relative gap at which the MILP stops", lo=0.0, hi=1.0)
+    threads: int = setting(1, "solver threads (1 is deterministic)", lo=1, hi=64)
+    seed: int = setting(1, "solver random seed", lo=0, hi=2**31 - 1)
+    repeat_levels: int = setting(4, "visit ranks with their own value; later visits all get "
+                                     "the last rank's", lo=1, hi=1000)
+    kill_grace_s: float = setting(0.5, "time a solver gets past the deadline before it is killed",
+                                  lo=0.0, hi=30.0)
+
+
+@dataclass(eq=False)
+class MilpModel:
+    """``max c @ x`` s.t. ``a_ub @ x <= b_ub``, ``a_eq @ x == b_eq``, ``0 <= x <= upper``.
+
+    Columns ``[0, n_y)`` are the integer ``y`` (candidate ``i`` is ``site[i], field[i],
+    block[i]``), the rest the continuous ``z`` (``z_field``, visit rank ``z_rank`` from 0).
+    """
+
+    c: np.ndarray
+    upper: np.ndarray
+    a_ub: sparse.csr_matrix
+    b_ub: np.ndarray
+    a_eq: sparse.csr_matrix
+    b_eq: np.ndarray
+    site: np.ndarray
+    field: np.ndarray
+    block: np.ndarray
+    length: np.ndarray
+    z_field: np.ndarray
+    z_rank: np.ndarray
+    capacity: np.ndarray
+    max_per_block: np.ndarray
+    visit_cap: np.ndarray
+    revisit_blocks: int
+
+    @property
+    def n_y(self) -> int:
+        return int(self.site.shape[0])
+
+    @property
+    def n_variables(self) -> int:
+        return int(self.c.shape[0])
+
+    @property
+    def n_constraints(self) -> int:
+        return int(self.a_ub.shape[0] + self.a_eq.shape[0])
+
+    @property
+    def needs_branching(self) -> bool:
+        """True when the LP relaxation may be fractional (revisit windows are active)."""
+        return self.revisit_blocks >= 2
+
+    def complete(self, y: np.ndarray) -> np.ndarray:
+        """Full column vector for a plan ``y``: visits fill each field's z arcs in rank order."""
+        visits = np.bincount(self.field, weights=y, minlength=self.visit_cap.shape[0])
+        z = np.clip(visits[self.z_field] - self.z_rank, 0.0, self.upper[self.n_y:])
+        return np.concatenate([y.astype(np.float64), z])
+
+    def objective(self, y: np.ndarray) -> float:
+        return float(self.c @ self.complete(y))
+
+
+def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray,
+                history: FieldHistory, capacity: np.ndarray, max_per_block: np.ndarray,
+                config: MilpConfig) -> MilpModel:
+    """Candidates, coefficients and rows, vectorized; inputs already aligned and validated."""
+    horizon = visibility.horizon
+    nb = horizon.n_blocks
+    n_fields = visibility.field_ids.shape[0]
+    lengths = visibility.block_lengths()
+    ub3 = np.minimum(capacity[:, None, :], max_per_block[None, :, None])
+    site, field, block = np.nonzero((lengths >= config.min_block_slots) & (ub3 > 0))
+    length = lengths[site, field, block].astype(np.int64)
+    upper_y = ub3[site, field, block].astype(np.float64)
+
+    block_starts = horizon.start + horizon.block_s * np.arange(nb)
+    c_y = (config.w_priority * scoring.priority_term(priority, weight)[field]
+           + config.w_length * scoring.length_term(length, horizon.slots_per_block)
+           + config.w_uniformity
+           * scoring.uniformity_term(history, block_starts, config.rho)[field, block])
+
+    fb = field * nb + block
+    fb_upper = np.bincount(fb, weights=upper_y, minlength=n_fields * nb).reshape(n_fields, nb)
+    possible = np.minimum(fb_upper, max_per_block[:, None]).sum(axis=1).astype(np.int64)
+    visit_cap = (np.minimum(possible, config.max_visits_per_field)
+                 if config.max_visits_per_field > 0 else possible)
+    with_z = config.w_repeat > 0 or config.max_visits_per_field > 0
+    z_count = (np.minimum(visit_cap, config.repeat_levels) if with_z
+               else np.zeros(n_fields, np.int64))
+    z_field = np.repeat(np.arange(n_fields), z_count)
+    z_rank = np.arange(z_field.shape[0]) - np.repeat(np.cumsum(z_count) - z_count, z_count)
+    last = z_rank == z_count[z_field] - 1
+    upper_z = np.where(last, visit_cap[z_field] - z_rank, 1.0)
+    c_z = scoring.repeat_penalty(int(z_count.max(initial=0)), config.w_repeat)[z_rank]
+
+    rows, cols, rhs = [], [], []
+    n_rows = 0
+
+    def add_family(key: np.ndarray, members: np.ndarray, limit_of_key) -> None:
+        """One row per distinct ``key`` whose members' upper bounds can exceed its limit."""
+        nonlocal n_rows
+        keys, inverse = np.unique(key, return_inverse=True)
+        limits = limit_of_key(keys)
+        binding = np.bincount(inverse, weights=upper_y[members]) > limits
+        new_id = np.cumsum(binding) - 1 + n_rows
+        keep = binding[inverse]
+        rows.append(new_id[inverse[keep]])
+        cols.append(members[keep])
+        rhs.append(limits[binding])
+        n_rows += int(binding.sum())
+
+    all_y = np.arange(site.shape[0])
+    add_family(site * nb + block, all_y, lambda k: capacity.ravel()[k].astype(np.float64))
+    g = config.min_revisit_blocks
+    if g >= 2:
+        n_windows = max(nb - g + 1, 1)
+        offsets = np.arange(g)
+        starts = block[:, None] - offsets[None, :]
+        valid = (starts >= 0) & (starts < n_windows)
+        member = np.broadcast_to(all_y[:, None], starts.shape)[valid]
+        add_family(field[member] * n_windows + starts[valid], member,
+                   lambda k: max_per_block[k // n_windows].astype(np.float64))
+    else:
+        add_family(fb, all_y, lambda k: max_per_block[k // nb].astype(np.float64))
+
+    n_y = site.shape[0]
+    a_ub = sparse.csr_matrix(
+        (np.ones(sum(r.shape[0] for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n_rows, n_y + z_field.shape[0]))
+    if with_z:
+        linked = np.flatnonzero(z_count > 0)
+        row_of = np.full(n_fields, -1)
+        row_of[linked] = np.arange(linked.shape[0])
+        a_eq = sparse.csr_matrix(
+            (np.concatenate([np.ones(n_y), -np.ones(z_field.shape[0])]),
+             (np.concatenate([row_of[field], row_of[z_field]]),
+              np.concatenate([all_y, n_y + np.arange(z_field.shape[0])]))),
+            shape=(linked.shape[0], n_y + z_field.shape[0]))
+    else:
+        a_eq = sparse.csr_matrix((0, n_y))
+    return MilpModel(
+        c=np.concatenate([c_y, c_z]), upper=np.concatenate([upper_y, upper_z]),
+        a_ub=a_ub, b_ub=np.concatenate(rhs), a_eq=a_eq, b_eq=np.zeros(a_eq.shape[0]),
+        site=site, field=field, block=block, length=length, z_field=z_field, z_rank=z_rank,
+        capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap, revisit_blocks=g)

@@ -1,0 +1,4 @@
+"""The sky seen from each site.
+
+Time scales and frames, sun and moon, visibility masks, photometry.
+"""

@@ -1,0 +1,134 @@
+"""Which field is observable from which site in which slot: the predictable constraints.
+
+Every constraint is evaluated at slot mid-times. Per slot and site (shared by all fields): sun
+below ``twilight_deg``, moon phase/position window, forecast. Per (site, field, slot): altitude
+(and airmass) limit and moon separation, by a vectorised product of each field's apparent
+(CIRS) unit vector with the site's per-slot horizon matrix. Field CIRS vectors are computed at
+nodes at most a day apart and interpolated linearly: precession, nutation and annual aberration
+are that smooth (interpolation error < 0.01 arcsec).
+
+Moon semantics: a slot is usable only if the illuminated fraction is inside
+[``moon_illumination_min``, ``moon_illumination_max``] *and* the moon's position satisfies
+``moon_up`` ("any"; "up": topocentric altitude >= 0; "down": < 0). The window applies whether
+the moon is up or not, so "< 5 % or moon set" is not expressible; the appendix-A scenarios are
+(max 0.05, any), (0.05..0.5, up), (0.5..1, up).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..inputs.settings import setting
+from ..model import FieldCatalog, Horizon, Site, Visibility
+from . import astro
+from .ephemeris import Ephemeris, compute_ephemeris
+
+NODE_SPACING_S = 86400.0
+
+
+@dataclass(frozen=True)
+class VisibilityConfig:
+    twilight_deg: float = setting(-18.0, "sun altitude at or below which a slot is dark (deg)",
+                                  lo=-90.0, hi=90.0)
+    min_altitude_deg: float = setting(30.0, "lowest usable field altitude (deg, inclusive)",
+                                      lo=-90.0, hi=90.0)
+    max_airmass: float = setting(0.0, "highest usable airmass sec(z); 0 = no airmass limit",
+                                 lo=0.0, hi=100.0)
+    min_moon_separation_deg: float = setting(30.0, "closest usable field-moon distance (deg); "
+                                             "0 = no limit", lo=0.0, hi=180.0)
+    moon_illumination_min: float = setting(0.0, "lowest usable moon illuminated fraction",
+                                           lo=0.0, hi=1.0)
+    moon_illumination_max: float = setting(1.0, "highest usable moon illuminated fraction",
+                                           lo=0.0, hi=1.0)
+    moon_up: str = setting("any", "moon position required: any, up (alt >= 0) or down",
+                           choices=("any", "up", "down"))
+
+    def __post_init__(self) -> None:
+        if 0.0 < self.max_airmass < 1.0:
+            raise InputError("max_airmass must be 0 (off) or >= 1", source="max_airmass",
+                             value=self.max_airmass)
+        if self.moon_illumination_min > self.moon_illumination_max:
+            raise InputError("moon_illumination_min exceeds moon_illumination_max",
+                             source="moon_illumination_min", value=self.moon_illumination_min)
+
+    @property
+    def altitude_limit_deg(self) -> float:
+        """The stricter of the altitude limit and the airmass limit (plane-parallel sec z)."""
+        if self.max_airmass == 0.0:
+            return self.min_altitude_deg
+        return max(self.min_altitude_deg, math.degrees(math.asin(1.0 / self.max_airmass)))
+
+
+def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Horizon,
+                       config: VisibilityConfig, *, forecast_open: np.ndarray | None = None,
+                       ephemeris: Ephemeris | None = None) -> Visibility:
+    """Mask, altitude [site, field, slot] and telescope time [site, slot] over ``horizon``."""
+    names = tuple(s.name for s in sites)
+    n_slots = horizon.n_slots
+    if ephemeris is None:
+        ephemeris = compute_ephemeris(sites, horizon)
+    elif ephemeris.site_names != names or ephemeris.horizon != horizon:
+        raise InputError("ephemeris was computed for other sites or another horizon",
+                         source="ephemeris", value=ephemeris.site_names)
+    is_open = check_forecast(forecast_open, (len(sites), n_slots))
+    dark = ephemeris.sun_alt_deg <= config.twilight_deg
+    telescope_time = dark & is_open
+    usable = telescope_time & moon_ok(ephemeris, config)
+    cirs = field_vectors(fields, ephemeris.t_unix)  # [slot, 3, field]
+    sin_limit = math.sin(math.radians(config.altitude_limit_deg))
+    check_moon = config.min_moon_separation_deg > 0.0
+    if check_moon:
+        moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
+                                  np.radians(ephemeris.moon_dec_deg))
+        cos_sep_limit = math.cos(math.radians(config.min_moon_separation_deg))
+    mask = np.empty((len(sites), len(fields), n_slots), dtype=bool)
+    altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
+    for s in range(len(sites)):
+        h = np.matmul(ephemeris.horizon_matrix[s], cirs)  # [slot, 3, field]
+        h[:, 1] += ephemeris.diurab[s]
+        r = np.sqrt(np.einsum("tif,tif->tf", h, h))
+        alt = np.arcsin(np.clip(h[:, 2] / r, -1.0, 1.0))
+        ok = (h[:, 2] >= sin_limit * r) & usable[s][:, None]
+        if check_moon:
+            ok &= np.einsum("ti,tif->tf", moon[s], cirs) <= cos_sep_limit
+        altitude[s] = np.degrees(alt).T
+        mask[s] = ok.T
+    return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
+
+
+def field_vectors(fields: FieldCatalog, t_unix: np.ndarray) -> np.ndarray:
+    """Geocentric CIRS unit vectors [time, 3, field], linear between nodes <= 1 day apart."""
+    n_nodes = max(2, math.ceil((t_unix[-1] - t_unix[0]) / NODE_SPACING_S) + 1)
+    nodes = np.linspace(t_unix[0], t_unix[-1], n_nodes)
+    at_nodes = astro.cirs_vectors(fields.ra_deg[None, :], fields.dec_deg[None, :],
+                                  astro.time_scales(nodes[:, None]))  # [node, field, 3]
+    at_nodes = np.ascontiguousarray(at_nodes.transpose(0, 2, 1))  # [node, 3, field]
+    k = np.clip(np.searchsorted(nodes, t_unix, side="right") - 1, 0, n_nodes - 2)
+    w = ((t_unix - nodes[k]) / (nodes[k + 1] - nodes[k]))[:, None, None]
+    return at_nodes[k] + w * (at_nodes[k + 1] - at_nodes[k])
+
+
+def moon_ok(ephemeris: Ephemeris, config: VisibilityConfig) -> np.ndarray:
+    """[site, slot]: illumination inside the window and the moon where ``moon_up`` wants it."""
+    phase = ((ephemeris.moon_illumination >= config.moon_illumination_min)
+             & (ephemeris.moon_illumination <= config.moon_illumination_max))[None, :]
+    if config.moon_up == "up":
+        return phase & (ephemeris.moon_alt_deg >= 0.0)
+    if config.moon_up == "down":
+        return phase & (ephemeris.moon_alt_deg < 0.0)
+    return np.broadcast_to(phase, ephemeris.moon_alt_deg.shape)
+
+
+def check_forecast(forecast_open: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
+    if forecast_open is None:
+        return np.ones(shape, dtype=bool)
+    is_open = np.asarray(forecast_open)
+    if is_open.shape != shape or is_open.dtype != bool:
+        raise InputError(f"forecast_open must be a bool array of shape {shape}",
+                         source="forecast_open", value=f"{is_open.dtype}{list(is_open.shape)}")
+    return is_open

@@ -1,0 +1,279 @@
+"""The paper's survey metrics (section 5.2) and the constraint audit of executed observations.
+
+Interpretations where the paper is vague are argued in ``docs/metrics.md``:
+
+* UNO, UCOT: population std (``np.std``) over *all* survey fields, never-observed ones
+  counting 0 -- a field the survey never reached is the worst non-uniformity.
+* UC: std of all intervals (start of a visit minus end of the field's previous visit), pooled
+  over fields, within one planning horizon (the paper's "round"); intervals across horizon
+  boundaries are left out, as the paper's own evaluation does, which is what puts Table 2's UC
+  at 100-200 min rather than at the day-long gaps between nights.
+* TAR: allocated telescope time over the telescope time in which at least one field was
+  observable: per site, telescopes x slots with ``telescope_time`` and any field's ``mask``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import ObservationTask, Outcome, SchedulingBlock, Visibility
+from .ledger import ObservationTable, lookup
+
+_EPS_S = 1e-6  # instants within a microsecond of a slot edge sit on it
+
+
+def field_index(field_ids: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """Position of each observed field in the survey's ``field_ids``; strangers are refused."""
+    at, known = lookup(np.asarray(field_ids, dtype=np.int64), observed)
+    if not known.all():
+        bad = int(observed[~known][0])
+        raise InputError(f"observation of field {bad}, which is not in the survey",
+                         source="field_ids", value=bad)
+    return at
+
+
+def per_field_totals(table: ObservationTable,
+                     field_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(number of observations, observed seconds) per survey field."""
+    idx = field_index(field_ids, table.field_id)
+    n = np.asarray(field_ids).shape[0]
+    counts = np.bincount(idx, minlength=n)
+    seconds = np.bincount(idx, weights=table.end - table.start, minlength=n)
+    return counts, seconds
+
+
+def cadence_intervals(table: ObservationTable,
+                      segment_starts: np.ndarray | None = None) -> np.ndarray:
+    """Seconds from each visit's previous end to its start, per field, within one segment."""
+    segment = (np.zeros(len(table), np.intp) if segment_starts is None
+               else np.searchsorted(np.asarray(segment_starts), table.start, side="right"))
+    order = np.lexsort((table.start, segment, table.field_id))
+    fid, seg = table.field_id[order], segment[order]
+    same = (fid[1:] == fid[:-1]) & (seg[1:] == seg[:-1])
+    return (table.start[order][1:] - table.end[order][:-1])[same]
+
+
+def by_start(visibilities: Iterable[Visibility]) -> list[Visibility]:
+    return sorted(visibilities, key=lambda v: v.horizon.start)
+
+
+def horizon_of(start: np.ndarray, end: np.ndarray,
+               visibilities: Sequence[Visibility]) -> np.ndarray:
+    """Index of the horizon (``visibilities`` sorted by start) holding [start, end], or -1."""
+    starts = np.array([v.horizon.start for v in visibilities] + [np.inf])
+    ends = np.array([v.horizon.end for v in visibilities] + [-np.inf])
+    h = np.searchsorted(starts, start + _EPS_S, side="right") - 1
+    inside = (h >= 0) & (start >= starts[h] - _EPS_S) & (end <= ends[h] + _EPS_S)
+    return np.where(inside, h, -1)
+
+
+def _std(values: np.ndarray) -> float:
+    return float(np.std(values)) if values.size else float("nan")
+
+
+# -- time allocated ratio -----------------------------------------------------------------
+
+def available_time_s(visibilities: Iterable[Visibility],
+                     n_telescopes: Mapping[str, int]) -> dict[str, float]:
+    """Per site: telescopes x seconds of slots open to observing with some field visible."""
+    out: dict[str, float] = {}
+    for vis in visibilities:
+        open_slots = (vis.telescope_time & vis.mask.any(axis=1)).sum(axis=1)
+        for site, n_slots in zip(vis.site_names, open_slots.tolist(), strict=True):
+            seconds = n_telescopes.get(site, 0) * n_slots * vis.horizon.slot_s
+            out[site] = out.get(site, 0.0) + seconds
+    return out
+
+
+def _sum_by_site(sites: Sequence[str], seconds: np.ndarray) -> dict[str, float]:
+    names, inverse = np.unique(np.asarray(sites, dtype=str), return_inverse=True)
+    totals = np.bincount(inverse.ravel(), weights=seconds, minlength=names.size)
+    return dict(zip(names.tolist(), totals.tolist(), strict=True))
+
+
+def planned_allocation_s(blocks: Sequence[SchedulingBlock], slot_s: float) -> dict[str, float]:
+    """Per site: telescope-seconds a global plan allocates (its blocks' visible slots)."""
+    seconds = np.array([b.n_telescopes * len(b.visible_slots) * slot_s for b in blocks])
+    return _sum_by_site([b.site for b in blocks], seconds)
+
+
+def task_allocation_s(tasks: Iterable[ObservationTask]) -> dict[str, float]:
+    """Per site: telescope-seconds of dispatched, non-reserve tasks."""
+    planned = [t for t in tasks if not t.reserve]
+    return _sum_by_site([t.site for t in planned], np.array([t.end - t.start for t in planned]))
+
+
+def executed_allocation_s(table: ObservationTable,
+                          visibilities: Sequence[Visibility]) -> dict[str, float]:
+    """Per site: telescope-seconds of COMPLETED observations, clipped to the horizons."""
+    visibilities = by_start(visibilities)
+    done = table.completed()
+    ends = np.array([v.horizon.end for v in visibilities] + [np.inf])
+    h = horizon_of(done.start, done.start, visibilities)
+    seconds = np.where(h >= 0, np.minimum(done.end, ends[h]) - done.start, 0.0)
+    return _sum_by_site(done.site, seconds)
+
+
+@dataclass(frozen=True)
+class TimeAllocation:
+    """TAR overall and per site (NaN where a site had no available time)."""
+
+    tar: float
+    by_site: dict[str, float]
+    allocated_s: float
+    available_s: float
+
+
+def time_allocated_ratio(allocated_s: Mapping[str, float],
+                         available_s: Mapping[str, float]) -> TimeAllocation:
+    by_site = {s: (allocated_s.get(s, 0.0) / a if a > 0 else float("nan"))
+               for s, a in available_s.items()}
+    total_alloc = float(sum(allocated_s.get(s, 0.0) for s in available_s))
+    total_avail = float(sum(available_s.values()))
+    tar = total_alloc / total_avail if total_avail > 0 else float("nan")
+    return TimeAllocation(tar, by_site, total_alloc, total_avail)
+
+
+# -- constraint audit -----------------------------------------------------------------------
+
+@dataclass(eq=False)
+class Violations:
+    """Row indices (into the audited table) of observations breaking each constraint.
+
+    ``outside``: not within one horizon; ``not_visible``: covers a slot where its field is
+    masked at its site, or its site or field is unknown to that horizon's visibility;
+    ``overlap``: starts before an earlier observation of the same telescope ended (the later
+    one is listed).
+    """
+
+    outside: np.ndarray
+    not_visible: np.ndarray
+    overlap: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(np.union1d(np.union1d(self.outside, self.not_visible), self.overlap).size)
+
+    def describe(self, table: ObservationTable, limit: int = 20) -> list[str]:
+        lines = []
+        for kind in ("outside", "not_visible", "overlap"):
+            for row in getattr(self, kind)[:limit].tolist():
+                lines.append(f"{kind}: task {table.task_id[row]} field {table.field_id[row]} "
+                             f"{table.site[row]}/{table.telescope[row]} "
+                             f"{table.start[row]:.0f}..{table.end[row]:.0f}")
+        return lines
+
+
+def _not_visible(table: ObservationTable, vis: Visibility, rows: np.ndarray) -> np.ndarray:
+    """Rows (all inside ``vis.horizon``) whose [start, end) touches a masked slot."""
+    sites, site_ok = lookup(np.asarray(vis.site_names, dtype=str), table.site[rows].astype(str))
+    fields, field_ok = lookup(np.asarray(vis.field_ids, dtype=np.int64), table.field_id[rows])
+    known = site_ok & field_ok
+    h = vis.horizon
+    first = np.floor((table.start[rows] - h.start) / h.slot_s + _EPS_S).astype(np.intp)
+    stop = np.ceil((table.end[rows] - h.start) / h.slot_s - _EPS_S).astype(np.intp)
+    stop = np.clip(np.maximum(stop, first + 1), 0, h.n_slots)
+    first = np.clip(first, 0, h.n_slots)
+    masked = np.zeros((rows.size, h.n_slots + 1), np.int32)
+    masked[known, 1:] = np.cumsum(~vis.mask[sites[known], fields[known]], axis=1)
+    lines = np.arange(rows.size)
+    bad = known & (masked[lines, stop] - masked[lines, first] > 0)
+    return rows[bad | ~known]
+
+
+def find_violations(table: ObservationTable,
+                    visibilities: Sequence[Visibility]) -> Violations:
+    """Audit every observation that took telescope time (all outcomes but SKIPPED)."""
+    visibilities = by_start(visibilities)
+    rows = np.flatnonzero(table.outcome != Outcome.SKIPPED)
+    h = horizon_of(table.start[rows], table.end[rows], visibilities)
+    inside = h >= 0
+    not_visible = [_not_visible(table, vis, rows[inside & (h == k)])
+                   for k, vis in enumerate(visibilities)]
+    return Violations(np.sort(rows[~inside]),
+                      np.sort(np.concatenate([np.zeros(0, np.intp), *not_visible])),
+                      _overlaps(table, rows))
+
+
+def _overlaps(table: ObservationTable, rows: np.ndarray) -> np.ndarray:
+    if rows.size == 0:
+        return rows
+    scope = np.char.add(np.char.add(table.site[rows].astype(str), "/"),
+                        table.telescope[rows].astype(str))
+    _, group = np.unique(scope, return_inverse=True)
+    order = np.lexsort((table.start[rows], group))
+    g, start, end = group[order], table.start[rows][order], table.end[rows][order]
+    span = float(end.max() - start.min()) + 1.0 if end.size else 1.0
+    offset = g * span  # group-wise running maximum of earlier ends via one accumulate
+    prior_end = np.maximum.accumulate(end - start.min() + offset) - offset + start.min()
+    clash = (g[1:] == g[:-1]) & (start[1:] < prior_end[:-1] - _EPS_S)
+    return np.sort(rows[order[1:][clash]])
+
+
+def count_violations(table: ObservationTable, visibilities: Sequence[Visibility]) -> int:
+    return find_violations(table, visibilities).count
+
+
+# -- the summary ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SurveyMetrics:
+    """One column of the paper's Tables 2-6 (times in minutes)."""
+
+    uno: float
+    ucot_min: float
+    uc_min: float
+    tar: float
+    airmass_median: float
+    airmass_std: float
+    m5_median: float
+    m5_std: float
+    n_observations: int
+    n_violations: int
+    tar_by_site: dict[str, float] = field(default_factory=dict)
+
+    def as_row(self) -> dict[str, str]:
+        return {
+            "Airmass": f"{self.airmass_median:.2f}, {self.airmass_std:.2f}",
+            "Limiting Magnitude": f"{self.m5_median:.2f}, {self.m5_std:.2f}",
+            "UNO": f"{self.uno:.2f}",
+            "UCOT": f"{self.ucot_min:.2f}",
+            "UC": f"{self.uc_min:.2f}",
+            "TAR": f"{100.0 * self.tar:.2f}%",
+            "Observations": str(self.n_observations),
+            "Violations": str(self.n_violations),
+        }
+
+
+def _median_std(values: np.ndarray) -> tuple[float, float]:
+    finite = values[np.isfinite(values)]
+    return (float(np.median(finite)), _std(finite)) if finite.size else (np.nan, np.nan)
+
+
+def survey_metrics(table: ObservationTable, field_ids: np.ndarray,
+                   visibilities: Sequence[Visibility], n_telescopes: Mapping[str, int], *,
+                   allocated_s: Mapping[str, float] | None = None) -> SurveyMetrics:
+    """Metrics of the COMPLETED observations of ``table`` over the given horizons.
+
+    TAR uses the executed time unless ``allocated_s`` (e.g. :func:`planned_allocation_s`)
+    is given. Violations are audited on every non-skipped row.
+    """
+    visibilities = by_start(visibilities)
+    done = table.completed()
+    counts, seconds = per_field_totals(done, field_ids)
+    segments = np.array([v.horizon.start for v in visibilities])
+    intervals = cadence_intervals(done, segments)
+    if allocated_s is None:
+        allocated_s = executed_allocation_s(table, visibilities)
+    tar = time_allocated_ratio(allocated_s, available_time_s(visibilities, n_telescopes))
+    x_med, x_std = _median_std(done.airmass)
+    m5_med, m5_std = _median_std(done.m5)
+    return SurveyMetrics(
+        uno=_std(counts), ucot_min=_std(seconds) / 60.0, uc_min=_std(intervals) / 60.0,
+        tar=tar.tar, airmass_median=x_med, airmass_std=x_std, m5_median=m5_med, m5_std=m5_std,
+        n_observations=len(done), n_violations=count_violations(table, visibilities),
+        tar_by_site=tar.by_site)

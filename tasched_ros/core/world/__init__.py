@@ -1,0 +1,4 @@
+"""The simulated world a survey meets.
+
+Weather traces, dome closures and telescope faults.
+"""

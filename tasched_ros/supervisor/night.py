@@ -1,0 +1,390 @@
+"""``tasched-night``: one simulated night through the whole node graph, as separate processes.
+
+Starts one ``tasched-site`` process per site (its site scheduler and telescope drivers), the
+global scheduler, the sim clock and the weather (forked after importing the core, see
+:mod:`.prefork`; ``--exec`` for fresh interpreters), all on one ROS domain with localhost-only
+discovery and sim time; shows progress from ``/clock`` and ``/observation_results``; waits for
+the global scheduler to exit after the last horizon's results; then stops everything (SIGINT,
+then SIGTERM/SIGKILL, whole process groups) and prints the paper's metrics. Ctrl-C stops it all
+at once and exits non-zero. The run folder keeps the exact parameters, every process's log, the
+ledger, ``plan_statistics.json``, ``summary.json``/``summary.md`` and ``night.json`` (timings).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
+from ..core.config import RunConfig
+from ..core.survey.metrics import SurveyMetrics
+from .prefork import preload
+from .procgroup import ProcessGroup
+
+#: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
+DEFAULT_DOMAIN_ID = 17
+#: Wall seconds between two process starts. Forked processes create their DDS participants
+#: within a second of each other otherwise, and then about one night in four had a site
+#: process that never received from the global scheduler or the clock (docs/performance.md).
+START_INTERVAL_S = 0.3
+EXIT_INTERRUPTED = 130
+EXIT_FAILED = 1
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One process of the graph: its name (log file), executable and parameters."""
+
+    name: str
+    executable: str
+    params: dict[str, object]
+
+
+@dataclass
+class Progress:
+    """What the supervisor saw on the graph, with wall times relative to its start."""
+
+    t0: float = field(default_factory=time.monotonic)
+    clock_s: float = float("nan")
+    first_clock_wall_s: float | None = None
+    reached_wall_s: dict[int, float] = field(default_factory=dict)
+    plans: list[dict[str, object]] = field(default_factory=list)
+    results: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def wall(self) -> float:
+        return time.monotonic() - self.t0
+
+
+def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
+                  run_dir: Path, speed: float, clock_rate_hz: float = 50.0) -> list[ProcessSpec]:
+    """Every process of the night and its parameters (identical to what the nodes read)."""
+    # days and seed are always spelled out: the params files then say which night this was,
+    # and ``overrides`` is never an empty list (which a params file cannot type)
+    pinned = [f"simulation.days={config.simulation.days}",
+              f"simulation.seed={config.simulation.seed}"]
+    common: dict[str, object] = {"use_sim_time": True, "config_file": config_file,
+                                 "overrides": [*overrides, *pinned]}
+    sites = config.sites()
+    # every node with use_sim_time subscribes /clock: the clock itself, the global scheduler,
+    # the weather, the supervisor, and per site its scheduler and one driver per telescope;
+    # the clock starts once they are all there, so no node misses the start of the night
+    subscribers = 4 + sum(1 + s.n_telescopes for s in sites)
+    specs = [
+        ProcessSpec("global_scheduler", "tasched-global-scheduler", {
+            **common, "ledger_path": str(run_dir / "ledger.sqlite"), "run_dir": str(run_dir),
+            "days": int(config.simulation.days), "exit_when_done": True}),
+        ProcessSpec("sim_clock", "tasched-sim-clock", {
+            **common, "speed": float(speed), "rate_hz": float(clock_rate_hz),
+            "hold_for_plans": True,
+            "wait_for_subscribers": subscribers}),
+        ProcessSpec("weather", "tasched-weather", {**common, "sites": [s.name for s in sites]}),
+    ]
+    specs += [ProcessSpec(f"site_{s.name}", "tasched-site", {**common, "site": s.name})
+              for s in sites]
+    return specs
+
+
+def write_params(spec: ProcessSpec, folder: Path) -> Path:
+    """A params file for one process: one ``/**`` block, so every node in it reads them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{spec.name}.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": spec.params}}, sort_keys=False))
+    return path
+
+
+def child_environment(domain_id: int) -> dict[str, str]:
+    """The supervisor's environment with localhost discovery forced and the night's domain."""
+    environ = dict(os.environ)
+    environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range
+    environ["ROS_DOMAIN_ID"] = str(domain_id)
+    environ["PYTHONUNBUFFERED"] = "1"  # logs show progress as it happens
+    return environ
+
+
+def executable(name: str) -> str:
+    beside = Path(sys.executable).parent / name
+    return str(beside) if beside.exists() else name
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="tasched-night", description=__doc__.split("\n")[0])
+    config_arguments(parser)
+    parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
+    parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
+    parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
+    parser.add_argument("--speed", type=float, default=2000.0,
+                        help="sim seconds per wall second (default 2000)")
+    parser.add_argument("--clock-rate", type=float, default=10.0, metavar="HZ",
+                        help="/clock messages per wall second (default 10; every node wakes "
+                             "on each, so lower means less idle load)")
+    parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help=f"ROS_DOMAIN_ID (default: the environment's, else "
+                             f"{DEFAULT_DOMAIN_ID})")
+    parser.add_argument("--single-process", action="store_true",
+                        help="all nodes in one process and one MultiThreadedExecutor")
+    parser.add_argument("--exec", action="store_true",
+                        help="start each process as a fresh interpreter (as on separate "
+                             "hosts) instead of forking this one, which has the nodes imported")
+    parser.add_argument("--timeout", type=float, default=None,
+                        help="give up after this many wall seconds (default: from the horizon)")
+    parser.add_argument("--grace", type=float, default=5.0,
+                        help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
+    return parser.parse_args(argv)
+
+
+def overrides_of(args: argparse.Namespace) -> list[str]:
+    extra = [f"simulation.days={args.days}"] if args.days is not None else []
+    extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
+    extra += ["simulation.weather=true"] if args.weather else []
+    return [*args.overrides, *extra]
+
+
+class Monitor:
+    """The supervisor's own node: sim time, plans and results, for the progress line."""
+
+    def __init__(self, domain_id: int, progress: Progress) -> None:
+        from rosgraph_msgs.msg import Clock
+        from tasched_interfaces.msg import ObservationResult, PlanStatistics
+
+        from ..ros import names, qos
+        from ..ros.harness import RosHarness
+        from ..ros.timeconv import from_time_msg
+
+        self.progress = progress
+        self._seconds = from_time_msg
+        self.ros = RosHarness("night_supervisor", domain_id=domain_id)
+        node = self.ros.node
+        node.create_subscription(Clock, names.CLOCK_TOPIC, self._on_clock, qos.CLOCK_QOS)
+        node.create_subscription(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
+                                 self._on_result, qos.OBSERVATION_RESULTS_QOS)
+        node.create_subscription(PlanStatistics, names.PLAN_STATISTICS_TOPIC, self._on_plan,
+                                 qos.PLAN_STATISTICS_QOS)
+        self.horizon_starts: list[float] = []
+
+    def _on_clock(self, msg) -> None:
+        p, now = self.progress, self._seconds(msg.clock)
+        with p.lock:
+            p.clock_s = now
+            if p.first_clock_wall_s is None:
+                p.first_clock_wall_s = p.wall()
+            for k, start in enumerate(self.horizon_starts):
+                if now >= start and k not in p.reached_wall_s:
+                    p.reached_wall_s[k] = p.wall()
+
+    def _on_result(self, msg) -> None:
+        with self.progress.lock:
+            self.progress.results += 1
+
+    def _on_plan(self, msg) -> None:
+        p = self.progress
+        with p.lock:
+            if all(plan["plan_id"] != msg.plan_id for plan in p.plans):
+                p.plans.append({"plan_id": msg.plan_id, "wall_s": p.wall(),
+                                "n_assigned": int(msg.n_assigned), "status": int(msg.status),
+                                "solve_s": float(msg.solve_s)})
+
+    def close(self) -> None:
+        self.ros.close()
+
+
+def progress_line(config: RunConfig, p: Progress) -> str:
+    first = config.horizon_at(0)
+    total = config.simulation.days * first.duration_s
+    with p.lock:
+        clock, plans, results = p.clock_s, len(p.plans), p.results
+    if clock != clock:  # NaN: no /clock yet
+        where = "waiting for /clock"
+    else:
+        stamp = time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime(clock))
+        where = f"sim {stamp} {100.0 * min(max(clock - first.start, 0.0) / total, 1.0):5.1f}%"
+    return (f"[{p.wall():6.1f} s] {where} | plans {plans}/{config.simulation.days} | "
+            f"results {results}")
+
+
+def plan_timings(config: RunConfig, p: Progress) -> list[dict[str, object]]:
+    """Each plan with the wall time from its horizon's start on /clock to its publication."""
+    out = []
+    for k, plan in enumerate(p.plans):
+        reached = p.reached_wall_s.get(k)
+        latency = None if reached is None else max(0.0, float(plan["wall_s"]) - reached)
+        out.append({**plan, "horizon_start": config.horizon_at(k).start,
+                    "horizon_reached_wall_s": reached, "plan_after_horizon_start_s": latency})
+    return out
+
+
+def log_tail(path: Path, lines: int = 15) -> str:
+    try:
+        text = path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError:
+        return ""
+    return "\n".join(f"    {line}" for line in text)
+
+
+def summary_rows(folder: Path) -> list[dict[str, str]]:
+    """The metrics table (one row per day) of the global scheduler's ``summary.json``."""
+    path = folder / "summary.json"
+    if not path.exists():
+        return []
+    rows = []
+    for day in json.loads(path.read_text())["days"]:
+        counts = day["results"]
+        rows.append({"day": str(day["day"]), **SurveyMetrics(**day["metrics"]).as_row(),
+                     "completed/failed/aborted/skipped": "/".join(
+                         str(counts[k]) for k in ("completed", "failed", "aborted", "skipped"))})
+    return rows
+
+
+def write_summary_md(folder: Path, rows: list[dict[str, str]]) -> None:
+    with open(folder / "summary.md", "w") as out:
+        out.write(f"# Night {folder.name}\n\n")
+        print_table(rows, out=out)
+
+
+class Night:
+    """One supervised run: start, watch, stop; see the module docstring."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.overrides = overrides_of(args)
+        self.config = load_config(args, self.overrides[len(args.overrides):])
+        self.folder = run_folder(args.out)
+        env_domain = os.environ.get("ROS_DOMAIN_ID", "")
+        self.domain_id = (args.domain_id if args.domain_id is not None
+                          else int(env_domain) if env_domain.isdigit() else DEFAULT_DOMAIN_ID)
+        self.environ = child_environment(self.domain_id)
+        config_file = str(args.config.resolve()) if args.config else ""
+        self.specs = process_specs(self.config, config_file, self.overrides, self.folder,
+                                   args.speed, args.clock_rate)
+        self.group = ProcessGroup(self.environ, self.folder / "logs")
+        self.progress = Progress()
+        self.stop_signal: int | None = None
+        h = self.config.horizon_at(0)
+        sim_s = self.config.simulation.days * h.duration_s
+        # the sim clock validates --speed itself (its parameter range); here just no nonsense
+        # generous: on a loaded machine the drivers lag the clock and start-up is slow
+        self.timeout_s = args.timeout or 300.0 + 5.0 * sim_s / (args.speed if args.speed > 0
+                                                              else 1.0)
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self.stop_signal = signum
+
+    def start(self) -> None:
+        params = self.folder / "params"
+        (self.folder / "config.json").write_text(json.dumps(self.config.to_dict(), indent=1))
+        if self.args.single_process:
+            pairs = [f"{s.executable}={write_params(s, params)}" for s in self.specs]
+            cmd = [sys.executable, "-m", "tasched_ros.supervisor.single", *pairs]
+            self.group.start("graph", cmd)
+            self.global_name = "graph"
+            return
+        if not self.args.exec:
+            preload()
+        start = self.group.start if self.args.exec else self.group.fork
+        for k, spec in enumerate(self.specs):
+            path = write_params(spec, params)
+            time.sleep(START_INTERVAL_S if k else 0.0)
+            start(spec.name, [executable(spec.executable), "--ros-args",
+                              "--params-file", str(path)])
+        self.global_name = "global_scheduler"
+
+    def watch(self) -> int | None:
+        """Until the global scheduler exits; its status, or None if stopped otherwise."""
+        monitor = Monitor(self.domain_id, self.progress)
+        monitor.horizon_starts = [self.config.horizon_at(k).start
+                                  for k in range(self.config.simulation.days)]
+        tty, last = sys.stdout.isatty(), 0.0
+        try:
+            while self.stop_signal is None:
+                exited = self.group.exited()
+                if self.global_name in exited:
+                    return exited[self.global_name]
+                if exited:
+                    name, status = next(iter(exited.items()))
+                    print(f"tasched-night: {name} exited early with status {status}:\n"
+                          f"{log_tail(self.folder / 'logs' / f'{name}.log')}", file=sys.stderr)
+                    return None
+                if self.progress.wall() > self.timeout_s:
+                    print(f"tasched-night: timed out after {self.timeout_s:.0f} s",
+                          file=sys.stderr)
+                    return None
+                if self.progress.wall() - last >= (0.5 if tty else 5.0):
+                    last = self.progress.wall()
+                    line = progress_line(self.config, self.progress)
+                    print(f"\r{line}" if tty else line, end="" if tty else "\n", flush=True)
+                time.sleep(0.1)
+            return None
+        finally:
+            if tty:
+                print()
+            monitor.close()
+
+    def record(self, status: int | None) -> None:
+        p = self.progress
+        night = {
+            "domain_id": self.domain_id, "single_process": bool(self.args.single_process),
+            "speed": self.args.speed, "wall_s": p.wall(), "global_status": status,
+            "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
+            "results_seen": p.results, "plans": plan_timings(self.config, p),
+            "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,
+                                   "status": c.proc.returncode} for c in self.group.children},
+        }
+        (self.folder / "night.json").write_text(json.dumps(night, indent=1))
+
+    def run(self) -> int:
+        previous = {sig: signal.signal(sig, self._on_signal)
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
+        print(f"tasched-night: {len(self.specs) - 3} sites, "
+              f"{sum(s.n_telescopes for s in self.config.sites())} telescopes, "
+              f"{self.config.simulation.days} horizon(s) of {self.config.horizon.hours:g} h, "
+              f"speed {self.args.speed:g}, ROS_DOMAIN_ID={self.domain_id}, "
+              f"{'one process' if self.args.single_process else f'{len(self.specs)} processes'}"
+              f" -> {self.folder}", flush=True)
+        try:
+            self.start()
+            status = self.watch()
+        finally:
+            grace = 0.0 if self.stop_signal is not None else self.args.grace
+            self.group.stop(grace_s=max(grace, 1.0))
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        self.record(status)
+        if self.stop_signal is not None:
+            print(f"tasched-night: stopped by signal {self.stop_signal}; every process ended "
+                  f"(logs in {self.folder / 'logs'})", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        if status != 0:
+            if status is not None:
+                log = self.folder / "logs" / f"{self.global_name}.log"
+                print(f"tasched-night: the global scheduler exited with status {status}:\n"
+                      f"{log_tail(log)}", file=sys.stderr)
+            return EXIT_FAILED
+        rows = summary_rows(self.folder)
+        write_summary_md(self.folder, rows)
+        print(progress_line(self.config, self.progress))
+        print_table(rows)
+        print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
+              "plan_statistics.json, night.json, params/, logs/)")
+        return 0
+
+
+@guarded
+def main(argv: list[str] | None = None) -> int:
+    """Run one simulated night through the node graph (see the module docstring)."""
+    return Night(parse_args(argv)).run()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
