@@ -13,22 +13,33 @@
 
   <buildtool_depend>ament_python</buildtool_depend>
 
+  <!-- Runtime: ROS 2 packages, then Python libraries by rosdep key (keys of pip-only libraries
+       are named as rosdep's python3-<name> convention; test/test_dependencies.py checks this list
+       against the imports, and requirements.txt pins the same libraries for the venv). -->
   <exec_depend>tasched_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-astropy</exec_depend>
+  <exec_depend>python3-astropy-iers-data</exec_depend>
+  <exec_depend>python3-pyerfa</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pulp</exec_depend>
+  <exec_depend>python3-highspy</exec_depend>
+  <exec_depend>python3-ortools</exec_depend>
 
+  <!-- Tests: pytest, astroplan as the independent oracle of visibility, catkin_pkg to parse
+       package.xml, and the style/architecture gates run as commands. -->
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_index_python</test_depend>
+  <test_depend>python3-astroplan</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
+  <test_depend>ruff</test_depend>
+  <test_depend>python3-import-linter</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
