@@ -18,7 +18,7 @@ import yaml
 from .errors import InputError
 from .inputs.fields import field_set, load_fields
 from .inputs.paths import config_dir
-from .inputs.settings import load_section, setting
+from .inputs.settings import Section, load_section, setting
 from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
 from .planning.milp import MilpConfig
@@ -30,14 +30,14 @@ from .world.weather import WeatherConfig
 
 
 @dataclass(frozen=True)
-class InputsConfig:
+class InputsConfig(Section):
     sites: str = setting("sites/table1.yaml", "site table: a path, or relative to config/")
     site_set: str = setting("n20", "named set in the site table ('' = every site)")
     fields: str = setting("1000", "field file path, or the size of a shipped field set")
 
 
 @dataclass(frozen=True)
-class HorizonConfig:
+class HorizonConfig(Section):
     start: str = setting("2026-03-20T12:00:00Z", "UTC start of the first horizon (ISO 8601)")
     hours: float = setting(24.0, "horizon length (long-term scheduling coverage)", lo=0.5, hi=240)
     slot_minutes: float = setting(5.0, "time slot length", lo=1.0, hi=60.0)
@@ -45,7 +45,7 @@ class HorizonConfig:
 
 
 @dataclass(frozen=True)
-class SimulationConfig:
+class SimulationConfig(Section):
     days: int = setting(1, "consecutive horizons to simulate", lo=1, hi=3660)
     seed: int = setting(0, "seed of weather, faults and solver", lo=0, hi=2**31 - 1)
     weather: bool = setting(False, "simulate clouds/seeing (else clear, median seeing)")

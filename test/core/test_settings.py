@@ -6,6 +6,9 @@ import pytest
 
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.inputs.settings import load_section, setting
+from tasched_ros.core.planning.milp import MilpConfig
+from tasched_ros.core.site.dispatch import DispatchConfig
+from tasched_ros.core.sky.visibility import VisibilityConfig
 
 
 @dataclass(frozen=True)
@@ -38,3 +41,14 @@ def test_bad_values_are_named(data, needle):
         load_section(Demo, data, "cfg.yaml")
     assert needle in str(err.value)
     assert str(err.value).startswith("cfg.yaml")
+
+
+@pytest.mark.parametrize(("build", "match"), [
+    (lambda: MilpConfig(mip_gap=5.0), "MilpConfig.mip_gap"),
+    (lambda: DispatchConfig(n_reserve=-3), "DispatchConfig.n_reserve"),
+    (lambda: VisibilityConfig(moon_up="sideways"), "VisibilityConfig.moon_up"),
+    (lambda: MilpConfig(time_limit_s=float("nan")), "MilpConfig.time_limit_s"),
+])
+def test_sections_built_in_code_are_validated(build, match):
+    with pytest.raises(InputError, match=match):
+        build()

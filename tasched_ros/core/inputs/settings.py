@@ -26,6 +26,19 @@ def setting(default: Any, doc: str, *, lo: float | None = None, hi: float | None
     return field(default=default, metadata=meta)
 
 
+class Section:
+    """Base of the config sections: every field is checked against its :func:`setting`.
+
+    On construction, so a section built in code (``MilpConfig(mip_gap=5.0)``) is refused exactly
+    as the same value in a YAML file would be.
+    """
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # type: ignore[arg-type]
+            value = coerce(f, getattr(self, f.name), f"{type(self).__name__}.{f.name}")
+            object.__setattr__(self, f.name, value)
+
+
 def describe(cls: type) -> list[tuple[str, Any, str]]:
     """(name, default, doc) of each field: used for --help texts and ROS parameter descriptors."""
     return [(f.name, f.default, f.metadata.get("doc", "")) for f in fields(cls)]

@@ -34,13 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 from ..model import FieldHistory, Visibility
 from . import scoring
 
 
 @dataclass(frozen=True)
-class MilpConfig:
+class MilpConfig(Section):
     """Objective weights, model options and solver controls of the global scheduler."""
 
     w_priority: float = setting(1.0, "weight of eq. (1): priority x feedback weight", lo=0.0)

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 from ..model import (
     Horizon,
     ObservationTask,
@@ -36,7 +36,7 @@ _INFEASIBLE = 1e9
 
 
 @dataclass(frozen=True)
-class DispatchConfig:
+class DispatchConfig(Section):
     n_reserve: int = setting(2, "reserve tasks per telescope (spare fields not planned here)",
                              lo=0, hi=100)
     min_task_slots: int = setting(1, "shortest task worth dispatching, in slots", lo=1, hi=288)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 
 FILTERS = ("u", "g", "r", "i", "z", "y")
 # Ivezic et al. (2019), Table 2, per filter u g r i z y.
@@ -35,7 +35,7 @@ FIDUCIAL_VISIT_S = 30.0
 
 
 @dataclass(frozen=True)
-class QualityConfig:
+class QualityConfig(Section):
     """What an observation is taken with and when it counts as good (``quality_ok``)."""
 
     filter: str = setting("z", "survey filter (the paper evaluates m5 in z)", choices=FILTERS)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 from ..model import FieldCatalog, Horizon, Site, Visibility
 from . import astro
 from .ephemeris import Ephemeris, compute_ephemeris
@@ -32,7 +32,7 @@ NODE_SPACING_S = 86400.0
 
 
 @dataclass(frozen=True)
-class VisibilityConfig:
+class VisibilityConfig(Section):
     twilight_deg: float = setting(-18.0, "sun altitude at or below which a slot is dark (deg)",
                                   lo=-90.0, hi=90.0)
     min_altitude_deg: float = setting(30.0, "lowest usable field altitude (deg, inclusive)",
@@ -49,6 +49,7 @@ class VisibilityConfig:
                            choices=("any", "up", "down"))
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if 0.0 < self.max_airmass < 1.0:
             raise InputError("max_airmass must be 0 (off) or >= 1", source="max_airmass",
                              value=self.max_airmass)

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 from ..model import ObservationRecord, Outcome
 from .ledger import Ledger, lookup
 
 
 @dataclass(frozen=True)
-class FeedbackConfig:
+class FeedbackConfig(Section):
     missed_boost: float = setting(0.25, "weight factor - 1 per missed observation", lo=0.0,
                                   hi=10.0)
     poor_boost: float = setting(0.25, "weight factor - 1 per poor-quality observation",

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..inputs.settings import setting
+from ..inputs.settings import Section, setting
 from ..model import Fault, Horizon
 
 
 @dataclass(frozen=True)
-class WeatherConfig:
+class WeatherConfig(Section):
     clear_mean_s: float = setting(6 * 3600.0, "mean duration of a clear spell", lo=60.0)
     cloudy_mean_s: float = setting(2 * 3600.0, "mean duration of a cloudy spell", lo=60.0)
     clear_cloud: float = setting(0.1, "mean cloud fraction in the clear regime", lo=0.0, hi=1.0)
