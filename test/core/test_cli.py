@@ -1,8 +1,10 @@
 """The offline command-line tools: real runs on small inputs, and clear refusals."""
 
 import json
+from pathlib import Path
 
 from tasched_ros.cli import plan, simulate
+from tasched_ros.core.inputs.paths import config_dir
 from tasched_ros.core.survey.ledger import Ledger
 
 SMALL = ["--set", "inputs.site_set=n2", "--set", "inputs.fields=50"]
@@ -37,3 +39,9 @@ def test_bad_input_is_one_clear_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "min_altitude_deg: 120.0 is outside" in err
     assert "\n" not in err
+
+
+def test_a_source_checkout_finds_the_shipped_config_without_ament(monkeypatch):
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    assert (config_dir() / "scheduler.yaml").is_file()
+    assert config_dir() == Path(simulate.__file__).resolve().parents[2] / "config"

@@ -22,4 +22,4 @@ def config_dir() -> Path:
             shared = None
         if shared is not None and shared.is_dir():
             return shared
-    return Path(__file__).resolve().parents[2] / "config"
+    return Path(__file__).resolve().parents[3] / "config"
