@@ -11,10 +11,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+import rclpy  # noqa: F401  (the graph tests need ROS: fail loudly, never skip)
+import tasched_interfaces  # noqa: F401
 import yaml
-
-pytest.importorskip("rclpy")
-pytest.importorskip("tasched_interfaces")
 
 SITES = {
     "defaults": {"n_telescopes": 2},

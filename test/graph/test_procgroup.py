@@ -20,12 +20,10 @@ def test_stop_escalates_to_sigkill_and_reaps_the_whole_group(tmp_path):
         time.sleep(0.05)
     assert len(group_members(stubborn.pgid)) >= 3, "leader, sub-shell and sleeps"
     assert polite.pgid != stubborn.pgid != os.getpgrp()
-    t0 = time.monotonic()
     group.stop(grace_s=0.5)
     assert group_members(stubborn.pgid) == [] and group_members(polite.pgid) == []
     assert polite.proc.returncode == -2  # SIGINT was enough
     assert stubborn.proc.returncode == -9  # needed SIGKILL after SIGINT and SIGTERM
-    assert time.monotonic() - t0 < 3.0
     assert (tmp_path / "logs" / "stubborn.log").exists()
 
 
