@@ -4,10 +4,12 @@ Interpretations where the paper is vague are argued in ``docs/metrics.md``:
 
 * UNO, UCOT: population std (``np.std``) over *all* survey fields, never-observed ones
   counting 0 -- a field the survey never reached is the worst non-uniformity.
-* UC: std of all intervals (start of a visit minus end of the field's previous visit), pooled
-  over fields, within one planning horizon (the paper's "round"); intervals across horizon
-  boundaries are left out, as the paper's own evaluation does, which is what puts Table 2's UC
-  at 100-200 min rather than at the day-long gaps between nights.
+* UC: std of all intervals (start of an observation minus end of the same field's previous
+  one), pooled over fields, over every horizon so far (cumulative, as UNO, UCOT and TAR are);
+  n/a (NaN) below two intervals, where a std says nothing. Beside it, the spread of the
+  per-field mean intervals, the other reading of the paper's sentence.
+* Only good observations count (COMPLETED with ``quality_ok``): a poor image is not an
+  observation of the field for the survey (the paper removes them, Fig. 9); they are counted.
 * TAR: allocated telescope time over the telescope time in which at least one field was
   observable: per site, telescopes x slots with ``telescope_time`` and any field's ``mask``.
 """
@@ -46,15 +48,32 @@ def per_field_totals(table: ObservationTable,
     return counts, seconds
 
 
-def cadence_intervals(table: ObservationTable,
-                      segment_starts: np.ndarray | None = None) -> np.ndarray:
-    """Seconds from each visit's previous end to its start, per field, within one segment."""
-    segment = (np.zeros(len(table), np.intp) if segment_starts is None
-               else np.searchsorted(np.asarray(segment_starts), table.start, side="right"))
-    order = np.lexsort((table.start, segment, table.field_id))
-    fid, seg = table.field_id[order], segment[order]
-    same = (fid[1:] == fid[:-1]) & (seg[1:] == seg[:-1])
-    return (table.start[order][1:] - table.end[order][:-1])[same]
+def cadence_intervals(table: ObservationTable) -> tuple[np.ndarray, np.ndarray]:
+    """(field, seconds) of each observation's start minus the end of its field's previous one.
+
+    Previous by start time (then end), over every row given, whatever horizon it lies in.
+    """
+    order = np.lexsort((table.end, table.start, table.field_id))
+    fid = table.field_id[order]
+    same = fid[1:] == fid[:-1]
+    return fid[1:][same], (table.start[order][1:] - table.end[order][:-1])[same]
+
+
+@dataclass(frozen=True)
+class Cadence:
+    """The paper's UC (section 5.2) in two readings, each with the count it rests on."""
+
+    uc_s: float  # std of every interval, pooled over fields (NaN below 2 intervals)
+    n_intervals: int
+    field_mean_std_s: float  # std over fields of each field's mean interval (NaN below 2)
+    n_fields: int  # fields with at least one interval
+
+
+def cadence(table: ObservationTable) -> Cadence:
+    fid, gaps = cadence_intervals(table)
+    ids, index = np.unique(fid, return_inverse=True)
+    means = np.bincount(index, weights=gaps, minlength=ids.size) / np.bincount(index)
+    return Cadence(_spread(gaps), int(gaps.size), _spread(means), int(ids.size))
 
 
 def by_start(visibilities: Iterable[Visibility]) -> list[Visibility]:
@@ -73,6 +92,11 @@ def horizon_of(start: np.ndarray, end: np.ndarray,
 
 def _std(values: np.ndarray) -> float:
     return float(np.std(values)) if values.size else float("nan")
+
+
+def _spread(values: np.ndarray) -> float:
+    """Population std of at least two values; NaN (reported "n/a") for fewer."""
+    return float(np.std(values)) if values.size >= 2 else float("nan")
 
 
 # -- time allocated ratio -----------------------------------------------------------------
@@ -222,7 +246,7 @@ def count_violations(table: ObservationTable, visibilities: Sequence[Visibility]
 
 @dataclass(frozen=True)
 class SurveyMetrics:
-    """One column of the paper's Tables 2-6 (times in minutes)."""
+    """One column of the paper's Tables 2-6 (times in minutes; NaN where undefined)."""
 
     uno: float
     ucot_min: float
@@ -232,21 +256,32 @@ class SurveyMetrics:
     airmass_std: float
     m5_median: float
     m5_std: float
-    n_observations: int
+    n_observations: int  # good ones: COMPLETED with quality_ok
     n_violations: int
+    n_uc_intervals: int
+    uc_field_mean_std_min: float
+    n_uc_fields: int
+    n_poor: int  # COMPLETED without quality_ok, left out of every metric
     tar_by_site: dict[str, float] = field(default_factory=dict)
 
     def as_row(self) -> dict[str, str]:
         return {
-            "Airmass": f"{self.airmass_median:.2f}, {self.airmass_std:.2f}",
-            "Limiting Magnitude": f"{self.m5_median:.2f}, {self.m5_std:.2f}",
-            "UNO": f"{self.uno:.2f}",
-            "UCOT": f"{self.ucot_min:.2f}",
-            "UC": f"{self.uc_min:.2f}",
-            "TAR": f"{100.0 * self.tar:.2f}%",
+            "Airmass": f"{_num(self.airmass_median)}, {_num(self.airmass_std)}",
+            "Limiting Magnitude": f"{_num(self.m5_median)}, {_num(self.m5_std)}",
+            "UNO": _num(self.uno),
+            "UCOT": _num(self.ucot_min),
+            "UC": _num(self.uc_min),
+            "UC intervals": str(self.n_uc_intervals),
+            "UC field means": _num(self.uc_field_mean_std_min),
+            "TAR": "n/a" if not np.isfinite(self.tar) else f"{100.0 * self.tar:.2f}%",
             "Observations": str(self.n_observations),
+            "Poor": str(self.n_poor),
             "Violations": str(self.n_violations),
         }
+
+
+def _num(value: float) -> str:
+    return f"{value:.2f}" if np.isfinite(value) else "n/a"
 
 
 def _median_std(values: np.ndarray) -> tuple[float, float]:
@@ -254,26 +289,33 @@ def _median_std(values: np.ndarray) -> tuple[float, float]:
     return (float(np.median(finite)), _std(finite)) if finite.size else (np.nan, np.nan)
 
 
+def good_observations(table: ObservationTable) -> ObservationTable:
+    """COMPLETED with ``quality_ok``: what the survey got, and all the metrics count."""
+    return table.select((table.outcome == Outcome.COMPLETED) & table.quality_ok)
+
+
 def survey_metrics(table: ObservationTable, field_ids: np.ndarray,
                    visibilities: Sequence[Visibility], n_telescopes: Mapping[str, int], *,
                    allocated_s: Mapping[str, float] | None = None) -> SurveyMetrics:
-    """Metrics of the COMPLETED observations of ``table`` over the given horizons.
+    """Metrics of the good observations of ``table`` (cumulative over the given horizons).
 
     TAR uses the executed time unless ``allocated_s`` (e.g. :func:`planned_allocation_s`)
     is given. Violations are audited on every non-skipped row.
     """
     visibilities = by_start(visibilities)
-    done = table.completed()
+    done = good_observations(table)
     counts, seconds = per_field_totals(done, field_ids)
-    segments = np.array([v.horizon.start for v in visibilities])
-    intervals = cadence_intervals(done, segments)
+    uc = cadence(done)
     if allocated_s is None:
-        allocated_s = executed_allocation_s(table, visibilities)
+        allocated_s = executed_allocation_s(done, visibilities)
     tar = time_allocated_ratio(allocated_s, available_time_s(visibilities, n_telescopes))
     x_med, x_std = _median_std(done.airmass)
     m5_med, m5_std = _median_std(done.m5)
     return SurveyMetrics(
-        uno=_std(counts), ucot_min=_std(seconds) / 60.0, uc_min=_std(intervals) / 60.0,
+        uno=_std(counts), ucot_min=_std(seconds) / 60.0, uc_min=uc.uc_s / 60.0,
         tar=tar.tar, airmass_median=x_med, airmass_std=x_std, m5_median=m5_med, m5_std=m5_std,
         n_observations=len(done), n_violations=count_violations(table, visibilities),
+        n_uc_intervals=uc.n_intervals, uc_field_mean_std_min=uc.field_mean_std_s / 60.0,
+        n_uc_fields=uc.n_fields, n_poor=int(np.count_nonzero(
+            (table.outcome == Outcome.COMPLETED) & ~table.quality_ok)),
         tar_by_site=tar.by_site)
