@@ -6,18 +6,22 @@ the offline simulator, so the graph and ``tasched-simulate`` are configured iden
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tasched_ros.core.config import RunConfig, load_run_config
+from tasched_ros.core.config import SECTIONS, RunConfig, load_run_config, with_overrides
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import Horizon
 from tasched_ros.ros import names, qos
-from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.params import ParameterError, declare, declare_section
+from tasched_ros.ros.runner import callback_errors
 
 #: Period of the ROS-time timers that advance node state machines (sim seconds).
 TICK_S = 30.0
@@ -30,15 +34,63 @@ def declare_strings(node: Node, name: str, description: str) -> list[str]:
     return list(value or [])
 
 
-def declare_run_config(node: Node) -> RunConfig:
-    """Declare ``config_file`` / ``overrides`` and load the run configuration they name."""
+#: Sections a running node may change (they are read afresh at each plan, dispatch or judgement);
+#: the others shape the run itself (inputs, horizon grid, simulated world) and are read-only.
+RUNTIME_SECTIONS = frozenset({"milp", "dispatch", "quality", "feedback"})
+
+
+def declare_run_config(node: Node, sections: Sequence[str] = tuple(SECTIONS)) -> RunConfig:
+    """Load the run config and declare each of ``sections``' keys as a parameter.
+
+    ``config_file`` and ``overrides`` name the whole run config (as ``tasched-simulate`` reads
+    it); each key of the sections the node uses is then a parameter ``<section>.<key>`` with the
+    setting's description and range, so a params file or a parameter client can set
+    ``milp.time_limit_s`` directly. Keys of :data:`RUNTIME_SECTIONS` change ``node.config`` at run
+    time (and call ``node.on_config_changed(config)`` if the node has one); the others are
+    read-only, and a bad value is refused with the setting's own reason.
+    """
     path = declare(node, "config_file", "", "run config YAML ('' = shipped scheduler.yaml)")
     overrides = declare_strings(node, "overrides", "section.key=value overrides of the config")
     try:
-        return load_run_config(path or None, overrides)
+        base = load_run_config(path or None, overrides)
     except InputError as exc:
         name = "config_file" if "--set" not in str(exc) else "overrides"
         raise ParameterError(node.get_name(), name, str(exc)) from exc
+    declared = {name: declare_section(node, name, getattr(base, name),
+                                      read_only=name not in RUNTIME_SECTIONS)
+                for name in sections}
+    try:
+        config = with_overrides(base, **declared)
+    except InputError as exc:
+        raise ParameterError(node.get_name(), exc.source or "run config", str(exc)) from exc
+    node.add_on_set_parameters_callback(lambda params: _set_run_config(node, params))
+    return config
+
+
+def run_config_parameters(node: Node, sections: Sequence[str] = tuple(SECTIONS)
+                          ) -> list[Parameter]:
+    """The node's declared run-config parameters, to hand on to nodes it creates."""
+    names_ = [f"{s}.{f.name}" for s in sections for f in fields(SECTIONS[s])]
+    return [node.get_parameter(n) for n in names_ if node.has_parameter(n)]
+
+
+def _set_run_config(node: Node, params: Sequence[Parameter]) -> SetParametersResult:
+    changes: dict[str, dict[str, object]] = {}
+    for p in params:
+        section, dot, key = p.name.partition(".")
+        if dot and section in RUNTIME_SECTIONS and hasattr(node, "config"):
+            changes.setdefault(section, {})[key] = p.value
+    if not changes:
+        return SetParametersResult(successful=True)
+    try:
+        config = with_overrides(node.config, **changes)
+    except InputError as exc:
+        return SetParametersResult(successful=False, reason=str(exc))
+    node.config = config
+    hook = getattr(node, "on_config_changed", None)
+    if hook is not None:
+        hook(config)
+    return SetParametersResult(successful=True)
 
 
 def horizon_of(config: RunConfig, t: float) -> Horizon:
@@ -67,11 +119,16 @@ WARN = DiagnosticStatus.WARN
 
 
 class Diagnostics:
-    """Publishes one DiagnosticStatus for a node on /diagnostics once a wall second."""
+    """Publishes one DiagnosticStatus for a node on /diagnostics once a wall second.
+
+    It also keeps the node's count of refused messages (:meth:`accept`): every status carries
+    ``rejected_messages`` (total), ``rejected_by_topic`` and the process's ``callback_errors``.
+    """
 
     def __init__(self, node: Node, report: Callable[[], tuple[bytes, str, Mapping[str, object]]]):
         self.node = node
         self.report = report
+        self.rejected: Counter[str] = Counter()
         self.pub = node.create_publisher(
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, qos.DIAGNOSTICS_QOS
         )
@@ -80,7 +137,13 @@ class Diagnostics:
     def publish(self) -> None:
         level, message, values = self.report()
         # the node's own ROS time: a node in simulation that hears no /clock shows 0 here
-        values = {**values, "ros_time_s": f"{now_s(self.node):.0f}"}
+        values = {
+            **values,
+            "ros_time_s": f"{now_s(self.node):.0f}",
+            "rejected_messages": sum(self.rejected.values()),
+            "rejected_by_topic": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected.items())),
+            "callback_errors": callback_errors(),
+        }
         status = DiagnosticStatus(
             level=level,
             name=node_path(self.node),
@@ -91,6 +154,17 @@ class Diagnostics:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.pub.publish(array)
+
+
+    def accept(self, what: str, problem: str) -> bool:
+        """True if ``problem`` is empty; else log one line naming ``what``, count it, False."""
+        if not problem:
+            return True
+        self.rejected[what] += 1
+        self.node.get_logger().warn(
+            f"refused {what} (#{sum(self.rejected.values())}): {problem}"
+        )
+        return False
 
 
 def node_path(node: Node) -> str:

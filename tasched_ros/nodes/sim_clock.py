@@ -42,7 +42,7 @@ class SimClock(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_clock", **kwargs)
-        cfg = declare_run_config(self)
+        cfg = declare_run_config(self, ("horizon", "simulation"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
         self.speed = declare(
             self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)

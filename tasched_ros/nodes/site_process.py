@@ -14,7 +14,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tasched_ros.nodes.common import declare_run_config
+from tasched_ros.nodes.common import declare_run_config, run_config_parameters
 from tasched_ros.nodes.site_scheduler import SiteScheduler, site_from_config
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names
@@ -32,7 +32,7 @@ def site_nodes(
         shared = [
             Parameter(n, value=probe.get_parameter(n).value)
             for n in ("site", "config_file", "use_sim_time")
-        ]
+        ] + run_config_parameters(probe)
         overrides = probe.get_parameter_or("overrides", None).value  # None when not given
         if overrides:  # an empty list would arrive typed BYTE_ARRAY
             shared.append(Parameter("overrides", Parameter.Type.STRING_ARRAY, list(overrides)))

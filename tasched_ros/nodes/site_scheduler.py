@@ -87,7 +87,7 @@ class SiteScheduler(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(names.SITE_SCHEDULER_NODE, **kwargs)
-        self.config = declare_run_config(self)
+        self.config = declare_run_config(self, ("inputs", "horizon", "dispatch", "simulation"))
         self.site = site_from_config(self, self.config.sites())
         site = self.site.name
         self.tel_names = [t.name for t in self.site.telescopes]

@@ -75,7 +75,8 @@ class TelescopeDriver(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(names.TELESCOPE_DRIVER_NODE, **kwargs)
-        self.config = declare_run_config(self)
+        self.config = declare_run_config(
+            self, ("inputs", "horizon", "visibility", "quality", "weather"))
         site_name = declare(self, "site", "", "site name (as in the site table)")
         tel_name = declare(self, "telescope", "", "telescope name within the site")
         self.site = next((s for s in self.config.sites() if s.name == site_name), None)

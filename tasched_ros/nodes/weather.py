@@ -33,7 +33,7 @@ class Weather(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("weather", **kwargs)
-        self.config = declare_run_config(self)
+        self.config = declare_run_config(self, ("inputs", "horizon", "weather", "simulation"))
         known = [s.name for s in self.config.sites()]
         self.site_names = declare_strings(self, "sites", "sites to publish ([] = all)") or known
         unknown = sorted(set(self.site_names) - set(known))
