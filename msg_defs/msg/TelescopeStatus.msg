@@ -1,4 +1,6 @@
-# State of one telescope, published latched by its driver on every state change (and periodically).
+# State of one telescope, published by its driver on every state change and at least every 10 s
+# of wall time (TELESCOPE_STATUS_QOS: reliable, transient_local, keep_last 50). `sequence` counts
+# every status message of a driver run, so a subscriber can tell a missed message from a repeat.
 
 # Values of `state`.
 uint8 IDLE=0                  # ready, nothing to do
@@ -17,5 +19,7 @@ float64 ra_deg                            # current pointing, right ascension (I
 float64 dec_deg                           # current pointing, declination (ICRS), degrees
 float64 alt_deg                           # current pointing, altitude above horizon, degrees
 float64 az_deg                            # current pointing, azimuth (north = 0, east = 90), degrees
+uint64 queue_epoch                        # TelescopeQueue.epoch the driver is executing (0 = none)
 uint32 queue_revision                     # TelescopeQueue.revision the driver is executing (0 = none)
+uint32 sequence                           # 1 for the driver's first status, + 1 with every status it publishes
 string reason                             # why the telescope is in this state (free text, for humans)

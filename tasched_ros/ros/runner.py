@@ -7,23 +7,54 @@
 
 * applies the environment defaults (localhost discovery) before ``rclpy.init``;
 * spins until Ctrl-C / SIGTERM / shutdown, then destroys the nodes and shuts rclpy down cleanly;
-* turns a rejected parameter into one line on stderr naming the parameter and exit status 2.
+* turns a rejected parameter into one line on stderr naming the parameter and exit status 2;
+* survives an exception escaping a callback: it is logged with its traceback, counted
+  (:func:`callback_errors`, shown as ``callback_errors`` in every node's diagnostics) and the
+  executor spins on. This is the last line of defence: nodes validate what they receive first
+  (:mod:`tasched_ros.ros.validate`), so a malformed message never gets this far.
 """
 
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
 from tasched_ros.ros import env
 from tasched_ros.ros.params import ParameterError
 
 EXIT_BAD_PARAMETER = 2
+_errors = [0]  # exceptions that escaped a callback in this process
+
+
+def callback_errors() -> int:
+    """How many exceptions escaped a callback of this process (each was logged)."""
+    return _errors[0]
+
+
+def spin_through_errors(executor: Executor, prog: str) -> None:
+    """Spin until shutdown; an exception out of a callback is logged, counted, survived."""
+    while True:
+        try:
+            executor.spin()
+            return
+        except (KeyboardInterrupt, ExternalShutdownException, ParameterError, ParameterException):
+            raise
+        except Exception as exc:  # noqa: BLE001  (any callback bug: the node must live on)
+            _errors[0] += 1
+            print(
+                f"{prog}: error in a callback (#{_errors[0]}, node keeps running): "
+                f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+                file=sys.stderr,
+                flush=True,
+            )
+            if not executor.context.ok():
+                return
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -43,7 +74,7 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
         for node in factory():
             nodes.append(node)
             executor.add_node(node)
-        executor.spin()
+        spin_through_errors(executor, prog)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, ParameterException) as exc:

@@ -1,0 +1,242 @@
+"""Checks of every message a node receives, before anything is converted or stored.
+
+Each ``*_problem`` function returns ``''`` for a message the node may use, else one sentence
+naming the first bad field and its value (``"outcome=9 not one of COMPLETED=0, ..."``). The
+nodes log that sentence, count it in their diagnostics (``rejected_messages``) and drop the
+message: a malformed message from another process must never be stored nor end a node
+(docs/interfaces.md, "Validation"). The rules here are the contract's; the conversions in
+:mod:`tasched_ros.ros.convert` assume them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Iterable
+
+from tasched_interfaces.msg import (
+    ObservationResult,
+    ObservationTask,
+    PlanStatistics,
+    SchedulingBlock,
+    SiteConditions,
+    SitePlan,
+    SiteReport,
+    TelescopeQueue,
+    TelescopeStatus,
+)
+
+from tasched_ros.ros.timeconv import from_time_msg
+
+Check = tuple[bool, str]
+MAX_ID_CHARS = 200
+
+
+def first_problem(checks: Iterable[Check]) -> str:
+    """The message of the first failed check ('' if every check holds); checks run lazily."""
+    return next((problem for ok, problem in checks if not ok), "")
+
+
+def constants(msg_type: type, prefix: str = "") -> dict[int, str]:
+    """The uint8 constants of a message type, value -> name (``TelescopeStatus`` -> states)."""
+    return {
+        v: k
+        for k, v in vars(msg_type).items()
+        if k.isupper() and k.startswith(prefix) and isinstance(v, int) and not k.startswith("_")
+    }
+
+
+OUTCOMES = constants(ObservationResult)
+STATES = constants(TelescopeStatus)
+MODES = constants(ObservationTask, "MODE_")
+STAT_STATUSES = constants(PlanStatistics)
+
+
+def one_of(name: str, value: int, allowed: dict[int, str]) -> Check:
+    listed = ", ".join(f"{n}={v}" for v, n in sorted(allowed.items()))
+    return value in allowed, f"{name}={value} not one of {listed}"
+
+
+def equals(name: str, value: str, wanted: str) -> Check:
+    return value == wanted, f"{name}={value!r}, expected {wanted!r}"
+
+
+def an_id(name: str, value: str) -> Iterable[Check]:
+    yield bool(value), f"{name} is empty"
+    yield len(value) <= MAX_ID_CHARS, f"{name} has {len(value)} characters (> {MAX_ID_CHARS})"
+
+
+def finite(name: str, value: float, low: float = -math.inf, high: float = math.inf) -> Check:
+    return math.isfinite(value) and low <= value <= high, f"{name}={value} not in [{low}, {high}]"
+
+
+def window(prefix: str, start_msg, end_msg, *, strict: bool) -> Iterable[Check]:
+    """A [start, end] pair of ``builtin_interfaces/Time``: set (not 1970) and ordered."""
+    start, end = from_time_msg(start_msg), from_time_msg(end_msg)
+    yield start > 0, f"{prefix}start={start} is unset (0 = 1970)"
+    ordered = end > start if strict else end >= start
+    yield ordered, f"{prefix}end={end} {'not after' if strict else 'before'} start={start}"
+
+
+def sky(prefix: str, ra_deg: float, dec_deg: float) -> Iterable[Check]:
+    ok = math.isfinite(ra_deg) and 0.0 <= ra_deg < 360.0
+    yield ok, f"{prefix}ra_deg={ra_deg} not in [0, 360)"
+    yield finite(f"{prefix}dec_deg", dec_deg, -90.0, 90.0)
+
+
+def result_problem(
+    msg: ObservationResult,
+    site: str,
+    telescope: str | None = None,
+    known_tasks: Collection[str] | None = None,
+    known_fields: Collection[int] | None = None,
+) -> str:
+    """An ObservationResult of ``site`` (and ``telescope``), of a task/field we know of."""
+
+    def checks() -> Iterable[Check]:
+        yield from an_id("task_id", msg.task_id)
+        yield from an_id("block_id", msg.block_id)
+        yield equals("site", msg.site, site)
+        if telescope is not None:
+            yield equals("telescope", msg.telescope, telescope)
+        yield one_of("outcome", msg.outcome, OUTCOMES)
+        yield from window("", msg.start, msg.end, strict=False)
+        if known_tasks is not None:
+            yield msg.task_id in known_tasks, f"task_id={msg.task_id!r} was never queued here"
+        if known_fields is not None:
+            yield msg.field_id in known_fields, f"field_id={msg.field_id} not in the catalogue"
+        for name in ("airmass", "seeing_arcsec", "sky_brightness_mag_arcsec2",
+                     "limiting_mag_5sigma"):
+            value = getattr(msg, name)
+            yield not math.isinf(value), f"{name}={value} (NaN if unknown, never infinite)"
+
+    return first_problem(checks())
+
+
+def task_problem(
+    task: ObservationTask, site: str, telescope: str, filters: Collection[str]
+) -> str:
+    """One queued task for ``site``/``telescope``, with a filter the telescope has."""
+    where = f"task {task.task_id!r}: "
+
+    def checks() -> Iterable[Check]:
+        yield from an_id("task_id", task.task_id)
+        yield from an_id(where + "block_id", task.block_id)
+        yield equals(where + "site", task.site, site)
+        yield equals(where + "telescope", task.telescope, telescope)
+        yield from window(where, task.start, task.end, strict=True)
+        yield from sky(where + "field.", task.field.ra_deg, task.field.dec_deg)
+        known = ", ".join(sorted(filters))
+        yield task.filter in filters, f"{where}filter={task.filter!r} not one of {known}"
+        yield finite(where + "exposure_s", task.exposure_s, 1e-3, 86400.0)
+        yield finite(where + "priority", task.priority, 0.0, 1e9)
+        yield one_of(where + "mode", task.mode, MODES)
+
+    return first_problem(checks())
+
+
+def queue_problem(
+    msg: TelescopeQueue, site: str, telescope: str, filters: Collection[str]
+) -> str:
+    """A TelescopeQueue for this telescope whose every task is usable (ids unique)."""
+    ids = [t.task_id for t in msg.tasks]
+    dup = next((i for i in ids if ids.count(i) > 1), None)
+    head = (
+        equals("site", msg.site, site),
+        equals("telescope", msg.telescope, telescope),
+        (dup is None, f"task_id={dup!r} appears twice"),
+    )
+    return first_problem(head) or next(
+        (p for t in msg.tasks if (p := task_problem(t, site, telescope, filters))), ""
+    )
+
+
+def block_problem(block: SchedulingBlock, site: str, start: float, end: float) -> str:
+    """One SchedulingBlock of ``site`` inside the horizon [start, end]."""
+    where = f"block {block.block_id!r}: "
+
+    def checks() -> Iterable[Check]:
+        yield from an_id("block_id", block.block_id)
+        yield equals(where + "site", block.site, site)
+        yield from window(where, block.start, block.end, strict=True)
+        b0, b1 = from_time_msg(block.start), from_time_msg(block.end)
+        yield start <= b0 and b1 <= end, f"{where}[{b0}, {b1}] outside the horizon"
+        yield from sky(where + "field.", block.field.ra_deg, block.field.dec_deg)
+        yield bool(block.filter), f"{where}filter is empty"
+        yield finite(where + "exposure_s", block.exposure_s, 1e-3, 86400.0)
+        yield finite(where + "priority", block.priority, 0.0, 1e9)
+        yield finite(where + "score", block.score)
+        yield block.n_telescopes >= 1, f"{where}n_telescopes={block.n_telescopes} not >= 1"
+        yield one_of(where + "mode", block.mode, MODES)
+
+    return first_problem(checks())
+
+
+def plan_problem(msg: SitePlan, site: str) -> str:
+    """A SitePlan for ``site`` with a valid slot grid and blocks inside its horizon."""
+    start, end = from_time_msg(msg.horizon_start), from_time_msg(msg.horizon_end)
+
+    def checks() -> Iterable[Check]:
+        yield equals("site", msg.site, site)
+        yield from an_id("plan_id", msg.plan_id)
+        yield from window("horizon_", msg.horizon_start, msg.horizon_end, strict=True)
+        yield finite("slot_s", msg.slot_s, 1.0, 86400.0)
+        grid = msg.block_s % msg.slot_s == 0 and (end - start) % msg.block_s == 0
+        yield (
+            math.isfinite(msg.block_s) and msg.block_s > 0 and grid,
+            f"block_s={msg.block_s} must be a multiple of slot_s={msg.slot_s} dividing "
+            f"the horizon ({end - start} s)",
+        )
+
+    return first_problem(checks()) or next(
+        (
+            p
+            for b in (*msg.blocks, *msg.reserve_blocks)
+            if (p := block_problem(b, site, start, end))
+        ),
+        "",
+    )
+
+
+def status_problem(msg: TelescopeStatus, site: str, telescope: str) -> str:
+    """A TelescopeStatus of this telescope with a known state."""
+    return first_problem(
+        (
+            equals("site", msg.site, site),
+            equals("telescope", msg.telescope, telescope),
+            one_of("state", msg.state, STATES),
+            (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
+        )
+    )
+
+
+def conditions_problem(msg: SiteConditions, site: str) -> str:
+    """SiteConditions of ``site``: stamped, fractions and seeing physical."""
+    return first_problem(
+        (
+            equals("site", msg.site, site),
+            (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
+            finite("cloud_fraction", msg.cloud_fraction, 0.0, 1.0),
+            finite("seeing_arcsec", msg.seeing_arcsec, 0.01, 100.0),
+        )
+    )
+
+
+def report_problem(msg: SiteReport, sites: Collection[str]) -> str:
+    """A SiteReport of a site of the run."""
+    return first_problem(
+        (
+            (msg.site in sites, f"site={msg.site!r} not a site of this run"),
+            (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
+        )
+    )
+
+
+def stats_problem(msg: PlanStatistics) -> str:
+    """PlanStatistics with a plan id and a known status (the sim clock releases holds on it)."""
+    return first_problem(
+        (
+            *an_id("plan_id", msg.plan_id),
+            one_of("status", msg.status, STAT_STATUSES),
+            (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
+        )
+    )
