@@ -9,6 +9,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.parameter import Parameter
 
+from tasched_ros.nodes.global_scheduler import GlobalScheduler
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.ros import names
@@ -69,3 +70,10 @@ def test_a_node_declares_only_the_sections_it_uses(graph):
     assert clock.has_parameter("horizon.start") and not clock.has_parameter("milp.mip_gap")
     site = add_site(graph)
     assert site.has_parameter("dispatch.n_reserve") and not site.has_parameter("milp.mip_gap")
+
+
+def test_the_global_scheduler_plans_with_a_milp_setting_changed_at_run_time(graph):
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params())
+    ok = set_remote(graph, node, "milp.time_limit_s",
+                    ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=7.5))
+    assert ok.successful and node.planner.milp_config.time_limit_s == 7.5
