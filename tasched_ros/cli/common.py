@@ -11,6 +11,7 @@ from typing import TextIO
 
 from ..core.config import RunConfig, load_run_config
 from ..core.errors import InputError
+from ..core.survey.summary import markdown_table
 
 
 def config_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,16 +49,4 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
 
 def print_table(rows: Sequence[dict[str, str]], out: TextIO | None = None) -> None:
     """A markdown table: the paper's tables read the same way."""
-    out = out or sys.stdout
-    if not rows:
-        return
-    keys = list(rows[0])
-    widths = [max(len(k), *(len(r[k]) for r in rows)) for k in keys]
-
-    def line(cells: Sequence[str]) -> str:
-        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
-
-    print(line(keys), file=out)
-    print("|" + "|".join("-" * (w + 2) for w in widths) + "|", file=out)
-    for r in rows:
-        print(line([r[k] for k in keys]), file=out)
+    (out or sys.stdout).write(markdown_table(rows))

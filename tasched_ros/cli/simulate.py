@@ -9,8 +9,9 @@ from pathlib import Path
 
 from ..core.errors import InputError
 from ..core.inputs.plan_io import stats_dict
-from ..core.sim.simulator import HorizonOutcome, Simulator
+from ..core.sim.simulator import Simulator
 from ..core.survey.ledger import Ledger
+from ..core.survey.summary import LEGEND, horizon_summary, write_summary
 from .common import config_arguments, guarded, load_config, print_table, run_folder
 
 
@@ -22,18 +23,14 @@ def progress(done: int, total: int, width: int = 30) -> None:
         sys.stderr.flush()
 
 
-def row(outcome: HorizonOutcome) -> dict[str, str]:
-    s = outcome.planned.plan.stats
-    return {"day": str(outcome.day + 1), **outcome.metrics.as_row(),
-            "missed": str(len(outcome.missed)),
-            "plan": f"{s.status.name} gap {s.gap:.1e}",
-            "plan s": f"{outcome.timings_s['plan']:.2f}"}
-
-
 @guarded
 def main(argv: list[str] | None = None) -> int:
     """Simulate consecutive horizons and print the paper's metrics after each (cumulative)."""
-    parser = argparse.ArgumentParser(prog="tasched-simulate", description=main.__doc__)
+    parser = argparse.ArgumentParser(
+        prog="tasched-simulate", description=main.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="columns of the table (also in the run folder's summary.md):\n" + "\n".join(
+            f"  {name}: {text}" for name, text in LEGEND.items()))
     config_arguments(parser)
     parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
     parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
@@ -53,18 +50,22 @@ def main(argv: list[str] | None = None) -> int:
         raise InputError("holds the ledger of an earlier run; choose another --out",
                          source=str(folder), value=str(folder / "ledger.sqlite"))
     (folder / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
-    rows, stats = [], []
+    entries, rows, stats = [], [], []
     with Ledger(folder / "ledger.sqlite") as ledger:
         sim = Simulator(config, ledger)
         days = config.simulation.days
         print(f"simulating {days} horizon(s): {len(sim.sites)} sites, "
               f"{sum(s.n_telescopes for s in sim.sites)} telescopes, {len(sim.fields)} fields")
         for outcome in sim.run():
-            rows.append(row(outcome))
+            plan = outcome.planned.plan
+            entries.append(horizon_summary(ledger, outcome.day, plan.horizon, plan,
+                                           outcome.metrics, outcome.feedback))
             stats.append(stats_dict(outcome.planned.plan.stats))
+            # after every horizon, so that an interrupted run keeps what it did
+            rows = write_summary(folder, entries)
+            (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))
             progress(outcome.day + 1, days)
     print_table(rows)
-    (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))
-    (folder / "metrics.json").write_text(json.dumps(rows, indent=1))
-    print(f"run folder: {folder} (ledger.sqlite, metrics.json, plan_statistics.json)")
+    print(f"run folder: {folder} (ledger.sqlite, summary.json, summary.md, "
+          "plan_statistics.json, config.json)")
     return 0

@@ -18,10 +18,9 @@ import json
 import math
 import time
 import uuid
-from collections import Counter
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +36,7 @@ from tasched_ros.core.sim.simulator import plan_id_for
 from tasched_ros.core.survey.feedback import update_weights
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.metrics import survey_metrics
+from tasched_ros.core.survey.summary import horizon_summary, write_summary
 from tasched_ros.core.world.weather import forecast_open, simulate_weather
 from tasched_ros.nodes.common import (
     OK,
@@ -325,35 +325,13 @@ class GlobalScheduler(Node):
         metrics = survey_metrics(
             table, self.fields.ids, self.visibilities, {s.name: s.n_telescopes for s in self.sites}
         )
-        day_rows = self.ledger.observations(since=horizon.start, until=horizon.end)
-        outcomes = Counter(int(o) for o in day_rows.outcome)
-        return {
-            "day": day + 1,
-            "plan_id": plan_id,
-            "horizon_start": horizon.start,
-            "metrics": asdict(metrics),
-            "plan_statistics": stats_dict(planned.plan.stats),
-            "results": {
-                "observations": len(day_rows),
-                "completed": outcomes.get(0, 0),
-                "failed": outcomes.get(1, 0),
-                "aborted": outcomes.get(2, 0),
-                "skipped": outcomes.get(3, 0),
-            },
-            "feedback": {
-                "good": update.n_good,
-                "poor": update.n_poor,
-                "missed": update.n_missed,
-                "applied": update.applied,
-            },
-        }
+        return horizon_summary(self.ledger, day, horizon, planned.plan, metrics, update)
 
     def finish(self) -> None:
         self.phase = "done"
         if self.run_dir:
             folder = Path(self.run_dir)
-            folder.mkdir(parents=True, exist_ok=True)
-            (folder / "summary.json").write_text(json.dumps({"days": self.days_summary}, indent=1))
+            write_summary(folder, self.days_summary)  # summary.json, summary.md
             (folder / "plan_statistics.json").write_text(json.dumps(self.all_stats, indent=1))
         self.get_logger().info(f"all {self.days} horizon(s) done")
         if self.exit_when_done:

@@ -27,7 +27,7 @@ import yaml
 
 from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
 from ..core.config import RunConfig
-from ..core.survey.metrics import SurveyMetrics
+from ..core.survey.summary import read_summary, table_rows
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -233,26 +233,6 @@ def log_tail(path: Path, lines: int = 15) -> str:
     return "\n".join(f"    {line}" for line in text)
 
 
-def summary_rows(folder: Path) -> list[dict[str, str]]:
-    """The metrics table (one row per day) of the global scheduler's ``summary.json``."""
-    path = folder / "summary.json"
-    if not path.exists():
-        return []
-    rows = []
-    for day in json.loads(path.read_text())["days"]:
-        counts = day["results"]
-        rows.append({"day": str(day["day"]), **SurveyMetrics(**day["metrics"]).as_row(),
-                     "completed/failed/aborted/skipped": "/".join(
-                         str(counts[k]) for k in ("completed", "failed", "aborted", "skipped"))})
-    return rows
-
-
-def write_summary_md(folder: Path, rows: list[dict[str, str]]) -> None:
-    with open(folder / "summary.md", "w") as out:
-        out.write(f"# Night {folder.name}\n\n")
-        print_table(rows, out=out)
-
-
 class Night:
     """One supervised run: start, watch, stop; see the module docstring."""
 
@@ -371,8 +351,7 @@ class Night:
                 print(f"tasched-night: the global scheduler exited with status {status}:\n"
                       f"{log_tail(log)}", file=sys.stderr)
             return EXIT_FAILED
-        rows = summary_rows(self.folder)
-        write_summary_md(self.folder, rows)
+        rows = table_rows(read_summary(self.folder))  # the global scheduler wrote them
         print(progress_line(self.config, self.progress))
         print_table(rows)
         print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "

@@ -18,7 +18,7 @@ from ..model import FieldCatalog, Horizon, ObservationRecord, ObservationTask, S
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
 from ..site.dispatch import SiteQueues, dispatch_site
 from ..site.site_run import run_site
-from ..survey.feedback import update_weights
+from ..survey.feedback import WeightUpdate, update_weights
 from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
 from ..telescope.execution import Conditions
@@ -40,6 +40,7 @@ class HorizonOutcome:
     records: list[ObservationRecord]
     missed: list[ObservationTask]
     metrics: SurveyMetrics
+    feedback: WeightUpdate
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -115,10 +116,10 @@ class Simulator:
         t_run = time.perf_counter()
 
         self.ledger.record_many(records)
-        update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
+        feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
         self.visibilities.append(planned.visibility)
         metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
                                  self.visibilities, {s.name: s.n_telescopes for s in self.sites})
         timings = {"plan": t_plan - clock, "execute": t_run - t_plan,
                    "ledger+metrics": time.perf_counter() - t_run}
-        return HorizonOutcome(day, planned, queues, records, missed, metrics, timings)
+        return HorizonOutcome(day, planned, queues, records, missed, metrics, feedback, timings)
