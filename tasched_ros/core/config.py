@@ -29,6 +29,15 @@ from .survey.feedback import FeedbackConfig
 from .world.weather import WeatherConfig
 
 
+def parse_utc(text: str, source: str) -> float:
+    """ISO 8601 instant to POSIX seconds; a time without zone is UTC."""
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as err:
+        raise InputError(f"not an ISO 8601 time: {text!r}", source=source, value=text) from err
+    return (t if t.tzinfo else t.replace(tzinfo=timezone.utc)).timestamp()
+
+
 @dataclass(frozen=True)
 class InputsConfig(Section):
     sites: str = setting("sites/table1.yaml", "site table: a path, or relative to config/")
@@ -42,6 +51,10 @@ class HorizonConfig(Section):
     hours: float = setting(24.0, "horizon length (long-term scheduling coverage)", lo=0.5, hi=240)
     slot_minutes: float = setting(5.0, "time slot length", lo=1.0, hi=60.0)
     block_minutes: float = setting(30.0, "scheduling block length", lo=1.0, hi=240.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        parse_utc(self.start, "horizon.start")  # refused on loading, not at the first plan
 
 
 @dataclass(frozen=True)
@@ -93,15 +106,6 @@ def resolve(path: str) -> Path:
     """A path as given if it exists, else relative to the shipped config directory."""
     p = Path(path).expanduser()
     return p if p.exists() or p.is_absolute() else config_dir() / p
-
-
-def parse_utc(text: str, source: str) -> float:
-    """ISO 8601 instant to POSIX seconds; a time without zone is UTC."""
-    try:
-        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
-    except ValueError as err:
-        raise InputError(f"not an ISO 8601 time: {text!r}", source=source, value=text) from err
-    return (t if t.tzinfo else t.replace(tzinfo=timezone.utc)).timestamp()
 
 
 def load_run_config(path: str | Path | None = None,

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import MISSING, Field, field, fields
+from datetime import date
 from typing import Any, TypeVar
 
 from ..errors import InputError
@@ -86,6 +87,8 @@ def coerce(f: Field, value: Any, where: str) -> Any:
     if isinstance(default, str):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = str(value)  # a YAML/CLI scalar such as ``fields: 1000``
+        elif isinstance(value, date):  # YAML types an unquoted 2026-04-02T12:00:00Z itself
+            value = value.isoformat()
         if not isinstance(value, str):
             raise InputError(f"expected a string, got {value!r}", source=where, value=value)
         choices = meta.get("choices")
