@@ -24,10 +24,6 @@ ECHO_PARAMS = textwrap.dedent(
     /**/tasched_echo:
       ros__parameters:
         depth: 37
-        airmass: 1.375
-        seeing_arcsec: 0.875
-        phase_s: 0.01
-        label: "from the params file"
     """
 )
 
@@ -63,4 +59,4 @@ def echo(ros_domain_id, tmp_path_factory):
     out = stop_process(proc)
     if proc.returncode not in (0, -2):
         print(out)
-    assert "echoing 10 message" in out, out
+    assert "echoing 10 message types" in out and "depth=37" in out, out
