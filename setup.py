@@ -22,9 +22,12 @@ def config_data_files():
 # Console scripts: `<command> = <module>:<function>`. Node entry points take ROS args
 # (`--ros-args --params-file ...`). Keep this list sorted and add new commands here.
 console_scripts = [
+    "tasched-bag = tasched_ros.cli.bag:main",
+    "tasched-bag-recorder = tasched_ros.nodes.bag_recorder:main",
     "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
     "tasched-night = tasched_ros.supervisor.night:main",
     "tasched-plan = tasched_ros.cli.plan:main",
+    "tasched-replay = tasched_ros.cli.replay:main",
     "tasched-sim-clock = tasched_ros.nodes.sim_clock:main",
     "tasched-simulate = tasched_ros.cli.simulate:main",
     "tasched-site = tasched_ros.nodes.site_process:main",

@@ -81,18 +81,22 @@ class TimedWriter(Writer):
         self.max_timestamp = max(log_ns, self.max_timestamp)
 
 
+def open_writer(path: Path, compress: bool = True) -> TimedWriter:
+    """A new bag folder ``path`` open for writing (rosbags refuses one that exists)."""
+    writer = TimedWriter(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+    if compress:  # zstd chunks: MCAP readers (rosbag2, Foxglove, mcap) all decompress them
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    writer.open()
+    return writer
+
+
 class BagWriter:
     """One bag being recorded: topics added when discovered, serialized messages appended."""
 
     def __init__(self, path: Path | str, types: BagTypes | None = None, compress: bool = True):
         self.path = Path(path)
         self.types = types or BagTypes()
-        self.writer = TimedWriter(
-            self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP
-        )
-        if compress:  # zstd chunks: MCAP readers (rosbag2, Foxglove, mcap) all decompress them
-            self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        self.writer.open()
+        self.writer = open_writer(self.path, compress)
         self.closed = False
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos]) -> Connection:
