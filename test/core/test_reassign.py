@@ -79,7 +79,7 @@ def test_in_progress_task_too_short_to_restart_is_missed():
     q = dispatch_site(make_site(2), [block(1, 1)], H, available={"t0", "t1"}, now=H.start)
     victim = planned(q)[0]
     now = victim.end - 0.5 * H.slot_s
-    r = reassign(q, victim.telescope, now, config=DispatchConfig(min_task_slots=2))
+    r = reassign(replace(q, config=DispatchConfig(min_task_slots=2)), victim.telescope, now)
     assert [t.task_id for t in r.missed] == [victim.task_id] and r.moved == []
 
 

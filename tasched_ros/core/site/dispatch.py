@@ -64,6 +64,9 @@ class SiteQueues:
     down: dict[str, tuple[Interval, ...]] = field(default_factory=dict)
     blocks: tuple[SchedulingBlock, ...] = ()
     reserve_score: dict[int, float] = field(default_factory=dict)
+    #: the dispatch settings the queues were built with; every later re-dispatch (fault, dome,
+    #: restore) uses the same ones, so offline and node runs cannot diverge on them
+    config: DispatchConfig = DispatchConfig()
 
     def telescope(self, name: str) -> Telescope:
         return next(t for t in self.site.telescopes if t.name == name)
@@ -98,20 +101,18 @@ def dispatch_site(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizo
     reserve_pool = _reserve_pool(reserve_blocks, horizon)
     queues = SiteQueues(site, horizon, {}, [], [], available,
                         {k: tuple(v) for k, v in (down or {}).items()}, tuple(blocks),
-                        {r.field_id: s for r, s in reserve_pool})
-    return plan(queues, now, keep={}, pointing=pointing or {}, reserve_pool=reserve_pool,
-                config=config)
+                        {r.field_id: s for r, s in reserve_pool}, config)
+    return plan(queues, now, keep={}, pointing=pointing or {}, reserve_pool=reserve_pool)
 
 
 def plan(state: SiteQueues, now: float, *, keep: Mapping[str, Sequence[ObservationTask]],
          pointing: Mapping[str, tuple[float, float]],
-         reserve_pool: Sequence[tuple[ObservationTask, float]],
-         config: DispatchConfig) -> SiteQueues:
+         reserve_pool: Sequence[tuple[ObservationTask, float]]) -> SiteQueues:
     """(Re)plan ``state.blocks`` from ``now`` around the tasks in ``keep`` (history, in progress).
 
     Blocks already executed or kept count against their ``n_telescopes``; the rest are planned.
     """
-    horizon = state.horizon
+    horizon, config = state.horizon, state.config
     names = [t.name for t in state.site.telescopes if t.name in state.available]
     tels = {t.name: t for t in state.site.telescopes}
     first = first_slot(horizon, now)

@@ -29,8 +29,6 @@ from .dispatch import (
     up_mask,
 )
 
-_DEFAULT = DispatchConfig()
-
 
 @dataclass
 class Reassignment:
@@ -42,9 +40,12 @@ class Reassignment:
     displaced: list[ObservationTask]
 
 
-def reassign(state: SiteQueues, failed: str, now: float, *,
-             config: DispatchConfig = _DEFAULT) -> Reassignment:
-    """Take ``failed`` out of service at ``now`` and move its pending tasks to the others."""
+def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
+    """Take ``failed`` out of service at ``now`` and move its pending tasks to the others.
+
+    With the dispatch settings the state was built with (``state.config``).
+    """
+    config = state.config
     if failed not in state.available:
         raise InputError(f"telescope {failed!r} is not in service at {state.site.name}",
                          source="reassign: failed", value=failed)
@@ -141,17 +142,15 @@ def close_site(state: SiteQueues, now: float) -> Reassignment:
     return Reassignment(replace(state, queues=queues), [], missed, [])
 
 
-def restore(state: SiteQueues, telescope: str, now: float, *,
-            config: DispatchConfig = _DEFAULT) -> SiteQueues:
+def restore(state: SiteQueues, telescope: str, now: float) -> SiteQueues:
     """``telescope`` is back in service: re-dispatch the site's remaining blocks from ``now``."""
     if telescope not in {t.name for t in state.site.telescopes}:
         raise InputError(f"unknown telescope {telescope!r} at {state.site.name}",
                          source="restore: telescope", value=telescope)
-    return reopen(replace(state, available=state.available | {telescope}), now, config=config)
+    return reopen(replace(state, available=state.available | {telescope}), now)
 
 
-def reopen(state: SiteQueues, now: float, *,
-           config: DispatchConfig = _DEFAULT) -> SiteQueues:
+def reopen(state: SiteQueues, now: float) -> SiteQueues:
     """Re-dispatch the remaining blocks from ``now`` (dome reopened, or telescopes changed).
 
     Finished tasks stay as history and tasks in progress carry on; blocks they execute are not
@@ -163,7 +162,7 @@ def reopen(state: SiteQueues, now: float, *,
     pool = [(replace(t, telescope="", task_id=""), state.score(t))
             for q in state.queues.values() for t in q if t.reserve and t.end > now]
     at = {n: (q[-1].ra_deg, q[-1].dec_deg) for n, q in keep.items() if q}
-    return plan(state, now, keep=keep, pointing=at, reserve_pool=pool, config=config)
+    return plan(state, now, keep=keep, pointing=at, reserve_pool=pool)
 
 
 def _moved(task: ObservationTask, telescope: str, horizon: Horizon, s0: int,
