@@ -16,9 +16,11 @@ from pathlib import Path
 
 import pytest
 
+from tasched_ros.cli import simulate
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.sim.verify import compare, early_starts, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.summary import read_summary, table_rows
 from tasched_ros.supervisor.procgroup import process_groups
 
 pytestmark = pytest.mark.ros
@@ -97,3 +99,17 @@ def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_
     groups = process_groups()
     assert [k for k in kids if k in groups] == [], "a child's process group survived"
     assert all(not Path(f"/proc/{k}").exists() for k in kids)
+
+
+def test_the_night_leaves_the_summary_that_tasched_simulate_leaves(finished_night, pair_config,
+                                                                   tmp_path):
+    proc, out, _ = finished_night
+    assert proc.returncode == 0, proc.stderr
+    assert simulate.main(["--config", str(pair_config), "--out", str(tmp_path)]) == 0
+    night, offline = read_summary(out), read_summary(tmp_path)
+    assert night and [e["plan_id"] for e in night] == [e["plan_id"] for e in offline]
+    for key in ("results", "blocks", "feedback"):
+        assert [e[key] for e in night] == [e[key] for e in offline], key
+    assert table_rows(night) == table_rows(offline)  # every metric, as printed
+    assert (out / "summary.md").read_text().split("\n", 1)[1] == (
+        tmp_path / "summary.md").read_text().split("\n", 1)[1]  # all but the folder's name
