@@ -3,7 +3,9 @@
 * **Discovery**: once a (steady) second the graph's topics are listed; a topic with a publisher
   and a known message type gets a raw subscription (serialized CDR, written as-is, no
   deserialize/serialize round trip) and a bag connection carrying its type definition and the
-  QoS its publishers offer. A topic that appears mid-night is recorded from then on.
+  QoS its publishers offer. A topic that appears mid-night is recorded from then on. Hidden
+  topics (a name token starting with ``_``: the actions' plumbing) are left out, as rosbag2
+  does, unless ``include_hidden``.
 * **QoS**: best effort if any publisher is best effort (a reliable subscriber would hear
   nothing from it), transient_local if every publisher is (their latched messages arrive even
   if sent before the recorder joined). A publisher that joins later and cannot be heard by the
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosbags.interfaces import Connection
 
 from tasched_ros.nodes.common import OK, WARN, Diagnostics, steady_timer
@@ -114,6 +117,9 @@ class BagRecorder(Node):
         flush_s = declare(
             self, "flush_s", 2.0, "wall s between flushes to disk", float_range=(0.1, 600.0)
         )
+        self.hidden = declare(
+            self, "include_hidden", False, "also record hidden topics (actions' _action/...)"
+        )
         if not output:
             raise ParameterError(self.get_name(), "output", "a bag folder path is required")
         try:
@@ -132,7 +138,7 @@ class BagRecorder(Node):
     def discover(self) -> None:
         """Subscribe to every topic with a publisher; re-subscribe where QoS no longer serves."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.refused:
+            if topic in self.refused or (topic_or_service_is_hidden(topic) and not self.hidden):
                 continue
             offered = [p.qos_profile for p in self.get_publishers_info_by_topic(topic)]
             if not offered:

@@ -67,8 +67,12 @@ class Progress:
 
 
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
-                  run_dir: Path, speed: float, clock_rate_hz: float = 50.0) -> list[ProcessSpec]:
-    """Every process of the night and its parameters (identical to what the nodes read)."""
+                  run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
+                  bag_dir: Path | None = None) -> list[ProcessSpec]:
+    """Every process of the night and its parameters (identical to what the nodes read).
+
+    With ``bag_dir`` the bag recorder comes first, so it is there when the first topics are.
+    """
     # days and seed are always spelled out: the params files then say which night this was,
     # and ``overrides`` is never an empty list (which a params file cannot type)
     pinned = [f"simulation.days={config.simulation.days}",
@@ -78,9 +82,12 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     sites = config.sites()
     # every node with use_sim_time subscribes /clock: the clock itself, the global scheduler,
     # the weather, the supervisor, and per site its scheduler and one driver per telescope;
-    # the clock starts once they are all there, so no node misses the start of the night
-    subscribers = 4 + sum(1 + s.n_telescopes for s in sites)
-    specs = [
+    # the clock starts once they are all there, so no node misses the start of the night;
+    # the bag recorder has two: its sim time and the recording of /clock itself
+    subscribers = 4 + sum(1 + s.n_telescopes for s in sites) + (2 if bag_dir else 0)
+    specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
+                         {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
+    specs += [
         ProcessSpec("global_scheduler", "tasched-global-scheduler", {
             **common, "ledger_path": str(run_dir / "ledger.sqlite"), "run_dir": str(run_dir),
             "days": int(config.simulation.days), "exit_when_done": True}),
@@ -140,6 +147,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                              "hosts) instead of forking this one, which has the nodes imported")
     parser.add_argument("--timeout", type=float, default=None,
                         help="give up after this many wall seconds (default: from the horizon)")
+    parser.add_argument("--no-bag", action="store_true",
+                        help="do not record the night's topics into <run folder>/bag")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -247,7 +256,8 @@ class Night:
         self.environ = child_environment(self.domain_id)
         config_file = str(args.config.resolve()) if args.config else ""
         self.specs = process_specs(self.config, config_file, self.overrides, self.folder,
-                                   args.speed, args.clock_rate)
+                                   args.speed, args.clock_rate,
+                                   None if args.no_bag else self.folder / "bag")
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.progress = Progress()
         self.stop_signal: int | None = None
@@ -326,7 +336,7 @@ class Night:
     def run(self) -> int:
         previous = {sig: signal.signal(sig, self._on_signal)
                     for sig in (signal.SIGINT, signal.SIGTERM)}
-        print(f"tasched-night: {len(self.specs) - 3} sites, "
+        print(f"tasched-night: {len(self.config.sites())} sites, "
               f"{sum(s.n_telescopes for s in self.config.sites())} telescopes, "
               f"{self.config.simulation.days} horizon(s) of {self.config.horizon.hours:g} h, "
               f"speed {self.args.speed:g}, ROS_DOMAIN_ID={self.domain_id}, "
@@ -355,7 +365,8 @@ class Night:
         print(progress_line(self.config, self.progress))
         print_table(rows)
         print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
-              "plan_statistics.json, night.json, params/, logs/)")
+              f"plan_statistics.json, night.json, params/, logs/"
+              f"{'' if self.args.no_bag else ', bag/'})")
         return 0
 
 

@@ -16,6 +16,7 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..nodes.bag_recorder import BagRecorder
 from ..nodes.global_scheduler import GlobalScheduler
 from ..nodes.sim_clock import SimClock
 from ..nodes.site_process import site_nodes
@@ -23,6 +24,7 @@ from ..nodes.weather import Weather
 from ..ros.runner import run_nodes
 
 BUILDERS: dict[str, Callable[[list[Parameter]], list[Node]]] = {
+    "tasched-bag-recorder": lambda p: [BagRecorder(parameter_overrides=p)],
     "tasched-global-scheduler": lambda p: [GlobalScheduler(parameter_overrides=p)],
     "tasched-sim-clock": lambda p: [SimClock(parameter_overrides=p)],
     "tasched-weather": lambda p: [Weather(parameter_overrides=p)],

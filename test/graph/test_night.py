@@ -54,8 +54,8 @@ def test_night_exits_cleanly_and_leaves_the_run_folder(finished_night):
                  "night.json", "config.json"):
         assert (out / name).exists(), name
     logs = sorted(p.stem for p in (out / "logs").glob("*.log"))
-    assert logs == ["global_scheduler", "sim_clock", "site_alma", "site_cerro_tololo",
-                    "weather"]
+    assert logs == ["bag_recorder", "global_scheduler", "sim_clock", "site_alma",
+                    "site_cerro_tololo", "weather"]
     assert sorted(p.stem for p in (out / "params").glob("*.yaml")) == logs
     info = json.loads((out / "night.json").read_text())
     assert all(p["status"] is not None for p in info["processes"].values())
