@@ -32,6 +32,8 @@
   <exec_depend>python3-pulp</exec_depend>
   <exec_depend>python3-highspy</exec_depend>
   <exec_depend>python3-ortools</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
 
   <!-- Tests: pytest, astroplan as the independent oracle of visibility, catkin_pkg to parse
        package.xml, and the style/architecture gates run as commands. -->
