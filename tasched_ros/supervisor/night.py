@@ -28,6 +28,7 @@ import yaml
 from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
 from ..core.config import RunConfig
 from ..core.survey.summary import read_summary, table_rows
+from . import shm
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -272,6 +273,9 @@ class Night:
         self.stop_signal = signum
 
     def start(self) -> None:
+        swept = shm.sweep()
+        if swept:
+            print(f"removed {swept} stale Fast DDS shared-memory segment(s) of killed processes")
         params = self.folder / "params"
         (self.folder / "config.json").write_text(json.dumps(self.config.to_dict(), indent=1))
         if self.args.single_process:
