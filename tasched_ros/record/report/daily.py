@@ -11,6 +11,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from ...core.model import Outcome
+from ...core.survey.audit import AuditSky
 from ...core.survey.metrics import SurveyMetrics, survey_metrics
 from .rundata import RunData
 
@@ -30,10 +31,15 @@ def outcome_counts(outcomes) -> dict[str, int]:
 def day_rows(run: RunData) -> list[DayRow]:
     rows = []
     table = run.table
+    sky = AuditSky(run.sites, run.fields, run.config.visibility)
     for k, day in enumerate(run.days):
         done_by = table.select(table.start < day.horizon.end)
         metrics = survey_metrics(
-            done_by, run.fields.ids, [d.visibility for d in run.days[: k + 1]], run.n_telescopes
+            done_by,
+            run.fields.ids,
+            [d.visibility for d in run.days[: k + 1]],
+            run.n_telescopes,
+            sky=sky,
         )
         today = (table.start >= day.horizon.start) & (table.start < day.horizon.end)
         rows.append(DayRow(day.index + 1, metrics, outcome_counts(table.outcome[today])))

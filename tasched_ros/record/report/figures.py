@@ -33,6 +33,7 @@ FOLLOW_UP_COLOUR = "#7b3fb5"
 CLOSED_COLOUR = "#a9c4e4"
 NO_TIME_COLOUR = "#f3ead2"
 MISSED_COLOUR = "#6f6f6f"
+POOR_COLOUR = "#a6d9a0"
 
 
 @dataclass(frozen=True)
@@ -358,8 +359,12 @@ def timeline(run: RunData, day: Day, folder: Path) -> FigureFile:
                 (y - height / 2, height),
                 facecolors=OUTCOME_COLOURS[outcome],
             )
-        sel = mine & run.follow_up & (table.outcome == Outcome.COMPLETED)
-        ax.broken_barh(_bars(table, sel, h.start), (y - 0.3, 0.6), facecolors=FOLLOW_UP_COLOUR)
+        completed = mine & (table.outcome == Outcome.COMPLETED)
+        for sel, colour in (
+            (completed & ~table.quality_ok, POOR_COLOUR),
+            (completed & run.follow_up, FOLLOW_UP_COLOUR),
+        ):
+            ax.broken_barh(_bars(table, sel, h.start), (y - 0.3, 0.6), facecolors=colour)
     for p in run.plans:
         if h.start < p.horizon.start < h.end:
             x = (p.horizon.start - h.start) / 3600.0
@@ -376,6 +381,7 @@ def timeline(run: RunData, day: Day, folder: Path) -> FigureFile:
     ax.grid(alpha=0.3, axis="x")
     handles = [Patch(color=OUTCOME_COLOURS[o], label=o.name.lower()) for o in Outcome]
     handles += [
+        Patch(color=POOR_COLOUR, label="completed, poor quality"),
         Patch(color=FOLLOW_UP_COLOUR, label="follow-up (ToO)"),
         Patch(color=MISSED_COLOUR, label="planned block missed"),
         Patch(color=NO_TIME_COLOUR, label="no observing time (day, forecast closed)"),

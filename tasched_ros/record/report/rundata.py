@@ -175,25 +175,25 @@ def in_force(
     return out
 
 
-def from_ledger(folder: Path) -> RunData:
-    """The run as its ledger recorded it."""
-    config = load_config(folder)
-    path = folder / "ledger.sqlite"
-    if not path.exists():
-        raise InputError("no ledger.sqlite in the run folder", source=str(folder), value=str(path))
-    with Ledger(path, read_only=True) as ledger:
-        plan_ids, reasons = _ledger_extras(path)
-        plans = [ledger.plan(p) for p in plan_ids]
-        missed = in_force(plans, [ledger.missed_blocks(p) for p in plan_ids])
-        table = ledger.observations()
+def assemble(
+    folder: Path,
+    source: str,
+    config: RunConfig,
+    ledger: Ledger,
+    plan_ids: list[str],
+    reasons: dict[str, str],
+    with_faults: bool,
+) -> RunData:
+    """The report's view of a run, from a ledger (the run's own, or one rebuilt from a bag)."""
+    plans = [ledger.plan(p) for p in plan_ids]
+    missed = in_force(plans, [ledger.missed_blocks(p) for p in plan_ids])
+    table = ledger.observations()
     sites, fields = config.sites(), config.fields()
-    days = make_days(
-        config, sites, fields, [p.horizon.start for p in plans], simulated_faults(folder, config)
-    )
+    days = make_days(config, sites, fields, [p.horizon.start for p in plans], with_faults)
     reason = np.array([reasons.get(t, "") for t in table.task_id.tolist()], dtype=object)
     return RunData(
         folder,
-        "ledger",
+        source,
         config,
         sites,
         fields,
@@ -204,3 +204,16 @@ def from_ledger(folder: Path) -> RunData:
         follow_up_rows(table, plans),
         missed,
     )
+
+
+def from_ledger(folder: Path) -> RunData:
+    """The run as its ledger recorded it."""
+    config = load_config(folder)
+    path = folder / "ledger.sqlite"
+    if not path.exists():
+        raise InputError("no ledger.sqlite in the run folder", source=str(folder), value=str(path))
+    with Ledger(path, read_only=True) as ledger:
+        plan_ids, reasons = _ledger_extras(path)
+        return assemble(
+            folder, "ledger", config, ledger, plan_ids, reasons, simulated_faults(folder, config)
+        )
