@@ -28,7 +28,7 @@ import yaml
 from ..cli.common import config_arguments, guarded, load_config, print_table, run_folder
 from ..core.config import RunConfig
 from ..core.survey.summary import read_summary, table_rows
-from . import shm
+from . import accounting, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -40,6 +40,7 @@ DEFAULT_DOMAIN_ID = 17
 START_INTERVAL_S = 0.3
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
+EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
 
 
 @dataclass(frozen=True)
@@ -368,10 +369,15 @@ class Night:
         rows = table_rows(read_summary(self.folder))  # the global scheduler wrote them
         print(progress_line(self.config, self.progress))
         print_table(rows)
+        accounts = accounting.account(self.folder / "ledger.sqlite")
+        (self.folder / "losses.json").write_text(json.dumps(accounting.as_json(accounts),
+                                                            indent=1))
+        for line in accounting.describe(accounts):
+            print(f"tasched-night: {line}", file=sys.stderr)
         print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
               f"plan_statistics.json, night.json, params/, logs/"
-              f"{'' if self.args.no_bag else ', bag/'})")
-        return 0
+              f"{'' if self.args.no_bag else ', bag/'}, losses.json)")
+        return EXIT_SITE_LOST if any(a.silent for a in accounts) else 0
 
 
 @guarded

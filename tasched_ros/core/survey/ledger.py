@@ -304,6 +304,11 @@ class Ledger:
         stats["status"] = SolveStatus(stats["status"])
         return GlobalPlan(plan_id, horizon, self._blocks(plan_id, ""), PlanStatistics(**stats))
 
+    def plan_ids(self) -> list[str]:
+        """Every stored plan's id, by horizon start."""
+        rows = self._db.execute("SELECT plan_id FROM plans ORDER BY horizon_start, plan_id")
+        return [r[0] for r in rows.fetchall()]
+
     def planned_blocks(self, plan_id: str) -> list[SchedulingBlock]:
         return self.plan(plan_id).blocks
 
