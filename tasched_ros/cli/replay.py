@@ -132,9 +132,10 @@ def play(args: argparse.Namespace) -> int:
                 player.pubs[conn.topic].publish(bytes(raw))
                 count, t_last = count + 1, t_ns
             wall = time.monotonic() - started
+            span = 0.0 if t_last is None else (t_last - player.bag_t0) / 1e9
+            print(f"tasched-replay: {count} messages, {span:.0f} bag s in {wall:.1f} wall s; "
+                  f"latched topics offered {args.linger:g} s more", flush=True)
             player.linger(args.linger)
-    span = 0.0 if t_last is None else (t_last - player.bag_t0) / 1e9
-    print(f"tasched-replay: {count} messages, {span:.0f} bag s in {wall:.1f} wall s")
     return 0
 
 

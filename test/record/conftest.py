@@ -85,7 +85,7 @@ def record_graph(folder: Path, kill: bool = False) -> Recorded:
     return Recorded(folder / "bag", sent, status, (folder / "recorder.log").read_text())
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def recorded(tmp_path_factory) -> Recorded:
-    """A cleanly stopped recording of the hand-driven graph."""
+    """A cleanly stopped recording of the hand-driven graph (the recorder and replay tests)."""
     return record_graph(tmp_path_factory.mktemp("graph"))
