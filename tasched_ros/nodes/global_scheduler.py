@@ -52,6 +52,7 @@ from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
 from tasched_ros.ros.params import declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+from tasched_ros.ros.validate import report_problem, result_problem, target_problem
 
 FOLLOW_UP_NOTE = (
     "follow-up scheduling of submitted targets is not implemented yet (a later issue): the "
@@ -69,33 +70,6 @@ class HorizonWork:
     first_visibility: Visibility | None = None  # the day's original plan, for the metrics
     end_seen_wall: float = math.nan
     reported_missed: set[str] = field(default_factory=set)
-
-
-def validate_target(req: SubmitTarget.Request, filters: set[str]) -> str:
-    """The first problem of a SubmitTarget request ('' if none), naming field and value."""
-    start, end = from_time_msg(req.window_start), from_time_msg(req.window_end)
-    checks = (
-        (
-            math.isfinite(req.ra_deg) and 0.0 <= req.ra_deg < 360.0,
-            f"ra_deg={req.ra_deg} not in [0, 360)",
-        ),
-        (
-            math.isfinite(req.dec_deg) and -90.0 <= req.dec_deg <= 90.0,
-            f"dec_deg={req.dec_deg} not in [-90, 90]",
-        ),
-        (end > start, f"window_end={end} not after window_start={start}"),
-        (
-            math.isfinite(req.duration_s) and req.duration_s > 0,
-            f"duration_s={req.duration_s} not > 0",
-        ),
-        (math.isfinite(req.priority) and req.priority >= 0, f"priority={req.priority} not >= 0"),
-        (req.n_telescopes >= 1, f"n_telescopes={req.n_telescopes} not >= 1"),
-        (
-            req.filter in filters,
-            f"filter={req.filter!r} unknown (known: {', '.join(sorted(filters))})",
-        ),
-    )
-    return next((problem for ok, problem in checks if not ok), "")
 
 
 class GlobalScheduler(Node):
@@ -143,6 +117,11 @@ class GlobalScheduler(Node):
             cfg.quality.exposure_s,
         )
         self.filters = {f for s in self.sites for t in s.telescopes for f in t.filters}
+        # what a result must name to be stored: a site/telescope of the run, a field of the
+        # catalogue, a block of a plan sent (docs/interfaces.md, "Validation")
+        self.telescopes = {s.name: {t.name for t in s.telescopes} for s in self.sites}
+        self.field_ids = set(self.fields.ids.tolist())
+        self.sent_blocks: set[str] = set()
         self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
         self.work = HorizonWork(0, cfg.horizon_at(0))
@@ -280,6 +259,7 @@ class GlobalScheduler(Node):
             msg.reserve_blocks = [
                 block_to_msg(b, priority.get(b.field_id)) for b in reserves[site.name]
             ]
+            self.sent_blocks.update(b.block_id for b in (*msg.blocks, *msg.reserve_blocks))
             self.plan_pubs[site.name].publish(msg)
         stats = stats_to_msg(plan.stats, plan.plan_id)
         stats.header.stamp = stamp
@@ -341,6 +321,11 @@ class GlobalScheduler(Node):
     # -- inputs ---------------------------------------------------------------------------
 
     def on_result(self, msg: ObservationResult) -> None:
+        problem = result_problem(
+            msg, self.telescopes, known_blocks=self.sent_blocks, known_fields=self.field_ids
+        )
+        if not self.diagnostics.accept("observation_results", problem):
+            return
         self.last_input = time.monotonic()
         stored = self.worker.submit(self.ledger.record, record_from_msg(msg))
         stored.add_done_callback(self.count_stored)
@@ -350,6 +335,8 @@ class GlobalScheduler(Node):
         self.n_stored += int(bool(stored.result()))
 
     def on_report(self, msg: SiteReport) -> None:
+        if not self.diagnostics.accept("site_report", report_problem(msg, self.telescopes)):
+            return
         self.last_input = time.monotonic()
         self.reports[msg.site] = msg
         work = self.work
@@ -367,7 +354,13 @@ class GlobalScheduler(Node):
             )
 
     def submit_target(self, request, response):
-        problem = validate_target(request, self.filters)
+        problem = target_problem(
+            request,
+            filters=self.filters,
+            max_telescopes=max(s.n_telescopes for s in self.sites),
+            now=now_s(self),
+            taken_ids=self.targets,
+        )
         if problem:
             response.accepted, response.reason = False, f"refused: {problem}"
             return response

@@ -30,6 +30,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
+from tasched_ros.ros.validate import stats_problem
 
 NS = 1_000_000_000
 HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
@@ -88,6 +89,8 @@ class SimClock(Node):
             raise ParameterError(self.get_name(), name, str(exc)) from exc
 
     def on_stats(self, msg: PlanStatistics) -> None:
+        if not self.diagnostics.accept("plan_statistics", stats_problem(msg)):
+            return
         self.planned_ns = max(self.planned_ns, time_msg_to_ns(msg.header.stamp))
 
     def step(self) -> None:

@@ -9,6 +9,7 @@ A report stamped one slot or more after the horizon end is *final* for its plan.
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -42,6 +43,12 @@ from tasched_ros.ros.convert import block_from_msg, task_to_msg
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+from tasched_ros.ros.validate import (
+    conditions_problem,
+    plan_problem,
+    result_problem,
+    status_problem,
+)
 
 OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)
 #: New plan readers a site adds for one horizon before it gives up (see check_plan_arrived).
@@ -92,7 +99,12 @@ class SiteScheduler(Node):
         site = self.site.name
         self.tel_names = [t.name for t in self.site.telescopes]
         self.tel_state = {n: TelescopeStatus.IDLE for n in self.tel_names}
+        # queues are ordered by (epoch, revision): a restarted scheduler's revision 1 still
+        # replaces what a driver holds from the previous run (docs/interfaces.md)
+        self.epoch = time.time_ns()
         self.revision = dict.fromkeys(self.tel_names, 0)
+        self.queued_ids: set[str] = set()  # every task id this run has queued: results known
+        self.waiting_plan: SitePlan | None = None  # came before the node knew the time
         self.sent: dict[str, tuple[ObservationTask, ...]] = {}
         self.dome_open = True
         self.progress: PlanProgress | None = None
@@ -132,7 +144,7 @@ class SiteScheduler(Node):
             self.create_subscription(
                 ObservationResult,
                 names.result_topic(site, n),
-                self.on_result,
+                lambda msg, n=n: self.on_result(n, msg),
                 qos.TELESCOPE_RESULT_QOS,
             )
         self.create_service(GetSitePlan, names.get_site_plan_service(site), self.get_site_plan)
@@ -173,10 +185,16 @@ class SiteScheduler(Node):
         self.resubscribed_at = now
 
     def on_plan(self, msg: SitePlan) -> None:
+        if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
+            return
         if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
             return
-        horizon = plan_horizon(msg)
         now = now_s(self)
+        if now <= 0.0:  # no /clock yet: "now" would be 1970; dispatch at the first tick
+            self.waiting_plan = msg
+            return
+        self.waiting_plan = None
+        horizon = plan_horizon(msg)
         # on time within one block: in simulation the clock may run on for a moment before a
         # loaded process takes the latched plan; later plans dispatch from now
         on_time = now < horizon.start + horizon.block_s
@@ -219,10 +237,12 @@ class SiteScheduler(Node):
                 continue
             self.sent[n] = tasks
             self.revision[n] += 1
+            self.queued_ids.update(t.task_id for t in tasks)
             msg = TelescopeQueue(
                 site=self.site.name,
                 telescope=n,
                 plan_id=progress.plan.plan_id,
+                epoch=self.epoch,
                 revision=self.revision[n],
                 tasks=[task_to_msg(t) for t in tasks],
             )
@@ -234,25 +254,33 @@ class SiteScheduler(Node):
     # -- events ---------------------------------------------------------------------------
 
     def on_status(self, name: str, msg: TelescopeStatus) -> None:
-        before, self.tel_state[name] = self.tel_state[name], msg.state
+        problem = status_problem(msg, self.site.name, name)
+        if not self.diagnostics.accept(f"{name}/status", problem):
+            return
+        self.tel_state[name] = msg.state
         progress = self.progress
         if progress is None:
             return
-        t = from_time_msg(msg.header.stamp)
+        # a driver stamps 0 before it heard /clock: then the change happened now
+        t = from_time_msg(msg.header.stamp) or now_s(self)
         if msg.state in OUT_OF_SERVICE and name in progress.state.available:
             self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigning")
             self.apply(reassign(progress.state, name, t, config=self.config.dispatch))
             self.publish_queues()
-        elif (
-            msg.state == TelescopeStatus.IDLE
-            and before in OUT_OF_SERVICE
-            and name not in progress.state.available
-        ):
-            self.get_logger().info(f"{name} back in service: re-dispatching")
+        elif msg.state not in OUT_OF_SERVICE and name not in progress.state.available:
+            # any state in service brings it back (CLOSED too: a fault cleared while the dome
+            # is shut); work the closed dome cannot do stays missed until it reopens
+            self.get_logger().info(
+                f"{name} back in service ({msg.reason or msg.state}): re-dispatching"
+            )
             progress.state = restore(progress.state, name, t, config=self.config.dispatch)
+            if not self.dome_open:
+                self.apply(close_site(progress.state, t))
             self.publish_queues()
 
     def on_conditions(self, msg: SiteConditions) -> None:
+        if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
+            return
         t = from_time_msg(msg.header.stamp)
         was_open, self.dome_open = self.dome_open, bool(msg.dome_open)
         progress = self.progress
@@ -266,7 +294,12 @@ class SiteScheduler(Node):
             progress.state = reopen(progress.state, t, config=self.config.dispatch)
         self.publish_queues()
 
-    def on_result(self, msg: ObservationResult) -> None:
+    def on_result(self, name: str, msg: ObservationResult) -> None:
+        problem = result_problem(
+            msg, {self.site.name: (name,)}, known_tasks=self.queued_ids
+        )
+        if not self.diagnostics.accept(f"{name}/result", problem):
+            return
         self.forward_pub.publish(msg)
         self.n_forwarded += 1
         progress = self.progress
@@ -280,6 +313,8 @@ class SiteScheduler(Node):
 
     def tick(self) -> None:
         now = now_s(self)
+        if self.waiting_plan is not None and now > 0.0:
+            self.on_plan(self.waiting_plan)
         self.check_plan_arrived(now)
         progress = self.progress
         if progress is not None and not progress.final_sent:

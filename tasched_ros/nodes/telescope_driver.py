@@ -48,6 +48,7 @@ from tasched_ros.ros.convert import record_to_msg, task_from_msg
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg
+from tasched_ros.ros.validate import conditions_problem, queue_problem, task_problem
 
 STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstance(v, int)}
 OUT_OF_SERVICE = (Status.FAULT, Status.OFFLINE)
@@ -89,7 +90,9 @@ class TelescopeDriver(Node):
             )
         self.default_conditions = Conditions(True, 0.0, self.config.weather.seeing_median_arcsec)
         self.queue: list[ObservationTask] = []
+        self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
+        self.sequence = 0  # status messages published
         self.plan_id = ""
         self.horizon_start = math.nan
         self.mount = Mount()
@@ -148,15 +151,22 @@ class TelescopeDriver(Node):
     # -- inputs ---------------------------------------------------------------------------
 
     def on_queue(self, msg: TelescopeQueue) -> None:
-        if msg.revision <= self.revision:
-            return  # a stale latched copy (or a repeat)
+        problem = queue_problem(msg, self.site.name, self.telescope.name, self.telescope.filters)
+        if not problem and (msg.epoch, msg.revision) <= (self.epoch, self.revision):
+            problem = (  # a stale latched copy, or a repeat
+                f"revision={msg.revision} of epoch={msg.epoch} is not after the held "
+                f"revision {self.revision} of epoch {self.epoch}"
+            )
+        if not self.diagnostics.accept("queue", problem):
+            return
         tasks = [task_from_msg(t) for t in msg.tasks]
         if tasks:
             start = horizon_of(self.config, min(t.start for t in tasks)).start
             if start != self.horizon_start:  # a new horizon: the simulator starts afresh too
                 self.horizon_start = start
                 self.mount = Mount(free_at=start)
-        self.queue, self.revision, self.plan_id = tasks, msg.revision, msg.plan_id
+        self.queue, self.plan_id = tasks, msg.plan_id
+        self.epoch, self.revision = msg.epoch, msg.revision
         step = self.step
         if step is not None and step.started:
             if all(t.task_id != step.task.task_id for t in tasks):
@@ -166,6 +176,8 @@ class TelescopeDriver(Node):
         self.tick()
 
     def on_conditions(self, msg: SiteConditions) -> None:
+        if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
+            return
         stamp = from_time_msg(msg.header.stamp)
         cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
         self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [(stamp, cond)]
@@ -288,9 +300,12 @@ class TelescopeDriver(Node):
             dec_deg=float(dec),
             alt_deg=alt,
             az_deg=az,
+            queue_epoch=self.epoch,
             queue_revision=self.revision,
+            sequence=self.sequence + 1,
             reason=self.reason,
         )
+        self.sequence += 1
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.site.name
         self.status_pub.publish(msg)
@@ -308,6 +323,12 @@ class TelescopeDriver(Node):
             )
             return response
         name = STATE_NAMES[request.state]
+        if request.state == Status.IDLE and self.state not in OUT_OF_SERVICE:
+            response.reason = (
+                f"telescope is {STATE_NAMES[self.state]}, already in service: IDLE clears FAULT "
+                "or OFFLINE only (OFFLINE aborts an exposure)"
+            )
+            return response
         reason = request.reason or f"set_state {name}"
         if request.state in OUT_OF_SERVICE:
             self.abort(f"telescope {self.telescope.name} {name.lower()}: {reason}")
@@ -322,7 +343,12 @@ class TelescopeDriver(Node):
 
     # -- ExecuteObservation ---------------------------------------------------------------
 
-    def on_goal(self, _goal) -> GoalResponse:
+    def on_goal(self, goal) -> GoalResponse:
+        problem = task_problem(
+            goal.task, self.site.name, self.telescope.name, self.telescope.filters
+        )
+        if not self.diagnostics.accept("execute_observation goal", problem):
+            return GoalResponse.REJECT
         busy = self.goal_active or self.state != Status.IDLE or (self.step and self.step.started)
         if busy:
             self.get_logger().warn(f"goal refused: telescope {STATE_NAMES[self.state]}")

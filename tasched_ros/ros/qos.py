@@ -11,11 +11,11 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
-def latched() -> QoSProfile:
-    """Reliable + transient_local, keep_last 1: the last message reaches late joiners."""
+def latched(depth: int = 1) -> QoSProfile:
+    """Reliable + transient_local, keep_last ``depth``: the last messages reach late joiners."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=1,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
@@ -37,8 +37,11 @@ SITE_PLAN_QOS = latched()
 PLAN_STATISTICS_QOS = latched()
 #: ``/<site>/<telescope>/queue`` (TelescopeQueue), site_scheduler -> driver; revisioned.
 TELESCOPE_QUEUE_QOS = latched()
-#: ``/<site>/<telescope>/status`` (TelescopeStatus), driver -> site_scheduler.
-TELESCOPE_STATUS_QOS = latched()
+#: ``/<site>/<telescope>/status`` (TelescopeStatus), driver -> site_scheduler. Depth 50, not 1:
+#: IDLE, IDLE, SLEWING within a millisecond reached a depth-1 reader as SLEWING only, and a
+#: site's restore must see every transition (a late joiner gets the last 50, in order).
+TELESCOPE_STATUS_DEPTH = 50
+TELESCOPE_STATUS_QOS = latched(TELESCOPE_STATUS_DEPTH)
 #: ``/<site>/site_report`` (SiteReport), site_scheduler -> global_scheduler.
 SITE_REPORT_QOS = latched()
 #: ``/<site>/<telescope>/result`` (ObservationResult), driver -> site_scheduler.

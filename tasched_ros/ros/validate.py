@@ -11,7 +11,8 @@ message: a malformed message from another process must never be stored nor end a
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Iterable
+import re
+from collections.abc import Collection, Iterable, Mapping
 
 from tasched_interfaces.msg import (
     ObservationResult,
@@ -24,11 +25,17 @@ from tasched_interfaces.msg import (
     TelescopeQueue,
     TelescopeStatus,
 )
+from tasched_interfaces.srv import SubmitTarget
 
 from tasched_ros.ros.timeconv import from_time_msg
 
 Check = tuple[bool, str]
 MAX_ID_CHARS = 200
+#: SubmitTarget limits (docs/interfaces.md, "SubmitTarget").
+TARGET_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,63}$")
+MAX_NAME_CHARS = 200
+MAX_TARGET_PRIORITY = 1000.0
+MAX_DAYS_AHEAD = 30.0
 
 
 def first_problem(checks: Iterable[Check]) -> str:
@@ -85,23 +92,30 @@ def sky(prefix: str, ra_deg: float, dec_deg: float) -> Iterable[Check]:
 
 def result_problem(
     msg: ObservationResult,
-    site: str,
-    telescope: str | None = None,
+    telescopes: Mapping[str, Collection[str]],
+    *,
     known_tasks: Collection[str] | None = None,
+    known_blocks: Collection[str] | None = None,
     known_fields: Collection[int] | None = None,
 ) -> str:
-    """An ObservationResult of ``site`` (and ``telescope``), of a task/field we know of."""
+    """An ObservationResult of a site -> telescopes we serve, of a task/block/field we know."""
 
     def checks() -> Iterable[Check]:
         yield from an_id("task_id", msg.task_id)
         yield from an_id("block_id", msg.block_id)
-        yield equals("site", msg.site, site)
-        if telescope is not None:
-            yield equals("telescope", msg.telescope, telescope)
+        sites = ", ".join(sorted(telescopes))
+        yield msg.site in telescopes, f"site={msg.site!r} not one of {sites}"
+        tels = telescopes[msg.site]
+        yield (
+            msg.telescope in tels,
+            f"telescope={msg.telescope!r} not one of {', '.join(sorted(tels))} at {msg.site}",
+        )
         yield one_of("outcome", msg.outcome, OUTCOMES)
         yield from window("", msg.start, msg.end, strict=False)
         if known_tasks is not None:
             yield msg.task_id in known_tasks, f"task_id={msg.task_id!r} was never queued here"
+        if known_blocks is not None:
+            yield msg.block_id in known_blocks, f"block_id={msg.block_id!r} of no plan sent"
         if known_fields is not None:
             yield msg.field_id in known_fields, f"field_id={msg.field_id} not in the catalogue"
         for name in ("airmass", "seeing_arcsec", "sky_brightness_mag_arcsec2",
@@ -204,7 +218,6 @@ def status_problem(msg: TelescopeStatus, site: str, telescope: str) -> str:
             equals("site", msg.site, site),
             equals("telescope", msg.telescope, telescope),
             one_of("state", msg.state, STATES),
-            (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
         )
     )
 
@@ -240,3 +253,54 @@ def stats_problem(msg: PlanStatistics) -> str:
             (from_time_msg(msg.header.stamp) > 0, "header.stamp is unset (0 = 1970)"),
         )
     )
+
+
+def target_problem(
+    req: SubmitTarget.Request,
+    *,
+    filters: Collection[str],
+    max_telescopes: int,
+    now: float,
+    taken_ids: Collection[str],
+) -> str:
+    """The first problem of a SubmitTarget request ('' if none), naming field and value.
+
+    ``now`` is the scheduler's time (0 = unknown: no window can be judged, so none is taken);
+    ``taken_ids`` the ids already stored (a second submission under one id is refused).
+    """
+    start, end = from_time_msg(req.window_start), from_time_msg(req.window_end)
+    ahead = MAX_DAYS_AHEAD * 86400.0
+
+    def checks() -> Iterable[Check]:
+        tid = req.target_id
+        yield (
+            not tid or bool(TARGET_ID.match(tid)),
+            f"target_id={tid[:80]!r} must match {TARGET_ID.pattern} (no '/', at most 64)",
+        )
+        yield tid not in taken_ids, f"target_id={tid!r} already submitted"
+        yield bool(req.name.strip()), f"name={req.name!r} is empty"
+        yield len(req.name) <= MAX_NAME_CHARS, (
+            f"name has {len(req.name)} characters (> {MAX_NAME_CHARS})"
+        )
+        yield from sky("", req.ra_deg, req.dec_deg)
+        yield now > 0.0, "the scheduler does not know the time yet (no /clock): retry"
+        yield end > start, f"window_end={end} not after window_start={start}"
+        yield end > now, f"window_end={end} is in the past (now {now:.0f})"
+        yield start <= now + ahead, (
+            f"window_start={start} more than {MAX_DAYS_AHEAD:g} days ahead (now {now:.0f})"
+        )
+        yield (
+            math.isfinite(req.duration_s) and 0.0 < req.duration_s <= end - start,
+            f"duration_s={req.duration_s} not in (0, window length {end - start:.0f} s]",
+        )
+        yield (
+            math.isfinite(req.priority) and 0.0 < req.priority <= MAX_TARGET_PRIORITY,
+            f"priority={req.priority} not in (0, {MAX_TARGET_PRIORITY:g}]",
+        )
+        yield 1 <= req.n_telescopes <= max_telescopes, (
+            f"n_telescopes={req.n_telescopes} not in [1, {max_telescopes}] (the largest site)"
+        )
+        known = ", ".join(sorted(filters))
+        yield req.filter in filters, f"filter={req.filter!r} unknown (known: {known})"
+
+    return first_problem(checks())

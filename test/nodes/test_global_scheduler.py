@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import pytest
@@ -11,6 +12,7 @@ from tasched_interfaces.msg import PlanStatistics, SitePlan
 from tasched_interfaces.srv import Replan, SubmitTarget
 
 from tasched_ros.core.config import load_run_config
+from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.global_scheduler import GlobalScheduler
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -28,19 +30,35 @@ GOOD = dict(
     filter="r",
     n_telescopes=1,
 )
+NOW = 1.8e9 - 86400.0  # the scheduler's clock: the GOOD window opens a day later
+DAY = 86400.0
 BAD = [
     ({"ra_deg": 360.0}, "ra_deg=360.0"),
     ({"dec_deg": -91.0}, "dec_deg=-91.0"),
     ({"window_end": to_time_msg(1.8e9)}, "window_end="),
     ({"duration_s": 0.0}, "duration_s=0.0"),
+    ({"duration_s": 7200.0}, "duration_s=7200.0"),
     ({"priority": -1.0}, "priority=-1.0"),
+    ({"priority": 1e300}, "priority=1e+300"),
+    ({"priority": math.nan}, "priority=nan"),
     ({"n_telescopes": 0}, "n_telescopes=0"),
+    ({"n_telescopes": 255}, "n_telescopes=255 not in [1, 2]"),
     ({"filter": "Q"}, "filter='Q'"),
+    ({"name": ""}, "name='' is empty"),
+    ({"name": "x" * 100_000}, "name has 100000 characters"),
+    ({"window_start": to_time_msg(NOW - 31 * DAY), "window_end": to_time_msg(NOW - 30 * DAY)},
+     "is in the past"),
+    ({"window_start": to_time_msg(NOW + 300 * DAY), "window_end": to_time_msg(NOW + 301 * DAY)},
+     "more than 30 days ahead"),
+    ({"target_id": "a/../b"}, "target_id='a/../b' must match"),
 ]
 
 
 def test_submit_target_and_replan_answers(graph):
-    graph.add(GlobalScheduler, parameter_overrides=node_params())
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params())
+    early = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(**GOOD))
+    assert not early.accepted and "does not know the time" in early.reason
+    graph.run_clock(NOW, lambda t: now_s(node) > 0)
     for change, named in BAD:
         answer = graph.ros.call(
             SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(**{**GOOD, **change})
@@ -50,6 +68,10 @@ def test_submit_target_and_replan_answers(graph):
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )
     assert ok.accepted and ok.target_id == "t-1" and "later issue" in ok.reason
+    again = graph.ros.call(
+        SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
+    )
+    assert not again.accepted and "target_id='t-1' already submitted" in again.reason
     replan = graph.ros.call(Replan, names.REPLAN_SERVICE, Replan.Request(from_now=True))
     assert not replan.accepted and "no horizon running" in replan.reason
 

@@ -169,11 +169,11 @@ def test_qos_constants():
         "SITE_PLAN_QOS",
         "PLAN_STATISTICS_QOS",
         "TELESCOPE_QUEUE_QOS",
-        "TELESCOPE_STATUS_QOS",
         "SITE_REPORT_QOS",
+        "TELESCOPE_STATUS_QOS",
     ]:
         profile = getattr(qos, name)
-        assert profile.depth == 1
+        assert profile.depth == (50 if name == "TELESCOPE_STATUS_QOS" else 1)
         assert profile.reliability == ReliabilityPolicy.RELIABLE
         assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     for name, depth in [
