@@ -38,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--faults-per-day", type=float, default=None,
                         help="telescope faults per telescope per day (weather.fault_rate_per_day)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
+    parser.add_argument("--no-report", action="store_true", help="skip <run folder>/report/")
     args = parser.parse_args(argv)
     extra = [f"simulation.days={args.days}"] if args.days is not None else []
     extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
@@ -68,4 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     print_table(rows)
     print(f"run folder: {folder} (ledger.sqlite, summary.json, summary.md, "
           "plan_statistics.json, config.json)")
+    if not args.no_report:
+        from ..record.report.cli import try_report  # matplotlib: only when reporting
+
+        print(try_report(folder))
     return 0

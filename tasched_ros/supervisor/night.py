@@ -151,6 +151,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="give up after this many wall seconds (default: from the horizon)")
     parser.add_argument("--no-bag", action="store_true",
                         help="do not record the night's topics into <run folder>/bag")
+    parser.add_argument("--no-report", action="store_true",
+                        help="do not write <run folder>/report/ at the end")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -374,6 +376,10 @@ class Night:
                                                             indent=1))
         for line in accounting.describe(accounts):
             print(f"tasched-night: {line}", file=sys.stderr)
+        if not self.args.no_report:
+            from ..record.report.cli import try_report  # matplotlib: only when reporting
+
+            print(try_report(self.folder))
         print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
               f"plan_statistics.json, night.json, params/, logs/"
               f"{'' if self.args.no_bag else ', bag/'}, losses.json)")

@@ -43,6 +43,14 @@ def write_report(folder: Path, out: Path | None = None, source: str = "auto") ->
     return index
 
 
+def try_report(folder: Path) -> str:
+    """For the end of tasched-night and tasched-simulate: the report's path, or why none."""
+    try:
+        return f"report: {write_report(folder)}"
+    except InputError as err:
+        return f"report: not written ({err})"
+
+
 @guarded
 def main(argv: list[str] | None = None) -> int:
     """Write a self-contained HTML report (metrics, sky maps, timelines) of a run folder."""
