@@ -7,6 +7,7 @@ from nodegraph import OVERRIDES, node_params
 from rclpy.parameter import Parameter
 from tasched_interfaces.msg import (
     SchedulingBlock,
+    SiteConditions,
     SitePlan,
     SkyField,
     TelescopeQueue,
@@ -17,7 +18,7 @@ from tasched_interfaces.srv import GetSitePlan
 from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.ros import names, qos
-from tasched_ros.ros.timeconv import to_time_msg
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
 
@@ -131,3 +132,65 @@ def test_no_plan_a_slot_into_the_horizon_subscribes_afresh_and_dispatches_it(gra
     graph.ros.wait_for(lambda: queues, 10, "a queue from the late plan")
     dispatched = {t.block_id for n in TELS for t in site.progress.state.planned(n)}
     assert dispatched == {b.block_id for b in plan.blocks}
+
+
+def conditions(dome_open: bool, t: float) -> SiteConditions:
+    msg = SiteConditions(site=SITE.name, dome_open=dome_open, cloud_fraction=0.0,
+                         seeing_arcsec=1.0)
+    msg.header.stamp = to_time_msg(t)
+    return msg
+
+
+def test_no_dispatch_before_the_clock_and_a_fault_cleared_under_a_closed_dome(graph):
+    """A plan before the first /clock waits; a telescope back as CLOSED is restored."""
+    site = graph.add(
+        SiteScheduler,
+        namespace=names.site_ns(SITE.name),
+        parameter_overrides=node_params(Parameter("site", value=SITE.name)),
+    )
+    queues = {
+        n: graph.ros.collect(
+            TelescopeQueue, names.queue_topic(SITE.name, n), qos.TELESCOPE_QUEUE_QOS
+        )
+        for n in TELS
+    }
+    plan = site_plan()
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        plan
+    )
+    graph.ros.wait_for(lambda: site.waiting_plan is not None, 10, "the plan, held")
+    assert site.progress is None and not any(queues.values())  # "now" is 0: nothing went out
+    graph.run_clock(HORIZON.start, lambda t: all(queues[n] for n in TELS), step_s=0.0)
+    first = {n: queues[n][-1] for n in TELS}
+    assert {(q.epoch, q.revision) for q in first.values()} == {(site.epoch, 1)}
+    assert site.epoch > 1.7e18  # wall-clock ns: a restarted scheduler's epoch is larger
+    planned = {t.block_id for q in first.values() for t in q.tasks if not t.reserve}
+    assert planned == {b.block_id for b in plan.blocks}  # from the horizon start, not 1970
+
+    victim = max(TELS, key=lambda n: sum(not t.reserve for t in first[n].tasks))
+    status_pub = graph.ros.publisher(
+        TelescopeStatus, names.status_topic(SITE.name, victim), qos.TELESCOPE_STATUS_QOS
+    )
+    weather_pub = graph.ros.publisher(
+        SiteConditions, names.site_conditions_topic(SITE.name), qos.SITE_CONDITIONS_QOS
+    )
+
+    def status(state: int, t: float) -> None:
+        msg = TelescopeStatus(site=SITE.name, telescope=victim, state=state, reason="test")
+        msg.header.stamp = to_time_msg(t)
+        status_pub.publish(msg)
+
+    status(TelescopeStatus.FAULT, HORIZON.start + 60.0)
+    graph.ros.wait_for(lambda: victim not in site.progress.state.available, 10, "the fault")
+    weather_pub.publish(conditions(False, HORIZON.start + 120.0))
+    graph.ros.wait_for(lambda: not site.dome_open, 10, "the dome closing")
+    status(TelescopeStatus.CLOSED, HORIZON.start + 180.0)  # the fault cleared, dome shut
+    graph.ros.wait_for(lambda: victim in site.progress.state.available, 10, "the restore")
+    assert not queues[victim][-1].tasks or all(
+        from_time_msg(t.end) <= HORIZON.start + 180.0 for t in queues[victim][-1].tasks
+    )  # nothing pending while the dome is closed
+    weather_pub.publish(conditions(True, HORIZON.start + 240.0))
+    graph.ros.wait_for(
+        lambda: any(not t.reserve for t in queues[victim][-1].tasks), 10, "work after reopening"
+    )
+    assert site.diagnostics.rejected == {}

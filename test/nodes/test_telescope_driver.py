@@ -9,7 +9,6 @@ from nodegraph import OVERRIDES, Graph, node_params
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from tasched_interfaces.action import ExecuteObservation
 from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeStatus
 from tasched_interfaces.srv import SetTelescopeState
@@ -58,21 +57,23 @@ def start_driver(graph):
     results = graph.ros.collect(
         ObservationResult, names.result_topic(SITE.name, TEL.name), qos.TELESCOPE_RESULT_QOS
     )
-    deep = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # every change, however fast
-    status = graph.ros.collect(TelescopeStatus, names.status_topic(SITE.name, TEL.name), deep)
+    # the site scheduler's own profile: every change must reach it, however fast
+    status = graph.ros.collect(
+        TelescopeStatus, names.status_topic(SITE.name, TEL.name), qos.TELESCOPE_STATUS_QOS
+    )
     queue_pub = graph.ros.publisher(
         TelescopeQueue, names.queue_topic(SITE.name, TEL.name), qos.TELESCOPE_QUEUE_QOS
     )
     return results, status, queue_pub
 
 
-def send(queue_pub, tasks, revision=1):
+def send(queue_pub, tasks, revision=1, epoch=0):
     queue_pub.publish(
         TelescopeQueue(
             site=SITE.name,
             telescope=TEL.name,
             plan_id="p",
+            epoch=epoch,
             revision=revision,
             tasks=[task_to_msg(t) for t in tasks],
         )
@@ -180,3 +181,38 @@ def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id)
         for node in graph.nodes:
             node.destroy_node()
         ros.close()
+
+
+def test_queues_by_epoch_then_revision_idle_refused_while_exposing_no_status_lost(graph):
+    results, status, queue_pub = start_driver(graph)
+    driver = graph.nodes[-1]
+    graph.set_time(H0)
+
+    def holding(epoch: int, revision: int) -> bool:
+        return any((s.queue_epoch, s.queue_revision) == (epoch, revision) for s in status)
+
+    send(queue_pub, [task(3, 600, 1200, 150.0, 20.0)], revision=5, epoch=100)
+    graph.ros.wait_for(lambda: holding(100, 5), 10, "epoch 100 revision 5")
+    send(queue_pub, [task(4, 600, 3600, 160.0, 20.0)], revision=1, epoch=200)  # site restarted
+    graph.ros.wait_for(lambda: holding(200, 1), 10, "the restarted site's revision 1")
+    send(queue_pub, [task(5, 600, 3600, 170.0, 20.0)], revision=9, epoch=100)  # stale copy
+    graph.ros.wait_for(lambda: driver.diagnostics.rejected["queue"] == 1, 10, "the refusal")
+    send(queue_pub, [task(6, 600, 3600, 170.0, 20.0)], revision=1, epoch=200)  # a repeat
+    graph.ros.wait_for(lambda: driver.diagnostics.rejected["queue"] == 2, 10, "the refusal")
+    assert [t.task_id for t in driver.queue] == ["task4"]
+
+    graph.run_clock(H0, lambda t: t >= H0 + 900)
+    graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 5, "exposing")
+    answer = graph.ros.call(
+        SetTelescopeState,
+        names.set_state_service(SITE.name, TEL.name),
+        SetTelescopeState.Request(site=SITE.name, telescope=TEL.name,
+                                  state=TelescopeStatus.IDLE),
+    )
+    assert not answer.success and "EXPOSING" in answer.reason
+    assert answer.previous_state == TelescopeStatus.EXPOSING
+    assert driver.state == TelescopeStatus.EXPOSING and not results
+    assert all(s.state != TelescopeStatus.IDLE for s in status[-1:])
+    # every status reached a TELESCOPE_STATUS_QOS reader, numbered without a gap
+    graph.ros.wait_for(lambda: status[-1].sequence == driver.sequence, 5, "the last status")
+    assert [s.sequence for s in status] == list(range(1, driver.sequence + 1))
