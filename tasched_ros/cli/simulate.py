@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 from ..core.errors import InputError
@@ -30,7 +31,8 @@ def main(argv: list[str] | None = None) -> int:
         prog="tasched-simulate", description=main.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="columns of the table (also in the run folder's summary.md):\n" + "\n".join(
-            f"  {name}: {text}" for name, text in LEGEND.items()))
+            textwrap.fill(f"{name}: {text}", 79, initial_indent="  ", subsequent_indent="    ")
+            for name, text in LEGEND.items()))
     config_arguments(parser)
     parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
     parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
