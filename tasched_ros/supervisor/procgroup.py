@@ -90,11 +90,15 @@ class ProcessGroup:
     log_dir: Path
     children: list[Child] = field(default_factory=list)
 
-    def start(self, name: str, cmd: Sequence[str]) -> Child:
-        """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``."""
+    def start(self, name: str, cmd: Sequence[str], env: Mapping[str, str] | None = None
+              ) -> Child:
+        """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``.
+
+        ``env`` replaces the group's environment for this child (a host of its own).
+        """
         return self._launch(name, lambda log: subprocess.Popen(
             list(cmd),
-            env=dict(self.environ),
+            env=dict(self.environ if env is None else env),
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=subprocess.STDOUT,

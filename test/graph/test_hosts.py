@@ -1,0 +1,129 @@
+"""Sites on private hosts (network namespaces joined by a bridge), and a link cut for real.
+
+These tests create and remove their own namespaces (``ts<domain>-*``), so they need root; as
+CI and the developers' machines run as root they run everywhere here, and elsewhere they say
+why they cannot.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.supervisor.netns import NETNS_DIR, NetnsHosts
+
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(os.geteuid() != 0, reason="network namespaces need root")]
+
+
+def namespaces(tag: int) -> list[str]:
+    return sorted(p.name for p in NETNS_DIR.glob(f"ts{tag}-*")) if NETNS_DIR.exists() else []
+
+
+def net_namespace(pid: int) -> str:
+    return os.readlink(f"/proc/{pid}/ns/net")
+
+
+def descendants(pid: int) -> list[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    parent = {}
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = Path("/proc", entry, "stat").read_text()
+        except OSError:
+            continue
+        parent[int(entry)] = int(stat.rsplit(")", 1)[1].split()[1])
+    found, frontier = [], [pid]
+    while frontier:
+        kids = [p for p, pp in parent.items() if pp in frontier]
+        found += kids
+        frontier = kids
+    return found
+
+
+def test_a_night_on_private_hosts_equals_the_offline_run(pair_config, tmp_path, night,
+                                                         ros_domain_id):
+    out = tmp_path / "run"
+    cmd = night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id))
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen: dict[int, tuple[str, bool]] = {}
+    try:
+        while proc.poll() is None:  # look at the nodes while they run
+            for pid in descendants(proc.pid):
+                try:
+                    cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+                    maps = Path(f"/proc/{pid}/maps").read_text()
+                    if b"--params-file" in cmdline and b"ip\0netns" not in cmdline:
+                        seen[pid] = (net_namespace(pid), "/dev/shm/fastrtps" in maps)
+                except OSError:
+                    pass
+            time.sleep(0.5)
+        stdout, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stdout
+    info = json.loads((out / "night.json").read_text())
+    assert sorted(info["hosts"]) == ["alma", "cerro_tololo", "global"]
+    root = net_namespace(os.getpid())
+    spaces = {ns for ns, _ in seen.values()}
+    assert len(seen) >= 6 and root not in spaces and len(spaces) == 3, seen
+    assert not any(shm for _, shm in seen.values()), "a node used shared memory across hosts"
+    assert namespaces(ros_domain_id) == [], "the run left namespaces behind"
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        result = compare(ledger.observations(), offline.table)
+    assert result.identical, result
+
+
+TALKER = textwrap.dedent("""
+    import sys, time, rclpy
+    from std_msgs.msg import String
+    rclpy.init()
+    node = rclpy.create_node(sys.argv[1])
+    pub = node.create_publisher(String, "/hosts_probe", 10)
+    got = []
+    node.create_subscription(String, "/hosts_probe", lambda m: got.append(m.data), 10)
+    end = time.monotonic() + float(sys.argv[2])
+    k = 0
+    while time.monotonic() < end:
+        pub.publish(String(data=f"{sys.argv[1]} {k} {time.monotonic():.3f}"))
+        k += 1
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print("\\n".join(got))
+""")
+
+
+def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id):
+    """Two hosts talk; the site's link goes down, then up: only the gap is silent."""
+    hosts = NetnsHosts(["a", "b"], ros_domain_id, tmp_path / "hosts")
+    with hosts:
+        procs = []
+        for name in ("a", "b"):
+            env = hosts.environment(name, {**os.environ, "ROS_DOMAIN_ID": str(ros_domain_id)})
+            procs.append(subprocess.Popen(
+                hosts.command(name, [sys.executable, "-c", TALKER, name, "24"]), env=env,
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+        time.sleep(8.0)
+        cut = time.monotonic()
+        hosts.set_link("b", up=False)
+        time.sleep(6.0)
+        back = time.monotonic()
+        hosts.set_link("b", up=True)
+        outs = [p.communicate(timeout=60)[0] for p in procs]
+    heard = [float(line.split()[2]) for line in outs[0].splitlines()
+             if line.startswith("b ")]  # what host a heard from host b
+    assert any(t < cut for t in heard), outs[0][-2000:]
+    assert not any(cut + 1.0 < t < back - 0.2 for t in heard), "messages crossed a cut link"
+    assert any(t > back for t in heard), "the link came back but b was not heard again"
+    assert namespaces(ros_domain_id) == []
