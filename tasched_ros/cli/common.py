@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -11,7 +12,14 @@ from typing import TextIO
 
 from ..core.config import RunConfig, load_run_config
 from ..core.errors import InputError
-from ..core.survey.summary import markdown_table
+from ..core.survey.summary import LEGEND, markdown_table
+
+
+def table_legend() -> str:
+    """The metrics table's columns explained, for the ``--help`` of the tools that print it."""
+    return "columns of the table (also in the run folder's summary.md):\n" + "\n".join(
+        textwrap.fill(f"{name}: {text}", 79, initial_indent="  ", subsequent_indent="    ")
+        for name, text in LEGEND.items())
 
 
 def config_arguments(parser: argparse.ArgumentParser) -> None:

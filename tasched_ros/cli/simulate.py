@@ -5,15 +5,21 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import textwrap
 from pathlib import Path
 
 from ..core.errors import InputError
 from ..core.inputs.plan_io import stats_dict
 from ..core.sim.simulator import Simulator
 from ..core.survey.ledger import Ledger
-from ..core.survey.summary import LEGEND, horizon_summary, write_summary
-from .common import config_arguments, guarded, load_config, print_table, run_folder
+from ..core.survey.summary import horizon_summary, write_summary
+from .common import (
+    config_arguments,
+    guarded,
+    load_config,
+    print_table,
+    run_folder,
+    table_legend,
+)
 
 
 def progress(done: int, total: int, width: int = 30) -> None:
@@ -30,9 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="tasched-simulate", description=main.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="columns of the table (also in the run folder's summary.md):\n" + "\n".join(
-            textwrap.fill(f"{name}: {text}", 79, initial_indent="  ", subsequent_indent="    ")
-            for name, text in LEGEND.items()))
+        epilog=table_legend())
     config_arguments(parser)
     parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
     parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")

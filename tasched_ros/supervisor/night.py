@@ -13,7 +13,6 @@ ledger, ``plan_statistics.json``, ``summary.json``/``summary.md`` and ``night.js
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import signal
@@ -35,9 +34,8 @@ from ..cli.common import (
     table_legend,
 )
 from ..core.config import RunConfig
-from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
-from . import accounting, netns, shm
+from . import accounting, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -77,31 +75,13 @@ class Progress:
         return time.monotonic() - self.t0
 
 
-def external_drivers(config: RunConfig, items: Sequence[str]) -> dict[str, list[str]]:
-    """``SITE/TEL`` items (``--external``) -> telescopes per site; unknown names refused."""
-    known = {s.name: [t.name for t in s.telescopes] for s in config.sites()}
-    out: dict[str, list[str]] = {}
-    for item in items:
-        site, _, tel = item.partition("/")
-        if tel not in known.get(site, ()):
-            listed = ", ".join(f"{s}/{t}" for s, ts in known.items() for t in ts)
-            raise InputError(f"no telescope {item!r} in this run (known: {listed})",
-                             source="--external", value=item)
-        out.setdefault(site, []).append(tel)
-    return out
-
-
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                   run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
-                  bag_dir: Path | None = None, external: Sequence[str] = (),
-                  weather: bool = True) -> list[ProcessSpec]:
+                  bag_dir: Path | None = None) -> list[ProcessSpec]:
     """Every process of the night and its parameters (identical to what the nodes read).
 
     With ``bag_dir`` the bag recorder comes first, so it is there when the first topics are.
-    ``external`` telescopes (``SITE/TEL``) get no mock driver and, without ``weather``, no
-    weather node starts: real nodes serve those topics (docs/interfaces.md, "Plugging in").
     """
-    outside = external_drivers(config, external)
     # days and seed are always spelled out: the params files then say which night this was,
     # and ``overrides`` is never an empty list (which a params file cannot type)
     pinned = [f"simulation.days={config.simulation.days}",
@@ -112,10 +92,8 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     # every node with use_sim_time subscribes /clock: the clock itself, the global scheduler,
     # the weather, the supervisor, and per site its scheduler and one driver per telescope;
     # the clock starts once they are all there, so no node misses the start of the night;
-    # the bag recorder has two: its sim time and the recording of /clock itself. External
-    # nodes are not waited for: they join when they can (the latched queue is there for them)
-    mocks = sum(1 + s.n_telescopes - len(outside.get(s.name, ())) for s in sites)
-    subscribers = 3 + int(weather) + mocks + (2 if bag_dir else 0)
+    # the bag recorder has two: its sim time and the recording of /clock itself
+    subscribers = 4 + sum(1 + s.n_telescopes for s in sites) + (2 if bag_dir else 0)
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
     specs += [
@@ -126,15 +104,10 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
             **common, "speed": float(speed), "rate_hz": float(clock_rate_hz),
             "hold_for_plans": True,
             "wait_for_subscribers": subscribers}),
+        ProcessSpec("weather", "tasched-weather", {**common, "sites": [s.name for s in sites]}),
     ]
-    if weather:
-        specs.append(ProcessSpec("weather", "tasched-weather",
-                                 {**common, "sites": [s.name for s in sites]}))
-    for s in sites:
-        params = {**common, "site": s.name}
-        if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
-            params["external_drivers"] = outside[s.name]
-        specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))
+    specs += [ProcessSpec(f"site_{s.name}", "tasched-site", {**common, "site": s.name})
+              for s in sites]
     return specs
 
 
@@ -154,14 +127,6 @@ def child_environment(domain_id: int) -> dict[str, str]:
     environ["ROS_DOMAIN_ID"] = str(domain_id)
     environ["PYTHONUNBUFFERED"] = "1"  # logs show progress as it happens
     return environ
-
-
-GLOBAL_HOST = "global"
-
-
-def host_of(spec: ProcessSpec) -> str:
-    """The private host a process runs on: its site's, or the global level's."""
-    return spec.name.removeprefix("site_") if spec.name.startswith("site_") else GLOBAL_HOST
 
 
 def executable(name: str) -> str:
@@ -197,18 +162,6 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="do not record the night's topics into <run folder>/bag")
     parser.add_argument("--no-report", action="store_true",
                         help="do not write <run folder>/report/ at the end")
-    parser.add_argument("--hosts", choices=("local", "netns"), default="local",
-                        help="netns: the global level and every site on a private host (a "
-                             "network namespace) joined by a bridge; needs root (implies --exec)")
-    parser.add_argument("--netem", action="append", default=[], metavar="SITE=MS[,LOSS%%]",
-                        help="with --hosts netns: latency (ms) and loss (%%) on a site's link, "
-                             "each direction, e.g. --netem subaru=150,1")
-    parser.add_argument("--external", nargs="+", default=[], metavar="SITE/TEL",
-                        help="telescopes driven by an external (real) driver node: no mock "
-                             "driver is started for them")
-    parser.add_argument("--no-weather", action="store_true",
-                        help="start no weather node: an external station publishes "
-                             "/<site>/conditions")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -317,10 +270,8 @@ class Night:
         config_file = str(args.config.resolve()) if args.config else ""
         self.specs = process_specs(self.config, config_file, self.overrides, self.folder,
                                    args.speed, args.clock_rate,
-                                   None if args.no_bag else self.folder / "bag",
-                                   external=args.external, weather=not args.no_weather)
+                                   None if args.no_bag else self.folder / "bag")
         self.group = ProcessGroup(self.environ, self.folder / "logs")
-        self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
         self.stop_signal: int | None = None
         h = self.config.horizon_at(0)
@@ -329,19 +280,6 @@ class Night:
         # generous: on a loaded machine the drivers lag the clock and start-up is slow
         self.timeout_s = args.timeout or 300.0 + 5.0 * sim_s / (args.speed if args.speed > 0
                                                               else 1.0)
-
-    def _hosts(self, args: argparse.Namespace) -> netns.NetnsHosts:
-        if args.single_process:
-            raise InputError("one process cannot span hosts", source="--hosts", value="netns")
-        sites = [s.name for s in self.config.sites()]
-        self.netem = {}
-        for item in args.netem:
-            site, _, rule = item.partition("=")
-            if site not in sites:
-                raise InputError(f"unknown site; sites: {', '.join(sites)}", source="--netem",
-                                 value=item)
-            self.netem[site] = netns.Netem.parse(rule, f"--netem {site}")
-        return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stop_signal = signum
@@ -358,30 +296,18 @@ class Night:
             self.group.start("graph", cmd)
             self.global_name = "graph"
             return
-        if self.hosts is not None:
-            for site, rule in self.netem.items():
-                self.hosts.netem(site, rule)
-        elif not self.args.exec:
+        if not self.args.exec:
             preload()
+        start = self.group.start if self.args.exec else self.group.fork
         for k, spec in enumerate(self.specs):
             path = write_params(spec, params)
             time.sleep(START_INTERVAL_S if k else 0.0)
-            cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path)]
-            if self.hosts is not None:
-                host = host_of(spec)
-                self.group.start(spec.name, self.hosts.command(host, cmd),
-                                 self.hosts.environment(host, self.environ))
-            elif self.args.exec:
-                self.group.start(spec.name, cmd)
-            else:
-                self.group.fork(spec.name, cmd)
+            start(spec.name, [executable(spec.executable), "--ros-args",
+                              "--params-file", str(path)])
         self.global_name = "global_scheduler"
 
     def watch(self) -> int | None:
         """Until the global scheduler exits; its status, or None if stopped otherwise."""
-        if self.hosts is not None:  # the monitor listens from the global host
-            self.hosts.enter(GLOBAL_HOST)
-            os.environ.update(self.hosts.environment(GLOBAL_HOST, {}))
         monitor = Monitor(self.domain_id, self.progress)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
@@ -418,8 +344,6 @@ class Night:
             "speed": self.args.speed, "wall_s": p.wall(), "global_status": status,
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
-            "hosts": ({h.name: {"netns": h.netns, "address": h.address}
-                       for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,
                                    "status": c.proc.returncode} for c in self.group.children},
         }
@@ -434,16 +358,12 @@ class Night:
               f"speed {self.args.speed:g}, ROS_DOMAIN_ID={self.domain_id}, "
               f"{'one process' if self.args.single_process else f'{len(self.specs)} processes'}"
               f" -> {self.folder}", flush=True)
-        hosts = self.hosts if self.hosts is not None else contextlib.nullcontext()
         try:
-            with hosts:
-                try:
-                    self.start()
-                    status = self.watch()
-                finally:
-                    grace = 0.0 if self.stop_signal is not None else self.args.grace
-                    self.group.stop(grace_s=max(grace, 1.0))
+            self.start()
+            status = self.watch()
         finally:
+            grace = 0.0 if self.stop_signal is not None else self.args.grace
+            self.group.stop(grace_s=max(grace, 1.0))
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         self.record(status)
