@@ -34,6 +34,7 @@ from ..cli.common import (
     table_legend,
 )
 from ..core.config import RunConfig
+from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
 from . import accounting, shm
 from .prefork import preload
@@ -75,13 +76,31 @@ class Progress:
         return time.monotonic() - self.t0
 
 
+def external_drivers(config: RunConfig, items: Sequence[str]) -> dict[str, list[str]]:
+    """``SITE/TEL`` items (``--external``) -> telescopes per site; unknown names refused."""
+    known = {s.name: [t.name for t in s.telescopes] for s in config.sites()}
+    out: dict[str, list[str]] = {}
+    for item in items:
+        site, _, tel = item.partition("/")
+        if tel not in known.get(site, ()):
+            listed = ", ".join(f"{s}/{t}" for s, ts in known.items() for t in ts)
+            raise InputError(f"no telescope {item!r} in this run (known: {listed})",
+                             source="--external", value=item)
+        out.setdefault(site, []).append(tel)
+    return out
+
+
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                   run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
-                  bag_dir: Path | None = None) -> list[ProcessSpec]:
+                  bag_dir: Path | None = None, external: Sequence[str] = (),
+                  weather: bool = True) -> list[ProcessSpec]:
     """Every process of the night and its parameters (identical to what the nodes read).
 
     With ``bag_dir`` the bag recorder comes first, so it is there when the first topics are.
+    ``external`` telescopes (``SITE/TEL``) get no mock driver and, without ``weather``, no
+    weather node starts: real nodes serve those topics (docs/interfaces.md, "Plugging in").
     """
+    outside = external_drivers(config, external)
     # days and seed are always spelled out: the params files then say which night this was,
     # and ``overrides`` is never an empty list (which a params file cannot type)
     pinned = [f"simulation.days={config.simulation.days}",
@@ -92,8 +111,10 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     # every node with use_sim_time subscribes /clock: the clock itself, the global scheduler,
     # the weather, the supervisor, and per site its scheduler and one driver per telescope;
     # the clock starts once they are all there, so no node misses the start of the night;
-    # the bag recorder has two: its sim time and the recording of /clock itself
-    subscribers = 4 + sum(1 + s.n_telescopes for s in sites) + (2 if bag_dir else 0)
+    # the bag recorder has two: its sim time and the recording of /clock itself. External
+    # nodes are not waited for: they join when they can (the latched queue is there for them)
+    mocks = sum(1 + s.n_telescopes - len(outside.get(s.name, ())) for s in sites)
+    subscribers = 3 + int(weather) + mocks + (2 if bag_dir else 0)
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
     specs += [
@@ -104,10 +125,15 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
             **common, "speed": float(speed), "rate_hz": float(clock_rate_hz),
             "hold_for_plans": True,
             "wait_for_subscribers": subscribers}),
-        ProcessSpec("weather", "tasched-weather", {**common, "sites": [s.name for s in sites]}),
     ]
-    specs += [ProcessSpec(f"site_{s.name}", "tasched-site", {**common, "site": s.name})
-              for s in sites]
+    if weather:
+        specs.append(ProcessSpec("weather", "tasched-weather",
+                                 {**common, "sites": [s.name for s in sites]}))
+    for s in sites:
+        params = {**common, "site": s.name}
+        if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
+            params["external_drivers"] = outside[s.name]
+        specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))
     return specs
 
 
@@ -162,6 +188,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="do not record the night's topics into <run folder>/bag")
     parser.add_argument("--no-report", action="store_true",
                         help="do not write <run folder>/report/ at the end")
+    parser.add_argument("--external", nargs="+", default=[], metavar="SITE/TEL",
+                        help="telescopes driven by an external (real) driver node: no mock "
+                             "driver is started for them")
+    parser.add_argument("--no-weather", action="store_true",
+                        help="start no weather node: an external station publishes "
+                             "/<site>/conditions")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -270,7 +302,8 @@ class Night:
         config_file = str(args.config.resolve()) if args.config else ""
         self.specs = process_specs(self.config, config_file, self.overrides, self.folder,
                                    args.speed, args.clock_rate,
-                                   None if args.no_bag else self.folder / "bag")
+                                   None if args.no_bag else self.folder / "bag",
+                                   external=args.external, weather=not args.no_weather)
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.progress = Progress()
         self.stop_signal: int | None = None
