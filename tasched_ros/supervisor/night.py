@@ -13,6 +13,7 @@ ledger, ``plan_statistics.json``, ``summary.json``/``summary.md`` and ``night.js
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -36,7 +37,7 @@ from ..cli.common import (
 from ..core.config import RunConfig
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
-from . import accounting, shm
+from . import accounting, netns, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
 
@@ -155,6 +156,14 @@ def child_environment(domain_id: int) -> dict[str, str]:
     return environ
 
 
+GLOBAL_HOST = "global"
+
+
+def host_of(spec: ProcessSpec) -> str:
+    """The private host a process runs on: its site's, or the global level's."""
+    return spec.name.removeprefix("site_") if spec.name.startswith("site_") else GLOBAL_HOST
+
+
 def executable(name: str) -> str:
     beside = Path(sys.executable).parent / name
     return str(beside) if beside.exists() else name
@@ -188,6 +197,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="do not record the night's topics into <run folder>/bag")
     parser.add_argument("--no-report", action="store_true",
                         help="do not write <run folder>/report/ at the end")
+    parser.add_argument("--hosts", choices=("local", "netns"), default="local",
+                        help="netns: the global level and every site on a private host (a "
+                             "network namespace) joined by a bridge; needs root (implies --exec)")
+    parser.add_argument("--netem", action="append", default=[], metavar="SITE=MS[,LOSS%%]",
+                        help="with --hosts netns: latency (ms) and loss (%%) on a site's link, "
+                             "each direction, e.g. --netem subaru=150,1")
     parser.add_argument("--external", nargs="+", default=[], metavar="SITE/TEL",
                         help="telescopes driven by an external (real) driver node: no mock "
                              "driver is started for them")
@@ -305,6 +320,7 @@ class Night:
                                    None if args.no_bag else self.folder / "bag",
                                    external=args.external, weather=not args.no_weather)
         self.group = ProcessGroup(self.environ, self.folder / "logs")
+        self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
         self.stop_signal: int | None = None
         h = self.config.horizon_at(0)
@@ -313,6 +329,19 @@ class Night:
         # generous: on a loaded machine the drivers lag the clock and start-up is slow
         self.timeout_s = args.timeout or 300.0 + 5.0 * sim_s / (args.speed if args.speed > 0
                                                               else 1.0)
+
+    def _hosts(self, args: argparse.Namespace) -> netns.NetnsHosts:
+        if args.single_process:
+            raise InputError("one process cannot span hosts", source="--hosts", value="netns")
+        sites = [s.name for s in self.config.sites()]
+        self.netem = {}
+        for item in args.netem:
+            site, _, rule = item.partition("=")
+            if site not in sites:
+                raise InputError(f"unknown site; sites: {', '.join(sites)}", source="--netem",
+                                 value=item)
+            self.netem[site] = netns.Netem.parse(rule, f"--netem {site}")
+        return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stop_signal = signum
@@ -329,18 +358,30 @@ class Night:
             self.group.start("graph", cmd)
             self.global_name = "graph"
             return
-        if not self.args.exec:
+        if self.hosts is not None:
+            for site, rule in self.netem.items():
+                self.hosts.netem(site, rule)
+        elif not self.args.exec:
             preload()
-        start = self.group.start if self.args.exec else self.group.fork
         for k, spec in enumerate(self.specs):
             path = write_params(spec, params)
             time.sleep(START_INTERVAL_S if k else 0.0)
-            start(spec.name, [executable(spec.executable), "--ros-args",
-                              "--params-file", str(path)])
+            cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path)]
+            if self.hosts is not None:
+                host = host_of(spec)
+                self.group.start(spec.name, self.hosts.command(host, cmd),
+                                 self.hosts.environment(host, self.environ))
+            elif self.args.exec:
+                self.group.start(spec.name, cmd)
+            else:
+                self.group.fork(spec.name, cmd)
         self.global_name = "global_scheduler"
 
     def watch(self) -> int | None:
         """Until the global scheduler exits; its status, or None if stopped otherwise."""
+        if self.hosts is not None:  # the monitor listens from the global host
+            self.hosts.enter(GLOBAL_HOST)
+            os.environ.update(self.hosts.environment(GLOBAL_HOST, {}))
         monitor = Monitor(self.domain_id, self.progress)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
@@ -377,6 +418,8 @@ class Night:
             "speed": self.args.speed, "wall_s": p.wall(), "global_status": status,
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
+            "hosts": ({h.name: {"netns": h.netns, "address": h.address}
+                       for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,
                                    "status": c.proc.returncode} for c in self.group.children},
         }
@@ -391,12 +434,16 @@ class Night:
               f"speed {self.args.speed:g}, ROS_DOMAIN_ID={self.domain_id}, "
               f"{'one process' if self.args.single_process else f'{len(self.specs)} processes'}"
               f" -> {self.folder}", flush=True)
+        hosts = self.hosts if self.hosts is not None else contextlib.nullcontext()
         try:
-            self.start()
-            status = self.watch()
+            with hosts:
+                try:
+                    self.start()
+                    status = self.watch()
+                finally:
+                    grace = 0.0 if self.stop_signal is not None else self.args.grace
+                    self.group.stop(grace_s=max(grace, 1.0))
         finally:
-            grace = 0.0 if self.stop_signal is not None else self.args.grace
-            self.group.stop(grace_s=max(grace, 1.0))
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         self.record(status)
