@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import bisect
+import resource
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -215,8 +216,10 @@ class BagRecorder(Node):
         self.bag.close()
         # print, not the logger: after SIGINT the context (and /rosout) is gone already
         total = sum(r.count for r in self.recordings.values())
+        use = resource.getrusage(resource.RUSAGE_SELF)
         print(
-            f"bag {self.bag.path} closed: {total} messages on {len(self.recordings)} topics",
+            f"bag {self.bag.path} closed: {total} messages on {len(self.recordings)} topics; "
+            f"CPU {use.ru_utime + use.ru_stime:.1f} s, max RSS {use.ru_maxrss / 1024:.0f} MB",
             flush=True,
         )
         super().destroy_node()
