@@ -23,8 +23,8 @@ from pathlib import Path
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.sim.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.survey.audit import AuditSky, count_violations
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.core.survey.metrics import count_violations
 
 NIGHT = str(Path(sys.executable).parent / "tasched-night")
 
@@ -77,7 +77,9 @@ def main() -> int:
         "offline simulator, s": f"{offline_s:.1f}",
         "identical to offline": str(result.identical),
         "differing records": str(result.n_differing),
-        "violations (graph ledger)": str(count_violations(graph, offline.visibilities)),
+        "violations (graph ledger)": str(count_violations(
+            graph, offline.visibilities,
+            AuditSky(config.sites(), config.fields(), config.visibility))),
         "tasks started before their block": str(early),
     }
     width = max(map(len, figures))

@@ -6,7 +6,7 @@ straightforward astroplan way (cases up to 20x1000), then this project's Horizon
 (vectorized visibility, model build, exact min-cost-flow fast path / CBC). Horizon
 2026-03-20T12:00Z, 24 h, 5-min slots, 30-min blocks, 2 telescopes per site, default configs,
 a seeded survey history (so eq. 3 scores differ between fields). Prints a markdown table.
-Usage: bench_plan.py [--quick] [--repeats 3]
+Usage: bench_plan.py [--quick] [--repeats 3] [--case 20x1000 (that case only, no astroplan)]
 """
 
 from __future__ import annotations
@@ -58,12 +58,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="only the three smallest cases")
+    parser.add_argument("--case", default=None, metavar="SITESxFIELDS",
+                        help="only this case, without the astroplan comparison")
     args = parser.parse_args()
+    cases = CASES[:3] if args.quick else CASES
+    if args.case:
+        n_sites, n_fields = (int(x) for x in args.case.lower().split("x"))
+        cases = ((n_sites, n_fields, False),)
     ctx = mp.get_context("spawn")
     print("| sites | fields | candidates | astroplan vis s | vis s | speed-up | build s | solve s "
           "| total s | status | gap | peak RSS MiB |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|")
-    for n_sites, n_fields, compare in CASES[:3] if args.quick else CASES:
+    for n_sites, n_fields, compare in cases:
         recv, send = ctx.Pipe(duplex=False)
         reps = args.repeats if n_sites * n_fields <= 20 * 1000 else 1
         proc = ctx.Process(target=case, args=(n_sites, n_fields, compare, reps, send))

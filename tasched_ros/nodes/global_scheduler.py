@@ -33,6 +33,7 @@ from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.model import Horizon, SchedulingBlock, Visibility
 from tasched_ros.core.planning.horizon_planner import HorizonPlan, HorizonPlanner
 from tasched_ros.core.sim.simulator import plan_id_for
+from tasched_ros.core.survey.audit import AuditSky
 from tasched_ros.core.survey.feedback import update_weights
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.metrics import survey_metrics
@@ -303,7 +304,11 @@ class GlobalScheduler(Node):
         horizon = work.horizon
         table = self.ledger.observations(until=horizon.end)
         metrics = survey_metrics(
-            table, self.fields.ids, self.visibilities, {s.name: s.n_telescopes for s in self.sites}
+            table,
+            self.fields.ids,
+            self.visibilities,
+            {s.name: s.n_telescopes for s in self.sites},
+            sky=AuditSky(self.sites, self.fields, self.config.visibility),
         )
         return horizon_summary(self.ledger, day, horizon, planned.plan, metrics, update)
 

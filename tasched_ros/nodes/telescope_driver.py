@@ -27,6 +27,7 @@ from tasched_ros.core.sky.astro import altaz_deg
 from tasched_ros.core.telescope.execution import (
     Conditions,
     Mount,
+    SkyLimits,
     Visit,
     aborted,
     judge,
@@ -89,6 +90,7 @@ class TelescopeDriver(Node):
                 self.get_name(), "telescope", f"no telescope {tel_name!r} at {site_name}"
             )
         self.default_conditions = Conditions(True, 0.0, self.config.weather.seeing_median_arcsec)
+        self.limits = SkyLimits(self.site, self.config.visibility)  # checked before exposing
         self.queue: list[ObservationTask] = []
         self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
@@ -210,7 +212,9 @@ class TelescopeDriver(Node):
         now = now_s(self)
         while True:
             if self.step is None:
-                chosen = next_visit(self.queue, self.telescope, self.mount, self.done)
+                chosen = next_visit(
+                    self.queue, self.telescope, self.mount, self.done, limits=self.limits
+                )
                 if chosen is None:
                     self.set_state(Status.IDLE, "queue done" if self.queue else "no queue")
                     return
@@ -255,7 +259,6 @@ class TelescopeDriver(Node):
             [step.task],
             [step.visit],
             [cond],
-            min_altitude_deg=self.config.visibility.min_altitude_deg,
             quality=self.config.quality,
         )[0]
 
@@ -366,7 +369,7 @@ class TelescopeDriver(Node):
     def _execute(self, goal_handle):
         task = task_from_msg(goal_handle.request.task)
         now = now_s(self)
-        visit = plan_visit(task, self.telescope, self.mount.pointing, now=now)
+        visit = plan_visit(task, self.telescope, self.mount.pointing, now=now, limits=self.limits)
         step = Step(task, visit, started=True)
         begin, tel = step.begin, self.telescope
         marks = (

@@ -11,7 +11,7 @@ from astropy.time import Time
 from tasched_ros.core.inputs.sites import site_set
 from tasched_ros.core.model import Horizon, Site, Telescope
 from tasched_ros.core.sky.astro import altaz_deg
-from tasched_ros.core.sky.ephemeris import compute_ephemeris, moon_state
+from tasched_ros.core.sky.ephemeris import compute_ephemeris, moon_state, sample_times
 from tasched_ros.core.sky.sphere import angular_separation_deg
 
 START = 1774008000.0  # 2026-03-20T12:00Z: the 24 h horizon crosses UTC midnight
@@ -31,9 +31,10 @@ def test_sun_and_moon_match_astropy_at_all_longitudes():
     sites = (*site_set(20), site("east150", 150.0, -33.0), site("west155", -155.0, 20.0))
     horizon = Horizon(START)
     eph = compute_ephemeris(sites, horizon)
-    t = horizon.slot_mids()
-    assert eph.sun_alt_deg.shape == eph.moon_alt_deg.shape == (len(sites), horizon.n_slots)
-    every = slice(None, None, 5)  # astropy is slow: every 25 min, shifted through the day
+    t = sample_times(horizon)  # slot edges and middles
+    assert eph.sun_alt_deg.shape == eph.moon_alt_deg.shape == (len(sites), 2 * horizon.n_slots + 1)
+    np.testing.assert_array_equal(t[1::2], horizon.slot_mids())
+    every = slice(None, None, 9)  # astropy is slow: every 22.5 min, edges and middles
     grid = np.broadcast_to(t[every], (len(sites), t[every].size))
     loc, frame = altaz_frame(BatchSite(sites), grid)  # one astropy call for all sites
     sun = get_sun(frame.obstime).transform_to(frame).alt.deg

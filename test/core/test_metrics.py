@@ -18,8 +18,6 @@ from tasched_ros.core.survey.ledger import ObservationTable
 from tasched_ros.core.survey.metrics import (
     available_time_s,
     cadence_intervals,
-    count_violations,
-    find_violations,
     planned_allocation_s,
     survey_metrics,
     task_allocation_s,
@@ -128,7 +126,6 @@ def test_tar_counts_only_open_slots_with_a_visible_field():
     m = survey_metrics(obs, np.array([1, 2]), [vis], {"s1": 2, "s2": 3})
     assert m.tar == pytest.approx(5 / 12)
     assert m.tar_by_site["s1"] == pytest.approx(5 / 12) and np.isnan(m.tar_by_site["s2"])
-    assert m.n_violations == 1  # the FAILED attempt used slot 0 where nothing is visible
     blocks = [SchedulingBlock("b0", 1, 0, 0, "s1", 0, 0, 1800, (4, 5), 1, 1, n_telescopes=2),
               SchedulingBlock("b1", 2, 0, 0, "s1", 1, 1800, 3600, (6, 7, 8), 1, 1)]
     planned = time_allocated_ratio(planned_allocation_s(blocks, SLOT), avail)
@@ -136,52 +133,6 @@ def test_tar_counts_only_open_slots_with_a_visible_field():
     tasks = [ObservationTask("x", "b0", 1, 0, 0, "s1", "t1", 1200, 1800),
              ObservationTask("r", "", 2, 0, 0, "s1", "t2", 1800, 3000, reserve=True)]
     assert task_allocation_s(tasks) == {"s1": 600.0}
-
-
-def test_each_kind_of_violation_is_found():
-    mask = np.ones((1, 2, 12), bool)
-    mask[0, 1, 5] = False
-    vis = visibility(fields=(1, 2), mask=mask)
-    obs = table([(1, 0, 600), (2, 1200, 1500), (2, 1500, 1800.5), (1, 3300, 3900),
-                 (1, 300, 900, "s1", "t1"), (1, 600, 900, "s9", "t1"),
-                 (2, 1200, 1500, "s1", "t2", Outcome.SKIPPED)])
-    v = find_violations(obs, [vis])
-    assert v.not_visible.tolist() == [2, 5]  # covers masked slot 5; unknown site s9
-    assert v.outside.tolist() == [3]  # ends after the horizon
-    assert v.overlap.tolist() == [4]
-    assert v.count == 4 == count_violations(obs, [vis])
-    assert any("overlap: task k4" in line for line in v.describe(obs))
-
-
-def test_violations_agree_with_a_loop_reference_on_random_schedules():
-    rng = np.random.default_rng(11)
-    mask = rng.random((2, 5, 24)) < 0.8
-    vis = [visibility(0.0, 24, ("a", "b"), (1, 2, 3, 4, 5), mask),
-           visibility(24 * SLOT, 24, ("a", "b"), (1, 2, 3, 4, 5), mask[:, :, ::-1].copy())]
-    n = 300
-    start = rng.integers(0, 50, n) * SLOT + rng.choice([0.0, 10.0], n)
-    end = start + rng.integers(1, 4, n) * SLOT
-    rows = [(int(f), float(s), float(e), str(site), str(tel))
-            for f, s, e, site, tel in zip(rng.integers(1, 6, n), start, end,
-                                          rng.choice(["a", "b"], n), rng.choice(["t1", "t2"], n),
-                                          strict=True)]
-    obs = table(rows)
-    expected = set()
-    for i, (f, s, e, site, tel) in enumerate(rows):
-        k = int(s // (24 * SLOT))
-        if k > 1 or e > (k + 1) * 24 * SLOT:
-            expected.add(i)
-            continue
-        first, last = int(s // SLOT), int(np.ceil(e / SLOT)) - 1
-        m = vis[k].mask[("a", "b").index(site), f - 1]
-        if not all(m[t - 24 * k] for t in range(first, last + 1)):
-            expected.add(i)
-        if any(j != i and rows[j][3:] == (site, tel) and (rows[j][1], j) < (s, i)
-               and rows[j][2] > s for j in range(n)):
-            expected.add(i)
-    got = find_violations(obs, vis)
-    assert got.count == len(expected)
-    assert set(np.union1d(np.union1d(got.outside, got.not_visible), got.overlap)) == expected
 
 
 def test_quality_statistics_and_table_row():

@@ -6,8 +6,8 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
 from tasched_ros.core.sim.simulator import Simulator
 from tasched_ros.core.site.dispatch import dispatch_site
+from tasched_ros.core.survey.audit import count_violations
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.core.survey.metrics import count_violations
 from tasched_ros.core.world.weather import simulate_faults
 
 
@@ -17,7 +17,8 @@ def small(*extra: str):
 
 def test_two_days_fill_the_ledger_without_violations(tmp_path):
     with Ledger(tmp_path / "l.sqlite") as ledger:
-        outcomes = list(Simulator(small("simulation.days=2"), ledger).run())
+        sim = Simulator(small("simulation.days=2"), ledger)
+        outcomes = list(sim.run())
         assert [o.day for o in outcomes] == [0, 1]
         for o in outcomes:
             h = o.planned.plan.horizon
@@ -29,7 +30,7 @@ def test_two_days_fill_the_ledger_without_violations(tmp_path):
             assert all(h.start <= r.start < r.end <= h.end for r in o.records)
         table = ledger.observations()
         assert len(table) == sum(len(o.records) for o in outcomes)
-        assert count_violations(table, [o.planned.visibility for o in outcomes]) == 0
+        assert count_violations(table, [o.planned.visibility for o in outcomes], sim.audit) == 0
         m = outcomes[-1].metrics
         assert m.n_violations == 0 and 0.5 < m.tar <= 1.0
         assert 21.0 < m.m5_median < 25.0  # z band, LSST-like
@@ -68,4 +69,4 @@ def test_faults_move_work_and_report_misses(tmp_path):
         assert moved, "a failed telescope's tasks should complete on another one"
         assert o.missed  # two telescopes down at once at a site, or nowhere to fit
         assert all("fault" in r.reason for r in o.records if r.outcome == Outcome.ABORTED)
-        assert count_violations(ledger.observations(), [o.planned.visibility]) == 0
+        assert count_violations(ledger.observations(), [o.planned.visibility], sim.audit) == 0

@@ -20,7 +20,7 @@ from tasched_ros.core.errors import InputError
 from tasched_ros.core.inputs.fields import field_set
 from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
-from tasched_ros.core.sky.ephemeris import compute_ephemeris
+from tasched_ros.core.sky.ephemeris import compute_ephemeris, sample_times
 from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility
 
 START = 1774008000.0  # 2026-03-20T12:00Z, crossing UTC midnight
@@ -55,16 +55,22 @@ def observer(site):
     return Observer(location=loc, pressure=0 * u.hPa)
 
 
+def whole_slots(ok):
+    """[..., edge/mid sample] -> [..., slot]: a slot counts only if both edges and middle do."""
+    return ok[..., 0:-1:2] & ok[..., 1::2] & ok[..., 2::2]
+
+
 def astroplan_mask(site, fields, constraints):
+    """astroplan's verdict on every slot's two edges and middle, all three required."""
     targets = SkyCoord(fields.ra_deg * u.deg, fields.dec_deg * u.deg)
-    times = Time(HORIZON.slot_mids(), format="unix")
+    times = Time(sample_times(HORIZON), format="unix")
     obs = observer(site)
-    mask = np.ones((len(fields), HORIZON.n_slots), dtype=bool)
+    mask = np.ones((len(fields), times.size), dtype=bool)
     with warnings.catch_warnings():  # astroplan's own ICRS->GCRS separation warns
         warnings.simplefilter("ignore", NonRotationTransformationWarning)
         for c in constraints:
             mask &= np.asarray(c(obs, targets, times=times, grid_times_targets=True), dtype=bool)
-    return mask
+    return whole_slots(mask)
 
 
 def test_altitude_matches_astropy_and_keeps_circumpolar_and_never_rising(fields, ephemeris):
@@ -123,13 +129,14 @@ def test_no_visible_cell_in_daylight_and_no_warnings(fields):
         warnings.simplefilter("error")
         vis = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(min_altitude_deg=0.0,
                                                                           min_moon_separation_deg=0))
-    times = Time(HORIZON.slot_mids(), format="unix")
+    times = Time(sample_times(HORIZON), format="unix")
     for s, site in enumerate(SITES):
         frame = AltAz(obstime=times, location=observer(site).location, pressure=0 * u.hPa)
         sun = get_sun(times).transform_to(frame).alt.deg
-        assert not vis.mask[s][:, sun > -18].any()
-        np.testing.assert_array_equal(vis.telescope_time[s], sun <= -18)
-        assert vis.mask[s][:, sun < -19].any(axis=0).all()  # every dark slot shows some field
+        peak = np.maximum(np.maximum(sun[0:-1:2], sun[1::2]), sun[2::2])  # per slot
+        assert not vis.mask[s][:, peak > -18].any()
+        np.testing.assert_array_equal(vis.telescope_time[s], peak <= -18)
+        assert vis.mask[s][:, peak < -19].any(axis=0).all()  # every dark slot shows some field
 
 
 def test_forecast_closes_slots(fields, ephemeris):
@@ -154,8 +161,11 @@ def test_moon_down_and_window_semantics(fields, ephemeris):
                               ephemeris=ephemeris)
     up = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(moon_up="up"),
                             ephemeris=ephemeris)
-    moon_up = ephemeris.moon_alt_deg >= 0
-    assert not down.mask.any(axis=1)[moon_up].any() and not up.mask.any(axis=1)[~moon_up].any()
+    risen = ephemeris.moon_alt_deg >= 0  # [site, edge/mid sample]
+    up_all_slot, set_all_slot = whole_slots(risen), whole_slots(~risen)
+    assert not down.mask.any(axis=1)[~set_all_slot].any()
+    assert not up.mask.any(axis=1)[~up_all_slot].any()
+    assert down.mask.any() and up.mask.any()
     illum = ephemeris.moon_illumination
     outside = VisibilityConfig(moon_illumination_min=illum.max() + 0.01)
     assert not compute_visibility(SITES, fields, HORIZON, outside, ephemeris=ephemeris).mask.any()

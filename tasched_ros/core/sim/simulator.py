@@ -18,6 +18,7 @@ from ..model import FieldCatalog, Horizon, ObservationRecord, ObservationTask, S
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
 from ..site.dispatch import SiteQueues, dispatch_site
 from ..site.site_run import run_site
+from ..survey.audit import AuditSky
 from ..survey.feedback import WeightUpdate, update_weights
 from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
@@ -75,6 +76,7 @@ class Simulator:
         self.planner = HorizonPlanner(self.sites, self.fields, config.visibility, config.milp,
                                       config.quality.filter, config.quality.exposure_s)
         self.visibilities: list[Visibility] = []
+        self.audit = AuditSky(self.sites, self.fields, config.visibility)
 
     def run(self, days: int | None = None) -> Iterator[HorizonOutcome]:
         for day in range(self.config.simulation.days if days is None else days):
@@ -109,7 +111,7 @@ class Simulator:
             run = run_site(state,
                            conditions_lookup(trace, i, horizon, cfg.weather.seeing_median_arcsec),
                            faults=faults, dome_open=None if trace is None else trace.dome_open[i],
-                           min_altitude_deg=cfg.visibility.min_altitude_deg, quality=cfg.quality)
+                           limits=cfg.visibility, quality=cfg.quality)
             queues[site.name] = run.state
             records += run.records
             missed += run.missed
@@ -119,7 +121,8 @@ class Simulator:
         feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
         self.visibilities.append(planned.visibility)
         metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
-                                 self.visibilities, {s.name: s.n_telescopes for s in self.sites})
+                                 self.visibilities, {s.name: s.n_telescopes for s in self.sites},
+                                 sky=self.audit)
         timings = {"plan": t_plan - clock, "execute": t_run - t_plan,
                    "ledger+metrics": time.perf_counter() - t_run}
         return HorizonOutcome(day, planned, queues, records, missed, metrics, feedback, timings)

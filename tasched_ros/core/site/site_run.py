@@ -14,6 +14,7 @@ import numpy as np
 
 from ..model import Fault, ObservationRecord, ObservationTask
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
+from ..sky.visibility import VisibilityConfig
 from ..telescope.execution import Conditions, Mount, run_queue
 from .dispatch import SiteQueues
 from .reassign import close_site, reassign, reopen, restore
@@ -46,8 +47,12 @@ def site_events(state: SiteQueues, faults: Sequence[Fault],
 
 def run_site(state: SiteQueues, conditions_at: Callable[[float], Conditions], *,
              faults: Sequence[Fault] = (), dome_open: np.ndarray | None = None,
-             min_altitude_deg: float = 0.0, quality: QualityConfig = DEFAULT_QUALITY) -> SiteRun:
-    """Execute ``state``'s queues through the horizon; ``dome_open[slot]`` is the actual dome."""
+             limits: VisibilityConfig | None = None,
+             quality: QualityConfig = DEFAULT_QUALITY) -> SiteRun:
+    """Execute ``state``'s queues through the horizon; ``dome_open[slot]`` is the actual dome.
+
+    Every exposure is checked against ``limits`` (see :func:`run_queue`).
+    """
     start = Mount(free_at=state.horizon.start)
     run = SiteRun(state, mounts={t.name: replace(start) for t in state.site.telescopes})
     done: set[str] = set()
@@ -61,7 +66,7 @@ def run_site(state: SiteQueues, conditions_at: Callable[[float], Conditions], *,
             run.records += run_queue(state.site, telescope, run.state.queues.get(name, ()),
                                      conditions_at, run.mounts[name], done, until=t,
                                      abort_at=t if aborts else None, abort_reason=reason,
-                                     min_altitude_deg=min_altitude_deg, quality=quality)
+                                     limits=limits, quality=quality)
         if kind == _DOWN and who in run.state.available:
             change = reassign(run.state, who, t)
             run.state, run.missed = change.queues, run.missed + change.missed

@@ -28,7 +28,10 @@ DAY_S = 86400.0
 
 @dataclass(eq=False)
 class Ephemeris:
-    """Per-(site, slot) sky state at the horizon's slot mid-times.
+    """Per-site sky state at the horizon's samples: every slot's edges and middle.
+
+    Sample ``k`` is at ``horizon.start + k * slot_s / 2`` (:func:`sample_times`): even ``k``
+    are slot boundaries, odd ``k`` slot mid-times, so slot ``j`` spans samples ``2j..2j+2``.
 
     ``horizon_matrix[s, t]`` maps geocentric CIRS unit vectors to site ``s``'s horizon frame
     (ERFA atioq axes) and ``diurab[s]`` is its diurnal aberration: with them a field's altitude
@@ -60,9 +63,14 @@ class SkyState:
     diurab: np.ndarray  # [site]
 
 
+def sample_times(horizon: Horizon) -> np.ndarray:
+    """The ``2 n_slots + 1`` instants a slot grid is checked at: edges and middles."""
+    return horizon.start + 0.5 * horizon.slot_s * np.arange(2 * horizon.n_slots + 1)
+
+
 def compute_ephemeris(sites: Sequence[Site], horizon: Horizon) -> Ephemeris:
-    """Sun and moon for every site and slot mid-time of ``horizon``."""
-    t = horizon.slot_mids()
+    """Sun and moon for every site at every :func:`sample_times` instant of ``horizon``."""
+    t = sample_times(horizon)
     sky = sky_state(sites, t)
     return Ephemeris(horizon, tuple(s.name for s in sites), t, sky.sun_alt_deg,
                      sky.moon_alt_deg, sky.moon_ra_deg, sky.moon_dec_deg, sky.moon_illumination,

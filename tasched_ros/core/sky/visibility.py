@@ -1,11 +1,15 @@
 """Which field is observable from which site in which slot: the predictable constraints.
 
-Every constraint is evaluated at slot mid-times. Per slot and site (shared by all fields): sun
+A slot is usable only if every constraint holds over the *whole* slot, not just at its middle:
+each is evaluated at the slot's two edges and its middle (:func:`.ephemeris.sample_times`)
+against thresholds tightened by the interpolation margin for samples 150 s apart
+(:mod:`.constraints` derives it: 1.9e-5 in sine, 4.5 arcsec of altitude at 30 deg), which
+provably covers any extremum between the samples. Per slot and site (shared by all fields): sun
 below ``twilight_deg``, moon phase/position window, forecast. Per (site, field, slot): altitude
 (and airmass) limit and moon separation, by a vectorised product of each field's apparent
-(CIRS) unit vector with the site's per-slot horizon matrix. Field CIRS vectors are computed at
+(CIRS) unit vector with the site's per-sample horizon matrix. Field CIRS vectors are computed at
 nodes at most a day apart and interpolated linearly: precession, nutation and annual aberration
-are that smooth (interpolation error < 0.01 arcsec).
+are that smooth (interpolation error < 0.01 arcsec). ``altitude_deg`` is the slot middle's.
 
 Moon semantics: a slot is usable only if the illuminated fraction is inside
 [``moon_illumination_min``, ``moon_illumination_max``] *and* the moon's position satisfies
@@ -26,6 +30,7 @@ from ..errors import InputError
 from ..inputs.settings import Section, setting
 from ..model import FieldCatalog, Horizon, Site, Visibility
 from . import astro
+from .constraints import Limits
 from .ephemeris import Ephemeris, compute_ephemeris
 
 NODE_SPACING_S = 86400.0
@@ -77,29 +82,32 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
         raise InputError("ephemeris was computed for other sites or another horizon",
                          source="ephemeris", value=ephemeris.site_names)
     is_open = check_forecast(forecast_open, (len(sites), n_slots))
-    dark = ephemeris.sun_alt_deg <= config.twilight_deg
+    limits = Limits.of(config, 0.5 * horizon.slot_s)
+    dark = whole_slot(limits.dark(np.sin(np.radians(ephemeris.sun_alt_deg))).T).T
     telescope_time = dark & is_open
-    usable = telescope_time & moon_ok(ephemeris, config)
-    cirs = field_vectors(fields, ephemeris.t_unix)  # [slot, 3, field]
-    sin_limit = math.sin(math.radians(config.altitude_limit_deg))
-    check_moon = config.min_moon_separation_deg > 0.0
-    if check_moon:
-        moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
-                                  np.radians(ephemeris.moon_dec_deg))
-        cos_sep_limit = math.cos(math.radians(config.min_moon_separation_deg))
+    usable = telescope_time & whole_slot(moon_ok(ephemeris, limits).T).T
+    cirs = field_vectors(fields, ephemeris.t_unix)  # [sample, 3, field]
+    moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
+                              np.radians(ephemeris.moon_dec_deg))  # [site, sample, 3]
     mask = np.empty((len(sites), len(fields), n_slots), dtype=bool)
     altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
     for s in range(len(sites)):
-        h = np.matmul(ephemeris.horizon_matrix[s], cirs)  # [slot, 3, field]
-        h[:, 1] += ephemeris.diurab[s]
-        r = np.sqrt(np.einsum("tif,tif->tf", h, h))
-        alt = np.arcsin(np.clip(h[:, 2] / r, -1.0, 1.0))
-        ok = (h[:, 2] >= sin_limit * r) & usable[s][:, None]
-        if check_moon:
-            ok &= np.einsum("ti,tif->tf", moon[s], cirs) <= cos_sep_limit
-        altitude[s] = np.degrees(alt).T
-        mask[s] = ok.T
+        # One product per sample gives the east and up components of the field in the horizon
+        # frame and the cosine of its moon separation. The frame is a rotation, so with the
+        # diurnal aberration d added to east, |h|^2 = 1 + 2 d east + d^2 (no north needed).
+        rows = np.concatenate([ephemeris.horizon_matrix[s][:, 1:], moon[s][:, None, :]], axis=1)
+        east, up, cos_sep = np.matmul(rows, cirs).transpose(1, 0, 2)  # each [sample, field]
+        d = ephemeris.diurab[s]
+        sin_alt = up / np.sqrt(1.0 + d * (2.0 * east + d))
+        ok = limits.altitude(sin_alt) & limits.separation(cos_sep)
+        altitude[s] = np.degrees(np.arcsin(np.clip(sin_alt[1::2], -1.0, 1.0))).T
+        mask[s] = (whole_slot(ok) & usable[s][:, None]).T
     return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
+
+
+def whole_slot(ok: np.ndarray) -> np.ndarray:
+    """[sample, ...] -> [slot, ...]: a slot passes when its two edges and its middle pass."""
+    return ok[0:-1:2] & ok[1::2] & ok[2::2]
 
 
 def field_vectors(fields: FieldCatalog, t_unix: np.ndarray) -> np.ndarray:
@@ -114,15 +122,10 @@ def field_vectors(fields: FieldCatalog, t_unix: np.ndarray) -> np.ndarray:
     return at_nodes[k] + w * (at_nodes[k + 1] - at_nodes[k])
 
 
-def moon_ok(ephemeris: Ephemeris, config: VisibilityConfig) -> np.ndarray:
-    """[site, slot]: illumination inside the window and the moon where ``moon_up`` wants it."""
-    phase = ((ephemeris.moon_illumination >= config.moon_illumination_min)
-             & (ephemeris.moon_illumination <= config.moon_illumination_max))[None, :]
-    if config.moon_up == "up":
-        return phase & (ephemeris.moon_alt_deg >= 0.0)
-    if config.moon_up == "down":
-        return phase & (ephemeris.moon_alt_deg < 0.0)
-    return np.broadcast_to(phase, ephemeris.moon_alt_deg.shape)
+def moon_ok(ephemeris: Ephemeris, limits: Limits) -> np.ndarray:
+    """[site, sample]: illumination inside the window and the moon where ``moon_up`` wants it."""
+    phase = limits.moon_phase(ephemeris.moon_illumination)[None, :]
+    return phase & limits.moon_position(np.sin(np.radians(ephemeris.moon_alt_deg)))
 
 
 def check_forecast(forecast_open: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:

@@ -23,9 +23,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import ObservationTask, Outcome, SchedulingBlock, Visibility
+from .audit import AuditSky, count_violations, horizon_of
 from .ledger import ObservationTable, lookup
-
-_EPS_S = 1e-6  # instants within a microsecond of a slot edge sit on it
 
 
 def field_index(field_ids: np.ndarray, observed: np.ndarray) -> np.ndarray:
@@ -78,16 +77,6 @@ def cadence(table: ObservationTable) -> Cadence:
 
 def by_start(visibilities: Iterable[Visibility]) -> list[Visibility]:
     return sorted(visibilities, key=lambda v: v.horizon.start)
-
-
-def horizon_of(start: np.ndarray, end: np.ndarray,
-               visibilities: Sequence[Visibility]) -> np.ndarray:
-    """Index of the horizon (``visibilities`` sorted by start) holding [start, end], or -1."""
-    starts = np.array([v.horizon.start for v in visibilities] + [np.inf])
-    ends = np.array([v.horizon.end for v in visibilities] + [-np.inf])
-    h = np.searchsorted(starts, start + _EPS_S, side="right") - 1
-    inside = (h >= 0) & (start >= starts[h] - _EPS_S) & (end <= ends[h] + _EPS_S)
-    return np.where(inside, h, -1)
 
 
 def _std(values: np.ndarray) -> float:
@@ -162,86 +151,6 @@ def time_allocated_ratio(allocated_s: Mapping[str, float],
     return TimeAllocation(tar, by_site, total_alloc, total_avail)
 
 
-# -- constraint audit -----------------------------------------------------------------------
-
-@dataclass(eq=False)
-class Violations:
-    """Row indices (into the audited table) of observations breaking each constraint.
-
-    ``outside``: not within one horizon; ``not_visible``: covers a slot where its field is
-    masked at its site, or its site or field is unknown to that horizon's visibility;
-    ``overlap``: starts before an earlier observation of the same telescope ended (the later
-    one is listed).
-    """
-
-    outside: np.ndarray
-    not_visible: np.ndarray
-    overlap: np.ndarray
-
-    @property
-    def count(self) -> int:
-        return int(np.union1d(np.union1d(self.outside, self.not_visible), self.overlap).size)
-
-    def describe(self, table: ObservationTable, limit: int = 20) -> list[str]:
-        lines = []
-        for kind in ("outside", "not_visible", "overlap"):
-            for row in getattr(self, kind)[:limit].tolist():
-                lines.append(f"{kind}: task {table.task_id[row]} field {table.field_id[row]} "
-                             f"{table.site[row]}/{table.telescope[row]} "
-                             f"{table.start[row]:.0f}..{table.end[row]:.0f}")
-        return lines
-
-
-def _not_visible(table: ObservationTable, vis: Visibility, rows: np.ndarray) -> np.ndarray:
-    """Rows (all inside ``vis.horizon``) whose [start, end) touches a masked slot."""
-    sites, site_ok = lookup(np.asarray(vis.site_names, dtype=str), table.site[rows].astype(str))
-    fields, field_ok = lookup(np.asarray(vis.field_ids, dtype=np.int64), table.field_id[rows])
-    known = site_ok & field_ok
-    h = vis.horizon
-    first = np.floor((table.start[rows] - h.start) / h.slot_s + _EPS_S).astype(np.intp)
-    stop = np.ceil((table.end[rows] - h.start) / h.slot_s - _EPS_S).astype(np.intp)
-    stop = np.clip(np.maximum(stop, first + 1), 0, h.n_slots)
-    first = np.clip(first, 0, h.n_slots)
-    masked = np.zeros((rows.size, h.n_slots + 1), np.int32)
-    masked[known, 1:] = np.cumsum(~vis.mask[sites[known], fields[known]], axis=1)
-    lines = np.arange(rows.size)
-    bad = known & (masked[lines, stop] - masked[lines, first] > 0)
-    return rows[bad | ~known]
-
-
-def find_violations(table: ObservationTable,
-                    visibilities: Sequence[Visibility]) -> Violations:
-    """Audit every observation that took telescope time (all outcomes but SKIPPED)."""
-    visibilities = by_start(visibilities)
-    rows = np.flatnonzero(table.outcome != Outcome.SKIPPED)
-    h = horizon_of(table.start[rows], table.end[rows], visibilities)
-    inside = h >= 0
-    not_visible = [_not_visible(table, vis, rows[inside & (h == k)])
-                   for k, vis in enumerate(visibilities)]
-    return Violations(np.sort(rows[~inside]),
-                      np.sort(np.concatenate([np.zeros(0, np.intp), *not_visible])),
-                      _overlaps(table, rows))
-
-
-def _overlaps(table: ObservationTable, rows: np.ndarray) -> np.ndarray:
-    if rows.size == 0:
-        return rows
-    scope = np.char.add(np.char.add(table.site[rows].astype(str), "/"),
-                        table.telescope[rows].astype(str))
-    _, group = np.unique(scope, return_inverse=True)
-    order = np.lexsort((table.start[rows], group))
-    g, start, end = group[order], table.start[rows][order], table.end[rows][order]
-    span = float(end.max() - start.min()) + 1.0 if end.size else 1.0
-    offset = g * span  # group-wise running maximum of earlier ends via one accumulate
-    prior_end = np.maximum.accumulate(end - start.min() + offset) - offset + start.min()
-    clash = (g[1:] == g[:-1]) & (start[1:] < prior_end[:-1] - _EPS_S)
-    return np.sort(rows[order[1:][clash]])
-
-
-def count_violations(table: ObservationTable, visibilities: Sequence[Visibility]) -> int:
-    return find_violations(table, visibilities).count
-
-
 # -- the summary ----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -296,11 +205,14 @@ def good_observations(table: ObservationTable) -> ObservationTable:
 
 def survey_metrics(table: ObservationTable, field_ids: np.ndarray,
                    visibilities: Sequence[Visibility], n_telescopes: Mapping[str, int], *,
-                   allocated_s: Mapping[str, float] | None = None) -> SurveyMetrics:
+                   allocated_s: Mapping[str, float] | None = None,
+                   sky: AuditSky | None = None) -> SurveyMetrics:
     """Metrics of the good observations of ``table`` (cumulative over the given horizons).
 
     TAR uses the executed time unless ``allocated_s`` (e.g. :func:`planned_allocation_s`)
-    is given. Violations are audited on every non-skipped row.
+    is given. Violations: :func:`.audit.find_violations` on every non-skipped row, each
+    constraint at every instant from the sky (``sky``: the run's sites, fields and
+    visibility config; without it only the horizon and overlap rules are checked).
     """
     visibilities = by_start(visibilities)
     done = good_observations(table)
@@ -314,7 +226,7 @@ def survey_metrics(table: ObservationTable, field_ids: np.ndarray,
     return SurveyMetrics(
         uno=_std(counts), ucot_min=_std(seconds) / 60.0, uc_min=uc.uc_s / 60.0,
         tar=tar.tar, airmass_median=x_med, airmass_std=x_std, m5_median=m5_med, m5_std=m5_std,
-        n_observations=len(done), n_violations=count_violations(table, visibilities),
+        n_observations=len(done), n_violations=count_violations(table, visibilities, sky),
         n_uc_intervals=uc.n_intervals, uc_field_mean_std_min=uc.field_mean_std_s / 60.0,
         n_uc_fields=uc.n_fields, n_poor=int(np.count_nonzero(
             (table.outcome == Outcome.COMPLETED) & ~table.quality_ok)),

@@ -5,10 +5,19 @@ run through the node graph reproduces the offline schedule exactly: every time i
 derived from the task window, the slew model and the seeded conditions, never from when a
 process happened to wake up. Timing is sequential (each slew starts where the last visit
 ended); quality is judged in one vectorized batch.
+
+Before a visit exposes, every predictable constraint (sun, altitude/airmass, moon separation,
+moon phase and position: :class:`SkyLimits`) is checked over each exposure's own interval,
+at its start, its end and every <= 60 s between, with thresholds tightened by the
+interpolation margin of :mod:`..sky.constraints`, so no instant of a recorded exposure breaks
+one. A visit keeps its leading exposures that pass (shortened, with the reason), or is
+SKIPPED with the reason when the first one fails. The weather is the dome's part: a closed dome
+skips the visit, a closing one aborts it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -16,9 +25,11 @@ import numpy as np
 
 from ..model import ObservationRecord, ObservationTask, Outcome, Site, Telescope
 from ..sky.astro import altaz_deg
+from ..sky.constraints import Limits, sample_sky
 from ..sky.ephemeris import moon_state
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig, assess
 from ..sky.sphere import angular_separation_deg
+from ..sky.visibility import VisibilityConfig
 from .slew import slew_time_s
 
 Pointing = tuple[float, float]
@@ -34,30 +45,73 @@ class Conditions:
     seeing_arcsec: float = 1.0
 
 
+#: Longest gap between the instants an exposure is checked at.
+MAX_CHECK_STEP_S = 60.0
+
+
+@dataclass(frozen=True)
+class SkyLimits:
+    """The predictable constraints a telescope at ``site`` checks before it exposes."""
+
+    site: Site
+    config: VisibilityConfig
+
+    def exposures(self, task: ObservationTask, start: float, n: int,
+                  cycle_s: float) -> tuple[int, str]:
+        """How many of ``n`` exposure cycles from ``start`` pass, in order; why the next fails.
+
+        Each cycle (exposure and readout: the record's interval) is sampled at its edges and
+        every <= :data:`MAX_CHECK_STEP_S` between; the thresholds carry the margin for that
+        spacing, so a passing cycle passes at every instant.
+        """
+        steps = max(1, math.ceil(cycle_s / MAX_CHECK_STEP_S))
+        spacing = cycle_s / steps
+        t = start + spacing * np.arange(n * steps + 1)
+        sky = sample_sky(self.site, task.ra_deg, task.dec_deg, t)
+        broken = sky.broken(Limits.of(self.config, spacing))
+        bad = np.flatnonzero(broken)
+        if bad.size == 0:
+            return n, ""
+        first = int(bad[0])
+        return max(0, (first - 1) // steps), sky.describe(first, int(broken[first]), self.config)
+
+
 @dataclass(frozen=True)
 class Visit:
-    """The timing of one task as executed: slew, then whole exposures until the window ends."""
+    """The timing of one task as executed: slew, then whole exposures until the window ends.
+
+    ``cut`` says why fewer exposures were taken than the window holds (a constraint fails).
+    """
 
     slew_s: float
     start: float
     end: float
     n_exposures: int
+    cut: str = ""
 
 
 def plan_visit(task: ObservationTask, telescope: Telescope, pointing: Pointing,
-               *, now: float | None = None) -> Visit:
-    """Slew from ``pointing`` at the later of the task start and ``now``, then expose."""
+               *, now: float | None = None, limits: SkyLimits | None = None) -> Visit:
+    """Slew from ``pointing`` at the later of the task start and ``now``, then expose.
+
+    With ``limits`` only the leading exposures within every constraint are taken.
+    """
     begin = task.start if now is None else max(task.start, now)
     distance = float(angular_separation_deg(pointing[0], pointing[1], task.ra_deg, task.dec_deg))
     slew = 0.0 if np.isnan(distance) else float(slew_time_s(telescope, distance))
     cycle = task.exposure_s + telescope.readout_s
-    n = int(max(0.0, task.end - begin - slew) // cycle)
-    return Visit(slew, begin + slew, begin + slew + n * cycle, n)
+    start = begin + slew
+    n = int(max(0.0, task.end - start) // cycle)
+    cut = ""
+    if limits is not None and n > 0:
+        fit = n
+        n, why = limits.exposures(task, start, n, cycle)
+        cut = "" if n == fit else (f"{why}: {n} of {fit} exposures" if n else why)
+    return Visit(slew, start, start + n * cycle, n, cut)
 
 
 def judge(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
           visits: Sequence[Visit], conditions: Sequence[Conditions], *,
-          min_altitude_deg: float = 0.0,
           quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
     """Outcome and quality of executed visits, one batch of sky geometry for all of them."""
     if not tasks:
@@ -78,17 +132,14 @@ def judge(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
         if not cond.dome_open:
             records.append(ObservationRecord(*base, Outcome.SKIPPED, reason="dome closed"))
         elif visit.n_exposures < 1:
-            records.append(ObservationRecord(*base, Outcome.SKIPPED,
-                                             reason="window too short for one exposure"))
-        elif alt[i] < min_altitude_deg:
-            records.append(ObservationRecord(*base, Outcome.FAILED,
-                                             reason=f"field at altitude {alt[i]:.1f} deg"))
+            records.append(ObservationRecord(
+                *base, Outcome.SKIPPED, reason=visit.cut or "window too short for one exposure"))
         else:
             records.append(ObservationRecord(
                 *base, Outcome.COMPLETED, airmass=float(q.airmass[i]),
                 seeing_arcsec=float(q.seeing_arcsec[i]),
                 sky_mag_arcsec2=float(q.sky_mag_arcsec2[i]), m5=float(q.m5[i]),
-                quality_ok=bool(q.ok[i])))
+                quality_ok=bool(q.ok[i]), reason=visit.cut))
     return records
 
 
@@ -101,11 +152,13 @@ class Mount:
 
 
 def next_visit(tasks: Sequence[ObservationTask], telescope: Telescope, mount: Mount,
-               done: set[str]) -> tuple[ObservationTask, Visit] | None:
+               done: set[str], *,
+               limits: SkyLimits | None = None) -> tuple[ObservationTask, Visit] | None:
     """What the telescope does next: its next planned task, or a reserve in the idle time.
 
     A reserve (queue order = rank) runs only if its window is open and at least one exposure
-    fits before the next planned task starts; it then exposes until that start at the latest.
+    fits (within ``limits``) before the next planned task starts; it then exposes until that
+    start at the latest.
     """
     planned = [t for t in tasks if not t.reserve and t.task_id not in done]
     upcoming = min(planned, key=lambda t: (t.start, t.task_id), default=None)
@@ -114,26 +167,29 @@ def next_visit(tasks: Sequence[ObservationTask], telescope: Telescope, mount: Mo
         begin = max(reserve.start, mount.free_at)
         cut = replace(reserve, end=min(reserve.end, idle_until))
         if begin < cut.end:
-            visit = plan_visit(cut, telescope, mount.pointing, now=begin)
+            visit = plan_visit(cut, telescope, mount.pointing, now=begin, limits=limits)
             if visit.n_exposures > 0:
                 return cut, visit
     if upcoming is None:
         return None
-    return upcoming, plan_visit(upcoming, telescope, mount.pointing, now=mount.free_at)
+    return upcoming, plan_visit(upcoming, telescope, mount.pointing, now=mount.free_at,
+                                limits=limits)
 
 
 def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
               conditions_at: Callable[[float], Conditions], mount: Mount, done: set[str], *,
               until: float = np.inf, abort_at: float | None = None, abort_reason: str = "",
-              min_altitude_deg: float = 0.0,
+              limits: VisibilityConfig | None = None,
               quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
     """Execute the queue's visits that begin before ``until``, updating ``mount`` and ``done``.
 
     ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit still running at
-    ``abort_at`` (a fault, the dome closing) ends there as ABORTED.
+    ``abort_at`` (a fault, the dome closing) ends there as ABORTED. Every exposure is checked
+    against ``limits`` (None: timing only, no sky check).
     """
+    sky = None if limits is None else SkyLimits(site, limits)
     run, visits, conds = [], [], []
-    while (step := next_visit(tasks, telescope, mount, done)) is not None:
+    while (step := next_visit(tasks, telescope, mount, done, limits=sky)) is not None:
         task, visit = step
         if visit.start - visit.slew_s >= until:
             break
@@ -149,8 +205,7 @@ def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask]
             mount.free_at = visit.end
         else:
             mount.free_at = max(mount.free_at, visit.start)
-    records = judge(site, telescope, run, visits, conds, min_altitude_deg=min_altitude_deg,
-                    quality=quality)
+    records = judge(site, telescope, run, visits, conds, quality=quality)
     if abort_at is None:
         return records
     return [aborted(r, abort_at, abort_reason) for r in records]
