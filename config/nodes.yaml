@@ -14,7 +14,7 @@
     days: 0                         # 0 = simulation.days
     exit_when_done: false
     report_timeout_s: 1800.0        # sim seconds to wait for final site reports
-    report_wall_timeout_s: 30.0     # wall seconds to wait for them (the clock may hold)
+    report_wall_timeout_s: 120.0    # wall seconds to wait for them (the clock may hold)
     settle_s: 0.5                   # wall seconds without new results before closing a horizon
 /**/sim_clock:
   ros__parameters:

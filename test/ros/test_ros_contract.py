@@ -209,3 +209,16 @@ def test_share_directory_installed():
     assert (share / "config" / "smoke.yaml").is_file()
     assert re.search(r"<name>tasched_ros</name>", (share / "package.xml").read_text())
     assert Path(get_package_share_directory("tasched_interfaces"), "msg", "SitePlan.msg").is_file()
+
+
+def test_documented_qos_is_the_code_qos():
+    """Every row of the topic table states exactly the profile its QoS constant has."""
+    doc = (ROOT / "docs" / "interfaces.md").read_text()
+    rows = re.findall(r"^\| `([^`]+)` \| `[^`]+` \| `([A-Z_]+_QOS)` \| ([^|]+) \|", doc, re.M)
+    assert len(rows) >= 10, rows
+    for topic, name, stated in rows:
+        profile = getattr(qos, name)
+        reliability, durability, depth = (part.strip() for part in stated.split("/")[:3])
+        assert reliability == profile.reliability.name.lower(), (topic, stated)
+        assert durability == profile.durability.name.lower(), (topic, stated)
+        assert re.match(rf"(keep_last )?{profile.depth}\b", depth), (topic, stated, profile.depth)
