@@ -16,7 +16,7 @@ from .rundata import RunData, from_ledger
 def load_run(folder: Path, source: str = "auto") -> RunData:
     """The run from its bag when it has one (``auto``) or when asked, else from its ledger."""
     if not folder.is_dir():
-        raise InputError("not a run folder", source="RUN_DIR", value=str(folder))
+        raise InputError("not a run folder (no such directory)", source=str(folder))
     if source == "bag" or (source == "auto" and (folder / "bag").is_dir()):
         from .from_bag import from_bag
 
