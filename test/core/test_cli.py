@@ -60,7 +60,8 @@ def sqlite_missed(path, plan_id):
 def test_simulate_leaves_the_nights_summary_with_uc_and_missed_as_the_ledger_has_them(
         tmp_path, capsys):
     # weather closes the domes: many dropped tasks, few planned blocks left without a result
-    assert simulate.main([*SMALL, "--days", "2", "--weather", "--out", str(tmp_path)]) == 0
+    assert simulate.main([*SMALL, "--days", "2", "--weather", "--no-report", "--out",
+                          str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     days = json.loads((tmp_path / "summary.json").read_text(),
                       parse_constant=lambda c: pytest.fail(f"{c} in summary.json"))

@@ -105,7 +105,8 @@ def test_the_night_leaves_the_summary_that_tasched_simulate_leaves(finished_nigh
                                                                    tmp_path):
     proc, out, _ = finished_night
     assert proc.returncode == 0, proc.stderr
-    assert simulate.main(["--config", str(pair_config), "--out", str(tmp_path)]) == 0
+    assert simulate.main(["--config", str(pair_config), "--no-report", "--out",
+                          str(tmp_path)]) == 0
     night, offline = read_summary(out), read_summary(tmp_path)
     assert night and [e["plan_id"] for e in night] == [e["plan_id"] for e in offline]
     for key in ("results", "blocks", "feedback"):
