@@ -32,15 +32,16 @@
   <exec_depend>python3-pulp</exec_depend>
   <exec_depend>python3-highspy</exec_depend>
   <exec_depend>python3-ortools</exec_depend>
+  <exec_depend>python3-astroplan</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rich</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
 
-  <!-- Tests: pytest, astroplan as the independent oracle of visibility, catkin_pkg to parse
+  <!-- Tests: pytest, hypothesis for the fuzzing of the services, catkin_pkg to parse
        package.xml, and the style/architecture gates run as commands. -->
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-astroplan</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-mcap-ros2-support</test_depend>
   <test_depend>ruff</test_depend>
