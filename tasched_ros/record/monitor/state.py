@@ -256,6 +256,9 @@ class MonitorState:
                         else "no queue yet"
                     )
                     state = t.state + (f" ({t.reason})" if t.reason else "")
+                    t_silent = self.silent(t.last_heard, now)
+                    if t_silent:
+                        state = "SILENT" if math.isnan(t.last_heard) else f"SILENT, was {state}"
                     out.append(
                         Row(
                             "telescope",
@@ -270,7 +273,7 @@ class MonitorState:
                                 "plan": t.queue_plan_id,
                                 "heard": age(now, t.last_heard),
                             },
-                            self.silent(t.last_heard, now),
+                            t_silent,
                         )
                     )
             return out
