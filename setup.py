@@ -24,6 +24,7 @@ def config_data_files():
 console_scripts = [
     "tasched-bag = tasched_ros.cli.bag:main",
     "tasched-bag-recorder = tasched_ros.nodes.bag_recorder:main",
+    "tasched-experiment = tasched_ros.experiments.cli:main",
     "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
     "tasched-night = tasched_ros.supervisor.night:main",
     "tasched-monitor = tasched_ros.record.monitor.cli:main",
@@ -42,6 +43,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=[package_name, package_name + ".*"]),
+    package_data={package_name + ".experiments": ["paper_tables.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -1,0 +1,179 @@
+"""``tasched-experiment NAME``: one of the paper's experiments, rerun, beside the paper's numbers.
+
+Writes ``--out`` (default ``runs/experiments/<NAME>-<UTC stamp>/``): ``README.md`` (the table,
+the command, notes, machine and versions), ``table.md``, ``results.json`` (ours after every
+horizon and the paper's cell), ``environment.json``, and ``runs/<key>/`` -- one run folder per
+configuration as ``tasched-simulate`` leaves it (``config.json`` is its exact config), with
+``report/index.html`` from ``tasched-report`` unless ``--no-figures``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict
+from pathlib import Path
+
+from ..cli.common import config_arguments, guarded
+from ..core.errors import InputError
+from ..core.survey.summary import markdown_table
+from . import baselines, timing
+from .catalog import BUILDERS, Experiment, experiment
+from .environment import environment, environment_markdown
+from .runner import RunResult, run_offline
+from .tables import comparison_markdown, no_nan, paper_tables, results_json
+
+NAMES = (*BUILDERS, "timing", "baselines")
+ROS_NOT_YET = ("--ros is not implemented yet: the experiments run on the offline simulator, "
+               "which for the same config and seed records the same observations as the node "
+               "graph (tasched-night; test/graph/). Run without --ros.")
+
+
+@contextmanager
+def progress(total: int, label: str, quiet: bool) -> Iterator[Callable[[int], None]]:
+    """A rich progress bar on stderr (none when quiet or nothing to count)."""
+    if quiet or total <= 0:
+        yield lambda n: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    with Progress("[progress.description]{task.description}", BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=Console(stderr=True)) as bar:
+        task = bar.add_task(label, total=total)
+        yield lambda n: bar.advance(task, n)
+
+
+def figures(folder: Path) -> str:
+    """The run's report through tasched-report; its path, or why there is none."""
+    try:
+        from ..record.report.cli import write_report
+    except ImportError as err:  # the report module is optional to the experiments
+        return f"TODO: no figures, tasched-report unavailable ({err})"
+    return str(write_report(folder).relative_to(folder.parent.parent))
+
+
+def run_experiment(exp: Experiment, out: Path, args: argparse.Namespace,
+                   tick: Callable[[int], None]) -> tuple[str, dict]:
+    results: list[RunResult] = []
+    reports = {}
+    for spec in exp.runs:
+        result = run_offline(spec, out / "runs" / spec.key, base=args.config,
+                             extra=args.overrides, on_horizon=tick)
+        results.append(result)
+        reports[spec.key] = "figures skipped (--no-figures)" if args.no_figures else figures(
+            result.folder)
+    table = comparison_markdown(exp.name, exp.paper_key, results)
+    runs = "\n".join(
+        f"- `{r.spec.key}` ({r.spec.label}): `runs/{r.spec.key}/`, {r.spec.days} horizon(s) "
+        f"in {r.wall_s:.1f} s; overrides `{' '.join(r.spec.overrides)}`; report: "
+        f"{reports[r.spec.key]}" for r in results)
+    source = paper_tables().get(exp.paper_key, {}).get("source", "")
+    body = (f"Cells read `ours / paper` ({source}); ours are the cumulative metrics after the "
+            f"run's last horizon{' (Table 2: after each day)' if exp.name == 'table2' else ''}."
+            f"\n\n{table}\n{exp.note + chr(10) * 2 if exp.note else ''}## Runs\n\n{runs}\n")
+    return body, {"runs": results_json(results, exp.paper_key)}
+
+
+def run_timing(args: argparse.Namespace, tick: Callable[[int], None]) -> tuple[str, dict]:
+    timings = timing.run_timing(args.quick, args.config, args.overrides, tick)
+    statements = "\n".join(f"- {s}" for s in paper_tables()["timing"]["statements"])
+    body = (f"{markdown_table(timing.timing_rows(timings))}\nThe paper (section 5.3, Gurobi on "
+            f"four 2.2 GHz Xeon cores) prints no values for figure 8, only:\n\n{statements}\n")
+    return body, {"timings": [t.__dict__ for t in timings]}
+
+
+def run_baselines(out: Path, args: argparse.Namespace,
+                  tick: Callable[[int], None]) -> tuple[str, dict]:
+    scores = baselines.run_baselines(out / "runs", quick=args.quick, base=args.config,
+                                     extra=args.overrides, on_run=lambda _: tick(1))
+    return baselines.baselines_markdown(scores), {"scores": [
+        {"inputs": s.inputs, "scheduler": s.scheduler, "wall_s": s.wall_s,
+         "fields_observed": s.fields_observed, "instant_violations": s.instant_violations,
+         "metrics": no_nan(asdict(s.metrics))} for s in scores]}
+
+
+def steps(name: str, quick: bool) -> int:
+    if name == "timing":
+        return len(timing.sizes(quick))
+    if name == "baselines":
+        inputs = baselines.QUICK_INPUTS if quick else baselines.INPUTS
+        schedulers = baselines.QUICK_SCHEDULERS if quick else baselines.SCHEDULERS
+        return len(inputs) * len(schedulers)
+    return experiment(name, quick).n_horizons
+
+
+def run(name: str, out: Path, args: argparse.Namespace) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    env = environment()
+    started = time.perf_counter()
+    with progress(steps(name, args.quick), name, args.quiet) as tick:
+        if name == "timing":
+            title = "Figure 8: preprocessing vs scheduling time"
+            body, data = run_timing(args, tick)
+        elif name == "baselines":
+            title = "Baselines on the same inputs"
+            body, data = run_baselines(out, args, tick)
+        else:
+            exp = experiment(name, args.quick)
+            title = exp.title
+            body, data = run_experiment(exp, out, args, tick)
+    wall = time.perf_counter() - started
+    command = " ".join(["tasched-experiment", *map(shlex.quote, args.argv)])
+    (out / "table.md").write_text(body)
+    (out / "README.md").write_text(
+        f"# {title}{' (--quick)' if args.quick else ''}\n\nCommand: `{command}` "
+        f"({wall:.0f} s wall)\n\n{body}\n## Machine and versions\n\n"
+        f"{environment_markdown(env)}")
+    (out / "environment.json").write_text(json.dumps(env, indent=1))
+    (out / "results.json").write_text(json.dumps(
+        {"experiment": name, "quick": args.quick, "command": command, "wall_s": wall, **data},
+        indent=1, default=float))
+    if not args.quiet:
+        print(body)
+    return out
+
+
+@guarded
+def main(argv: list[str] | None = None) -> int:
+    """Rerun one of the paper's experiments offline; write its table beside the paper's."""
+    parser = argparse.ArgumentParser(
+        prog="tasched-experiment", description=main.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=(
+            "experiments: table2 (sites x fields, days 1-10), table3 (altitude 0/30/60), "
+            "table4 (lunar scenarios, one month), table5 (north/south-heavy sites), table6 "
+            "(low/mid/high declination fields), year (5 x 100 weekly over a year), timing "
+            "(figure 8), baselines (ours vs greedy vs astroplan on the same inputs), all "
+            "(each of them into OUT/<name>)"))
+    parser.add_argument("name", choices=(*NAMES, "all"), metavar="NAME", help=", ".join(NAMES)
+                        + ", all")
+    parser.add_argument("--quick", action="store_true",
+                        help="small inputs (2 sites x 50 fields), 2 horizons: the test suite's")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default runs/experiments/<NAME>-<UTC stamp>)")
+    parser.add_argument("--ros", action="store_true",
+                        help="NOT YET: through the ROS node graph; refused for now -- use the "
+                             "offline simulator (the default), which records the same "
+                             "observations for the same config and seed")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="skip tasched-report's figures of each run")
+    config_arguments(parser)
+    args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    if args.ros:
+        raise InputError(ROS_NOT_YET, source="--ros", value=True)
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    out = args.out or Path("runs") / "experiments" / f"{args.name}-{stamp}"
+    names = NAMES if args.name == "all" else (args.name,)
+    for name in names:
+        folder = run(name, out / name if args.name == "all" else out, args)
+        if args.quiet:
+            print(folder)
+    return 0
