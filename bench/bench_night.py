@@ -29,28 +29,20 @@ from tasched_ros.core.survey.ledger import Ledger
 NIGHT = str(Path(sys.executable).parent / "tasched-night")
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--speed", type=float, default=2000.0)  # tasched-night's defaults
-    parser.add_argument("--clock-rate", type=float, default=10.0)
-    parser.add_argument("--single-process", action="store_true")
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
-    out = args.out or Path(tempfile.mkdtemp(prefix="bench_night_")) / "run"
-    cmd = [NIGHT, "--out", str(out), "--speed", str(args.speed),
-           "--clock-rate", str(args.clock_rate)]
-    cmd += [f"--set={o}" for o in args.overrides]
-    cmd += ["--single-process"] if args.single_process else []
+def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
+            clock_rate: float = 10.0, extra: tuple[str, ...] = ()) -> dict[str, str] | None:
+    """One ``tasched-night`` and the offline run of the same config: the figures, or None."""
+    cmd = [NIGHT, "--out", str(out), "--speed", str(speed), "--clock-rate", str(clock_rate),
+           *[f"--set={o}" for o in overrides], *extra]
     print("running:", " ".join(cmd), flush=True)
     t0 = time.perf_counter()
-    status = subprocess.run(cmd, check=False).returncode
+    status = subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL).returncode
     wall = time.perf_counter() - t0
     if status != 0:
         print(f"tasched-night failed with status {status} (logs: {out / 'logs'})")
-        return 1
+        return None
     night = json.loads((out / "night.json").read_text())
-    config = load_run_config(None, args.overrides)
+    config = load_run_config(None, overrides)
     t1 = time.perf_counter()
     offline = simulate_offline(config)
     offline_s = time.perf_counter() - t1
@@ -59,9 +51,11 @@ def main() -> int:
         early = early_starts(ledger, [p["plan_id"] for p in night["plans"]])
     result = compare(graph, offline.table)
     missing = offline.planned_task_ids - set(graph.task_id.tolist())
-    figures = {
-        "mode": "single process" if args.single_process else
-                f"{len(night['processes'])} processes",
+    if not result.identical:
+        print("first differences:", result.only_graph[:5], result.only_offline[:5],
+              result.differing[:5])
+    return {
+        "mode": " ".join(extra) or "fork",
         "wall s (tasched-night, total)": f"{wall:.1f}",
         "wall s (supervisor: start to global exit)": f"{night['wall_s']:.1f}",
         "first /clock after start, wall s": f"{night['first_clock_wall_s']:.1f}",
@@ -82,12 +76,24 @@ def main() -> int:
             AuditSky(config.sites(), config.fields(), config.visibility))),
         "tasks started before their block": str(early),
     }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--speed", type=float, default=2000.0)  # tasched-night's defaults
+    parser.add_argument("--clock-rate", type=float, default=10.0)
+    parser.add_argument("--single-process", action="store_true")
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="bench_night_")) / "run"
+    figures = measure(args.overrides, out, speed=args.speed, clock_rate=args.clock_rate,
+                      extra=("--single-process",) if args.single_process else ())
+    if figures is None:
+        return 1
     width = max(map(len, figures))
     for key, value in figures.items():
         print(f"{key.ljust(width)}  {value}")
-    if not result.identical:
-        print("first differences:", result.only_graph[:5], result.only_offline[:5],
-              result.differing[:5])
     return 0
 
 
