@@ -25,6 +25,7 @@ console_scripts = [
     "tasched-bag = tasched_ros.cli.bag:main",
     "tasched-bag-recorder = tasched_ros.nodes.bag_recorder:main",
     "tasched-experiment = tasched_ros.experiments.cli:main",
+    "tasched-conformance = tasched_ros.conformance.cli:main",
     "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
     "tasched-night = tasched_ros.supervisor.night:main",
     "tasched-monitor = tasched_ros.record.monitor.cli:main",

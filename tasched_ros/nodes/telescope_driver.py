@@ -389,7 +389,7 @@ class TelescopeDriver(Node):
                 last_phase = phase
                 state = Status.SLEWING if phase in PHASES[:2] else Status.EXPOSING
                 self.set_state(state, f"action: {phase} field {task.field_id}")
-                progress = (now - begin) / max(visit.end - begin, 1e-9)
+                progress = min(1.0, max(0.0, (now - begin) / max(visit.end - begin, 1e-9)))
                 goal_handle.publish_feedback(
                     ExecuteObservation.Feedback(progress=progress, state=state, phase=phase)
                 )

@@ -1,0 +1,50 @@
+"""The conformance kit against driver processes: the mock passes every rule, a broken one fails
+exactly the rules it breaks."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+from nodegraph import OVERRIDES
+
+from tasched_ros.conformance.driver import RULES, DriverSession, run_driver_rules
+from tasched_ros.conformance.scene import find_scene
+from tasched_ros.core.config import load_run_config
+from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
+
+pytestmark = pytest.mark.ros
+
+CONFIG = load_run_config(None, OVERRIDES)
+SITE, TEL = "subaru", "t1"
+ROS_ARGS = ["--ros-args", "-r", f"__ns:=/{SITE}/{TEL}", "-p", f"site:={SITE}",
+            "-p", f"telescope:={TEL}", "-p", "use_sim_time:=true",
+            "-p", f"overrides:={OVERRIDES!r}"]
+
+
+def verdicts(cmd: list[str], domain_id: int, action: bool) -> dict[str, object]:
+    driver = start_process(cmd, domain_id)
+    try:
+        with RosHarness("conformance_test", domain_id=domain_id) as ros:
+            session = DriverSession(ros, find_scene(CONFIG, SITE, TEL))
+            results = run_driver_rules(session, action=action)
+        assert driver.poll() is None, "the driver process died"
+    finally:
+        log = stop_process(driver)
+    assert "Traceback" not in log, log
+    return {r.rule: r for r in results}
+
+
+def test_the_mock_driver_passes_every_rule(ros_domain_id):
+    got = verdicts([console_script("tasched-telescope-driver"), *ROS_ARGS], ros_domain_id, True)
+    assert list(got) == list(RULES)
+    failed = [r.line() for r in got.values() if not r.passed]
+    assert not failed, failed
+
+
+def test_a_broken_driver_fails_the_rules_it_breaks(ros_domain_id):
+    cmd = [sys.executable, "-m", "tasched_ros.testing.broken_driver", *ROS_ARGS]
+    got = verdicts(cmd, ros_domain_id, False)
+    failed = {name for name, r in got.items() if not r.passed}
+    assert failed == {"new_epoch_taken", "finished_not_repeated"}, [
+        r.line() for r in got.values()]
