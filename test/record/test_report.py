@@ -162,6 +162,18 @@ def test_metrics_equal_the_simulators_own(run, page):
             assert value(row[name]) == day["results"][name], (name, day["day"])
 
 
+def test_site_table_equals_the_simulators_tar_and_the_ledgers_counts(run, page):
+    tar = json.loads((run / "summary.json").read_text())["days"][-1]["metrics"]["tar_by_site"]
+    rows = _ledger_rows(run)
+    sites = page.records("sites")
+    assert {r["site"][0] for r in sites} == set(tar)
+    for row in sites:
+        site = row["site"][0]
+        assert value(row["TAR over the run"]) == pytest.approx(tar[site], rel=1e-12)
+        good = sum(r[1] == site and r[5] == Outcome.COMPLETED and r[6] for r in rows)
+        assert value(row["good observations"]) == good
+
+
 def _ledger_rows(run: Path) -> list[tuple]:
     db = sqlite3.connect(run / "ledger.sqlite")
     try:

@@ -378,6 +378,7 @@ def timeline(run: RunData, day: Day, folder: Path) -> FigureFile:
     ax.set_xlim(0, h.duration_s / 3600.0)
     ax.set_xticks(np.arange(0, h.duration_s / 3600.0 + 0.1, 2))
     ax.set_xlabel(f"hours since the horizon start, {utc_day(h.start)}")
+    ax.tick_params(axis="x", top=True, labeltop=True)  # tall figures: hours at both edges
     ax.grid(alpha=0.3, axis="x")
     handles = [Patch(color=OUTCOME_COLOURS[o], label=o.name.lower()) for o in Outcome]
     handles += [

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ...core.model import Outcome
+from ...core.survey.metrics import good_observations
 from .daily import DayRow, outcome_counts
 from .figures import FigureFile, utc_day
 from .rundata import RunData
@@ -106,6 +107,33 @@ def metric_rows(rows: Sequence[DayRow]) -> list[list[Cell]]:
             ]
         )
     return out
+
+
+SITE_HEADER = (
+    "site",
+    "telescopes",
+    "longitude (deg)",
+    "latitude (deg)",
+    "good observations",
+    "TAR over the run",
+)
+
+
+def site_rows(run: RunData, rows: Sequence[DayRow]) -> list[list[Cell]]:
+    """Per site, from the last day's (cumulative) metrics: what each site contributed."""
+    tar = rows[-1].metrics.tar_by_site if rows else {}
+    good = good_observations(run.table)
+    return [
+        [
+            text(s.name),
+            count(s.n_telescopes),
+            num(s.lon_deg, 1),
+            num(s.lat_deg, 1),
+            count(int((good.site == s.name).sum())),
+            num(tar.get(s.name, float("nan")), scale=100.0, suffix="%"),
+        ]
+        for s in run.sites
+    ]
 
 
 def telescope_rows(run: RunData) -> list[list[Cell]]:
@@ -214,6 +242,7 @@ def render(run: RunData, rows: Sequence[DayRow], figures: dict[str, list[FigureF
         *map(figure_html, figures["histograms"]),
         "<h2>The sites</h2>",
         *map(figure_html, figures["sites"]),
+        table("sites", SITE_HEADER, site_rows(run, rows)),
         "<h2>The global plans</h2>",
         table("plans", PLAN_HEADER, plan_rows(run)),
         *map(figure_html, figures["plans"]),
