@@ -1,5 +1,5 @@
-"""The conformance kit against driver processes: the mock passes every rule, a broken one fails
-exactly the rules it breaks."""
+"""The conformance kit against driver and weather processes: the mocks pass every rule, a
+broken one fails exactly the rules it breaks."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from nodegraph import OVERRIDES
 
 from tasched_ros.conformance.driver import RULES, DriverSession, run_driver_rules
 from tasched_ros.conformance.scene import find_scene
+from tasched_ros.conformance.weather import WEATHER_RULES, WeatherSession, run_weather_rules
 from tasched_ros.core.config import load_run_config
 from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
 
@@ -48,3 +49,21 @@ def test_a_broken_driver_fails_the_rules_it_breaks(ros_domain_id):
     failed = {name for name, r in got.items() if not r.passed}
     assert failed == {"new_epoch_taken", "finished_not_repeated"}, [
         r.line() for r in got.values()]
+
+
+@pytest.mark.parametrize(("module", "failing"), [
+    ("tasched_ros.nodes.weather", set()),
+    ("tasched_ros.testing.broken_weather", {"once_a_slot"}),
+])
+def test_weather_stations(ros_domain_id, module, failing):
+    cmd = [sys.executable, "-m", module, "--ros-args", "-p", "use_sim_time:=true",
+           "-p", f"overrides:={OVERRIDES!r}", "-p", f"sites:=[{SITE}]"]
+    station = start_process(cmd, ros_domain_id)
+    try:
+        with RosHarness("weather_conformance_test", domain_id=ros_domain_id) as ros:
+            results = run_weather_rules(WeatherSession(ros, CONFIG, SITE))
+    finally:
+        log = stop_process(station)
+    assert "Traceback" not in log, log
+    assert [r.rule for r in results] == list(WEATHER_RULES)
+    assert {r.rule for r in results if not r.passed} == failing, [r.line() for r in results]
