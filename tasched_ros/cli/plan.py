@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 from ..core.inputs.plan_io import write_plan
@@ -20,8 +21,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ledger", default=":memory:",
                         help="observation ledger giving the survey history (default: none)")
     parser.add_argument("--out", type=Path, default=Path("plan"), help="output folder")
+    parser.add_argument("--export-model", type=Path, metavar="DIR",
+                        help="also write the horizon's PuLP model to DIR/plan-day<N>.mps "
+                             "(.lp with --set milp.export=lp)")
     args = parser.parse_args(argv)
     config = load_config(args)
+    if args.export_model:
+        config = replace(config, milp=replace(
+            config.milp, export_dir=str(args.export_model),
+            export=config.milp.export if config.milp.export != "none" else "mps"))
     with Ledger(args.ledger) as ledger:
         sim = Simulator(config, ledger)
         horizon = config.horizon_at(args.day)
@@ -36,4 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         "visibility s": f"{s.visibility_s:.2f}", "build s": f"{s.build_s:.2f}",
         "solve s": f"{s.solve_s:.2f}"}])
     print("wrote " + ", ".join(map(str, paths)))
+    if config.milp.export != "none":
+        print(f"model: {Path(config.milp.export_dir or 'models')}/plan-day{args.day}."
+              f"{config.milp.export}")
     return 0

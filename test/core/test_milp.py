@@ -1,13 +1,22 @@
-"""The model really solves: fast path, CBC and HiGHS agree with brute force and scipy's MILP."""
+"""The model really solves: fast path, CBC and HiGHS agree with brute force and scipy's MILP;
+the PuLP model is the same model, exports, reads back and solves to the same objective."""
+
+import json
+import re
+from dataclasses import replace
 
 import numpy as np
+import pulp
 import pytest
 from scipy import optimize
 from synthetic import hand_instance, make_instance
 
+from tasched_ros.cli import plan as plan_cli
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import SolveStatus
-from tasched_ros.core.planning import greedy, solvers
-from tasched_ros.core.planning.global_plan import align_history
+from tasched_ros.core.planning import greedy, pulp_backend, pulp_model, solver_names, solvers
+from tasched_ros.core.planning.global_plan import align_history, plan_horizon
 from tasched_ros.core.planning.milp import MilpConfig, build_model
 
 
@@ -101,12 +110,14 @@ def test_fast_path_cbc_and_highs_agree_with_scipy_milp():
     config = MilpConfig()
     model = model_of(inst, config)
     fast = solvers.solve(model, config)
-    assert fast.solver == "ortools-mcf" and fast.gap < 1e-6
+    assert fast.solver.startswith("ortools-mcf 9.") and fast.gap < 1e-6
     expected = scipy_optimum(model)
     assert fast.objective == pytest.approx(expected, rel=1e-7)
-    for backend in ("cbc", "highs"):
+    for backend, name in (("cbc", "PULP_CBC_CMD (CBC 2."), ("highs", "HiGHS 1."),
+                          ("PULP_CBC_CMD", "PULP_CBC_CMD"), ("HiGHS", "HiGHS")):
         mip = solvers.solve(model, MilpConfig(lp_fast_path=False, solver=backend, mip_gap=1e-9))
-        assert mip.solver == backend and mip.status == SolveStatus.OPTIMAL
+        assert mip.status == SolveStatus.OPTIMAL, mip.detail
+        assert mip.solver.startswith(name)  # the MILP's own answer, not the warm start kept
         assert mip.objective == pytest.approx(expected, rel=1e-7)
         assert not violations(model, mip.y, config)
 
@@ -150,3 +161,118 @@ def test_mps_round_trip_through_cbc_keeps_bounds():
     config = MilpConfig(lp_fast_path=False)
     model = model_of(inst, config, max_per_block=np.array([2]))
     assert solvers.solve(model, config).y.tolist() == [2]  # an integer column with ub 2
+
+
+def test_revisit_windows_are_rounded_from_the_flow_within_the_gap_or_solved_by_the_milp():
+    inst = make_instance(4, 80, seed=7)
+    config = MilpConfig(min_revisit_blocks=3, mip_gap=1e-9)
+    model = model_of(inst, config)
+    flow = solvers.network_relaxation(model)
+    assert solvers.crowded_fields(model, flow.y).size  # the flow alone breaks the windows
+    rounded = solvers.round_flow(model, flow, 1.0, deadline=float("inf"))
+    assert not violations(model, rounded.y, config)
+    assert rounded.objective <= flow.best_bound + 1e-9 and rounded.status == SolveStatus.OPTIMAL
+    assert rounded.gap < 0.05
+    timed_out = solvers.round_flow(model, flow, 1e-9, deadline=0.0)  # no re-solve: drop + fill
+    assert not violations(model, timed_out.y, config) and timed_out.status == SolveStatus.FEASIBLE
+    best = solvers.solve(model, config)  # rounding not within 1e-9: the PuLP MILP runs
+    assert best.solver.startswith("PULP_CBC_CMD") and best.status == SolveStatus.OPTIMAL
+    assert best.objective == pytest.approx(scipy_optimum(model), rel=1e-7)
+    assert best.objective >= rounded.objective - 1e-9
+
+
+def test_greedy_keeps_and_fills_a_start():
+    inst = make_instance(3, 40, seed=1)
+    config = MilpConfig(min_revisit_blocks=2)
+    model = model_of(inst, config)
+    start = np.zeros(model.n_y, np.int64)
+    start[np.argmin(model.c[:model.n_y])] = 1  # the worst candidate: greedy alone never takes it
+    filled = greedy.plan(model, start)
+    assert filled[np.argmin(model.c[:model.n_y])] == 1 and filled.sum() > 1
+    assert not violations(model, filled, config)
+
+
+def test_pulp_model_has_readable_names_and_the_same_objective():
+    inst = make_instance(3, 30, seed=4)
+    for config in (MilpConfig(), MilpConfig(min_revisit_blocks=3)):
+        model = model_of(inst, config)
+        built = pulp_model.to_pulp(model)
+        names = [v.name for v in built.variables]
+        site, field, block = model.site[0], model.field[0], model.block[0]
+        assert names[0] == f"y_{model.site_names[site]}_{model.field_ids[field]}_b{block}"
+        assert all(re.fullmatch(r"y_s\d+_\d+_b\d+", n) for n in names[:model.n_y])
+        assert all(re.fullmatch(r"z_\d+_k\d+", n) for n in names[model.n_y:])
+        rows = [c.name for c in built.problem.constraints()]
+        assert len(rows) == model.n_constraints == len(set(rows))
+        family = "gap_" if config.min_revisit_blocks else "once_"
+        assert {r.split("_")[0] + "_" for r in rows} == {"cap_", family, "visits_"}
+        flow = solvers.network_relaxation(model)
+        assert built.objective_at(model.complete(flow.y)) == pytest.approx(flow.objective,
+                                                                            rel=1e-12)
+        built.problem.solve(pulp.PULP_CBC_CMD(msg=False, gapRel=0))
+        assert pulp.value(built.problem.objective) == pytest.approx(scipy_optimum(model),
+                                                                    rel=1e-7)
+
+
+def test_exported_mps_reads_back_and_solves_to_the_plans_objective(tmp_path):
+    inst = make_instance(3, 30, seed=4)
+    for extra in ({}, {"min_revisit_blocks": 3, "mip_gap": 1e-9}):
+        config = MilpConfig(export="mps", export_dir=str(tmp_path), **extra)
+        planned = plan_horizon(inst.sites, inst.fields, inst.visibility, inst.history, config,
+                               plan_id="p1")
+        path = tmp_path / "p1.mps"
+        assert str(path) in planned.stats.detail
+        _, problem = pulp.LpProblem.fromMPS(str(path), sense=pulp.LpMaximize)
+        problem.solve(pulp.PULP_CBC_CMD(msg=False, gapRel=0))
+        assert pulp.value(problem.objective) == pytest.approx(planned.stats.objective, rel=1e-7)
+    lp = plan_horizon(inst.sites, inst.fields, inst.visibility, inst.history,
+                      MilpConfig(export="lp", export_dir=str(tmp_path)), plan_id="p2")
+    text = (tmp_path / "p2.lp").read_text()
+    assert "Maximize" in text and "cap_s00_b" in text and lp.stats.n_assigned
+
+
+def test_tasched_plan_export_model_writes_a_model_pulp_solves_to_the_plans_objective(tmp_path):
+    out, models = tmp_path / "plan", tmp_path / "models"
+    small = ["--set", "inputs.site_set=n2", "--set", "inputs.fields=50"]
+    assert plan_cli.main([*small, "--out", str(out), "--export-model", str(models)]) == 0
+    stats = json.loads((out / "plan.json").read_text())["statistics"]
+    _, problem = pulp.LpProblem.fromMPS(str(models / "plan-day0.mps"), sense=pulp.LpMaximize)
+    problem.solve(pulp.HiGHS(msg=False, mip_rel_gap=0))
+    assert pulp.value(problem.objective) == pytest.approx(stats["objective"], rel=1e-7)
+
+
+def test_solver_names_any_available_pulp_solver_and_refuses_others_with_the_list():
+    assert solver_names.canonical("cbc") == "PULP_CBC_CMD"
+    assert solver_names.canonical("highs") == "HiGHS"
+    for name in solver_names.available():
+        assert MilpConfig(solver=name).solver == name
+    missing = [n for n in pulp.listSolvers() if n not in solver_names.available()]
+    for name in ["NO_SUCH_SOLVER", *missing[:1]]:
+        with pytest.raises(InputError, match="available: PULP_CBC_CMD") as err:
+            load_run_config(None, [f"milp.solver={name}"])
+        assert name in str(err.value) and "milp" in str(err.value)
+
+
+def test_time_limit_seed_threads_and_warm_start_reach_the_solver():
+    config = MilpConfig(mip_gap=0.01, threads=2, seed=7)
+    cbc = pulp_backend.solver_kwargs("PULP_CBC_CMD", config, 5.0, warm=True)
+    assert cbc["timeLimit"] == 5.0 and cbc["gapRel"] == 0.01 and cbc["threads"] == 2
+    assert cbc["warmStart"] and "randomSeed 7" in cbc["options"]
+    solver = pulp.getSolver("PULP_CBC_CMD", **cbc)
+    assert "ratio 0.01" in solver.getOptions() and "threads 2" in solver.getOptions()
+    highs = pulp_backend.solver_kwargs("HiGHS", config, 5.0, warm=True)
+    assert highs["random_seed"] == 7 and "warmStart" not in highs  # PuLP's HiGHS takes none
+
+
+def test_a_solver_past_the_deadline_is_killed_and_the_flagged_warm_start_used():
+    inst = make_instance(3, 40, seed=2)
+    config = MilpConfig(min_revisit_blocks=3, time_limit_s=0.0, kill_grace_s=0.0)
+    model = model_of(inst, config)
+    result = solvers.solve(model, config)
+    assert result.status == SolveStatus.GREEDY_FALLBACK
+    assert "killed at the deadline" in result.detail and "rounding" in result.solver
+    assert not violations(model, result.y, config) and result.objective > 0
+    exact = solvers.solve(model_of(inst, MilpConfig()), replace(config, min_revisit_blocks=0,
+                                                                 lp_fast_path=False))
+    assert exact.status == SolveStatus.OPTIMAL and exact.solver.startswith("ortools-mcf")
+    assert "killed at the deadline" in exact.detail  # the flow optimum, still proven

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from ..model import (
     Visibility,
 )
 from .milp import MilpConfig, build_model
+from .pulp_model import export
 from .solvers import solve
 
 
@@ -33,7 +35,9 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
     forecast closed). ``max_per_block[f]``: telescopes one field may take in one block (default
     1; n for a target of opportunity). ``modes[f]``: :class:`Mode` copied to its blocks.
     ``SchedulingBlock.score`` is the block's objective coefficient (see :mod:`scoring`);
-    ``n_telescopes`` how many telescopes of the site observe it.
+    ``n_telescopes`` how many telescopes of the site observe it. With ``config.export`` the
+    horizon's PuLP model is written to ``<export_dir>/<plan_id>.<lp|mps>``, after checking that
+    PuLP values the returned plan as the solver path did.
     """
     horizon = visibility.horizon
     plan_id = plan_id or uuid.uuid4().hex[:12]
@@ -46,6 +50,11 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
     built = time.perf_counter()
     result = solve(model, config)
     solved = time.perf_counter()
+    detail = result.detail
+    if config.export != "none":
+        path = export(model, result.y, result.objective, Path(config.export_dir or "models"),
+                      plan_id, config.export)
+        detail += f"; model written to {path}"
 
     chosen = np.flatnonzero(result.y > 0)
     blocks = []
@@ -67,8 +76,7 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
         n_candidates=model.n_y, n_variables=model.n_variables,
         n_constraints=model.n_constraints, n_assigned=len(blocks), objective=result.objective,
         best_bound=result.best_bound, gap=result.gap, build_s=built - started,
-        solve_s=solved - built, solver=result.solver, status=result.status,
-        detail=result.detail)
+        solve_s=solved - built, solver=result.solver, status=result.status, detail=detail)
     return GlobalPlan(plan_id, horizon, blocks, stats)
 
 

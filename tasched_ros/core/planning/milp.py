@@ -36,7 +36,7 @@ from scipy import sparse
 
 from ..inputs.settings import Section, setting
 from ..model import FieldHistory, Visibility
-from . import scoring
+from . import scoring, solver_names
 
 
 @dataclass(frozen=True)
@@ -52,9 +52,12 @@ class MilpConfig(Section):
     min_block_slots: int = setting(1, "visible slots a block needs to be a candidate", lo=1)
     max_visits_per_field: int = setting(0, "visits of one field per horizon; 0 = no cap", lo=0)
     min_revisit_blocks: int = setting(0, "blocks between visits of a field; 0/1 = off", lo=0)
-    solver: str = setting("cbc", "MILP backend (bundled with PuLP)", choices=("cbc", "highs"))
-    lp_fast_path: bool = setting(True, "accept the simplex LP when integral (exact without "
-                                       "revisit gap); else always run the MILP")
+    solver: str = setting("PULP_CBC_CMD", "PuLP solver of the MILP: any name "
+                          "pulp.listSolvers(onlyAvailable=True) gives (cbc = PULP_CBC_CMD, "
+                          "highs = HiGHS)")
+    lp_fast_path: bool = setting(True, "accept the min-cost flow (exact without revisit gap) "
+                                       "or its rounding when within mip_gap; false = always "
+                                       "run the PuLP MILP, warm-started")
     time_limit_s: float = setting(30.0, "wall-clock deadline of the solve phase", lo=0.0)
     mip_gap: float = setting(1e-3, "relative gap at which the MILP stops", lo=0.0, hi=1.0)
     threads: int = setting(1, "solver threads (1 is deterministic)", lo=1, hi=64)
@@ -63,6 +66,16 @@ class MilpConfig(Section):
                                      "the last rank's", lo=1, hi=1000)
     kill_grace_s: float = setting(0.5, "time a solver gets past the deadline before it is killed",
                                   lo=0.0, hi=30.0)
+    export: str = setting("none", "write each horizon's PuLP model as <plan_id>.lp or .mps",
+                          choices=("none", "lp", "mps"))
+    export_dir: str = setting("", "folder of exported models ('' = the run folder's models/)")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        solver_names.canonical(self.solver)  # refused as "milp.solver", with the list
+
+
+CAPACITY, PER_BLOCK, WINDOW = 0, 1, 2
 
 
 @dataclass(eq=False)
@@ -71,6 +84,10 @@ class MilpModel:
 
     Columns ``[0, n_y)`` are the integer ``y`` (candidate ``i`` is ``site[i], field[i],
     block[i]``), the rest the continuous ``z`` (``z_field``, visit rank ``z_rank`` from 0).
+    Row ``r`` of ``a_ub`` belongs to family ``row_family[r]`` (:data:`CAPACITY`,
+    :data:`PER_BLOCK`, :data:`WINDOW`) with key ``row_key[r]`` (``site * n_blocks + block``,
+    ``field * n_blocks + block``, ``field * n_windows + window start``); ``a_eq`` has one row per
+    linked field, in field order. Both only name the rows of an exported model.
     """
 
     c: np.ndarray
@@ -89,6 +106,10 @@ class MilpModel:
     max_per_block: np.ndarray
     visit_cap: np.ndarray
     revisit_blocks: int
+    site_names: tuple[str, ...]
+    field_ids: np.ndarray
+    row_family: np.ndarray
+    row_key: np.ndarray
 
     @property
     def n_y(self) -> int:
@@ -150,10 +171,10 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
     upper_z = np.where(last, visit_cap[z_field] - z_rank, 1.0)
     c_z = scoring.repeat_penalty(int(z_count.max(initial=0)), config.w_repeat)[z_rank]
 
-    rows, cols, rhs = [], [], []
+    rows, cols, rhs, families, row_keys = [], [], [], [], []
     n_rows = 0
 
-    def add_family(key: np.ndarray, members: np.ndarray, limit_of_key) -> None:
+    def add_family(family: int, key: np.ndarray, members: np.ndarray, limit_of_key) -> None:
         """One row per distinct ``key`` whose members' upper bounds can exceed its limit."""
         nonlocal n_rows
         keys, inverse = np.unique(key, return_inverse=True)
@@ -164,10 +185,13 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
         rows.append(new_id[inverse[keep]])
         cols.append(members[keep])
         rhs.append(limits[binding])
+        families.append(np.full(int(binding.sum()), family))
+        row_keys.append(keys[binding])
         n_rows += int(binding.sum())
 
     all_y = np.arange(site.shape[0])
-    add_family(site * nb + block, all_y, lambda k: capacity.ravel()[k].astype(np.float64))
+    add_family(CAPACITY, site * nb + block, all_y,
+               lambda k: capacity.ravel()[k].astype(np.float64))
     g = config.min_revisit_blocks
     if g >= 2:
         n_windows = max(nb - g + 1, 1)
@@ -175,10 +199,10 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
         starts = block[:, None] - offsets[None, :]
         valid = (starts >= 0) & (starts < n_windows)
         member = np.broadcast_to(all_y[:, None], starts.shape)[valid]
-        add_family(field[member] * n_windows + starts[valid], member,
+        add_family(WINDOW, field[member] * n_windows + starts[valid], member,
                    lambda k: max_per_block[k // n_windows].astype(np.float64))
     else:
-        add_family(fb, all_y, lambda k: max_per_block[k // nb].astype(np.float64))
+        add_family(PER_BLOCK, fb, all_y, lambda k: max_per_block[k // nb].astype(np.float64))
 
     n_y = site.shape[0]
     a_ub = sparse.csr_matrix(
@@ -199,4 +223,6 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
         c=np.concatenate([c_y, c_z]), upper=np.concatenate([upper_y, upper_z]),
         a_ub=a_ub, b_ub=np.concatenate(rhs), a_eq=a_eq, b_eq=np.zeros(a_eq.shape[0]),
         site=site, field=field, block=block, length=length, z_field=z_field, z_rank=z_rank,
-        capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap, revisit_blocks=g)
+        capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap, revisit_blocks=g,
+        site_names=tuple(visibility.site_names), field_ids=visibility.field_ids,
+        row_family=np.concatenate(families), row_key=np.concatenate(row_keys))

@@ -1,39 +1,37 @@
-"""Solving the global MILP: exact network fast path, CBC/HiGHS backends, a hard deadline.
+"""Solving the global MILP: exact network fast path, then the PuLP MILP, under a hard deadline.
 
 * Fast path (``lp_fast_path``): without revisit windows the model is a min-cost flow
   (source -> field (visit-rank arcs) -> (field, block) -> (site, block) -> sink, plus a bypass
   arc for unused capacity), whose LP has integral vertices. OR-Tools' network solver finds an
   integral optimum exactly on costs scaled to integers (2^30 / max |c|); the rounding is
   accounted for in ``best_bound``. With revisit windows the same flow is a relaxation: its value
-  is a valid bound, and if its plan happens to respect the windows it is optimal.
-* MILP: CBC (the binary PuLP bundles; our MPS is written from the sparse matrix with numpy) or
-  HiGHS through PuLP (run in a spawned child). Both are killed at ``time_limit_s`` +
-  ``kill_grace_s`` (CBC gets SIGINT first, which makes it write its incumbent). On expiry the
-  incumbent, else the greedy plan, is returned, flagged; the gap is taken against the best bound
-  known (solver's or the flow relaxation's).
+  is a valid bound, and if its plan happens to respect the windows it is optimal; otherwise it
+  is rounded (:func:`round_flow`: per field keep the best visits that respect the windows, then
+  fill the freed capacity greedily), and the rounding is accepted when it is within
+  ``mip_gap`` of the flow bound.
+* MILP (otherwise, or always with ``lp_fast_path: false``): the model as a ``pulp.LpProblem``
+  solved by the configured PuLP solver in a child process killed at the deadline
+  (:mod:`pulp_backend`), warm-started from the flow plan or its rounding. PuLP's objective at
+  that warm start must equal ours (a check of the two formulations). Without a solver answer
+  the warm start is returned, flagged; the gap is taken against the best bound known
+  (the solver's or the flow relaxation's).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import re
-import signal
-import subprocess
-import tempfile
 import time
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, replace
 
 import numpy as np
+import ortools
 from ortools.graph.python import min_cost_flow
-from scipy import sparse
 
 from ..model import SolveStatus
-from . import greedy
+from . import greedy, pulp_backend
 from .milp import MilpConfig, MilpModel
 
 COST_SCALE_BITS = 30
+FLOW_SOLVER = f"ortools-mcf {ortools.__version__}"
 
 
 @dataclass
@@ -62,24 +60,116 @@ def solve(model: MilpModel, config: MilpConfig) -> SolveResult:
         return SolveResult(np.zeros(0, np.int64), 0.0, 0.0, SolveStatus.EMPTY, "none",
                            "no candidate (site, field, block)")
     flow = network_relaxation(model)
-    exact = not model.needs_branching or feasible(model, flow.y)
-    if config.lp_fast_path and exact:
-        return flow
-    fallback = greedy.plan(model)
-    bound = flow.best_bound
-    if config.solver == "cbc":
-        mip = solve_cbc(model, config, deadline)
+    if not model.needs_branching or feasible(model, flow.y):
+        if config.lp_fast_path:
+            return flow
+        warm = flow
     else:
-        mip = solve_highs(model, config, deadline)
-    if mip is None:
-        return SolveResult(fallback, model.objective(fallback), bound, SolveStatus.GREEDY_FALLBACK,
-                           "greedy", f"{config.solver} had no incumbent at the deadline")
-    mip.best_bound = min(mip.best_bound, bound)
-    greedy_value = model.objective(fallback)
-    if mip.status == SolveStatus.TIME_LIMIT_INCUMBENT and greedy_value > mip.objective:
-        return SolveResult(fallback, greedy_value, mip.best_bound, SolveStatus.GREEDY_FALLBACK,
-                           "greedy", "greedy beat the incumbent")
-    return mip
+        warm = round_flow(model, flow, config.mip_gap,
+                          deadline - config.time_limit_s / 2)
+        if config.lp_fast_path and warm.gap <= config.mip_gap:
+            return warm
+    return solve_milp(model, config, deadline, warm)
+
+
+def solve_milp(model: MilpModel, config: MilpConfig, deadline: float,
+               warm: SolveResult) -> SolveResult:
+    """The PuLP solver's plan, warm-started from ``warm``, or ``warm`` itself, flagged."""
+    answer = pulp_backend.solve(model, config, deadline, model.complete(warm.y))
+    if answer.warm_value is not None and not np.isclose(answer.warm_value, warm.objective,
+                                                        rtol=1e-9, atol=1e-9):
+        raise RuntimeError(f"the PuLP model values the warm start {answer.warm_value!r}, "
+                           f"the sparse model {warm.objective!r}: the formulations differ")
+    solver = pulp_backend.version(config.solver)
+    if answer.y is None or not feasible(model, answer.y):
+        why = answer.detail if answer.y is None else f"{answer.detail}: an infeasible plan"
+        return SolveResult(warm.y, warm.objective, warm.best_bound, fallback_status(warm),
+                           warm.solver, f"{why}; kept the warm start ({warm.detail})")
+    objective = model.objective(answer.y)
+    bound = warm.best_bound
+    if answer.solver_bound is not None:
+        bound = min(bound, answer.solver_bound)
+    elif answer.proven:  # its stopping rule: bound - objective <= gapRel * root <= gapRel * flow
+        bound = min(bound, objective + config.mip_gap * abs(warm.best_bound))
+    if objective < warm.objective - 1e-9 * max(1.0, abs(warm.objective)):  # PuLP's 12 digits
+        return SolveResult(warm.y, warm.objective, max(bound, warm.objective),
+                           fallback_status(warm), warm.solver,
+                           f"{answer.detail} worse than the warm start ({warm.detail})")
+    status = SolveStatus.OPTIMAL if answer.proven else SolveStatus.TIME_LIMIT_INCUMBENT
+    return SolveResult(answer.y, objective, max(bound, objective), status, solver,
+                       answer.detail)
+
+
+def fallback_status(warm: SolveResult) -> SolveStatus:
+    """The exact flow optimum stays OPTIMAL; a rounding not proven within the gap is flagged."""
+    return warm.status if warm.status == SolveStatus.OPTIMAL else SolveStatus.GREEDY_FALLBACK
+
+
+def round_flow(model: MilpModel, flow: SolveResult, mip_gap: float,
+               deadline: float) -> SolveResult:
+    """A plan respecting the revisit windows, from the flow optimum that may not.
+
+    The flow's violations are near-ties: a field visited in two adjacent blocks where two
+    blocks ``g`` apart are worth almost as much. So each field the flow visits twice within
+    ``g = revisit_blocks`` is restricted to one residue class of blocks modulo ``g`` (the one of
+    its best visit), which no two visits can violate and which is still a network, and the
+    flow is solved again, until no field violates (at 20 x 1000 with g = 3: 9 rounds, 2e-5 below
+    the bound). At ``deadline`` the violating fields keep their best visits that respect the
+    windows and the freed capacity is filled greedily. OPTIMAL when proven within ``mip_gap``
+    of the (unrestricted) flow bound, else FEASIBLE.
+    """
+    g = model.revisit_blocks
+    upper = model.upper.copy()
+    phase = np.full(model.visit_cap.shape[0], -1)
+    current, rounds = flow, 0
+    while (bad := crowded_fields(model, current.y)).size and time.monotonic() < deadline:
+        phase[bad] = best_block(model, current.y, bad) % g
+        restricted = phase[model.field] >= 0
+        upper[:model.n_y][restricted & (model.block % g != phase[model.field])] = 0
+        current = network_relaxation(replace(model, upper=upper))
+        rounds += 1
+    y = current.y if not bad.size else greedy.plan(model, keep_spaced(model, current.y))
+    objective = model.objective(y)
+    gap = relative_gap(objective, flow.best_bound)
+    return SolveResult(y, objective, flow.best_bound,
+                       SolveStatus.OPTIMAL if gap <= mip_gap else SolveStatus.FEASIBLE,
+                       f"{FLOW_SOLVER} + rounding", f"flow rounded to the revisit windows in "
+                       f"{rounds} re-solves, {gap:.1e} below the flow bound")
+
+
+def crowded_fields(model: MilpModel, y: np.ndarray) -> np.ndarray:
+    """Fields with more than ``max_per_block`` visits in some ``revisit_blocks`` window."""
+    n_fields, nb, g = model.visit_cap.shape[0], model.capacity.shape[1], model.revisit_blocks
+    per_block = np.bincount(model.field * nb + model.block, y, n_fields * nb)
+    cum = np.concatenate([np.zeros((n_fields, 1)), per_block.reshape(n_fields, nb).cumsum(1)],
+                         axis=1)
+    windows = cum[:, min(g, nb):] - cum[:, :max(nb - g + 1, 1)]
+    return np.flatnonzero((windows > model.max_per_block[:, None]).any(axis=1))
+
+
+def best_block(model: MilpModel, y: np.ndarray, fields: np.ndarray) -> np.ndarray:
+    """Block of each field's highest-valued visit in ``y``."""
+    chosen = np.flatnonzero((y > 0) & np.isin(model.field, fields))
+    chosen = chosen[np.lexsort((model.block[chosen], -model.c[chosen], model.field[chosen]))]
+    first = np.unique(model.field[chosen], return_index=True)[1]
+    return model.block[chosen[first]]
+
+
+def keep_spaced(model: MilpModel, y: np.ndarray) -> np.ndarray:
+    """``y`` with, per field, its best visits kept while they stay ``revisit_blocks`` apart."""
+    g = model.revisit_blocks
+    y = y.copy()
+    chosen = np.flatnonzero(y > 0)
+    chosen = chosen[np.lexsort((model.block[chosen], -model.c[chosen], model.field[chosen]))]
+    kept: dict[int, list[int]] = {}
+    for i, f, b in zip(chosen.tolist(), model.field[chosen].tolist(),
+                       model.block[chosen].tolist(), strict=True):
+        blocks = kept.setdefault(f, [])
+        if all(abs(b - k) >= g for k in blocks):
+            blocks.append(b)
+        else:
+            y[i] = 0
+    return y
 
 
 def feasible(model: MilpModel, y: np.ndarray, tol: float = 1e-6) -> bool:
@@ -126,165 +216,5 @@ def network_relaxation(model: MilpModel) -> SolveResult:
     objective = model.objective(y)
     # every unit of flow crosses one z (or source) arc and one y arc, each rounded by <= 1/(2s)
     slack = 2.0 * supply / scale
-    return SolveResult(y, objective, objective + slack, SolveStatus.OPTIMAL, "ortools-mcf",
+    return SolveResult(y, objective, objective + slack, SolveStatus.OPTIMAL, FLOW_SOLVER,
                        "exact min-cost flow")
-
-
-def write_mps(model: MilpModel, path: Path) -> None:
-    """Free MPS of ``min -c x`` with y integer, vectorized apart from one join of the lines."""
-    a = sparse.vstack([model.a_ub, model.a_eq]).tocsc()
-    a.sort_indices()
-    n_ub = model.a_ub.shape[0]
-    n_rows = a.shape[0]
-    n = model.n_variables
-    counts = np.diff(a.indptr) + 1
-    col = np.repeat(np.arange(n), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    row_name = np.empty(col.shape[0], object)
-    row_name[first] = "obj"
-    rest = np.ones(col.shape[0], bool)
-    rest[first] = False
-    row_name[rest] = np.char.add("r", a.indices.astype(str))
-    value = np.empty(col.shape[0])
-    value[first] = -model.c
-    value[rest] = a.data
-    lines = [f" x{j} {r} {v!r}" for j, r, v in zip(col.tolist(), row_name.tolist(),
-                                                  value.tolist(), strict=True)]
-    cut = int(first[model.n_y]) if model.n_y < n else len(lines)
-    row_types = np.where(np.arange(n_rows) < n_ub, " L r", " E r")
-    rhs = np.concatenate([model.b_ub, model.b_eq])
-    text = "\n".join([
-        "NAME tasched", "ROWS", " N obj",
-        *np.char.add(row_types, np.arange(n_rows).astype(str)).tolist(),
-        "COLUMNS", " M1 'MARKER' 'INTORG'", *lines[:cut], " M2 'MARKER' 'INTEND'", *lines[cut:],
-        "RHS", *[f" rhs r{i} {b!r}" for i, b in enumerate(rhs.tolist())],
-        "BOUNDS", *[f" UP bnd x{j} {u!r}" for j, u in enumerate(model.upper.tolist())],
-        "ENDATA", ""])
-    path.write_text(text)
-
-
-CBC_STATUS = {"Optimal": SolveStatus.OPTIMAL, "Stopped": SolveStatus.TIME_LIMIT_INCUMBENT}
-
-
-def solve_cbc(model: MilpModel, config: MilpConfig, deadline: float) -> SolveResult | None:
-    """CBC in a subprocess that is interrupted at the deadline; None if no incumbent."""
-    from pulp.apis.coin_api import pulp_cbc_path
-
-    with tempfile.TemporaryDirectory(prefix="tasched_cbc_") as tmp:
-        mps, sol, log = Path(tmp, "m.mps"), Path(tmp, "m.sol"), Path(tmp, "m.log")
-        write_mps(model, mps)
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            return None
-        args = [pulp_cbc_path, str(mps), "-timeMode", "elapsed", "-sec", f"{remaining:.3f}",
-                "-ratio", repr(config.mip_gap), "-threads", str(config.threads),
-                "-randomCbcSeed", str(config.seed), "-randomSeed", str(config.seed),
-                "-solve", "-solution", str(sol)]
-        with log.open("w") as out:
-            proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL)
-            killed = wait_or_stop(proc, deadline, config.kill_grace_s)
-        return read_cbc(model, sol, log.read_text(), killed)
-
-
-def wait_or_stop(proc: subprocess.Popen, deadline: float, grace: float) -> bool:
-    """Wait for the deadline; then SIGINT (CBC writes its incumbent), then SIGKILL."""
-    try:
-        proc.wait(timeout=max(deadline - time.monotonic(), 0.0))
-        return False
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=grace)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    return True
-
-
-def read_cbc(model: MilpModel, sol: Path, log: str, killed: bool) -> SolveResult | None:
-    if not sol.exists() or sol.stat().st_size == 0:
-        return None
-    lines = sol.read_text().splitlines()
-    head = lines[0].split()[0] if lines else ""
-    if head not in CBC_STATUS:
-        return None
-    y = np.zeros(model.n_y, np.int64)
-    parts = [ln.replace("**", " ").split() for ln in lines[1:] if ln.strip()]
-    for _, name, value, *_ in parts:
-        if name.startswith("x") and int(name[1:]) < model.n_y:
-            y[int(name[1:])] = round(float(value))
-    status = SolveStatus.TIME_LIMIT_INCUMBENT if killed else CBC_STATUS[head]
-    objective = model.objective(y)
-    bound = cbc_bound(log)
-    if bound is None:
-        bound = objective if status == SolveStatus.OPTIMAL and "gap" not in log.lower() else np.inf
-    return SolveResult(y, objective, bound, status, "cbc",
-                       "interrupted at the deadline" if killed else lines[0])
-
-
-def cbc_bound(log: str) -> float | None:
-    """CBC's best possible value (it minimises -c, so negate), or None if it printed none."""
-    hits = re.findall(r"best possible (-?[\d.e+-]+)|Lower bound:\s+(-?[\d.e+-]+)", log)
-    if not hits:
-        return None
-    possible, lower = hits[-1]
-    return -float(possible or lower)
-
-
-def solve_highs(model: MilpModel, config: MilpConfig, deadline: float) -> SolveResult | None:
-    """HiGHS through PuLP in a spawned child process, killed at the deadline."""
-    ctx = multiprocessing.get_context("spawn")
-    parent, child = ctx.Pipe(duplex=False)
-    seconds = deadline - time.monotonic()
-    proc = ctx.Process(target=highs_child, args=(model, config, seconds, child), daemon=True)
-    proc.start()
-    child.close()
-    remaining = deadline + config.kill_grace_s - time.monotonic()
-    answer = parent.recv() if parent.poll(max(remaining, 0.0)) else None
-    if proc.is_alive():
-        proc.kill()
-    proc.join()
-    if answer is None:
-        return None
-    y, optimal, bound = answer
-    status = SolveStatus.OPTIMAL if optimal else SolveStatus.TIME_LIMIT_INCUMBENT
-    return SolveResult(y, model.objective(y), bound, status, "highs")
-
-
-def highs_child(model: MilpModel, config: MilpConfig, seconds: float, pipe) -> None:
-    import highspy
-    import pulp
-
-    os.dup2(os.open(os.devnull, os.O_WRONLY), 1)  # HiGHS prints its banner regardless of msg
-    prob, cols = to_pulp(model)
-    solver = pulp.HiGHS(msg=False, timeLimit=max(seconds, 0.01), gapRel=config.mip_gap,
-                        threads=config.threads, random_seed=config.seed)
-    prob.solve(solver)
-    highs = prob.solverModel
-    if highs.getInfo().primal_solution_status != highspy.SolutionStatus.kSolutionStatusFeasible:
-        pipe.send(None)
-        return
-    y = np.array([round(v.value() or 0.0) for v in cols[:model.n_y]], np.int64)
-    optimal = highs.getModelStatus() == highspy.HighsModelStatus.kOptimal
-    pipe.send((y, optimal, -float(highs.getInfo().mip_dual_bound)))  # PuLP passes min -c
-    os._exit(0)
-
-
-def to_pulp(model: MilpModel):
-    """The model as a PuLP problem, one LpAffineExpression per sparse row."""
-    import pulp
-
-    prob = pulp.LpProblem("tasched", pulp.LpMaximize)
-    cols = [pulp.LpVariable(f"x{j}", 0, float(u), pulp.LpInteger if j < model.n_y else
-                            pulp.LpContinuous) for j, u in enumerate(model.upper.tolist())]
-    prob += pulp.LpAffineExpression(zip(cols, model.c.tolist(), strict=True))
-    for matrix, rhs, sense in ((model.a_ub, model.b_ub, pulp.LpConstraintLE),
-                               (model.a_eq, model.b_eq, pulp.LpConstraintEQ)):
-        for i in range(matrix.shape[0]):
-            lo, hi = matrix.indptr[i], matrix.indptr[i + 1]
-            expr = pulp.LpAffineExpression(
-                zip([cols[j] for j in matrix.indices[lo:hi]], matrix.data[lo:hi].tolist(),
-                    strict=True))
-            prob += pulp.LpConstraint(expr, sense, rhs=float(rhs[i]))
-    return prob, cols

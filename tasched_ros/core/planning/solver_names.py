@@ -1,0 +1,33 @@
+"""Which MILP solvers PuLP can run here, and the names ``milp.solver`` accepts for them.
+
+Any solver ``pulp.listSolvers(onlyAvailable=True)`` lists is accepted by its PuLP name
+(``PULP_CBC_CMD``, ``HiGHS``, ``HiGHS_CMD``, ``COIN_CMD``, ``GUROBI_CMD``, ...); ``cbc`` and
+``highs`` stay accepted as the names earlier configurations used. The list is asked once per
+process: PuLP probes each solver's library or binary to build it.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+from ..errors import InputError
+
+ALIASES = {"cbc": "PULP_CBC_CMD", "highs": "HiGHS"}
+
+
+@cache
+def available() -> tuple[str, ...]:
+    import pulp
+
+    return tuple(pulp.listSolvers(onlyAvailable=True))
+
+
+def canonical(name: str, source: str = "milp.solver") -> str:
+    """PuLP's name for ``name``, or an InputError listing the solvers available here."""
+    resolved = ALIASES.get(name, name)
+    if resolved not in available():
+        raise InputError(f"solver {name!r} is not available through PuLP here; available: "
+                         f"{', '.join(available())} (aliases: "
+                         f"{', '.join(f'{k}={v}' for k, v in ALIASES.items())})",
+                         source=source, value=name)
+    return resolved
