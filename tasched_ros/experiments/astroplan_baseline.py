@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,12 +30,10 @@ from ..core.model import (
     Horizon,
     ObservationRecord,
     ObservationTask,
-    Outcome,
     Site,
 )
 from ..core.sky.visibility import VisibilityConfig
-from ..core.survey.ledger import ObservationTable
-from ..core.telescope.execution import Conditions, SkyLimits, Visit, judge
+from ..core.telescope.execution import Conditions, Visit, judge
 
 SCHEDULERS = ("priority", "sequential")
 
@@ -140,26 +137,3 @@ def dark_span(telescope_time: np.ndarray, horizon: Horizon) -> tuple[float, floa
         return None
     return (horizon.start + dark[0] * horizon.slot_s,
             horizon.start + (dark[-1] + 1) * horizon.slot_s)
-
-
-def instant_violations(table: ObservationTable, sites: Sequence[Site], fields: FieldCatalog,
-                       config: VisibilityConfig) -> list[str]:
-    """Observations (all but SKIPPED) breaking a constraint at some instant of their interval.
-
-    The exact check our telescopes make before exposing (:class:`SkyLimits`: the interval's
-    edges and every <= 60 s between, thresholds tightened by the interpolation margin), applied
-    to whatever scheduler produced ``table``; one line per offender with the reason.
-    """
-    by_name = {s.name: s for s in sites}
-    out = []
-    for row in np.flatnonzero(table.outcome != Outcome.SKIPPED).tolist():
-        i = fields.index_of(int(table.field_id[row]))
-        start, end = float(table.start[row]), float(table.end[row])
-        site = by_name[str(table.site[row])]
-        task = ObservationTask(str(table.task_id[row]), "", int(table.field_id[row]),
-                               float(fields.ra_deg[i]), float(fields.dec_deg[i]), site.name,
-                               str(table.telescope[row]), start, end)
-        n, why = SkyLimits(site, config).exposures(task, start, 1, end - start)
-        if n < 1:
-            out.append(f"{task.task_id}: {why}")
-    return out

@@ -9,8 +9,8 @@ The inputs are one run config (sites, fields, horizons, constraints, quality mod
   ``SequentialScheduler`` per site and telescope, merged (:mod:`.astroplan_baseline`).
 
 All four are scored by :func:`survey_metrics` against the same per-horizon visibility (TAR's
-denominator, the slot audit), and audited at every instant of every observation by the exact
-check our telescopes make (:func:`instant_violations`). astroplan is slow (minutes for one
+denominator) and audited by the same :func:`find_violations` (every constraint at every instant
+of every observation, from the sky, not from the planning mask). astroplan is slow (minutes for one
 site x 200 fields and one night on this machine), so the inputs are kept small.
 """
 
@@ -26,10 +26,11 @@ import numpy as np
 from ..core.config import RunConfig
 from ..core.model import Visibility
 from ..core.sky.visibility import compute_visibility
+from ..core.survey.audit import AuditSky, find_violations
 from ..core.survey.ledger import Ledger, ObservationTable
 from ..core.survey.metrics import SurveyMetrics, good_observations, survey_metrics
 from ..core.survey.summary import markdown_table
-from .astroplan_baseline import dark_span, instant_violations, schedule_site
+from .astroplan_baseline import dark_span, schedule_site
 from .runner import RunSpec, run_offline
 from .tables import num, pct
 
@@ -49,7 +50,7 @@ class Score:
     scheduler: str
     inputs: str
     metrics: SurveyMetrics
-    instant_violations: list[str]
+    violations: list[str]  # the audit's description of each offender
     wall_s: float
     fields_observed: int  # distinct fields with a good observation
 
@@ -69,11 +70,12 @@ def visibilities(config: RunConfig, days: int) -> list[Visibility]:
 def score_table(name: str, spec: RunSpec, config: RunConfig, table: ObservationTable,
                 vis: Sequence[Visibility], wall_s: float) -> Score:
     sites, fields = config.sites(), config.fields()
-    metrics = survey_metrics(table, fields.ids, vis, {s.name: s.n_telescopes for s in sites})
+    sky = AuditSky(sites, fields, config.visibility)
+    metrics = survey_metrics(table, fields.ids, vis, {s.name: s.n_telescopes for s in sites},
+                             sky=sky)
     observed = np.unique(good_observations(table).field_id).size
-    return Score(name, spec.key, metrics,
-                 instant_violations(table, sites, fields, config.visibility), wall_s,
-                 int(observed))
+    return Score(name, spec.key, metrics, find_violations(table, vis, sky).describe(table),
+                 wall_s, int(observed))
 
 
 def run_pipeline(name: str, spec: RunSpec, folder: Path, base: Path | None,
@@ -126,8 +128,7 @@ def score_rows(scores: Sequence[Score]) -> list[dict[str, str]]:
              "median airmass": num(m.airmass_median), "median m5": num(m.m5_median),
              "observations": str(m.n_observations),
              "fields observed": str(s.fields_observed),
-             "slot-audit violations": str(m.n_violations),
-             "instant violations": str(len(s.instant_violations)),
+             "violations": str(m.n_violations),
              "wall (s)": f"{s.wall_s:.1f}"}
             for s in scores for m in [s.metrics]]
 

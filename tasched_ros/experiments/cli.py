@@ -95,7 +95,7 @@ def run_baselines(out: Path, args: argparse.Namespace,
                                      extra=args.overrides, on_run=lambda _: tick(1))
     return baselines.baselines_markdown(scores), {"scores": [
         {"inputs": s.inputs, "scheduler": s.scheduler, "wall_s": s.wall_s,
-         "fields_observed": s.fields_observed, "instant_violations": s.instant_violations,
+         "fields_observed": s.fields_observed, "violations": s.violations,
          "metrics": no_nan(asdict(s.metrics))} for s in scores]}
 
 

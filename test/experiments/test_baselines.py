@@ -13,13 +13,10 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.planning import global_plan, solvers
 from tasched_ros.core.sky.visibility import compute_visibility
+from tasched_ros.core.survey.audit import AuditSky, find_violations
 from tasched_ros.core.survey.ledger import ObservationTable
 from tasched_ros.experiments import baselines
-from tasched_ros.experiments.astroplan_baseline import (
-    dark_span,
-    instant_violations,
-    schedule_site,
-)
+from tasched_ros.experiments.astroplan_baseline import dark_span, schedule_site
 from tasched_ros.experiments.runner import planning
 
 
@@ -37,7 +34,7 @@ def test_greedy_and_ours_score_the_same_inputs(tmp_path: Path) -> None:
     assert configs["ours"] == configs["greedy"]  # exactly the same inputs
     for s in scores:
         assert s.metrics.n_observations > 0 and s.metrics.n_violations == 0
-        assert s.instant_violations == []
+        assert s.violations == []
     # the MILP's plan is optimal for its objective, so greedy's is never better
     assert stats["ours"][0]["objective"] >= stats["greedy"][0]["objective"] - 1e-9
     assert global_plan.solve is solvers.solve  # the swap is undone
@@ -65,7 +62,8 @@ def test_astroplan_priority_schedule_is_feasible_and_scored() -> None:
         mine = np.sort(table.start[table.telescope == telescope])
         assert np.all(np.diff(mine) >= cycle - 1e-6)  # no overlap on one telescope
     assert np.all(np.isfinite(table.m5)) and np.all(table.airmass >= 1.0)
-    assert instant_violations(table, sites, fields, config.visibility) == []
+    audit = find_violations(table, [vis], AuditSky(sites, fields, config.visibility))
+    assert audit.count == 0, audit.describe(table)
 
 
 def test_astroplan_refuses_constraints_it_is_not_given() -> None:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tasched_ros.core.survey.audit import AuditSky
 from tasched_ros.core.survey.metrics import survey_metrics
 from tasched_ros.experiments import catalog
 from tasched_ros.experiments.cli import main
@@ -28,7 +29,8 @@ def recomputed(folder: Path, n_days: int):
     run = from_ledger(folder)
     days = run.days[:n_days]
     table = run.table.select(run.table.start < days[-1].horizon.end)
-    return survey_metrics(table, run.fields.ids, [d.visibility for d in days], run.n_telescopes)
+    return survey_metrics(table, run.fields.ids, [d.visibility for d in days], run.n_telescopes,
+                          sky=AuditSky(run.sites, run.fields, run.config.visibility))
 
 
 def test_quick_table2_writes_every_artifact(table2: Path) -> None:
