@@ -18,6 +18,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 
 import erfa
 import numpy as np
@@ -96,6 +97,35 @@ def cirs_vectors(ra_deg: np.ndarray, dec_deg: np.ndarray, scales: TimeScales) ->
     astrom, _ = erfa.apci13(scales.tt1, scales.tt2)
     ri, di = erfa.atciqz(np.radians(ra_deg), np.radians(dec_deg), astrom)
     return unit_vectors(ri, di)
+
+
+def cirs_vectors_at(ra_deg, dec_deg, t_unix) -> np.ndarray:
+    """:func:`cirs_vectors` at UTC POSIX times, linear between whole UTC days (last axis x, y, z).
+
+    The star-independent astrometry (``apci13``: precession-nutation, the Earth's position and
+    velocity) is computed once per UTC day and cached: per instant it costs 0.5 ms, per visit of
+    a telescope tens of them. Over a day precession, nutation (shortest term of note: 0.2
+    arcsec, 13.7 days) and annual aberration are smooth to < 0.01 arcsec of a straight line.
+    """
+    ra, dec, t = np.broadcast_arrays(np.asarray(ra_deg, np.float64),
+                                     np.asarray(dec_deg, np.float64),
+                                     np.asarray(t_unix, np.float64))
+    day = np.floor(t / 86400.0)
+    w = (t / 86400.0 - day)[..., None]
+    days, inverse = np.unique(np.concatenate([day.ravel(), day.ravel() + 1.0]),
+                              return_inverse=True)
+    astrom = np.stack([_day_astrom(int(d)) for d in days.tolist()])[inverse]
+    r2, d2 = np.concatenate([ra.ravel()] * 2), np.concatenate([dec.ravel()] * 2)
+    v = unit_vectors(*erfa.atciqz(np.radians(r2), np.radians(d2), astrom))
+    lo, hi = v[: t.size].reshape(*t.shape, 3), v[t.size:].reshape(*t.shape, 3)
+    return lo + w * (hi - lo)
+
+
+@lru_cache(maxsize=16)
+def _day_astrom(day: int) -> np.ndarray:
+    """ERFA's star-independent astrometry parameters at 00:00 UTC of UTC day ``day``."""
+    scales = time_scales(np.array(day * 86400.0))
+    return erfa.apci13(scales.tt1, scales.tt2)[0]
 
 
 @dataclass(frozen=True)

@@ -176,8 +176,10 @@ def sample_sky(site: Site, ra_deg, dec_deg, t_unix) -> SkySamples:
     ra, dec, t = (a.ravel() for a in np.broadcast_arrays(
         np.asarray(ra_deg, np.float64), np.asarray(dec_deg, np.float64),
         np.asarray(t_unix, np.float64)))
+    if t.size == 0:
+        return SkySamples(t, t, t, t, t, t)
     sky = sky_state([site], t)
-    field = astro.cirs_vectors(ra, dec, astro.time_scales(t))  # [n, 3]
+    field = astro.cirs_vectors_at(ra, dec, t)  # [n, 3]
     h = np.einsum("tij,tj->ti", sky.horizon_matrix[0], field)
     h[:, 1] += sky.diurab[0]
     moon = astro.unit_vectors(np.radians(sky.moon_ra_deg[0]), np.radians(sky.moon_dec_deg[0]))
