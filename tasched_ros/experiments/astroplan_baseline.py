@@ -8,8 +8,8 @@ readout, the span our records cover per exposure) with the field's priority (ast
 the *lowest* number first, so it gets ``max - priority``), under the run's constraints in
 astroplan's terms: ``AltitudeConstraint(min_altitude_deg)``, ``AtNightConstraint`` at
 ``twilight_deg`` (astronomical at -18) and ``MoonSeparationConstraint(min_moon_separation_deg)``.
-The ``Transitioner`` slews at the telescope's rate. The ``Schedule`` spans the site's dark time
-inside the horizon (first to last dark slot of our visibility). Each scheduled block becomes an
+The ``Transitioner`` slews at the telescope's rate. Each ``Schedule`` spans one night of the
+site inside the horizon (a run of dark slots of our visibility). Each scheduled block becomes an
 :class:`ObservationRecord` judged by the project's quality model (:func:`judge`), so airmass and
 m5 come from the same functions as ours. The moon-phase window (``moon_illumination_*``,
 ``moon_up``) has no astroplan constraint here and is refused rather than silently ignored.
@@ -56,9 +56,9 @@ def check_supported(config: VisibilityConfig) -> None:
                          source="visibility", value=str(config))
 
 
-def schedule_site(kind: str, site: Site, fields: FieldCatalog, dark: tuple[float, float],
+def schedule_site(kind: str, site: Site, fields: FieldCatalog, night: tuple[float, float],
                   config: RunConfig, *, time_resolution_s: float = 20.0) -> AstroplanNight:
-    """Schedule every telescope of ``site`` with astroplan's ``kind`` (priority/sequential)."""
+    """One ``night`` (start, end) of every telescope of ``site``, by astroplan's ``kind``."""
     import astropy.units as u
     from astroplan import (
         AltitudeConstraint,
@@ -102,7 +102,7 @@ def schedule_site(kind: str, site: Site, fields: FieldCatalog, dark: tuple[float
                            transitioner=Transitioner(
                                slew_rate=telescope.slew_rate_deg_s * u.deg / u.s),
                            time_resolution=time_resolution_s * u.s)
-        schedule = Schedule(Time(dark[0], format="unix"), Time(dark[1], format="unix"))
+        schedule = Schedule(Time(night[0], format="unix"), Time(night[1], format="unix"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # astroplan warns per target off the IERS table
             scheduler(blocks, schedule)
@@ -130,10 +130,17 @@ def _task(kind: str, site: Site, telescope: str, fields: FieldCatalog, i: int, b
                            priority=float(fields.priority[i]))
 
 
-def dark_span(telescope_time: np.ndarray, horizon: Horizon) -> tuple[float, float] | None:
-    """First to last dark slot of one site over ``horizon`` (None: no dark time)."""
+def dark_runs(telescope_time: np.ndarray, horizon: Horizon) -> list[tuple[float, float]]:
+    """(start, end) of each run of consecutive dark slots of one site: its nights in ``horizon``.
+
+    A 24 h horizon from 12:00 UTC holds the end of one night and the start of the next at most
+    sites; each is its own astroplan ``Schedule``, as an astronomer schedules a night.
+    """
     dark = np.flatnonzero(telescope_time)
     if dark.size == 0:
-        return None
-    return (horizon.start + dark[0] * horizon.slot_s,
-            horizon.start + (dark[-1] + 1) * horizon.slot_s)
+        return []
+    cuts = np.flatnonzero(np.diff(dark) > 1)
+    firsts = np.concatenate([[dark[0]], dark[cuts + 1]])
+    lasts = np.concatenate([dark[cuts], [dark[-1]]])
+    return [(horizon.start + a * horizon.slot_s, horizon.start + (b + 1) * horizon.slot_s)
+            for a, b in zip(firsts.tolist(), lasts.tolist(), strict=True)]

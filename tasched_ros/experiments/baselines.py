@@ -30,7 +30,7 @@ from ..core.survey.audit import AuditSky, find_violations
 from ..core.survey.ledger import Ledger, ObservationTable
 from ..core.survey.metrics import SurveyMetrics, good_observations, survey_metrics
 from ..core.survey.summary import markdown_table
-from .astroplan_baseline import dark_span, schedule_site
+from .astroplan_baseline import dark_runs, schedule_site
 from .runner import RunSpec, run_offline
 from .tables import num, pct
 
@@ -38,9 +38,12 @@ SCHEDULERS = ("ours", "greedy", "astroplan-priority", "astroplan-sequential")
 # Dates of the 2026-03 lunation (the moon's illuminated fraction from our ephemeris: 1 % on
 # 2026-03-20, 100 % on 2026-04-02); horizons start at 12:00 UTC as in config/scheduler.yaml.
 DATES = {"new": "2026-03-19T12:00:00Z", "full": "2026-04-01T12:00:00Z"}
-INPUTS = ((1, 200, "new"), (2, 200, "new"), (1, 200, "full"), (2, 200, "full"))
-QUICK_INPUTS = ((1, 50, "new"),)
-QUICK_SCHEDULERS = ("ours", "greedy", "astroplan-priority")
+FAST = ("ours", "greedy", "astroplan-priority")
+# astroplan's SequentialScheduler evaluates every constraint of every remaining block at every
+# step (several CPU minutes for one site x 50 fields here), so it runs on 50 fields only.
+INPUTS = ((1, 200, "new", FAST), (2, 200, "new", FAST), (1, 200, "full", FAST),
+          (2, 200, "full", FAST), (1, 50, "new", SCHEDULERS))
+QUICK_INPUTS = ((1, 50, "new", FAST),)
 
 
 @dataclass(frozen=True)
@@ -97,9 +100,8 @@ def run_astroplan(name: str, spec: RunSpec, base: Path | None, extra: Sequence[s
     records = []
     for v in vis:
         for s, site in enumerate(sites):
-            span = dark_span(v.telescope_time[s], v.horizon)
-            if span is not None:
-                records += schedule_site(kind, site, fields, span, config).records
+            for night in dark_runs(v.telescope_time[s], v.horizon):
+                records += schedule_site(kind, site, fields, night, config).records
     return score_table(name, spec, config, ObservationTable.from_records(records), vis,
                        time.perf_counter() - started)
 
@@ -107,12 +109,10 @@ def run_astroplan(name: str, spec: RunSpec, base: Path | None, extra: Sequence[s
 def run_baselines(folder: Path, *, quick: bool, base: Path | None, extra: Sequence[str],
                   schedulers: Sequence[str] | None = None,
                   on_run: Callable[[str], None] | None = None) -> list[Score]:
-    inputs = QUICK_INPUTS if quick else INPUTS
-    chosen = schedulers or (QUICK_SCHEDULERS if quick else SCHEDULERS)
     scores = []
-    for sites, fields, moon in inputs:
+    for sites, fields, moon, names in QUICK_INPUTS if quick else INPUTS:
         spec = input_spec(sites, fields, moon)
-        for name in chosen:
+        for name in schedulers or names:
             if name.startswith("astroplan-"):
                 scores.append(run_astroplan(name, spec, base, extra))
             else:

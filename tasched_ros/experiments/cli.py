@@ -104,8 +104,7 @@ def steps(name: str, quick: bool) -> int:
         return len(timing.sizes(quick))
     if name == "baselines":
         inputs = baselines.QUICK_INPUTS if quick else baselines.INPUTS
-        schedulers = baselines.QUICK_SCHEDULERS if quick else baselines.SCHEDULERS
-        return len(inputs) * len(schedulers)
+        return sum(len(names) for *_, names in inputs)
     return experiment(name, quick).n_horizons
 
 

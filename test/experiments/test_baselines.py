@@ -16,7 +16,7 @@ from tasched_ros.core.sky.visibility import compute_visibility
 from tasched_ros.core.survey.audit import AuditSky, find_violations
 from tasched_ros.core.survey.ledger import ObservationTable
 from tasched_ros.experiments import baselines
-from tasched_ros.experiments.astroplan_baseline import dark_span, schedule_site
+from tasched_ros.experiments.astroplan_baseline import dark_runs, schedule_site
 from tasched_ros.experiments.runner import planning
 
 
@@ -50,7 +50,9 @@ def test_astroplan_priority_schedule_is_feasible_and_scored() -> None:
     sites, fields = config.sites(), config.fields().subset(np.arange(12))
     horizon = config.horizon_at(0)
     vis = compute_visibility(sites, fields, horizon, config.visibility)
-    span = dark_span(vis.telescope_time[0], horizon)
+    nights = dark_runs(vis.telescope_time[0], horizon)
+    assert len(nights) == 2 and nights[0][1] < nights[1][0]  # subaru: two part-nights
+    span = max(nights, key=lambda n: n[1] - n[0])
     night = schedule_site("priority", sites[0], fields, span, config)
     table = ObservationTable.from_records(night.records)
     assert len(table) + night.n_unscheduled == len(fields)  # each field at most once a site
