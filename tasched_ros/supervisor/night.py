@@ -465,13 +465,13 @@ class Night:
                                                             indent=1))
         for line in accounting.describe(accounts):
             print(f"tasched-night: {line}", file=sys.stderr)
+        print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
+              f"plan_statistics.json, night.json, params/, logs/"
+              f"{'' if self.args.no_bag else ', bag/'}, losses.json)")
         if not self.args.no_report:
             from ..record.report.cli import try_report  # matplotlib: only when reporting
 
             print(try_report(self.folder))
-        print(f"run folder: {self.folder} (ledger.sqlite, summary.json, summary.md, "
-              f"plan_statistics.json, night.json, params/, logs/"
-              f"{'' if self.args.no_bag else ', bag/'}, losses.json)")
         return EXIT_SITE_LOST if any(a.silent for a in accounts) else 0
 
 
