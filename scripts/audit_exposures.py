@@ -26,7 +26,8 @@ telescope ended; excess in seconds). Altitudes are geometric: the core uses no r
 (ERFA ``atioq`` with zero pressure), so ``AltAz`` gets ``pressure=0`` likewise. A sample counts
 as a violation when it is beyond the limit by more than ``--tolerance-arcsec`` (default 1"),
 which absorbs astropy-vs-ERFA-chain differences (milliarcseconds) and an exposure trimmed
-exactly at a constraint's crossing; the worst excess is reported whatever the tolerance.
+exactly at a constraint's crossing; the worst excess is reported whatever the tolerance, and
+``closest`` is the largest excess of any audited observation (negative: the least margin).
 
 astropy runs offline: no IERS download, the bundled tables (clipped beyond their end), the
 builtin solar-system ephemeris. Exit status 0 when nothing is violated, 1 when something is,
@@ -108,10 +109,16 @@ class Finding:
     unit: str
     rows: list[int] = field(default_factory=list)
     excess: list[float] = field(default_factory=list)
+    closest: float | None = None  # largest excess of any observation (< 0: the least margin)
 
     def add(self, rows: np.ndarray, excess: np.ndarray) -> None:
         self.rows.extend(int(r) for r in rows)
         self.excess.extend(float(e) for e in excess)
+
+    def saw(self, worst: np.ndarray) -> None:
+        if worst.size:
+            top = float(worst.max())
+            self.closest = top if self.closest is None else max(self.closest, top)
 
 
 # -- inputs ----------------------------------------------------------------------------------
@@ -140,7 +147,8 @@ def limits_of(config: dict) -> Limits:
     known = Limits.__dataclass_fields__
     unknown = sorted(set(section) - set(known))
     if unknown:
-        raise AuditInputError(f"config.json: visibility: unknown key {unknown[0]!r}")
+        raise AuditInputError(f"config.json: visibility: unknown key {unknown[0]!r} (a limit "
+                              "this audit does not check: teach it before trusting a pass)")
     limits = Limits(**section)
     if limits.moon_up not in ("any", "up", "down"):
         raise AuditInputError(f"config.json: visibility.moon_up: {limits.moon_up!r}")
@@ -307,6 +315,7 @@ def audit_sky(exposures: Exposures, sites: dict, fields: dict, limits: Limits,
         n_samples += t.size
         for constraint, excess in sky_excess(sky, limits).items():
             worst = np.maximum.reduceat(excess, first)
+            findings[constraint].saw(worst)
             bad = worst > (1e-6 if constraint == "moon_illumination" else tolerance_deg)
             findings[constraint].add(rows[bad], worst[bad])
     return n_samples
@@ -364,7 +373,7 @@ def report(exposures: Exposures, findings: dict[str, Finding], n_samples: int,
         order = np.argsort(f.excess)[::-1]
         constraints[name] = {
             "limit": f.limit, "unit": f.unit, "count": len(set(f.rows)),
-            "worst_excess": max(f.excess) if f.excess else 0.0,
+            "worst_excess": max(f.excess) if f.excess else 0.0, "closest": f.closest,
             "examples": [str(exposures.task_id[f.rows[i]]) for i in order[:N_EXAMPLES]],
         }
     return {"audited": len(exposures.start), "audited_by_outcome": audited,
@@ -377,10 +386,12 @@ def print_table(result: dict) -> None:
     print(f"audited {result['audited']} observations {result['audited_by_outcome']} at "
           f"{result['samples']} samples (<= {result['max_step_s']:g} s apart, no refraction, "
           f"tolerance {result['tolerance_arcsec']:g} arcsec)")
-    print(f"{'constraint':<18} {'limit':<26} {'count':>6} {'worst excess':>14}  examples")
+    print(f"{'constraint':<18} {'limit':<26} {'count':>6} {'worst excess':>14} "
+          f"{'closest':>10}  examples")
     for name, c in result["constraints"].items():
         worst = f"{c['worst_excess']:.4f} {c['unit']}" if c["count"] else "-"
-        print(f"{name:<18} {c['limit']:<26} {c['count']:>6} {worst:>14}  "
+        closest = "-" if c["closest"] is None else f"{c['closest']:.4f}"
+        print(f"{name:<18} {c['limit']:<26} {c['count']:>6} {worst:>14} {closest:>10}  "
               f"{' '.join(c['examples'])}")
     print(f"total: {result['violating_observations']} of {result['audited']} observations "
           f"violate a constraint {result['violating_by_outcome']}")

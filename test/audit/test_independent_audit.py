@@ -147,6 +147,8 @@ def test_audit_passes_a_clean_ledger(tiny_run, sky_cases, tmp_path):
     assert code == 0, result
     assert result["audited"] == 2 and result["violating_observations"] == 0
     assert all(c["count"] == 0 for c in result["constraints"].values())
+    # one exposure starts a minute after twilight: its margin, ~0.2 deg, is the least
+    assert -0.4 < result["constraints"]["twilight"]["closest"] < -0.1
 
 
 def test_audit_catches_injected_edge_violations(tiny_run, sky_cases, tmp_path):
