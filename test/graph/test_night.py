@@ -114,3 +114,11 @@ def test_the_night_leaves_the_summary_that_tasched_simulate_leaves(finished_nigh
     assert table_rows(night) == table_rows(offline)  # every metric, as printed
     assert (out / "summary.md").read_text().split("\n", 1)[1] == (
         tmp_path / "summary.md").read_text().split("\n", 1)[1]  # all but the folder's name
+
+
+def test_the_night_ends_with_the_path_of_its_report(finished_night):
+    proc, out, _ = finished_night
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-1] == f"report: {out / 'report' / 'index.html'}"
+    assert "observations read from the bag" in (out / "report" / "index.html").read_text()
+    assert (out / "report" / "timeline_day1.png").is_file()
