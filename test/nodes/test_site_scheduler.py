@@ -17,6 +17,7 @@ from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.site_scheduler import SiteScheduler
+from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
@@ -194,3 +195,36 @@ def test_no_dispatch_before_the_clock_and_a_fault_cleared_under_a_closed_dome(gr
         lambda: any(not t.reserve for t in queues[victim][-1].tasks), 10, "work after reopening"
     )
     assert site.diagnostics.rejected == {}
+
+
+def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revision(graph):
+    """Queues are ordered by (epoch, revision): the new run's revision 1 beats revision 2."""
+    params = node_params(Parameter("site", value=SITE.name))
+    first = graph.add(SiteScheduler, namespace=names.site_ns(SITE.name),
+                      parameter_overrides=params)
+    tel, other = TELS
+    driver = graph.add(
+        TelescopeDriver, namespace=names.telescope_ns(SITE.name, tel),
+        parameter_overrides=node_params(Parameter("site", value=SITE.name),
+                                        Parameter("telescope", value=tel)))
+    graph.run_clock(HORIZON.start, lambda t: True)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        site_plan())
+    graph.ros.wait_for(lambda: driver.revision == 1, 10, "the first queue at the driver")
+    status = TelescopeStatus(site=SITE.name, telescope=other, state=TelescopeStatus.FAULT,
+                             reason="test fault")
+    status.header.stamp = to_time_msg(HORIZON.start + 60.0)
+    graph.ros.publisher(TelescopeStatus, names.status_topic(SITE.name, other),
+                        qos.TELESCOPE_STATUS_QOS).publish(status)
+    graph.ros.wait_for(lambda: driver.revision == 2, 10, "revision 2 after the fault")
+    assert driver.epoch == first.epoch
+
+    graph.ros.executor.remove_node(first)  # the site scheduler process dies ...
+    graph.nodes.remove(first)
+    first.destroy_node()
+    second = graph.add(SiteScheduler, namespace=names.site_ns(SITE.name),
+                       parameter_overrides=params)  # ... and comes back
+    graph.run_clock(HORIZON.start + 120.0, lambda t: driver.epoch == second.epoch, step_s=30.0)
+    assert second.epoch > first.epoch and driver.revision == second.revision[tel]
+    assert {t.block_id for t in driver.queue} == {
+        t.block_id for t in second.progress.state.queues[tel]}
