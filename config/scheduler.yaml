@@ -20,10 +20,14 @@ milp:
   # TAR unchanged (docs/paper-comparison.md).
   w_priority: 0.3
   rho: 0.1
-  solver: cbc                # cbc (default) or highs, both through PuLP
-  lp_fast_path: true         # exact when the LP relaxation is integral; else the full MILP
-  time_limit_s: 30.0
+  # Which path solved each horizon is PlanStatistics.solver (docs/milp.md): the exact min-cost
+  # flow ("ortools-mcf ...") without revisit windows; with min_revisit_blocks >= 2 the flow's
+  # rounding ("... + rounding") when within mip_gap of the flow bound, else the PuLP MILP below.
+  solver: PULP_CBC_CMD       # any of pulp.listSolvers(onlyAvailable=True), e.g. HiGHS; cbc/highs
+  lp_fast_path: true         # false: always solve the PuLP MILP (warm-started from the flow)
+  time_limit_s: 30.0         # hard deadline of the solve: the PuLP solver is killed after it
   mip_gap: 0.001
+  export: none               # lp | mps: each horizon's PuLP model to <export_dir>/<plan_id>.mps
 dispatch:
   n_reserve: 2
 quality:

@@ -20,10 +20,12 @@ uint32 n_constraints                      # constraints in the model
 uint32 n_assigned                         # blocks assigned in the plan
 float64 objective                         # objective value of the returned plan
 float64 best_bound                        # best proven bound on the objective
-float64 gap                               # relative optimality gap, |bound - objective| / |objective|
+float64 gap                               # max(best_bound - objective, 0) / |best_bound| (maximised)
 float64 visibility_s                      # wall time computing visibility, seconds
 float64 build_s                           # wall time building the model, seconds
 float64 solve_s                           # wall time in the solver, seconds
-string solver                             # solver name and version, e.g. "highs 1.16.0"
+string solver                             # path and version: "ortools-mcf 9.15.6755" (exact flow),
+                                          # "... + rounding" (revisit windows), or the PuLP solver,
+                                          # e.g. "PULP_CBC_CMD (CBC 2.10.3)", "HiGHS 1.16.0"
 uint8 status                              # one of the constants above
 string detail                             # solver message or fallback reason, for humans

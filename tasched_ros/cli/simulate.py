@@ -11,7 +11,7 @@ from ..core.errors import InputError
 from ..core.inputs.plan_io import stats_dict
 from ..core.sim.simulator import Simulator
 from ..core.survey.ledger import Ledger
-from ..core.survey.summary import horizon_summary, write_summary
+from ..core.survey.summary import write_summary
 from .common import (
     config_arguments,
     guarded,
@@ -64,9 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"simulating {days} horizon(s): {len(sim.sites)} sites, "
               f"{sum(s.n_telescopes for s in sim.sites)} telescopes, {len(sim.fields)} fields")
         for outcome in sim.run():
-            plan = outcome.planned.plan
-            entries.append(horizon_summary(ledger, outcome.day, plan.horizon, plan,
-                                           outcome.metrics, outcome.feedback))
+            entries.append(outcome.summary)
             stats.append(stats_dict(outcome.planned.plan.stats))
             # after every horizon, so that an interrupted run keeps what it did
             rows = write_summary(folder, entries)

@@ -102,6 +102,17 @@ class RunConfig:
                 for name, cls in SECTIONS.items()}
 
 
+def with_run_folder(config: RunConfig, folder: Path) -> RunConfig:
+    """``config`` for a run writing to ``folder``: exported models go to ``folder/models``.
+
+    Only when ``milp.export`` is on and no ``milp.export_dir`` was given; the tools that make a
+    run folder (``tasched-simulate``, ``tasched-night``) pass their config through this.
+    """
+    if config.milp.export == "none" or config.milp.export_dir:
+        return config
+    return replace(config, milp=replace(config.milp, export_dir=str(folder / "models")))
+
+
 def resolve(path: str) -> Path:
     """A path as given if it exists, else relative to the shipped config directory."""
     p = Path(path).expanduser()

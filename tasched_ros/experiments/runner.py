@@ -27,7 +27,7 @@ from ..core.planning.solvers import SolveResult
 from ..core.sim.simulator import Simulator
 from ..core.survey.ledger import Ledger
 from ..core.survey.metrics import SurveyMetrics
-from ..core.survey.summary import horizon_summary, write_summary
+from ..core.survey.summary import write_summary
 
 
 @dataclass(frozen=True)
@@ -86,8 +86,7 @@ def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
         for n in range(spec.days):
             outcome = sim.run_horizon(n * spec.day_step)
             plan = outcome.planned.plan
-            entries.append(horizon_summary(ledger, outcome.day, plan.horizon, plan,
-                                           outcome.metrics, outcome.feedback))
+            entries.append(outcome.summary)
             stats.append(stats_dict(plan.stats))
             write_summary(folder, entries)
             (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))

@@ -99,11 +99,6 @@ def horizon_of(config: RunConfig, t: float) -> Horizon:
     return config.horizon_at(max(0, int((t - first.start) // first.duration_s)))
 
 
-def report_is_final(stamp: float, horizon: Horizon) -> bool:
-    """A SiteReport is final for its horizon one slot after the end: the last results are in."""
-    return stamp >= horizon.end + horizon.slot_s
-
-
 def now_s(node: Node) -> float:
     """The node's ROS time (sim time with ``use_sim_time``) in POSIX seconds."""
     return node.get_clock().now().nanoseconds * 1e-9

@@ -1,15 +1,14 @@
 """``/global_scheduler``: plans every horizon for all sites, keeps the ledger, applies feedback.
 
-Per horizon it runs the same :class:`HorizonPlanner` call as the offline simulator ahead of
-time -- at start-up for the first horizon (once /clock runs, in simulation), as soon as the
-previous one closed for the next --
-and when the ROS clock reaches the horizon start publishes one SitePlan per site and the
-PlanStatistics (the sim clock holds at the horizon start until it sees them), ingests results,
-and at the horizon end -- once every site's final SiteReport (stamped a slot after the end) is
-in and results have stopped arriving -- folds the plan into the feedback weights and the survey
-metrics. All ledger work (and the planning, which reads it) runs in one worker thread: SQLite
-stays single-threaded, the executor never blocks, and results are stored in the order they
-arrived, before the feedback that needs them.
+It drives the same :class:`~tasched_ros.core.loop.survey_loop.SurveyLoop` as the offline
+simulator: ``plan`` ahead of time -- at start-up for the first horizon (once /clock runs, in
+simulation), as soon as the previous one closed for the next --; when the ROS clock reaches the
+horizon start it publishes one SitePlan per site and the PlanStatistics (the sim clock holds at
+the horizon start until it sees them), ingests results, and at the horizon end -- once the
+:class:`~tasched_ros.core.loop.closing.ClosingRule` says so -- ``close`` folds the plan into the
+feedback weights, the survey metrics and the summary. All ledger work (and the planning,
+which reads it) runs in one worker thread: SQLite stays single-threaded, the executor never
+blocks, and results are stored in the order they arrived, before the feedback that needs them.
 """
 
 from __future__ import annotations
@@ -23,29 +22,24 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import rclpy
 from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
 from tasched_interfaces.srv import Replan, SubmitTarget
 
 from tasched_ros.core.inputs.plan_io import stats_dict
-from tasched_ros.core.model import Horizon, SchedulingBlock, Visibility
-from tasched_ros.core.planning.horizon_planner import HorizonPlan, HorizonPlanner
-from tasched_ros.core.sim.simulator import plan_id_for
-from tasched_ros.core.survey.audit import AuditSky
-from tasched_ros.core.survey.feedback import update_weights
+from tasched_ros.core.loop.closing import ClosingRule, report_is_final
+from tasched_ros.core.loop.replan import replan_capacity, replan_horizon
+from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
+from tasched_ros.core.model import Horizon
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.core.survey.metrics import survey_metrics
-from tasched_ros.core.survey.summary import horizon_summary, write_summary
-from tasched_ros.core.world.weather import forecast_open, simulate_weather
+from tasched_ros.core.survey.summary import write_summary
 from tasched_ros.nodes.common import (
     OK,
     WARN,
     Diagnostics,
     declare_run_config,
     now_s,
-    report_is_final,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
@@ -67,8 +61,7 @@ class HorizonWork:
 
     day: int
     horizon: Horizon
-    plan: HorizonPlan | None = None
-    first_visibility: Visibility | None = None  # the day's original plan, for the metrics
+    plan: PlannedHorizon | None = None  # the last plan sent (a replan's after it)
     end_seen_wall: float = math.nan
     reported_missed: set[str] = field(default_factory=set)
 
@@ -86,37 +79,31 @@ class GlobalScheduler(Node):
         )
         self.days = days or cfg.simulation.days
         self.exit_when_done = declare(self, "exit_when_done", False, "exit after the last day")
-        self.report_timeout_s = declare(
-            self,
-            "report_timeout_s",
-            1800.0,
-            "sim seconds after a horizon end to wait for final site reports",
-            float_range=(0.0, 86400.0),
-        )
-        self.report_wall_timeout_s = declare(
-            self,
-            "report_wall_timeout_s",
-            120.0,
-            "wall seconds after a horizon end to wait for final site reports",
-            float_range=(0.0, 3600.0),
-        )
-        self.settle_s = declare(
-            self,
-            "settle_s",
-            0.5,
-            "wall seconds without new results before closing a horizon",
-            float_range=(0.0, 60.0),
+        self.closing = ClosingRule(
+            report_timeout_s=declare(
+                self,
+                "report_timeout_s",
+                1800.0,
+                "sim seconds after a horizon end to wait for final site reports",
+                float_range=(0.0, 86400.0),
+            ),
+            report_wall_timeout_s=declare(
+                self,
+                "report_wall_timeout_s",
+                120.0,
+                "wall seconds after a horizon end to wait for final site reports",
+                float_range=(0.0, 3600.0),
+            ),
+            settle_s=declare(
+                self,
+                "settle_s",
+                0.5,
+                "wall seconds without new results before closing a horizon",
+                float_range=(0.0, 60.0),
+            ),
         )
         self.sites = cfg.sites()
         self.fields = cfg.fields()
-        self.planner = HorizonPlanner(
-            self.sites,
-            self.fields,
-            cfg.visibility,
-            cfg.milp,
-            cfg.quality.filter,
-            cfg.quality.exposure_s,
-        )
         self.filters = {f for s in self.sites for t in s.telescopes for f in t.filters}
         # what a result must name to be stored: a site/telescope of the run, a field of the
         # catalogue, a block of a plan sent (docs/interfaces.md, "Validation")
@@ -125,13 +112,13 @@ class GlobalScheduler(Node):
         self.sent_blocks: set[str] = set()
         self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
+        self.loop = SurveyLoop(cfg, self.ledger, sites=self.sites, fields=self.fields)
         self.work = HorizonWork(0, cfg.horizon_at(0))
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
-        self.ready: tuple[HorizonPlan, dict[str, list[SchedulingBlock]]] | None = None
+        self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
         self.pending: Future | None = None
         self.reports: dict[str, SiteReport] = {}
-        self.visibilities: list = []
         self.days_summary: list[dict] = []
         self.all_stats: list[dict] = []
         self.targets: dict[str, SubmitTarget.Request] = {}
@@ -170,6 +157,10 @@ class GlobalScheduler(Node):
 
     # -- the horizon state machine --------------------------------------------------------
 
+    def on_config_changed(self, config) -> None:
+        """A runtime change of the MILP weights or limits applies from the next plan on."""
+        self.loop.reconfigure(config)
+
     def step(self) -> None:
         """Advance the day's phase; runs on the steady clock so it works while sim time holds."""
         now = now_s(self)
@@ -186,11 +177,10 @@ class GlobalScheduler(Node):
             self.publish_plan(self.ready)
             self.ready, self.replanning = None, False
         elif self.phase == "running" and now >= work.horizon.end and self.horizon_closed(now):
-            plan = work.plan
-            self.pending = self.worker.submit(self.close_horizon, work.day, plan, work)
+            self.pending = self.worker.submit(self.loop.close, work.day, work.plan)
             self.phase = "closing"
         elif self.phase == "closing" and self.pending.done():
-            self.days_summary.append(self.take_pending())
+            self.days_summary.append(self.take_pending().summary)
             if work.day + 1 < self.days:
                 self.work = HorizonWork(work.day + 1, self.config.horizon_at(work.day + 1))
                 self.phase = "wait"
@@ -205,42 +195,17 @@ class GlobalScheduler(Node):
         self.get_logger().info(f"planning {plan_id} ({reason or 'ahead of its horizon'})")
         self.replanning = bool(reason)
         self.pending = self.worker.submit(
-            self.make_plan, self.work.day, horizon, plan_id, capacity, reason
+            self.loop.plan,
+            self.work.day,
+            horizon=horizon,
+            plan_id=plan_id,
+            capacity=capacity,
+            reason=reason,
         )
         self.phase = "planning"
 
-    def make_plan(
-        self, day: int, horizon: Horizon, plan_id: str, capacity, reason: str
-    ) -> tuple[HorizonPlan, dict[str, list[SchedulingBlock]]]:
-        """Worker thread: history -> plan -> ledger, as ``Simulator.run_horizon`` does."""
-        cfg = self.config
-        forecast = None
-        if cfg.simulation.weather:
-            seed = cfg.simulation.seed + day
-            trace = simulate_weather(
-                [s.name for s in self.sites], cfg.horizon_at(day), cfg.weather, seed
-            )
-            forecast = forecast_open(trace, cfg.weather, seed)
-            forecast = forecast[:, -horizon.n_slots :]
-        history = self.ledger.history(self.fields.ids, until=horizon.start)
-        planned = self.planner.plan(
-            horizon, history, plan_id=plan_id, forecast_open=forecast, capacity=capacity
-        )
-        if reason:
-            planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
-        self.ledger.record_plan(planned.plan)
-        reserves = {
-            s.name: planned.reserve_blocks(
-                s, self.fields, n_per_telescope=cfg.dispatch.n_reserve,
-                min_task_slots=cfg.dispatch.min_task_slots) for s in self.sites
-        }
-        return planned, reserves
-
-    def publish_plan(self, result: tuple[HorizonPlan, dict[str, list[SchedulingBlock]]]) -> None:
-        planned, reserves = result
+    def publish_plan(self, planned: PlannedHorizon) -> None:
         plan, work = planned.plan, self.work
-        if work.plan is None:
-            work.first_visibility = planned.visibility
         work.plan = planned
         stamp = to_time_msg(plan.horizon.start)
         priority = dict(zip(self.fields.ids.tolist(), self.fields.priority.tolist()))
@@ -258,7 +223,7 @@ class GlobalScheduler(Node):
                 block_to_msg(b, priority.get(b.field_id)) for b in plan.for_site(site.name)
             ]
             msg.reserve_blocks = [
-                block_to_msg(b, priority.get(b.field_id)) for b in reserves[site.name]
+                block_to_msg(b, priority.get(b.field_id)) for b in planned.reserves[site.name]
             ]
             self.sent_blocks.update(b.block_id for b in (*msg.blocks, *msg.reserve_blocks))
             self.plan_pubs[site.name].publish(msg)
@@ -274,43 +239,28 @@ class GlobalScheduler(Node):
         self.phase = "running"
 
     def horizon_closed(self, now: float) -> bool:
-        """Every site's final report for the plan is in and results stopped, or timed out."""
+        """Whether the :class:`ClosingRule` closes the running horizon now (warns on timeout)."""
         work = self.work
         wall = time.monotonic()
         if math.isnan(work.end_seen_wall):
             work.end_seen_wall = wall
-        plan_id, end = work.plan.plan.plan_id, work.horizon.end
-        final = [
-            s.name
-            for s in self.sites
-            if (r := self.reports.get(s.name)) is not None
-            and r.plan_id == plan_id
-            and report_is_final(from_time_msg(r.header.stamp), work.horizon)
-        ]
-        if len(final) == len(self.sites) and wall - self.last_input >= self.settle_s:
-            return True
-        waited = wall - work.end_seen_wall
-        if now >= end + self.report_timeout_s or waited > self.report_wall_timeout_s:
-            missing = sorted({s.name for s in self.sites} - set(final))
-            self.get_logger().warn(f"closing {plan_id} without final reports from {missing}")
-            return True
-        return False
-
-    def close_horizon(self, day: int, planned: HorizonPlan, work: HorizonWork) -> dict:
-        """Worker thread: feedback and metrics after the horizon, as the simulator does."""
-        plan_id = planned.plan.plan_id
-        update = update_weights(self.ledger, plan_id, config=self.config.feedback)
-        self.visibilities.append(work.first_visibility)
-        horizon = work.horizon
-        table = self.ledger.observations(until=horizon.end)
-        metrics = survey_metrics(
-            table,
-            self.fields.ids,
-            self.visibilities,
-            {s.name: s.n_telescopes for s in self.sites},
-            sky=AuditSky(self.sites, self.fields, self.config.visibility),
+        plan_id = work.plan.plan.plan_id
+        reports = {
+            name: (r.plan_id, from_time_msg(r.header.stamp)) for name, r in self.reports.items()
+        }
+        closing = self.closing.decide(
+            work.horizon,
+            plan_id,
+            tuple(s.name for s in self.sites),
+            reports,
+            now=now,
+            waited_wall_s=wall - work.end_seen_wall,
+            quiet_wall_s=wall - self.last_input,
         )
-        return horizon_summary(self.ledger, day, horizon, planned.plan, metrics, update)
+        if closing is not None and closing.timed_out:
+            missing = list(closing.missing)
+            self.get_logger().warn(f"closing {plan_id} without final reports from {missing}")
+        return closing is not None
 
     def finish(self) -> None:
         self.phase = "done"
@@ -381,22 +331,17 @@ class GlobalScheduler(Node):
             return response
         horizon = self.work.horizon
         t = now_s(self) if request.from_now else from_time_msg(request.start)
-        k = max(0, math.ceil((t - horizon.start) / horizon.block_s))
-        start = horizon.block_start(k)
-        if start >= horizon.end:
+        sub = replan_horizon(horizon, t)
+        if sub is None:
             response.reason = f"nothing left of the horizon after {t:.0f}"
             return response
-        sub = Horizon(start, horizon.end - start, horizon.slot_s, horizon.block_s)
         self.n_replans += 1
         plan_id = f"{plan_id_for(horizon)}-replan{self.n_replans}"
-        counts = [
-            len(r.telescopes_available) if (r := self.reports.get(s.name)) else s.n_telescopes
-            for s in self.sites
-        ]
-        capacity = np.repeat(np.array(counts, np.int64)[:, None], sub.n_blocks, axis=1)
+        in_service = {name: len(r.telescopes_available) for name, r in self.reports.items()}
+        capacity = replan_capacity(self.sites, in_service, sub)
         self.start_plan(sub, plan_id, capacity, f"replan: {request.reason or 'requested'}")
         response.accepted, response.plan_id = True, plan_id
-        response.reason = f"planning from {start:.0f}; outcome on /plan_statistics"
+        response.reason = f"planning from {sub.start:.0f}; outcome on /plan_statistics"
         return response
 
     def diagnose(self):

@@ -25,6 +25,7 @@ from tasched_interfaces.msg import (
 )
 from tasched_interfaces.srv import GetSitePlan
 
+from tasched_ros.core.loop.closing import report_is_final
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
@@ -36,7 +37,6 @@ from tasched_ros.nodes.common import (
     declare_run_config,
     horizon_of,
     now_s,
-    report_is_final,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_from_msg, task_to_msg

@@ -12,7 +12,7 @@ from scipy import optimize
 from synthetic import hand_instance, make_instance
 
 from tasched_ros.cli import plan as plan_cli
-from tasched_ros.core.config import load_run_config
+from tasched_ros.core.config import load_run_config, with_run_folder
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import SolveStatus
 from tasched_ros.core.planning import greedy, pulp_backend, pulp_model, solver_names, solvers
@@ -229,6 +229,14 @@ def test_exported_mps_reads_back_and_solves_to_the_plans_objective(tmp_path):
                       MilpConfig(export="lp", export_dir=str(tmp_path)), plan_id="p2")
     text = (tmp_path / "p2.lp").read_text()
     assert "Maximize" in text and "cap_s00_b" in text and lp.stats.n_assigned
+
+
+def test_a_run_folder_gets_the_models_when_export_is_on(tmp_path):
+    on = with_run_folder(load_run_config(None, ["milp.export=lp"]), tmp_path)
+    assert on.milp.export_dir == str(tmp_path / "models")
+    assert with_run_folder(load_run_config(), tmp_path).milp.export_dir == ""
+    given = load_run_config(None, ["milp.export=mps", "milp.export_dir=/elsewhere"])
+    assert with_run_folder(given, tmp_path).milp.export_dir == "/elsewhere"
 
 
 def test_tasched_plan_export_model_writes_a_model_pulp_solves_to_the_plans_objective(tmp_path):

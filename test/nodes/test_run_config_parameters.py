@@ -76,4 +76,4 @@ def test_the_global_scheduler_plans_with_a_milp_setting_changed_at_run_time(grap
     node = graph.add(GlobalScheduler, parameter_overrides=node_params())
     ok = set_remote(graph, node, "milp.time_limit_s",
                     ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=7.5))
-    assert ok.successful and node.planner.milp_config.time_limit_s == 7.5
+    assert ok.successful and node.loop.planner.milp_config.time_limit_s == 7.5

@@ -6,7 +6,9 @@ it (:data:`SEED_OPTIONS`), and a warm start (initial values of every column) whe
 The child builds the ``LpProblem`` itself (a PuLP model does not pickle cheaply) and runs in its
 own session, so the kill at ``deadline + kill_grace_s`` also takes any solver binary it started
 (CBC, HiGHS_CMD, ...): a solver that ignores its time limit cannot hold the plan up. The solver's
-own ``timeLimit`` is what is left of the deadline once the child has built the problem.
+own ``timeLimit`` is what is left of the deadline once the child has built the problem, less
+twice the build time (PuLP writes the model file before and reads the solution after the solver
+runs), so that a time-limited incumbent normally arrives before the kill.
 
 The bound: PuLP reports no MIP bound in general. HiGHS' is read from its API; for any other
 solver a proven-optimal answer (within ``gapRel``) has ``bound <= objective + gapRel * root``,
@@ -33,6 +35,8 @@ import numpy as np
 
 from .milp import MilpConfig, MilpModel
 from .solver_names import canonical
+
+HANDOVER_FACTOR = 2.0
 
 # The seed, for the solvers whose PuLP interface has a way to pass it (others: no seed).
 SEED_OPTIONS = {
@@ -116,10 +120,13 @@ def child_solve(model: MilpModel, config: MilpConfig, name: str, deadline: float
 
     from .pulp_model import to_pulp
 
+    started = time.monotonic()
     built = to_pulp(model)
     warm_value = built.objective_at(warm) if warm is not None else None
-    solver = pulp.getSolver(name, **solver_kwargs(name, config, deadline - time.monotonic(),
-                                                  warm is not None))
+    # what follows the solver's own limit (PuLP writes the file, reads the solution back) costs
+    # about what building did; leave that much so the incumbent gets home before the kill
+    seconds = deadline - time.monotonic() - HANDOVER_FACTOR * (time.monotonic() - started)
+    solver = pulp.getSolver(name, **solver_kwargs(name, config, seconds, warm is not None))
     if hasattr(solver, "tmpDir"):
         solver.tmpDir = tmp_dir  # removed by the parent, also after a kill
     prob = built.problem

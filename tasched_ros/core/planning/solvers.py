@@ -113,10 +113,10 @@ def round_flow(model: MilpModel, flow: SolveResult, mip_gap: float,
     blocks ``g`` apart are worth almost as much. So each field the flow visits twice within
     ``g = revisit_blocks`` is restricted to one residue class of blocks modulo ``g`` (the one of
     its best visit), which no two visits can violate and which is still a network, and the
-    flow is solved again, until no field violates (at 20 x 1000 with g = 3: 9 rounds, 2e-5 below
-    the bound). At ``deadline`` the violating fields keep their best visits that respect the
-    windows and the freed capacity is filled greedily. OPTIMAL when proven within ``mip_gap``
-    of the (unrestricted) flow bound, else FEASIBLE.
+    flow is solved again, until no field violates (synthetic 20 x 1000, g = 3: 7 re-solves,
+    2.2e-5 below the bound). At ``deadline`` the violating fields keep their best visits that
+    respect the windows and the freed capacity is filled greedily. OPTIMAL when proven within
+    ``mip_gap`` of the (unrestricted) flow bound, else FEASIBLE.
     """
     g = model.revisit_blocks
     upper = model.upper.copy()

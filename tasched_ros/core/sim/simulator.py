@@ -1,8 +1,8 @@
 """The offline survey simulator: D consecutive horizons, planned, dispatched, executed, fed back.
 
-No ROS: the global level (:class:`HorizonPlanner`), the site level (:func:`dispatch_site`,
-:func:`run_site`) and the ledger talk through plain calls. The node graph runs the same
-functions, so for the same seed and no faults both produce the same observations.
+No ROS: the global level (:class:`SurveyLoop`), the site level (:func:`dispatch_site`,
+:func:`run_site`) and the ledger talk through plain calls. The node graph drives the same
+:class:`SurveyLoop`, so for the same seed and no faults both produce the same observations.
 """
 
 from __future__ import annotations
@@ -10,25 +10,22 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..config import RunConfig
+from ..loop.survey_loop import SurveyLoop
 from ..model import FieldCatalog, Horizon, ObservationRecord, ObservationTask, Site, Visibility
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
 from ..site.dispatch import SiteQueues, dispatch_site
 from ..site.site_run import run_site
 from ..survey.audit import AuditSky
-from ..survey.feedback import WeightUpdate, update_weights
+from ..survey.feedback import WeightUpdate
 from ..survey.ledger import Ledger
-from ..survey.metrics import SurveyMetrics, survey_metrics
+from ..survey.metrics import SurveyMetrics
 from ..telescope.execution import Conditions
-from ..world.weather import (
-    WeatherTrace,
-    forecast_open,
-    simulate_faults,
-    simulate_weather,
-)
+from ..world.weather import WeatherTrace, simulate_faults
 
 
 @dataclass(eq=False)
@@ -42,11 +39,8 @@ class HorizonOutcome:
     missed: list[ObservationTask]
     metrics: SurveyMetrics
     feedback: WeightUpdate
+    summary: dict[str, Any]  # the day's entry of summary.json
     timings_s: dict[str, float] = field(default_factory=dict)
-
-
-def plan_id_for(horizon: Horizon) -> str:
-    return time.strftime("plan-%Y%m%dT%H%MZ", time.gmtime(horizon.start))
 
 
 def conditions_lookup(trace: WeatherTrace | None, site_index: int, horizon: Horizon,
@@ -71,12 +65,21 @@ class Simulator:
                  fields: FieldCatalog | None = None):
         self.config = config
         self.ledger = ledger
-        self.sites = sites if sites is not None else config.sites()
-        self.fields = fields if fields is not None else config.fields()
-        self.planner = HorizonPlanner(self.sites, self.fields, config.visibility, config.milp,
-                                      config.quality.filter, config.quality.exposure_s)
-        self.visibilities: list[Visibility] = []
-        self.audit = AuditSky(self.sites, self.fields, config.visibility)
+        self.loop = SurveyLoop(config, ledger, sites=sites, fields=fields)
+        self.sites = self.loop.sites
+        self.fields = self.loop.fields
+
+    @property
+    def planner(self) -> HorizonPlanner:
+        return self.loop.planner
+
+    @property
+    def audit(self) -> AuditSky:
+        return self.loop.audit
+
+    @property
+    def visibilities(self) -> list[Visibility]:
+        return self.loop.visibilities
 
     def run(self, days: int | None = None) -> Iterator[HorizonOutcome]:
         for day in range(self.config.simulation.days if days is None else days):
@@ -84,19 +87,11 @@ class Simulator:
 
     def run_horizon(self, day: int) -> HorizonOutcome:
         cfg = self.config
-        seed = cfg.simulation.seed + day
-        horizon = cfg.horizon_at(day)
-        names = [s.name for s in self.sites]
         clock = time.perf_counter()
-        trace = (simulate_weather(names, horizon, cfg.weather, seed)
-                 if cfg.simulation.weather else None)
+        planned = self.loop.plan(day)
+        horizon, trace = planned.plan.horizon, planned.weather
         faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in self.sites},
-                                 horizon, cfg.weather, seed)
-        history = self.ledger.history(self.fields.ids, until=horizon.start)
-        planned = self.planner.plan(
-            horizon, history, plan_id=plan_id_for(horizon),
-            forecast_open=None if trace is None else forecast_open(trace, cfg.weather, seed))
-        self.ledger.record_plan(planned.plan)
+                                 horizon, cfg.weather, cfg.simulation.seed + day)
         t_plan = time.perf_counter()
 
         queues, records, missed = {}, [], []
@@ -104,10 +99,7 @@ class Simulator:
             state = dispatch_site(
                 site, planned.plan.for_site(site.name), horizon,
                 available=[t.name for t in site.telescopes], now=horizon.start,
-                reserve_blocks=planned.reserve_blocks(
-                    site, self.fields, n_per_telescope=cfg.dispatch.n_reserve,
-                    min_task_slots=cfg.dispatch.min_task_slots),
-                config=cfg.dispatch)
+                reserve_blocks=planned.reserves[site.name], config=cfg.dispatch)
             run = run_site(state,
                            conditions_lookup(trace, i, horizon, cfg.weather.seeing_median_arcsec),
                            faults=faults, dome_open=None if trace is None else trace.dome_open[i],
@@ -118,11 +110,8 @@ class Simulator:
         t_run = time.perf_counter()
 
         self.ledger.record_many(records)
-        feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
-        self.visibilities.append(planned.visibility)
-        metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
-                                 self.visibilities, {s.name: s.n_telescopes for s in self.sites},
-                                 sky=self.audit)
+        closed = self.loop.close(day, planned)
         timings = {"plan": t_plan - clock, "execute": t_run - t_plan,
                    "ledger+metrics": time.perf_counter() - t_run}
-        return HorizonOutcome(day, planned, queues, records, missed, metrics, feedback, timings)
+        return HorizonOutcome(day, planned.planned, queues, records, missed, closed.metrics,
+                              closed.feedback, closed.summary, timings)

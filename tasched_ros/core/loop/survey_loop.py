@@ -1,0 +1,125 @@
+"""One horizon of the survey: history -> forecast -> plan, then feedback -> metrics -> summary.
+
+The offline :class:`~..sim.simulator.Simulator` dispatches and executes in between in-process;
+the ``global_scheduler`` node publishes the plan and ingests the sites' results as they arrive.
+Both call the same two methods, so both plan from the same history and forecast and close with
+the same feedback, metrics and summary entry.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config import RunConfig
+from ..model import FieldCatalog, GlobalPlan, Horizon, SchedulingBlock, Site, Visibility
+from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
+from ..survey.audit import AuditSky
+from ..survey.feedback import WeightUpdate, update_weights
+from ..survey.ledger import Ledger
+from ..survey.metrics import SurveyMetrics, survey_metrics
+from ..survey.summary import horizon_summary
+from ..world.weather import WeatherTrace, forecast_open, simulate_weather
+
+
+def plan_id_for(horizon: Horizon) -> str:
+    return time.strftime("plan-%Y%m%dT%H%MZ", time.gmtime(horizon.start))
+
+
+@dataclass(eq=False)
+class PlannedHorizon:
+    """One plan of a day, ready to dispatch.
+
+    ``weather`` is the day's simulated weather (``None``: clear, or simulation without weather);
+    ``forecast_open`` its forecast on the planned horizon's slots, which shaped the plan.
+    """
+
+    day: int
+    planned: HorizonPlan
+    reserves: dict[str, list[SchedulingBlock]]
+    weather: WeatherTrace | None
+    forecast_open: np.ndarray | None
+
+    @property
+    def plan(self) -> GlobalPlan:
+        return self.planned.plan
+
+
+@dataclass(eq=False)
+class HorizonClose:
+    """What closing a horizon produced: the feedback, the survey's metrics, its summary entry."""
+
+    feedback: WeightUpdate
+    metrics: SurveyMetrics
+    summary: dict[str, Any]
+
+
+class SurveyLoop:
+    """The global level's per-horizon work against one ledger.
+
+    Not thread-safe: one thread plans and closes (the node's ledger worker), as SQLite wants.
+    """
+
+    def __init__(self, config: RunConfig, ledger: Ledger, *, sites: tuple[Site, ...] | None = None,
+                 fields: FieldCatalog | None = None):
+        self.ledger = ledger
+        self.sites = sites if sites is not None else config.sites()
+        self.fields = fields if fields is not None else config.fields()
+        self.audit = AuditSky(self.sites, self.fields, config.visibility)
+        self.visibilities: list[Visibility] = []  # one per closed day: what the metrics see
+        self._first_visibility: dict[int, Visibility] = {}
+        self.reconfigure(config)
+
+    def reconfigure(self, config: RunConfig) -> None:
+        """Plan (and close) with ``config`` from the next call on: a run-time parameter change."""
+        self.config = config
+        self.planner = HorizonPlanner(self.sites, self.fields, config.visibility, config.milp,
+                                      config.quality.filter, config.quality.exposure_s)
+
+    def plan(self, day: int, *, horizon: Horizon | None = None, plan_id: str | None = None,
+             capacity: np.ndarray | None = None, reason: str = "") -> PlannedHorizon:
+        """Plan ``horizon`` (default: the whole day) from the history so far, record it.
+
+        A replan passes the rest of the day as ``horizon``, the telescopes still in service as
+        ``capacity[site, block]`` and its ``reason`` (prefixed to the plan's detail). The day's
+        first plan is the one its metrics count visibility against.
+        """
+        cfg = self.config
+        day_horizon = cfg.horizon_at(day)
+        horizon = horizon or day_horizon
+        weather, forecast = None, None
+        if cfg.simulation.weather:
+            seed = cfg.simulation.seed + day
+            weather = simulate_weather([s.name for s in self.sites], day_horizon, cfg.weather,
+                                       seed)
+            forecast = forecast_open(weather, cfg.weather, seed)[:, -horizon.n_slots:]
+        history = self.ledger.history(self.fields.ids, until=horizon.start)
+        planned = self.planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
+                                    forecast_open=forecast, capacity=capacity)
+        if reason:
+            planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
+        self.ledger.record_plan(planned.plan)
+        self._first_visibility.setdefault(day, planned.visibility)
+        reserves = {
+            s.name: planned.reserve_blocks(s, self.fields, n_per_telescope=cfg.dispatch.n_reserve,
+                                           min_task_slots=cfg.dispatch.min_task_slots)
+            for s in self.sites}
+        return PlannedHorizon(day, planned, reserves, weather, forecast)
+
+    def close(self, day: int, planned: PlannedHorizon) -> HorizonClose:
+        """Close the day once its results are in the ledger.
+
+        ``planned`` (the day's last plan) goes into the feedback weights, then come the
+        survey's metrics over every day so far and the day's summary entry.
+        """
+        feedback = update_weights(self.ledger, planned.plan.plan_id, config=self.config.feedback)
+        self.visibilities.append(self._first_visibility.pop(day, planned.planned.visibility))
+        horizon = self.config.horizon_at(day)
+        metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
+                                 self.visibilities, {s.name: s.n_telescopes for s in self.sites},
+                                 sky=self.audit)
+        summary = horizon_summary(self.ledger, day, horizon, planned.plan, metrics, feedback)
+        return HorizonClose(feedback, metrics, summary)

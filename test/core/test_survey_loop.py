@@ -1,0 +1,89 @@
+"""The per-horizon loop the simulator and the node share: plan, then close into the books."""
+
+import numpy as np
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.loop.replan import replan_horizon
+from tasched_ros.core.loop.survey_loop import SurveyLoop, plan_id_for
+from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.summary import horizon_summary
+from tasched_ros.core.world.weather import forecast_open, simulate_weather
+
+
+def config(*extra: str):
+    return load_run_config(overrides=["inputs.site_set=n2", "inputs.fields=50", *extra])
+
+
+@pytest.fixture
+def ledger():
+    with Ledger(":memory:") as led:
+        yield led
+
+
+def completed(block, telescope: str) -> ObservationRecord:
+    return ObservationRecord(f"{block.block_id}/t", block.block_id, block.field_id, block.site,
+                             telescope, block.start, block.start + 60.0, Outcome.COMPLETED,
+                             airmass=1.2, m5=22.5, quality_ok=True)
+
+
+def test_plan_records_the_plan_and_ships_reserves_for_every_site(ledger):
+    loop = SurveyLoop(config("inputs.fields=200"), ledger)  # more fields than the plan takes
+    planned = loop.plan(0)
+    horizon = loop.config.horizon_at(0)
+    assert planned.day == 0 and planned.plan.horizon == horizon
+    assert planned.plan.plan_id == plan_id_for(horizon)
+    assert planned.weather is None and planned.forecast_open is None
+    assert set(planned.reserves) == {s.name for s in loop.sites}
+    assert all(planned.reserves.values())
+    planned_fields = {b.field_id for b in planned.plan.blocks}
+    assert not planned_fields & {b.field_id for r in planned.reserves.values() for b in r}
+    recorded = {b.block_id for b in ledger.missed_blocks(planned.plan.plan_id)}
+    assert recorded == {b.block_id for b in planned.plan.blocks}  # stored, none observed yet
+
+
+def test_the_forecast_is_the_days_weather_and_a_replan_sees_its_rest(ledger):
+    cfg = config("simulation.weather=true", "simulation.seed=5")
+    loop = SurveyLoop(cfg, ledger)
+    day = loop.plan(1)
+    trace = simulate_weather([s.name for s in loop.sites], cfg.horizon_at(1), cfg.weather, 6)
+    expected = forecast_open(trace, cfg.weather, 6)
+    np.testing.assert_array_equal(day.weather.dome_open, trace.dome_open)
+    np.testing.assert_array_equal(day.forecast_open, expected)
+    sub = replan_horizon(day.plan.horizon, day.plan.horizon.start + 7200.0)
+    capacity = np.ones((len(loop.sites), sub.n_blocks), np.int64)
+    again = loop.plan(1, horizon=sub, plan_id="r1", capacity=capacity, reason="replan: test")
+    np.testing.assert_array_equal(again.forecast_open, expected[:, -sub.n_slots:])
+    assert again.plan.plan_id == "r1" and again.plan.stats.detail.startswith("replan: test; ")
+    assert all(b.start >= sub.start for b in again.plan.blocks)
+
+
+def test_close_folds_the_last_plan_and_counts_the_first_plans_visibility(ledger):
+    loop = SurveyLoop(config(), ledger)
+    first = loop.plan(0)
+    sub = replan_horizon(first.plan.horizon, first.plan.horizon.start + 6 * 3600.0)
+    last = loop.plan(0, horizon=sub, plan_id="day0-replan")
+    done = last.plan.blocks[:3]
+    first_telescope = {s.name: s.telescopes[0].name for s in loop.sites}
+    ledger.record_many([completed(b, first_telescope[b.site]) for b in done])
+    closed = loop.close(0, last)
+    assert loop.visibilities == [first.planned.visibility]
+    assert (closed.feedback.n_good, closed.feedback.n_missed) == (3, len(last.plan.blocks) - 3)
+    assert closed.metrics.n_observations == 3
+    horizon = loop.config.horizon_at(0)
+    assert closed.summary == horizon_summary(ledger, 0, horizon, last.plan, closed.metrics,
+                                             closed.feedback)
+    assert closed.summary["plan_id"] == "day0-replan"
+    assert closed.summary["horizon_start"] == horizon.start  # the day, not the replan
+    # the next day plans from the history the close left behind
+    seen = np.array(sorted({b.field_id for b in done}))
+    assert (ledger.history(seen, until=loop.config.horizon_at(1).start).count > 0).all()
+
+
+def test_reconfigure_plans_with_the_new_settings(ledger):
+    loop = SurveyLoop(config(), ledger)
+    changed = config("milp.time_limit_s=7.5", "quality.exposure_s=45")
+    loop.reconfigure(changed)
+    assert loop.config is changed and loop.planner.milp_config.time_limit_s == 7.5
+    assert {b.exposure_s for b in loop.plan(0).plan.blocks} == {45.0}
