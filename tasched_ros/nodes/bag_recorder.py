@@ -26,6 +26,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -41,6 +42,8 @@ from tasched_ros.ros.runner import run_node
 
 #: History depth of every recording subscription: room for a burst between two takes.
 RECORD_DEPTH = 1000
+#: No QoS event handlers: each would be one more waitable the executor polls per message.
+NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 #: Messages held while a sim-time ROS clock still reads 0 (before the first /clock).
 EARLY_LIMIT = 10_000
 #: (wall, ROS) samples kept to map a publisher's send instant onto the ROS clock.
@@ -166,7 +169,12 @@ class BagRecorder(Node):
 
     def subscribe(self, cls: type, topic: str, qos: QoSProfile) -> Subscription:
         return self.create_subscription(
-            cls, topic, lambda raw, info: self.on_message(topic, raw, info), qos, raw=True
+            cls,
+            topic,
+            lambda raw, info: self.on_message(topic, raw, info),
+            qos,
+            raw=True,
+            event_callbacks=NO_EVENTS,
         )
 
     def resubscribe(self, rec: Recording, qos: QoSProfile) -> None:

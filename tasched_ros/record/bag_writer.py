@@ -17,9 +17,11 @@ from collections.abc import Sequence
 from io import BytesIO
 from pathlib import Path
 
-from rosbags.interfaces import Connection, Qos
+import yaml
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import (
     McapWriter,
     write_record,
@@ -79,6 +81,65 @@ class TimedWriter(Writer):
         self.counts[connection.id] += 1
         self.min_timestamp = min(log_ns, self.min_timestamp)
         self.max_timestamp = max(log_ns, self.max_timestamp)
+
+    def close(self) -> None:
+        """:meth:`Writer.close` (same metadata, fields and layout), dumped by PyYAML's C emitter.
+
+        rosbags dumps the metadata twice with ruamel's pure-Python emitter: ~10 ms per topic,
+        4 s for a 20-site night's 190 topics on an idle machine -- longer, on a loaded one,
+        than the supervisor's grace between SIGINT and SIGKILL. Compression here is only ever
+        none or per chunk (:func:`open_writer`), so the file needs no rewrite.
+        """
+        storage = self.storage
+        if storage is None:
+            raise RuntimeError(f"bag {self.path} is not open for writing")
+        count = sum(self.counts.values())
+        start = self.min_timestamp if count else 0
+        duration = max(0, self.max_timestamp - self.min_timestamp) if count else 0
+        info = {
+            "version": self.version,
+            "storage_identifier": self.storage_plugin.name.lower(),
+            "relative_file_paths": [storage.path.name],
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": c.topic,
+                        "type": c.msgtype,
+                        "serialization_format": c.ext.serialization_format,
+                        "offered_qos_profiles": dump_qos_v9(c.ext.offered_qos_profiles),
+                        "type_description_hash": c.digest,
+                    },
+                    "message_count": self.counts[c.id],
+                }
+                for c in self.connections
+                if isinstance(c.ext, ConnectionExtRosbag2)
+            ],
+            "compression_format": "",  # per-chunk compression is the storage's own business
+            "compression_mode": "",
+            "files": [
+                {
+                    "path": storage.path.name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": count,
+                }
+            ],
+            "custom_data": self.custom_data or None,
+            "ros_distro": "rosbags",
+        }
+        storage.close(self.version, dump_yaml(info).strip())
+        self.storage = None
+        tmp = self.metapath.with_suffix(".yaml.tmp")
+        tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), "utf8")
+        tmp.replace(self.metapath)
+
+
+def dump_yaml(data: object) -> str:
+    """Block-style YAML by libyaml (what rosbags writes, ~30x faster)."""
+    return yaml.dump(data, Dumper=yaml.CSafeDumper, default_flow_style=False)
 
 
 def open_writer(path: Path, compress: bool = True) -> TimedWriter:

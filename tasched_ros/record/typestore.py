@@ -38,6 +38,7 @@ class BagTypes:
 
     def __init__(self) -> None:
         self.store: Typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.definitions: dict[str, tuple[str, str]] = {}
         self.ensure_package(OUR_PACKAGE)
 
     def ensure_package(self, package: str) -> None:
@@ -66,9 +67,11 @@ class BagTypes:
 
     def definition(self, msgtype: str) -> tuple[str, str]:
         """The ``ros2msg`` definition text (dependencies appended) and RIHS01 hash of a type."""
-        self.ensure(msgtype)
-        msgdef, _ = self.store.generate_msgdef(msgtype, ros_version=2)
-        return msgdef, self.store.hash_rihs01(msgtype)
+        if msgtype not in self.definitions:
+            self.ensure(msgtype)
+            msgdef, _ = self.store.generate_msgdef(msgtype, ros_version=2)
+            self.definitions[msgtype] = msgdef, self.store.hash_rihs01(msgtype)
+        return self.definitions[msgtype]
 
 
 def referenced_packages(types: dict) -> set[str]:

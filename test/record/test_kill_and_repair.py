@@ -13,12 +13,13 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import record_graph
-from graph_publisher import TOPICS
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from tasched_ros.record.bag_reader import BagError, read_messages
+
+from .graph_publisher import TOPICS
+from .recording import record_graph
 
 pytestmark = pytest.mark.ros
 BAG_CLI = str(Path(sys.executable).parent / "tasched-bag")

@@ -12,11 +12,12 @@ from collections import Counter
 
 import pytest
 import yaml
-from graph_publisher import N_PLANS, N_RESULTS, T0_NS, TOPICS
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from tasched_ros.record.bag_reader import list_topics, read_messages
+
+from .graph_publisher import N_PLANS, N_RESULTS, T0_NS, TOPICS
 
 pytestmark = pytest.mark.ros
 

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import pytest
-from graph_publisher import N_RESULTS, T0_NS
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import ObservationResult, SitePlan
@@ -15,6 +14,8 @@ from tasched_interfaces.msg import ObservationResult, SitePlan
 from tasched_ros.ros import qos
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.timeconv import time_msg_to_ns
+
+from .graph_publisher import N_RESULTS, T0_NS
 
 pytestmark = pytest.mark.ros
 REPLAY = str(Path(sys.executable).parent / "tasched-replay")
