@@ -185,6 +185,32 @@ def sky_maps(run: RunData, folder: Path) -> list[FigureFile]:
     return out
 
 
+LABEL_RISE_DEG = 3.0  # a label sits this far above its site, unless another is there
+LABEL_STEP_DEG = 6.0  # about one 8 pt line on a 10 x 5.8 in map
+LABEL_CHAR_DEG = 3.4  # about one 8 pt character
+
+
+def label_spots(lon: np.ndarray, lat: np.ndarray, labels: list[str]) -> list[tuple[float, float]]:
+    """Where each site's label goes (degrees): right of it, stepped down past earlier labels.
+
+    Greedy from north to south, so clustered sites (Kitt Peak and its neighbours) get a
+    readable column of labels joined to their markers by thin lines.
+    """
+    markers = [(x - 4.0, x + 4.0, y) for x, y in zip(lon, lat, strict=True)]
+    placed: list[tuple[float, float, float]] = []  # (x0, x1, y) of labels already placed
+    spots: list[tuple[float, float]] = [(0.0, 0.0)] * len(labels)
+    for i in np.argsort(-lat, kind="stable"):
+        x0 = lon[i] + 4.0
+        x1 = x0 + LABEL_CHAR_DEG * len(labels[i])
+        y = lat[i] + LABEL_RISE_DEG
+        others = placed + markers[:i] + markers[i + 1 :]
+        while any(a < x1 and x0 < b and abs(y - py) < LABEL_STEP_DEG for a, b, py in others):
+            y -= LABEL_STEP_DEG
+        placed.append((x0, x1, y))
+        spots[i] = (float(x0), float(y))
+    return spots
+
+
 def sites_map(run: RunData, folder: Path) -> FigureFile:
     fig = new_figure(10.0, 5.8)
     ax = fig.add_subplot(projection="mollweide")
@@ -203,19 +229,23 @@ def sites_map(run: RunData, folder: Path) -> FigureFile:
         linewidths=0.7,
         zorder=3,
     )
-    for s, xx, yy in zip(run.sites, np.radians(lon), np.radians(lat), strict=True):
+    labels = [f"{s.name} ({s.n_telescopes})" for s in run.sites]
+    for text, (x, y), (lx, ly) in zip(
+        labels, zip(lon, lat), label_spots(lon, lat, labels), strict=True
+    ):
+        moved = abs(ly - y - LABEL_RISE_DEG) > 1e-9
         ax.annotate(
-            f"{s.name} ({s.n_telescopes})",
-            (xx, yy),
-            xytext=(6, 5),
-            textcoords="offset points",
+            text,
+            (np.radians(x), np.radians(y)),
+            xytext=(np.radians(lx), np.radians(ly)),
             fontsize=8,
             zorder=4,
+            va="center",
+            arrowprops={"arrowstyle": "-", "lw": 0.5, "color": "#555555"} if moved else None,
         )
-    ticks = np.arange(-150, 181, 30)
-    ax.set_xticks(np.radians(ticks))
-    ax.set_xticklabels([f"{t}°" for t in ticks], fontsize=8)
-    ax.set_xlabel("geographic longitude (degrees east)")
+    ax.set_xticks(np.radians(np.arange(-150, 181, 30)))
+    ax.set_xticklabels([])  # at the equator they collide with the sites; the grid says enough
+    ax.set_xlabel("geographic longitude (meridians every 30 deg, 0 in the middle, east right)")
     ax.set_ylabel("geographic latitude (degrees)")
     ax.grid(alpha=0.4)
     ax.set_title(
