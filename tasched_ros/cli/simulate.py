@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..core.errors import InputError
@@ -20,14 +19,7 @@ from .common import (
     run_folder,
     table_legend,
 )
-
-
-def progress(done: int, total: int, width: int = 30) -> None:
-    if sys.stderr.isatty():
-        filled = width * done // total
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} horizons")
-        sys.stderr.write("\n" if done == total else "")
-        sys.stderr.flush()
+from .progress import progress_bar
 
 
 @guarded
@@ -63,13 +55,14 @@ def main(argv: list[str] | None = None) -> int:
         days = config.simulation.days
         print(f"simulating {days} horizon(s): {len(sim.sites)} sites, "
               f"{sum(s.n_telescopes for s in sim.sites)} telescopes, {len(sim.fields)} fields")
-        for outcome in sim.run():
-            entries.append(outcome.summary)
-            stats.append(stats_dict(outcome.planned.plan.stats))
-            # after every horizon, so that an interrupted run keeps what it did
-            rows = write_summary(folder, entries)
-            (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))
-            progress(outcome.day + 1, days)
+        with progress_bar(days, "horizons") as step:
+            for outcome in sim.run():
+                entries.append(outcome.summary)
+                stats.append(stats_dict(outcome.planned.plan.stats))
+                # after every horizon, so that an interrupted run keeps what it did
+                rows = write_summary(folder, entries)
+                (folder / "plan_statistics.json").write_text(json.dumps(stats, indent=1))
+                step()
     print_table(rows)
     print(f"run folder: {folder} (ledger.sqlite, summary.json, summary.md, "
           "plan_statistics.json, config.json)")
