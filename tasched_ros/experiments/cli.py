@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shlex
 import sys
 import time
@@ -108,10 +109,17 @@ def steps(name: str, quick: bool) -> int:
     return experiment(name, quick).n_horizons
 
 
+def cpu_s() -> float:
+    """CPU seconds of this process and its waited-for children (the MILP solver runs there)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def run(name: str, out: Path, args: argparse.Namespace) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
-    started = time.perf_counter()
+    started, cpu0 = time.perf_counter(), cpu_s()
     with progress(steps(name, args.quick), name, args.quiet) as tick:
         if name == "timing":
             title = "Figure 8: preprocessing vs scheduling time"
@@ -123,16 +131,18 @@ def run(name: str, out: Path, args: argparse.Namespace) -> Path:
             exp = experiment(name, args.quick)
             title = exp.title
             body, data = run_experiment(exp, out, args, tick)
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, cpu_s() - cpu0
     command = " ".join(["tasched-experiment", *map(shlex.quote, args.argv)])
     (out / "table.md").write_text(body)
     (out / "README.md").write_text(
         f"# {title}{' (--quick)' if args.quick else ''}\n\nCommand: `{command}` "
-        f"({wall:.0f} s wall)\n\n{body}\n## Machine and versions\n\n"
+        f"({wall:.0f} s wall, {cpu:.0f} s CPU with its solver children; the wall time "
+        f"depends on what else the machine ran)\n\n{body}\n## Machine and versions\n\n"
         f"{environment_markdown(env)}")
     (out / "environment.json").write_text(json.dumps(env, indent=1))
     (out / "results.json").write_text(json.dumps(
-        {"experiment": name, "quick": args.quick, "command": command, "wall_s": wall, **data},
+        {"experiment": name, "quick": args.quick, "command": command, "wall_s": wall,
+         "cpu_s": cpu, **data},
         indent=1, default=float))
     if not args.quiet:
         print(body)
