@@ -111,10 +111,12 @@ def round_flow(model: MilpModel, flow: SolveResult, mip_gap: float,
 
     The flow's violations are near-ties: a field visited in two adjacent blocks where two
     blocks ``g`` apart are worth almost as much. So each field the flow visits twice within
-    ``g = revisit_blocks`` is restricted to one residue class of blocks modulo ``g`` (the one of
-    its best visit), which no two visits can violate and which is still a network, and the
-    flow is solved again, until no field violates (synthetic 20 x 1000, g = 3: 7 re-solves,
-    2.2e-5 below the bound). At ``deadline`` the violating fields keep their best visits that
+    ``g = revisit_blocks`` -- and with it every other field it visits twice, the ones that
+    collide next once capacity moves -- is restricted to one residue class of blocks modulo
+    ``g`` (the one of its best visit), which no two visits can violate and which is still a
+    network, and the flow is solved again, until no field violates (20 x 1000, g = 3: 2 re-solves
+    and 8e-5 below the bound on synthetic masks, 4 re-solves and 2e-9 on the shipped config's
+    masks with weights 1/1/1). At ``deadline`` the violating fields keep their best visits that
     respect the windows and the freed capacity is filled greedily. OPTIMAL when proven within
     ``mip_gap`` of the (unrestricted) flow bound, else FEASIBLE.
     """
@@ -123,6 +125,8 @@ def round_flow(model: MilpModel, flow: SolveResult, mip_gap: float,
     phase = np.full(model.visit_cap.shape[0], -1)
     current, rounds = flow, 0
     while (bad := crowded_fields(model, current.y)).size and time.monotonic() < deadline:
+        visits = np.bincount(model.field, current.y, phase.shape[0])
+        bad = np.union1d(bad, np.flatnonzero((visits >= 2) & (phase < 0)))
         phase[bad] = best_block(model, current.y, bad) % g
         restricted = phase[model.field] >= 0
         upper[:model.n_y][restricted & (model.block % g != phase[model.field])] = 0
