@@ -66,7 +66,7 @@ def solve(model: MilpModel, config: MilpConfig) -> SolveResult:
         warm = flow
     else:
         warm = round_flow(model, flow, config.mip_gap,
-                          deadline - config.time_limit_s / 2)
+                          deadline - config.time_limit_s / 4)
         if config.lp_fast_path and warm.gap <= config.mip_gap:
             return warm
     return solve_milp(model, config, deadline, warm)
