@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
-from nodegraph import OVERRIDES, node_params
+from nodegraph import HORIZON as H
+from nodegraph import OVERRIDES, node_params, site_plan
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from tasched_interfaces.msg import ObservationResult, SitePlan, TelescopeQueue, TelescopeStatus
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
 from tasched_ros.nodes.site_process import site_nodes, with_external_flag
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
 from tasched_ros.ros.params import ParameterError
+from tasched_ros.ros.timeconv import to_time_msg
 from tasched_ros.supervisor.night import process_specs
 
 pytestmark = pytest.mark.ros
 
 CONFIG = load_run_config(None, OVERRIDES)
+SITE = "subaru"
+T1, T2 = "t1", "t2"
 
 
 def test_night_starts_no_mock_for_external_telescopes_and_no_weather(tmp_path):
@@ -50,3 +60,49 @@ def test_site_process_leaves_external_telescopes_to_other_nodes(graph):
     assert with_external_flag(["tasched-site", "--external-drivers", "t1", "t2", "--ros-args",
                                "-p", "site:=subaru"]) == [
         "tasched-site", "--ros-args", "-p", "site:=subaru", "-p", "external_drivers:=[t1,t2]"]
+
+
+def test_a_standalone_driver_replaces_the_mock_of_tasched_site(ros_domain_id):
+    """tasched-site --external-drivers t2 and a separate t2 driver process: queue and results."""
+    params = ["-p", "use_sim_time:=true", "-p", f"overrides:={OVERRIDES!r}"]
+    site_cmd = [console_script("tasched-site"), "--external-drivers", T2, "--ros-args",
+                *params, "-p", f"site:={SITE}"]
+    driver_cmd = [console_script("tasched-telescope-driver"), "--ros-args", *params,
+                  "-r", f"__ns:=/{SITE}/{T2}", "-p", f"site:={SITE}", "-p", f"telescope:={T2}"]
+    procs = [start_process(site_cmd, ros_domain_id), start_process(driver_cmd, ros_domain_id)]
+    try:
+        with RosHarness("external_probe", domain_id=ros_domain_id) as ros:
+            queues = ros.collect(TelescopeQueue, names.queue_topic(SITE, T2),
+                                 qos.TELESCOPE_QUEUE_QOS)
+            status = ros.collect(TelescopeStatus, names.status_topic(SITE, T2),
+                                 qos.TELESCOPE_STATUS_QOS)
+            forwarded = ros.collect(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
+                                    qos.OBSERVATION_RESULTS_QOS)
+            clock = ros.node.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+            ros.wait_for(lambda: clock.get_subscription_count() >= 3, 60,
+                         "the scheduler, the t1 mock and the external t2 on /clock")
+            ros.publisher(SitePlan, names.site_plan_topic(SITE), qos.SITE_PLAN_QOS).publish(
+                site_plan())
+
+            def queued() -> bool:  # /clock is best effort for its readers: say it until heard
+                clock.publish(Clock(clock=to_time_msg(H.start)))
+                return bool(queues and queues[-1].tasks)
+
+            ros.wait_for(queued, 30, "a queue for t2")
+            held = (queues[-1].epoch, queues[-1].revision)
+            ros.wait_for(lambda: any((s.queue_epoch, s.queue_revision) == held
+                                     for s in status), 10, "the external driver taking it")
+            drivers = [ns for n, ns in ros.node.get_node_names_and_namespaces()
+                       if n == "telescope_driver"]
+            assert drivers.count(f"/{SITE}/{T2}") == 1, drivers  # the external one, no mock
+            assert f"/{SITE}/{T1}" in drivers  # the mock of t1 runs in the site process
+            t = H.start
+            while not any(r.telescope == T2 for r in forwarded) and t < H.end:
+                t += 20.0
+                clock.publish(Clock(clock=to_time_msg(t)))
+                time.sleep(0.005)
+            assert any(r.telescope == T2 for r in forwarded), "no t2 result forwarded"
+            assert [p.poll() for p in procs] == [None, None]
+    finally:
+        for p in procs:
+            stop_process(p)

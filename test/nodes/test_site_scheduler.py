@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from nodegraph import OVERRIDES, node_params
+from nodegraph import OVERRIDES, node_params, site_plan
 from rclpy.parameter import Parameter
 from tasched_interfaces.msg import (
-    SchedulingBlock,
     SiteConditions,
     SitePlan,
-    SkyField,
     TelescopeQueue,
     TelescopeStatus,
 )
@@ -27,39 +25,6 @@ CONFIG = load_run_config(None, OVERRIDES)
 HORIZON = CONFIG.horizon_at(0)
 SITE = CONFIG.sites()[0]
 TELS = [t.name for t in SITE.telescopes]
-
-
-def site_plan() -> SitePlan:
-    h = HORIZON
-    plan = SitePlan(
-        site=SITE.name,
-        plan_id="plan-test",
-        slot_s=h.slot_s,
-        block_s=h.block_s,
-        horizon_start=to_time_msg(h.start),
-        horizon_end=to_time_msg(h.end),
-    )
-    per = h.slots_per_block
-    for k, (ra, dec) in enumerate([(150.0, 20.0), (160.0, 25.0), (170.0, 10.0)]):
-        b = 1 + k // 2  # two blocks share block 1: one field per telescope
-        plan.blocks.append(
-            SchedulingBlock(
-                block_id=f"plan-test/b{k}",
-                field=SkyField(id=k, ra_deg=ra, dec_deg=dec, priority=1.0),
-                site=SITE.name,
-                block_index=b,
-                start=to_time_msg(h.block_start(b)),
-                end=to_time_msg(h.block_start(b + 1)),
-                visible_slots=list(range(b * per, (b + 1) * per)),
-                priority=1.0,
-                score=1.0 - 0.1 * k,
-                filter="z",
-                exposure_s=30.0,
-                n_telescopes=1,
-            )
-        )
-    plan.header.stamp = to_time_msg(h.start)
-    return plan
 
 
 def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
