@@ -146,13 +146,13 @@ def sky_maps(run: RunData, folder: Path) -> list[FigureFile]:
             "sky_visits.png",
             "Number of visits per field",
             counts.astype(float),
-            "completed visits",
+            "good visits (completed, quality ok)",
             True,
         ),
     ):
         fig = new_figure(10.0, 5.8)
         ax = sky_axes(
-            fig, f"{title} ({len(run.fields)} fields, {int(never.sum())} never observed, grey)"
+            fig, f"{title} ({len(run.fields)} fields, {int(never.sum())} unobserved: grey rings)"
         )
         ax.scatter(
             x[never], y[never], s=size, facecolors="none", edgecolors="#b0b0b0", linewidths=0.6
