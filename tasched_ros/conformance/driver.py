@@ -158,6 +158,12 @@ class DriverSession:
         time.sleep(SETTLE_S)  # the driver's queue reader keeps one message: one at a time
         return msg
 
+    def exposing(self, task: ObservationTask, revision: int) -> bool:
+        """Queue ``task`` alone and run the clock into its exposures; True once EXPOSING."""
+        self.send([task], revision)
+        self.advance(task.start + 3 * self.scene.cycle_s)
+        return self.wait(lambda: self.state() == Status.EXPOSING, "exposing")
+
     def holding(self, epoch: int, revision: int) -> bool:
         return any((s.queue_epoch, s.queue_revision) == (epoch, revision)
                    for s in self.statuses)
@@ -287,9 +293,7 @@ def _rules(s: DriverSession, action: bool) -> Iterator[tuple[str, bool, str]]:
     # set_state while exposing
     rev += 1
     t = s.task(s.at(3400), s.at(4000), field_k=0)
-    s.send([t], rev)
-    s.advance(t.start + 3 * cycle)
-    exposing = s.wait(lambda: s.state() == Status.EXPOSING, "exposing")
+    exposing = s.exposing(t, rev)
     n_before = len(s.statuses)
     idle = s.set_state(Status.IDLE)
     no_idle = all(st.state != Status.IDLE for st in s.statuses[n_before:])
@@ -313,9 +317,7 @@ def _rules(s: DriverSession, action: bool) -> Iterator[tuple[str, bool, str]]:
     # the dome
     rev += 1
     u = s.task(s.at(4100), s.at(4700), field_k=1)
-    s.send([u], rev)
-    s.advance(u.start + 3 * cycle)
-    exposing = s.wait(lambda: s.state() == Status.EXPOSING, "exposing")
+    exposing = s.exposing(u, rev)
     s.dome_open = False
     s.publish_conditions(s.now)
     closed = s.wait(lambda: s.state() == Status.CLOSED, "CLOSED")

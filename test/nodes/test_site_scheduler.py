@@ -27,8 +27,9 @@ SITE = CONFIG.sites()[0]
 TELS = [t.name for t in SITE.telescopes]
 
 
-def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
-    graph.add(
+def start_site(graph) -> tuple[SiteScheduler, dict[str, list[TelescopeQueue]]]:
+    """The site scheduler under test and the queues it publishes, per telescope."""
+    site = graph.add(
         SiteScheduler,
         namespace=names.site_ns(SITE.name),
         parameter_overrides=node_params(Parameter("site", value=SITE.name)),
@@ -39,6 +40,11 @@ def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
         )
         for n in TELS
     }
+    return site, queues
+
+
+def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
+    _, queues = start_site(graph)
     graph.set_time(HORIZON.start)
     graph.run_clock(HORIZON.start, lambda t: True)
     plan = site_plan()
@@ -109,17 +115,7 @@ def conditions(dome_open: bool, t: float) -> SiteConditions:
 
 def test_no_dispatch_before_the_clock_and_a_fault_cleared_under_a_closed_dome(graph):
     """A plan before the first /clock waits; a telescope back as CLOSED is restored."""
-    site = graph.add(
-        SiteScheduler,
-        namespace=names.site_ns(SITE.name),
-        parameter_overrides=node_params(Parameter("site", value=SITE.name)),
-    )
-    queues = {
-        n: graph.ros.collect(
-            TelescopeQueue, names.queue_topic(SITE.name, n), qos.TELESCOPE_QUEUE_QOS
-        )
-        for n in TELS
-    }
+    site, queues = start_site(graph)
     plan = site_plan()
     graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
         plan
