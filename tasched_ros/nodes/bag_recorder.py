@@ -21,14 +21,21 @@ from __future__ import annotations
 
 import bisect
 import resource
+import signal
+import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosbags.interfaces import Connection
@@ -36,12 +43,16 @@ from rosbags.interfaces import Connection
 from tasched_ros.nodes.common import OK, WARN, Diagnostics, steady_timer
 from tasched_ros.record.bag_writer import BagWriter
 from tasched_ros.record.typestore import BagTypes, UnknownTypeError
+from tasched_ros.ros import env
 from tasched_ros.ros.bag_types import message_class, to_bag_qos
 from tasched_ros.ros.params import ParameterError, declare
-from tasched_ros.ros.runner import run_node
+from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
 
 #: History depth of every recording subscription: room for a burst between two takes.
 RECORD_DEPTH = 1000
+#: After SIGINT/SIGTERM: stop once nothing arrived for this long (wall s), at most DRAIN_MAX_S.
+DRAIN_IDLE_S = 0.5
+DRAIN_MAX_S = 3.0
 #: No QoS event handlers: each would be one more waitable the executor polls per message.
 NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 #: Messages held while a sim-time ROS clock still reads 0 (before the first /clock).
@@ -204,6 +215,10 @@ class BagRecorder(Node):
             publish_ns = int(info.get("source_timestamp", ros_ns))
         self.bag.write(rec.connection, ros_ns, publish_ns, raw)
 
+    def received(self) -> int:
+        """Messages received so far, all topics."""
+        return sum(r.count for r in self.recordings.values())
+
     def diagnose(self):
         counts = {r.topic: r.count for r in self.recordings.values()}
         return (
@@ -223,7 +238,7 @@ class BagRecorder(Node):
             self.bag.write(rec.connection, 0, 0, data)
         self.bag.close()
         # print, not the logger: after SIGINT the context (and /rosout) is gone already
-        total = sum(r.count for r in self.recordings.values())
+        total = self.received()
         use = resource.getrusage(resource.RUSAGE_SELF)
         print(
             f"bag {self.bag.path} closed: {total} messages on {len(self.recordings)} topics; "
@@ -234,8 +249,47 @@ class BagRecorder(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``tasched-bag-recorder``."""
-    return run_node(BagRecorder, args)
+    """Entry point of ``tasched-bag-recorder``.
+
+    Not :func:`~tasched_ros.ros.runner.run_node`: a single-threaded executor (every callback
+    here is serialized anyway; the thread pool only cost CPU), and on SIGINT/SIGTERM the
+    recorder first drains what DDS already delivered -- spinning until nothing arrived for
+    ``DRAIN_IDLE_S`` (at most ``DRAIN_MAX_S``) -- then closes the bag. A recorder that lagged
+    behind a loaded graph so loses nothing it had been sent.
+    """
+    argv = list(sys.argv if args is None else args)
+    env.apply_defaults()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    executor = SingleThreadedExecutor()
+    node = None
+    try:
+        node = BagRecorder()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+        drain(executor, node)
+    except (ParameterError, ParameterException) as exc:
+        print(f"tasched-bag-recorder: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_PARAMETER
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def drain(executor: SingleThreadedExecutor, node: BagRecorder) -> None:
+    """Spin until no message arrived for DRAIN_IDLE_S (at most DRAIN_MAX_S)."""
+    deadline = time.monotonic() + DRAIN_MAX_S
+    seen, idle_since = node.received(), time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_S:
+        executor.spin_once(timeout_sec=0.05)
+        if node.received() != seen:
+            seen, idle_since = node.received(), time.monotonic()
 
 
 if __name__ == "__main__":
