@@ -28,11 +28,20 @@ from tasched_ros.record.report.cli import main as report_main
 from tasched_ros.record.report.cli import write_report
 from tasched_ros.record.report.rundata import load_config
 
-ARGS = ["--days", "2", "--weather", "--faults-per-day", "1", "--set", "inputs.site_set=n2",
-        "--set", "inputs.fields=100"]
-EXPECTED_FIGURES = {"metrics_by_day.png", "timeline_day1.png", "timeline_day2.png",
-                    "sky_time.png", "sky_visits.png", "airmass_hist.png", "m5_hist.png",
-                    "sites.png", "plan_timings.png"}
+# seed 3 with two faults per telescope and day: some exposures are aborted by a fault
+ARGS = ["--days", "2", "--seed", "3", "--weather", "--faults-per-day", "2",
+        "--set", "inputs.site_set=n2", "--set", "inputs.fields=100"]  # fmt: skip
+EXPECTED_FIGURES = {
+    "metrics_by_day.png",
+    "timeline_day1.png",
+    "timeline_day2.png",
+    "sky_time.png",
+    "sky_visits.png",
+    "airmass_hist.png",
+    "m5_hist.png",
+    "sites.png",
+    "plan_timings.png",
+}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -144,11 +153,20 @@ def test_metrics_equal_the_simulators_own(run, page):
     days = json.loads((run / "summary.json").read_text())["days"]
     rows = page.records("metrics")
     assert [int(value(r["day"])) for r in rows] == [d["day"] for d in days] == [1, 2]
-    keys = {"UNO": "uno", "UCOT (min)": "ucot_min", "UC (min)": "uc_min", "TAR": "tar",
-            "airmass median": "airmass_median", "airmass std": "airmass_std",
-            "m5 median (mag)": "m5_median", "m5 std (mag)": "m5_std",
-            "UC intervals": "n_uc_intervals", "good observations": "n_observations",
-            "poor quality": "n_poor", "violations": "n_violations"}
+    keys = {
+        "UNO": "uno",
+        "UCOT (min)": "ucot_min",
+        "UC (min)": "uc_min",
+        "TAR": "tar",
+        "airmass median": "airmass_median",
+        "airmass std": "airmass_std",
+        "m5 median (mag)": "m5_median",
+        "m5 std (mag)": "m5_std",
+        "UC intervals": "n_uc_intervals",
+        "good observations": "n_observations",
+        "poor quality": "n_poor",
+        "violations": "n_violations",
+    }
     for row, day in zip(rows, days, strict=True):
         for column, key in keys.items():
             want = day["metrics"][key]
@@ -174,11 +192,31 @@ def test_site_table_equals_the_simulators_tar_and_the_ledgers_counts(run, page):
         assert value(row["good observations"]) == good
 
 
+def test_reasons_table_equals_a_group_by_on_the_ledger(run, page):
+    db = sqlite3.connect(run / "ledger.sqlite")
+    try:
+        groups = db.execute(
+            "SELECT outcome, quality_ok, reason, count(*) FROM observations "
+            "WHERE outcome != 0 OR NOT quality_ok GROUP BY 1, 2, 3"
+        ).fetchall()
+    finally:
+        db.close()
+    want = {
+        (("COMPLETED, poor quality" if o == 0 else Outcome(o).name), r or "(no reason given)"): n
+        for o, _, r, n in groups
+    }
+    got = {(r["outcome"][0], r["reason"][0]): value(r["reports"]) for r in page.records("reasons")}
+    assert got == want
+    assert any(kind == "ABORTED" for kind, _ in got), "the faulty run aborted nothing"
+
+
 def _ledger_rows(run: Path) -> list[tuple]:
     db = sqlite3.connect(run / "ledger.sqlite")
     try:
-        return db.execute('SELECT field_id, site, telescope, start, "end", outcome, quality_ok, '
-                          "airmass, m5 FROM observations").fetchall()
+        return db.execute(
+            'SELECT field_id, site, telescope, start, "end", outcome, quality_ok, '
+            "airmass, m5 FROM observations"
+        ).fetchall()
     finally:
         db.close()
 
@@ -214,8 +252,9 @@ def test_numbers_equal_sums_done_on_the_ledger(run, page):
 def test_plan_table_equals_the_ledgers_plans(run, page):
     db = sqlite3.connect(run / "ledger.sqlite")
     try:
-        plans = db.execute("SELECT plan_id, n_assigned, gap, solve_s FROM plans "
-                           "ORDER BY horizon_start").fetchall()
+        plans = db.execute(
+            "SELECT plan_id, n_assigned, gap, solve_s FROM plans ORDER BY horizon_start"
+        ).fetchall()
     finally:
         db.close()
     rows = page.records("plans")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -156,6 +157,24 @@ def telescope_rows(run: RunData) -> list[list[Cell]]:
     return out
 
 
+REASON_HEADER = ("outcome", "reason", "reports")
+
+
+def reason_rows(run: RunData) -> list[list[Cell]]:
+    """Every report that was not a plain success, grouped by outcome and reason, most first."""
+    t = run.table
+    poor = (t.outcome == Outcome.COMPLETED) & ~t.quality_ok
+    keep = (t.outcome != Outcome.COMPLETED) | poor
+    kinds = Counter(
+        ("COMPLETED, poor quality" if p else Outcome(int(o)).name, r or "(no reason given)")
+        for o, r, p in zip(t.outcome[keep], run.reason[keep], poor[keep], strict=True)
+    )
+    return [
+        [text(kind), text(reason), count(n)]
+        for (kind, reason), n in sorted(kinds.items(), key=lambda kv: (-kv[1], kv[0]))
+    ]
+
+
 def plan_rows(run: RunData) -> list[list[Cell]]:
     out = []
     for p in run.plans:
@@ -236,6 +255,8 @@ def render(run: RunData, rows: Sequence[DayRow], figures: dict[str, list[FigureF
         "<h2>The night, telescope by telescope</h2>",
         *map(figure_html, figures["timeline"]),
         table("telescopes", TELESCOPE_HEADER, telescope_rows(run)),
+        "<p>Why tasks did not simply complete, over the whole run:</p>",
+        table("reasons", REASON_HEADER, reason_rows(run)),
         "<h2>The sky</h2>",
         *map(figure_html, figures["sky"]),
         "<h2>Airmass and depth</h2>",
