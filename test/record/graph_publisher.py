@@ -5,6 +5,8 @@ Run as a script: ``python graph_publisher.py FOLDER``. It publishes
 * ``/clock`` (reliable, volatile) from 2026-03-21T00:00Z, 60 sim s per message at 20 Hz;
 * ``/site_a/site_plan`` (latched): one plan *before* the recorder starts, more after;
 * ``/diag_be`` (DiagnosticArray, best effort): a best-effort publisher must not be missed;
+* ``/mixed`` (DiagnosticArray): latched first, then a best-effort publisher joins (the recorder
+  must re-subscribe best effort to hear it);
 * ``/late/result`` (ObservationResult, reliable): a publisher that only appears mid-run;
 
 writes ``FOLDER/ready`` once the first plan is latched (the test then starts the recorder),
@@ -32,8 +34,8 @@ from tasched_ros.ros.timeconv import ns_to_time_msg
 T0_NS = 1_773_964_800 * 1_000_000_000  # 2026-03-20T00:00:00Z
 STEP_NS = 60 * 1_000_000_000
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-N_PLANS, N_DIAG, N_RESULTS = 4, 40, 120
-TOPICS = ("/clock", "/site_a/site_plan", "/diag_be", "/late/result")
+N_PLANS, N_DIAG, N_RESULTS, N_MIXED = 4, 40, 120, 5
+TOPICS = ("/clock", "/site_a/site_plan", "/diag_be", "/mixed", "/late/result")
 
 
 def wait_for(condition, what: str, timeout_s: float = 60.0) -> None:
@@ -51,6 +53,7 @@ def main(folder: Path) -> None:
         clock = node.create_publisher(Clock, "/clock", qos.CLOCK_QOS)
         plans = node.create_publisher(SitePlan, "/site_a/site_plan", qos.SITE_PLAN_QOS)
         diag = node.create_publisher(DiagnosticArray, "/diag_be", BEST_EFFORT)
+        mixed = node.create_publisher(DiagnosticArray, "/mixed", qos.SITE_PLAN_QOS)
         t_ns = T0_NS
 
         def tick() -> None:
@@ -67,7 +70,8 @@ def main(folder: Path) -> None:
         send(plans, "/site_a/site_plan", SitePlan(site="site_a", plan_id="p0"))
         (folder / "ready").write_text("")
         wait_for(lambda: clock.get_subscription_count() >= 2 and diag.get_subscription_count()
-                 and plans.get_subscription_count(), "the recorder's subscriptions")
+                 and plans.get_subscription_count() and mixed.get_subscription_count(),
+                 "the recorder's subscriptions")
         for k in range(1, N_PLANS):
             tick()
             send(plans, "/site_a/site_plan", SitePlan(site="site_a", plan_id=f"p{k}"))
@@ -75,6 +79,15 @@ def main(folder: Path) -> None:
             tick()
             status = DiagnosticStatus(name=f"probe_{k}", message="x" * k)
             send(diag, "/diag_be", DiagnosticArray(status=[status]))
+        for k in range(N_MIXED):
+            tick()
+            send(mixed, "/mixed", DiagnosticArray(status=[DiagnosticStatus(name=f"latched_{k}")]))
+        # a best-effort publisher joins the latched topic: the recorder must re-subscribe
+        mixed_be = node.create_publisher(DiagnosticArray, "/mixed", BEST_EFFORT)
+        wait_for(lambda: mixed_be.get_subscription_count() > 0 or tick(), "re-subscription")
+        for k in range(N_MIXED):
+            tick()
+            send(mixed_be, "/mixed", DiagnosticArray(status=[DiagnosticStatus(name=f"be_{k}")]))
         # a topic that only appears now; wait until the recorder subscribed to it
         late = node.create_publisher(ObservationResult, "/late/result", qos.TELESCOPE_RESULT_QOS)
         wait_for(lambda: late.get_subscription_count() > 0 or tick(), "late subscriber")

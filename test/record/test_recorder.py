@@ -3,7 +3,8 @@
 The publisher process counts what it sends; the bag must hold exactly that, per topic, decoded
 by rosbags (AnyReader, from the bag's own definitions) and by the ``mcap`` library with
 ``mcap-ros2-support`` (no rosbags, no tasched_interfaces involved): the latched plan sent
-before the recorder started, the best-effort topic, the topic that appeared mid-run.
+before the recorder started, the best-effort topic, the latched topic a best-effort publisher
+joins (re-subscribed), the topic that appeared mid-run.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from tasched_ros.record.bag_reader import list_topics, read_messages
 
-from .graph_publisher import N_PLANS, N_RESULTS, T0_NS, TOPICS
+from .graph_publisher import N_MIXED, N_PLANS, N_RESULTS, T0_NS, TOPICS
 
 pytestmark = pytest.mark.ros
 
@@ -56,6 +57,8 @@ def test_rosbags_reader_decodes_every_message_and_counts_match(recorded):
     assert plans == [f"p{k}" for k in range(N_PLANS)]  # p0 was latched before the recorder
     results = [m.msg.task_id for m in messages if m.topic == "/late/result"]
     assert results == [f"t{k}" for k in range(N_RESULTS)]
+    mixed = [m.msg.status[0].name for m in messages if m.topic == "/mixed"]
+    assert mixed == [f"{kind}_{k}" for kind in ("latched", "be") for k in range(N_MIXED)]
     topics = list_topics(recorded.bag)
     assert topics["/site_a/site_plan"].latched and not topics["/diag_be"].latched
 
