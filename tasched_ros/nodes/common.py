@@ -6,6 +6,8 @@ the offline simulator, so the graph and ``tasched-simulate`` are configured iden
 
 from __future__ import annotations
 
+import math
+import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
@@ -23,6 +25,8 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare, declare_section
 from tasched_ros.ros.runner import callback_errors
 
+#: Shortest wall time between two refusal lines of one topic in a node's log.
+REFUSAL_LOG_PERIOD_S = 1.0
 #: Period of the ROS-time timers that advance node state machines (sim seconds).
 TICK_S = 30.0
 STEADY = ClockType.STEADY_TIME
@@ -124,6 +128,8 @@ class Diagnostics:
         self.node = node
         self.report = report
         self.rejected: Counter[str] = Counter()
+        self.unlogged: Counter[str] = Counter()  # refused but not logged (a flood)
+        self.logged_at: dict[str, float] = {}
         self.pub = node.create_publisher(
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, qos.DIAGNOSTICS_QOS
         )
@@ -152,12 +158,23 @@ class Diagnostics:
 
 
     def accept(self, what: str, problem: str) -> bool:
-        """True if ``problem`` is empty; else log one line naming ``what``, count it, False."""
+        """True if ``problem`` is empty; else log one line naming ``what``, count it, False.
+
+        A flood is logged at most once a wall second per topic (the line says how many were
+        refused since the last one); every refusal is counted all the same.
+        """
         if not problem:
             return True
         self.rejected[what] += 1
+        wall = time.monotonic()
+        if wall - self.logged_at.get(what, -math.inf) < REFUSAL_LOG_PERIOD_S:
+            self.unlogged[what] += 1
+            return False
+        self.logged_at[what] = wall
+        more, self.unlogged[what] = self.unlogged[what], 0
         self.node.get_logger().warn(
             f"refused {what} (#{sum(self.rejected.values())}): {problem}"
+            + (f" (and {more} more refused since the last line)" if more else "")
         )
         return False
 
