@@ -143,7 +143,10 @@ def read_config(run_dir: Path) -> dict:
 
 
 def limits_of(config: dict) -> Limits:
-    section = config.get("visibility") or {}
+    section = dict(config.get("visibility") or {})
+    if section.pop("astroplan_constraints", None):
+        raise AuditInputError("config.json: visibility.astroplan_constraints: astroplan "
+                              "constraints this audit does not check (only the limits below)")
     known = Limits.__dataclass_fields__
     unknown = sorted(set(section) - set(known))
     if unknown:

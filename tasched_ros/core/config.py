@@ -18,7 +18,7 @@ import yaml
 from .errors import InputError
 from .inputs.fields import field_set, load_fields
 from .inputs.paths import config_dir
-from .inputs.settings import Section, load_section, setting
+from .inputs.settings import Section, load_section, plain, setting
 from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
 from .planning.milp import MilpConfig
@@ -98,7 +98,7 @@ class RunConfig:
                        h.slot_minutes * 60.0, h.block_minutes * 60.0)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return {name: {f.name: getattr(getattr(self, name), f.name) for f in fields(cls)}
+        return {name: {f.name: plain(getattr(getattr(self, name), f.name)) for f in fields(cls)}
                 for name, cls in SECTIONS.items()}
 
 

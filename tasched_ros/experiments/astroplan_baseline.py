@@ -50,9 +50,11 @@ class AstroplanNight:
 def check_supported(config: VisibilityConfig) -> None:
     """Refuse constraints astroplan is not given here: it gets the same ones as ours or none."""
     if (config.moon_illumination_min, config.moon_illumination_max,
-            config.moon_up) != (0.0, 1.0, "any") or config.max_airmass:
+            config.moon_up) != (0.0, 1.0, "any") or config.max_airmass \
+            or config.astroplan_constraints:
         raise InputError("the astroplan baseline maps altitude, twilight and moon separation "
-                         "only; leave the moon-phase window and max_airmass at their defaults",
+                         "only; leave the moon-phase window, max_airmass and "
+                         "astroplan_constraints at their defaults",
                          source="visibility", value=str(config))
 
 

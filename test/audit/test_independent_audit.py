@@ -182,6 +182,15 @@ def test_audit_reads_the_moon_window_and_overlaps(tiny_run, sky_cases, tmp_path)
     assert result["constraints"]["overlap"]["worst_excess"] == pytest.approx(100.0)
 
 
+def test_audit_refuses_astroplan_constraints_it_does_not_check(tiny_run, sky_cases, tmp_path):
+    fields, clean, _ = sky_cases
+    entry = {"class": "LocalTimeConstraint", "min": "08:00:00"}
+    run = synthetic_run(tiny_run, tmp_path, clean, fields,
+                        visibility={"astroplan_constraints": [entry]})
+    proc = run_script(AUDIT, str(run))
+    assert proc.returncode == 2 and "visibility.astroplan_constraints" in proc.stderr
+
+
 def test_audit_refuses_a_folder_without_run_config(tmp_path):
     proc = run_script(AUDIT, str(tmp_path))
     assert proc.returncode == 2

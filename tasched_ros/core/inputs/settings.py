@@ -8,7 +8,7 @@ is refused in one place with a message naming the key and the value.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import MISSING, Field, field, fields
 from datetime import date
 from typing import Any, TypeVar
@@ -19,9 +19,15 @@ T = TypeVar("T")
 
 
 def setting(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,
-            choices: tuple[str, ...] | None = None) -> Any:
-    """Declare a config field with its documentation and admissible range (inclusive)."""
-    meta = {"doc": doc, "lo": lo, "hi": hi, "choices": choices}
+            choices: tuple[str, ...] | None = None,
+            item: Callable[[Any, str], Any] | None = None) -> Any:
+    """Declare a config field with its documentation and admissible range (inclusive).
+
+    A tuple setting's ``item(value, where)`` checks and converts each element of the list (an
+    entry given as a YAML mapping becomes a typed, hashable object); without it the elements
+    are kept as given. A typed element has ``to_plain()``, which :func:`plain` writes back.
+    """
+    meta = {"doc": doc, "lo": lo, "hi": hi, "choices": choices, "item": item}
     if isinstance(default, (list, dict, set)):
         raise TypeError("mutable defaults: use a tuple")
     return field(default=default, metadata=meta)
@@ -99,7 +105,18 @@ def coerce(f: Field, value: Any, where: str) -> Any:
     if isinstance(default, tuple):
         if not isinstance(value, (list, tuple)):
             raise InputError(f"expected a list, got {value!r}", source=where, value=value)
-        return tuple(value)
+        item = meta.get("item")
+        if item is None:
+            return tuple(value)
+        return tuple(item(v, f"{where}[{i}]") for i, v in enumerate(value))
     if default is None and value is None:
         return None
     raise InputError(f"unsupported value {value!r}", source=where, value=value)
+
+
+def plain(value: Any) -> Any:
+    """A setting's value as YAML/JSON data (typed list entries through their ``to_plain``)."""
+    if isinstance(value, tuple):
+        return [plain(v) for v in value]
+    to_plain = getattr(value, "to_plain", None)
+    return to_plain() if callable(to_plain) else value

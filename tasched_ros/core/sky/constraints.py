@@ -77,7 +77,8 @@ class Limits:
     """A config's thresholds as sines/cosines, tightened for samples ``spacing_s`` apart.
 
     With ``spacing_s = 0`` they are the raw thresholds (an audit of the samples themselves).
-    The trivial illumination bounds 0 and 1 are not tightened: they exclude nothing.
+    The trivial illumination bounds 0 and 1 are not tightened: they exclude nothing. The
+    config's astroplan entries that the core vectorises count (``config.resolved``).
     """
 
     sin_sun_max: float
@@ -90,6 +91,7 @@ class Limits:
 
     @classmethod
     def of(cls, config: VisibilityConfig, spacing_s: float = 0.0) -> Limits:
+        config = config.resolved
         m, mi = margin(spacing_s), margin(spacing_s, ILLUMINATION_CURVATURE)
         sep = config.min_moon_separation_deg
         return cls(
@@ -146,6 +148,7 @@ class SkySamples:
 
     def describe(self, i: int, flags: int, config: VisibilityConfig) -> str:
         """Why sample ``i`` fails, in degrees and UTC, e.g. for a record's reason."""
+        config = config.resolved
         deg = math.degrees
         parts = []
         if flags & Broken.SUN:

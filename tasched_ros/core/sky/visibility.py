@@ -16,13 +16,20 @@ Moon semantics: a slot is usable only if the illuminated fraction is inside
 ``moon_up`` ("any"; "up": topocentric altitude >= 0; "down": < 0). The window applies whether
 the moon is up or not, so "< 5 % or moon set" is not expressible; the appendix-A scenarios are
 (max 0.05, any), (0.05..0.5, up), (0.5..1, up).
+
+``astroplan_constraints`` names astroplan constraint classes (:mod:`.astroplan_constraints`):
+those the core vectorises fold into the limits above (:attr:`VisibilityConfig.resolved`), the
+others are evaluated by astroplan at the same edge and middle instants and ANDed into the mask.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +37,7 @@ from ..errors import InputError
 from ..inputs.settings import Section, setting
 from ..model import FieldCatalog, Horizon, Site, Visibility
 from . import astro
+from .astroplan_constraints import ConstraintEntry, astroplan_mask
 from .constraints import Limits
 from .ephemeris import Ephemeris, compute_ephemeris
 
@@ -52,6 +60,11 @@ class VisibilityConfig(Section):
                                            lo=0.0, hi=1.0)
     moon_up: str = setting("any", "moon position required: any, up (alt >= 0) or down",
                            choices=("any", "up", "down"))
+    astroplan_constraints: tuple[ConstraintEntry, ...] = setting(
+        (), "astroplan constraints ANDed in, a list of {class: AltitudeConstraint, min: 45}: "
+        "the core's own fold into the limits above, others astroplan evaluates "
+        "(docs/constraints.md)",
+        item=ConstraintEntry.parse)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -61,6 +74,36 @@ class VisibilityConfig(Section):
         if self.moon_illumination_min > self.moon_illumination_max:
             raise InputError("moon_illumination_min exceeds moon_illumination_max",
                              source="moon_illumination_min", value=self.moon_illumination_min)
+        self.resolved  # noqa: B018 -- refuse a bad fold on loading, not at the first plan
+
+    @cached_property
+    def resolved(self) -> VisibilityConfig:
+        """This config with every entry the core vectorises folded into its own limits.
+
+        Its ``astroplan_constraints`` keeps only the entries astroplan evaluates. Folding takes
+        the stricter bound; an entry that cannot fold (a moon-up illumination window while
+        ``moon_up`` is down, or windows that do not overlap) is left to astroplan.
+        """
+        if not self.astroplan_constraints:
+            return self
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        rest = []
+        for entry in self.astroplan_constraints:
+            limits = entry.core_limits()
+            folded = None if limits is None else fold(values, limits)
+            if folded is None:
+                rest.append(entry)
+                continue
+            try:
+                VisibilityConfig(**{**folded, "astroplan_constraints": ()})
+            except InputError as exc:
+                raise InputError(f"{entry.label()} as the core's limit: {exc}",
+                                 source="visibility.astroplan_constraints",
+                                 value=entry.label()) from exc
+            values = folded
+        if len(rest) == len(self.astroplan_constraints):  # nothing folds: already resolved
+            return self
+        return VisibilityConfig(**{**values, "astroplan_constraints": tuple(rest)})
 
     @property
     def altitude_limit_deg(self) -> float:
@@ -68,6 +111,25 @@ class VisibilityConfig(Section):
         if self.max_airmass == 0.0:
             return self.min_altitude_deg
         return max(self.min_altitude_deg, math.degrees(math.asin(1.0 / self.max_airmass)))
+
+
+def fold(values: dict[str, Any], limits: dict[str, Any]) -> dict[str, Any] | None:
+    """``values`` (VisibilityConfig fields) tightened by an entry's ``limits``, or ``None``."""
+    out = dict(values)
+    for key, value in limits.items():
+        if key in ("min_altitude_deg", "min_moon_separation_deg", "moon_illumination_min"):
+            out[key] = max(out[key], value)
+        elif key in ("twilight_deg", "moon_illumination_max"):
+            out[key] = min(out[key], value)
+        elif key == "max_airmass":
+            out[key] = value if out[key] == 0.0 else min(out[key], value)
+        elif key == "moon_up":
+            if out[key] not in ("any", value):
+                return None
+            out[key] = value
+    if out["moon_illumination_min"] > out["moon_illumination_max"]:
+        return None
+    return out
 
 
 def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Horizon,
@@ -91,6 +153,7 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
                               np.radians(ephemeris.moon_dec_deg))  # [site, sample, 3]
     mask = np.empty((len(sites), len(fields), n_slots), dtype=bool)
     altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
+    entries = config.resolved.astroplan_constraints
     for s in range(len(sites)):
         # One product per sample gives the east and up components of the field in the horizon
         # frame and the cosine of its moon separation. The frame is a rotation, so with the
@@ -103,6 +166,8 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
         sin_alt += up
         ok = limits.altitude(sin_alt) & limits.separation(cos_sep)
         altitude[s] = np.degrees(np.arcsin(np.clip(sin_alt[1::2], -1.0, 1.0))).T
+        if entries:  # astroplan's verdict at the same instants: [field, sample]
+            ok &= astroplan_mask(sites[s], fields, entries, ephemeris.t_unix).T
         mask[s] = (whole_slot(ok) & usable[s][:, None]).T
     return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
 
