@@ -26,6 +26,7 @@ from tasched_interfaces.msg import (
 )
 
 from tasched_ros.core.model import ObservationRecord, ObservationTask, Outcome
+from tasched_ros.nodes.common import OK, Diagnostics
 from tasched_ros.ros import runner, validate
 from tasched_ros.ros.convert import record_to_msg, sky_field, task_to_msg
 from tasched_ros.ros.harness import RosHarness
@@ -157,3 +158,18 @@ def test_runner_survives_a_callback_exception():
         node.destroy_node()
         context.try_shutdown()
     assert runner.callback_errors() == before + 1 and len(calls) >= 5
+
+
+def test_a_flood_is_counted_in_full_and_logged_once_a_second():
+    context = Context()
+    rclpy.init(context=context)
+    node = Node("flooded", context=context)
+    try:
+        diagnostics = Diagnostics(node, lambda: (OK, "", {}))
+        assert diagnostics.accept("result", "")
+        assert not any([diagnostics.accept("result", "outcome=9") for _ in range(100)])
+        assert diagnostics.rejected == {"result": 100}
+        assert diagnostics.unlogged == {"result": 99}  # one line, the rest counted
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
