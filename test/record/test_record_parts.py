@@ -13,6 +13,7 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
 
+from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.bag_recorder import RosTimeline, serves, subscription_qos
 from tasched_ros.record.bag_reader import BagError, read_messages
 from tasched_ros.record.bag_writer import BagWriter
@@ -20,6 +21,7 @@ from tasched_ros.record.repair import repair, scan
 from tasched_ros.record.typestore import BagTypes, UnknownTypeError
 from tasched_ros.ros import qos
 from tasched_ros.ros.bag_types import replay_qos, to_bag_qos
+from tasched_ros.supervisor.night import parse_args, process_specs
 
 LATCHED = qos.latched()
 STREAM = qos.reliable_stream(10)
@@ -116,3 +118,15 @@ def test_a_file_cut_anywhere_repairs_to_its_complete_chunks(tmp_path):
         assert times == [k * 10**9 for k in range(1, found.messages + 1)]
         shutil.rmtree(bag)
     assert kept == sorted(kept) and kept[-1] == 500 and 0 in kept
+
+
+def test_night_starts_the_recorder_first_unless_no_bag(tmp_path):
+    config = load_run_config(None, ["inputs.site_set=n2", "inputs.fields=100"])
+    with_bag = process_specs(config, "", [], tmp_path, 2000.0, bag_dir=tmp_path / "bag")
+    without = process_specs(config, "", [], tmp_path, 2000.0)
+    assert with_bag[0].executable == "tasched-bag-recorder"
+    assert with_bag[0].params == {"use_sim_time": True, "output": str(tmp_path / "bag")}
+    assert [s.name for s in with_bag[1:]] == [s.name for s in without]
+    clock = {s.name: s.params for s in with_bag}["sim_clock"]["wait_for_subscribers"]
+    assert clock == {s.name: s.params for s in without}["sim_clock"]["wait_for_subscribers"] + 2
+    assert parse_args(["--no-bag"]).no_bag and not parse_args([]).no_bag
