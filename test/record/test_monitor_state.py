@@ -14,9 +14,9 @@ def stamp(t: float) -> Msg:
     return Msg(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
 
 
-def status(site, tel, state, task="", revision=0, reason=""):
+def status(site, tel, state, task="", revision=0, reason="", sequence=0):
     return Msg(site=site, telescope=tel, state=state, current_task_id=task,
-               queue_revision=revision, reason=reason)
+               queue_revision=revision, reason=reason, sequence=sequence)
 
 
 def queue(site, tel, revision, task_ids, plan_id="plan-1"):
@@ -107,6 +107,16 @@ def test_a_site_plan_alone_does_not_make_a_site_heard():
     s = MonitorState({"tug": ("t1",)})
     s.on_site_plan(Msg(site="tug", plan_id="p", blocks=[]), now=1.0)
     assert by_key(s, 1.0)["tug", ""]["silent"]
+
+
+def test_gaps_in_the_status_sequence_count_as_lost_statuses():
+    s = MonitorState()
+    for seq in (1, 2, 5, 6, 9):
+        s.on_status(status("tug", "t1", 0, sequence=seq), now=1.0)
+    assert by_key(s, 1.0)["tug", "t1"]["heard"] == "0 s ago, 4 statuses lost"
+    s.on_status(status("tug", "t1", 0, sequence=1), now=2.0)  # the driver restarted
+    s.on_status(status("tug", "t1", 0, sequence=2), now=2.0)
+    assert by_key(s, 2.0)["tug", "t1"]["heard"] == "0 s ago, 4 statuses lost"
 
 
 def test_unknown_enum_values_are_shown_not_fatal():

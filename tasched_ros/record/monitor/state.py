@@ -50,6 +50,8 @@ class TelescopeView:
     queue_task_ids: tuple[str, ...] = ()
     queue_plan_id: str = ""
     results: Counter = field(default_factory=Counter)
+    sequence: int = 0  # TelescopeStatus.sequence of the last status
+    lost: int = 0  # statuses the sequence says were published but never arrived
     last_heard: float = math.nan  # wall seconds
 
     @property
@@ -158,6 +160,10 @@ class MonitorState:
             t.state = name_of(STATES, int(msg.state))
             t.task_id, t.reason = msg.current_task_id, msg.reason
             t.executing_revision = int(msg.queue_revision)
+            sequence = int(msg.sequence)
+            if t.sequence and sequence > t.sequence + 1:  # lower: the driver restarted
+                t.lost += sequence - t.sequence - 1
+            t.sequence = sequence
 
     def on_queue(self, msg, now: float) -> None:
         with self.lock:
@@ -271,7 +277,8 @@ class MonitorState:
                                 "dome / weather": "",
                                 "results C/F/A/S": results_text(t.results),
                                 "plan": t.queue_plan_id,
-                                "heard": age(now, t.last_heard),
+                                "heard": age(now, t.last_heard)
+                                + (f", {t.lost} statuses lost" if t.lost else ""),
                             },
                             t_silent,
                         )
