@@ -11,6 +11,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import ObservationResult, SitePlan
 
+from tasched_ros.cli.replay import main
 from tasched_ros.ros import qos
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.timeconv import time_msg_to_ns
@@ -48,3 +49,11 @@ def test_replay_publishes_every_message_with_clock_and_latches_the_last_plan(
     assert [p.plan_id for p in late] == ["p3"]  # the last plan, to a late joiner
     stamps = [time_msg_to_ns(c.clock) for c in clock]
     assert stamps and stamps == sorted(stamps) and stamps[0] >= T0_NS
+
+
+def test_replay_refuses_what_it_cannot_play(tmp_path, capsys):
+    assert main([str(tmp_path / "no_bag")]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        main([str(tmp_path), "--rate", "0"])
+    assert stop.value.code == 2 and "must be > 0" in capsys.readouterr().err
