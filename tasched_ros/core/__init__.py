@@ -3,8 +3,10 @@
 Nodes, command-line tools, benchmarks and experiments all drive this one engine. The
 subpackages follow the paper's levels: ``sky`` (what is observable), ``planning`` (the global
 MILP), ``site`` (telescope queues), ``telescope`` (execution), ``survey`` (ledger and metrics),
-with ``inputs`` below them and ``world``/``sim`` for simulation. The names below are the public
-API; they load on first use, so importing one subpackage does not import them all::
+with ``inputs`` below them, ``loop`` (the per-horizon survey loop the simulator and the
+``global_scheduler`` node both drive) and ``world``/``sim`` for simulation. The names below
+are the public API; they load on first use, so importing one subpackage does not import them
+all::
 
     from tasched_ros.core import Ledger, Simulator, load_run_config
 
@@ -35,7 +37,8 @@ _PUBLIC = {
     "run_queue": "telescope.execution",
     # the survey and the simulator
     "Ledger": "survey.ledger", "survey_metrics": "survey.metrics",
-    "SurveyMetrics": "survey.metrics", "Simulator": "sim.simulator",
+    "SurveyMetrics": "survey.metrics", "SurveyLoop": "loop.survey_loop",
+    "Simulator": "sim.simulator",
 }
 __all__ = sorted(_PUBLIC)
 
