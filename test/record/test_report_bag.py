@@ -8,6 +8,7 @@ the fault.
 
 from __future__ import annotations
 
+import shutil
 import sqlite3
 from pathlib import Path
 
@@ -143,3 +144,20 @@ def test_bag_dome_and_fault_reach_the_timeline(bag_run, bag_data):
 def test_a_weaker_late_duplicate_does_not_replace_a_result(bag_data):
     assert "late duplicate" not in set(bag_data.reason.tolist())
     assert (bag_data.table.outcome != Outcome.SKIPPED).all()
+
+
+def test_a_bag_beside_a_ledger_that_differs_is_said_on_the_page(bag_run, tmp_path):
+    run, only_bag, _ = bag_run
+    folder = tmp_path / "both"
+    shutil.copytree(only_bag / "bag", folder / "bag")
+    shutil.copy(only_bag / "config.json", folder / "config.json")
+    shutil.copy(run / "ledger.sqlite", folder / "ledger.sqlite")
+    assert from_bag(folder).notes == [f"The bag and the run's ledger hold the same "
+                                      f"{len(records(run / 'ledger.sqlite'))} results."]
+    db = sqlite3.connect(folder / "ledger.sqlite")
+    with db:
+        db.execute("DELETE FROM observations WHERE rowid IN "
+                   "(SELECT rowid FROM observations LIMIT 3)")
+    db.close()
+    (note,) = from_bag(folder).notes
+    assert "3 only in the bag" in note and "0 only in the ledger" in note

@@ -132,4 +132,23 @@ def from_bag(folder: Path) -> RunData:
             ledger.record_plan(got.plan(plan_id))
         run = assemble(folder, "bag", config, ledger, plan_ids, reasons, with_faults=False)
     run.days = [with_bag_world(d, got) for d in run.days]
+    run.notes += compare_with_ledger(folder, run)
     return run
+
+
+def compare_with_ledger(folder: Path, run: RunData) -> list[str]:
+    """A bag recorded beside a ledger should hold what the ledger holds; say so, or what not."""
+    path = folder / "ledger.sqlite"
+    if not path.exists():
+        return []
+    with Ledger(path, read_only=True) as ledger:
+        stored = ledger.observations()
+    in_bag, in_ledger = set(run.table.task_id.tolist()), set(stored.task_id.tolist())
+    if in_bag == in_ledger:
+        return [f"The bag and the run's ledger hold the same {len(in_bag)} results."]
+    return [
+        f"The bag holds {len(in_bag)} results, the run's ledger {len(in_ledger)}: "
+        f"{len(in_ledger - in_bag)} only in the ledger, {len(in_bag - in_ledger)} only in "
+        "the bag (a recorder that joined late or stopped early?); this report shows the "
+        "bag's (tasched-report --source ledger for the ledger's)."
+    ]

@@ -245,6 +245,7 @@ def render(run: RunData, rows: Sequence[DayRow], figures: dict[str, list[FigureF
         f"{len(run.days)} horizon(s) of {first.duration_s / 3600:g} h from "
         f"{utc_day(first.start)}; observations read from the {run.source}; "
         f"report made {utc_day(time.time())}.</p>",
+        *(f'<p class="note" id="note-{k}">{html.escape(n)}</p>' for k, n in enumerate(run.notes)),
         "<h2>Metrics per day</h2>",
         '<p class="note">Cumulative up to the end of each day, as in the paper\'s Table 2: '
         "UNO and UCOT over every survey field (never observed counts 0), UC over the "

@@ -68,6 +68,7 @@ class RunData:
     reason: np.ndarray  # str per row of ``table``
     follow_up: np.ndarray  # bool per row: a task of a follow-up (ToO) block
     missed: list[SchedulingBlock]  # planned blocks that no observation completed
+    notes: list[str] = field(default_factory=list)  # what the reader should know first
 
     @property
     def n_telescopes(self) -> dict[str, int]:
