@@ -60,7 +60,8 @@ class HorizonClose:
 class SurveyLoop:
     """The global level's per-horizon work against one ledger.
 
-    Not thread-safe: one thread plans and closes (the node's ledger worker), as SQLite wants.
+    One thread plans and closes (the node's ledger worker), as SQLite wants; ``reconfigure``
+    may come from another (a parameter change): each call reads the config and planner once.
     """
 
     def __init__(self, config: RunConfig, ledger: Ledger, *, sites: tuple[Site, ...] | None = None,
@@ -87,7 +88,7 @@ class SurveyLoop:
         ``capacity[site, block]`` and its ``reason`` (prefixed to the plan's detail). The day's
         first plan is the one its metrics count visibility against.
         """
-        cfg = self.config
+        cfg, planner = self.config, self.planner
         day_horizon = cfg.horizon_at(day)
         horizon = horizon or day_horizon
         weather, forecast = None, None
@@ -97,8 +98,8 @@ class SurveyLoop:
                                        seed)
             forecast = forecast_open(weather, cfg.weather, seed)[:, -horizon.n_slots:]
         history = self.ledger.history(self.fields.ids, until=horizon.start)
-        planned = self.planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
-                                    forecast_open=forecast, capacity=capacity)
+        planned = planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
+                               forecast_open=forecast, capacity=capacity)
         if reason:
             planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
         self.ledger.record_plan(planned.plan)
@@ -115,9 +116,10 @@ class SurveyLoop:
         ``planned`` (the day's last plan) goes into the feedback weights, then come the
         survey's metrics over every day so far and the day's summary entry.
         """
-        feedback = update_weights(self.ledger, planned.plan.plan_id, config=self.config.feedback)
+        cfg = self.config
+        feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
         self.visibilities.append(self._first_visibility.pop(day, planned.planned.visibility))
-        horizon = self.config.horizon_at(day)
+        horizon = cfg.horizon_at(day)
         metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
                                  self.visibilities, {s.name: s.n_telescopes for s in self.sites},
                                  sky=self.audit)
