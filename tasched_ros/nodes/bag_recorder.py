@@ -125,7 +125,9 @@ class BagRecorder(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("bag_recorder", **kwargs)
-        output = declare(self, "output", "", "bag folder to create (must not exist)")
+        output = declare(
+            self, "output", "", "bag folder to create, must not exist ('' = bag_<UTC stamp>)"
+        )
         poll_s = declare(
             self, "poll_s", 1.0, "wall s between discovery polls", float_range=(0.05, 60.0)
         )
@@ -135,8 +137,7 @@ class BagRecorder(Node):
         self.hidden = declare(
             self, "include_hidden", False, "also record hidden topics (actions' _action/...)"
         )
-        if not output:
-            raise ParameterError(self.get_name(), "output", "a bag folder path is required")
+        output = output or time.strftime("bag_%Y%m%dT%H%M%SZ", time.gmtime())
         try:
             self.bag = BagWriter(output, BagTypes())
         except Exception as exc:  # rosbags refuses an existing folder, the OS a bad path

@@ -9,7 +9,10 @@ joins (re-subscribed), the topic that appeared mid-run.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 import yaml
@@ -90,3 +93,12 @@ def test_times_are_on_the_ros_clock(recorded):
     last = max(m.msg.clock.sec for m in clock) * 10**9
     for m in read_messages(recorded.bag, set(TOPICS)):
         assert T0_NS < m.t_ns <= last, (m.topic, m.t_ns)
+
+
+def test_recorder_refuses_an_existing_bag_folder_by_parameter(tmp_path):
+    (tmp_path / "bag").mkdir()
+    proc = subprocess.run(
+        [str(Path(sys.executable).parent / "tasched-bag-recorder"), "--ros-args", "-p",
+         f"output:={tmp_path / 'bag'}"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "invalid parameter 'output'" in proc.stderr and "exists already" in proc.stderr
