@@ -33,6 +33,8 @@
   <exec_depend>python3-highspy</exec_depend>
   <exec_depend>python3-ortools</exec_depend>
   <exec_depend>python3-astroplan</exec_depend>
+  <!-- the driver conformance kit is also a pytest plugin (tasched_ros.conformance) -->
+  <exec_depend>python3-pytest</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rich</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>

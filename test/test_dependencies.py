@@ -59,7 +59,8 @@ BUILD_AND_TOOLS = {
     "ros-jazzy-rosidl-core-generators", "catkin_pkg", "ruff", "import-linter",
 }
 TOOL_KEYS = {"ruff", "python3-import-linter"}  # test_depends run as commands, never imported
-LOCAL = {"tasched_ros", "nodegraph", "synthetic", "bench_visibility", "test_dispatch", "conftest"}
+LOCAL = {"tasched_ros", "nodegraph", "synthetic", "bench_visibility", "bench_night",
+         "test_dispatch", "conftest"}
 
 
 def imported(paths: list[Path]) -> set[str]:
