@@ -58,6 +58,8 @@ RULES = {
     "fills_window": "the visit fills the window with exposure + readout cycles",
     "skips_short_window": "a window too short for one exposure is reported SKIPPED with a reason",
     "finished_not_repeated": "a finished task repeated in a new revision is not run again",
+    "skips_below_limits": "a field under the horizon is reported SKIPPED (not FAILED) with a "
+                          "reason",
     "lower_revision_ignored": "a queue with a lower revision of the same epoch is ignored",
     "equal_revision_ignored": "a repeat of the held revision is ignored",
     "new_epoch_taken": "a new epoch's revision 1 replaces the held queue",
@@ -137,8 +139,9 @@ class DriverSession:
 
     def task(self, start: float, end: float, *, reserve: bool = False, field_k: int = 0,
              **change) -> ObservationTask:
+        """A task of the kit's on field ``field_k`` of the scene (-1: the one below)."""
         self.n_tasks += 1
-        ra, dec = self.scene.fields[field_k]
+        ra, dec = self.scene.below if field_k < 0 else self.scene.fields[field_k]
         values = dict(task_id=f"conformance-{self.n_tasks}", block_id=f"cblock-{self.n_tasks}",
                       field_id=900000 + self.n_tasks, ra_deg=ra, dec_deg=dec,
                       site=self.scene.site.name, telescope=self.scene.telescope.name,
@@ -250,12 +253,19 @@ def _rules(s: DriverSession, action: bool) -> Iterator[tuple[str, bool, str]]:
            and bool(rb[0].reason), f"{[(x.outcome, x.reason) for x in rb]}")
     yield ("finished_not_repeated", len(s.results_of(a)) == 1,
            f"{len(s.results_of(a))} result(s) for the task repeated as history")
+    low = s.task(s.at(1100), s.at(1250), field_k=-1)
+    s.send([low], 3)
+    s.advance(low.end + cycle)
+    s.wait(lambda: s.results_of(low), "the result of the task below the horizon")
+    rl = s.results_of(low)
+    yield ("skips_below_limits", len(rl) == 1 and rl[0].outcome == ObservationResult.SKIPPED
+           and bool(rl[0].reason), f"{[(x.outcome, x.reason) for x in rl]}")
 
     # stale revisions, then a new epoch
     c = s.task(s.at(1300), s.at(1500))
     s.send([c], 1)
     d = s.task(s.at(1300), s.at(1500))
-    s.send([d], 2)
+    s.send([d], 3)
     s.advance(s.at(1500) + cycle)
     time.sleep(SETTLE_S)
     yield ("lower_revision_ignored", not s.results_of(c), f"{len(s.results_of(c))} result(s)")

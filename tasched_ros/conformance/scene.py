@@ -26,13 +26,17 @@ OFFSETS = ((0.0, 0.0), (8.0, 0.0), (-8.0, 0.0), (0.0, 8.0), (0.0, -8.0), (16.0, 
 
 @dataclass(frozen=True)
 class Scene:
-    """The kit's stage: from ``start`` for ``span_s`` both ``fields`` (ra, dec) are fine."""
+    """The kit's stage: from ``start`` for ``span_s`` both ``fields`` (ra, dec) pass.
+
+    ``below`` (opposite the zenith) is under the horizon: a task on it must be skipped.
+    """
 
     site: Site
     telescope: Telescope
     start: float
     span_s: float
     fields: tuple[tuple[float, float], tuple[float, float]]
+    below: tuple[float, float]
     filter: str
     exposure_s: float
 
@@ -76,8 +80,11 @@ def find_scene(config: RunConfig, site_name: str, telescope_name: str,
                 good.append((ra, dec))
         pairs = [(a, b) for a in good for b in good
                  if float(angular_separation_deg(a[0], a[1], b[0], b[1])) >= 5.0]
-        if pairs:
-            return Scene(site, tel, start, span_s, pairs[0], tel.filters[0], exposure)
+        below = ((lst + 180.0) % 360.0, -site.lat_deg)
+        task = ObservationTask("below", "below", 0, *below, site.name, tel.name, start,
+                               start + span_s, filter=tel.filters[0], exposure_s=exposure)
+        if pairs and limits.exposures(task, start, 1, cycle)[0] == 0:
+            return Scene(site, tel, start, span_s, pairs[0], below, tel.filters[0], exposure)
     raise InputError(f"no {span_s:.0f} s stretch of the first day where a field near the "
                      "zenith passes every limit (a polar summer?)", source="--site",
                      value=site_name)
