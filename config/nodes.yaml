@@ -33,6 +33,7 @@
 /**/tasched_site:                   # tasched-site: the site scheduler + drivers of one site
   ros__parameters:
     site: subaru
+    # external_drivers: [t1]       # telescopes a real driver node serves: no mock for them
 /**/site_scheduler:
   ros__parameters:
     site: subaru
