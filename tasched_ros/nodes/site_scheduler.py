@@ -265,7 +265,7 @@ class SiteScheduler(Node):
         t = from_time_msg(msg.header.stamp) or now_s(self)
         if msg.state in OUT_OF_SERVICE and name in progress.state.available:
             self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigning")
-            self.apply(reassign(progress.state, name, t, config=self.config.dispatch))
+            self.apply(reassign(progress.state, name, t))
             self.publish_queues()
         elif msg.state not in OUT_OF_SERVICE and name not in progress.state.available:
             # any state in service brings it back (CLOSED too: a fault cleared while the dome
@@ -273,7 +273,7 @@ class SiteScheduler(Node):
             self.get_logger().info(
                 f"{name} back in service ({msg.reason or msg.state}): re-dispatching"
             )
-            progress.state = restore(progress.state, name, t, config=self.config.dispatch)
+            progress.state = restore(progress.state, name, t)
             if not self.dome_open:
                 self.apply(close_site(progress.state, t))
             self.publish_queues()
@@ -291,7 +291,7 @@ class SiteScheduler(Node):
             self.apply(close_site(progress.state, t))
         else:
             self.get_logger().info("dome open: re-dispatching")
-            progress.state = reopen(progress.state, t, config=self.config.dispatch)
+            progress.state = reopen(progress.state, t)
         self.publish_queues()
 
     def on_result(self, name: str, msg: ObservationResult) -> None:
