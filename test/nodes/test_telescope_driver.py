@@ -149,8 +149,11 @@ def test_out_of_range_parameters_are_refused(graph):
         )
 
 
-def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id):
-    """The action blocks its callback while the visit runs: it needs a multi-threaded spin."""
+def run_action(ros_domain_id, job: ObservationTask):
+    """Send ``job`` as an ExecuteObservation goal at H0; (record, results topic, feedback).
+
+    The action blocks its callback while the visit runs: it needs a multi-threaded spin.
+    """
     ros = RosHarness(f"action_probe_{os.getpid()}", domain_id=ros_domain_id,
                      executor_type=MultiThreadedExecutor)
     graph = Graph(ros)
@@ -161,7 +164,6 @@ def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id)
         client = ActionClient(ros.node, ExecuteObservation,
                               names.execute_observation_action(SITE.name, TEL.name))
         assert client.wait_for_server(timeout_sec=10)
-        job = task(7, 0, 600, 150.0, 20.0)
         feedback: list = []
         sent = client.send_goal_async(ExecuteObservation.Goal(task=task_to_msg(job)),
                                       feedback_callback=lambda m: feedback.append(m.feedback))
@@ -170,17 +172,33 @@ def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id)
         done = handle.get_result_async()
         graph.run_clock(H0, lambda t: done.done(), step_s=20.0)
         rec = record_from_msg(done.result().result.result)
-        visit = plan_visit(job, TEL, UNKNOWN_POINTING, now=H0)
-        assert rec.task_id == "task7" and rec.end == pytest.approx(visit.end, abs=1e-6)
-        assert [r.task_id for r in results] == ["task7"]  # also published on the result topic
-        assert {f.phase for f in feedback} >= {"expose", "readout"}
-        assert feedback[-1].progress == pytest.approx(1.0)
+        graph.ros.wait_for(lambda: results, 10, "the result on the result topic")
         client.destroy()
+        return rec, list(results), feedback
     finally:
         ros.executor.shutdown(timeout_sec=2.0)
         for node in graph.nodes:
             node.destroy_node()
         ros.close()
+
+
+def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id):
+    job = task(7, 0, 600, 150.0, 20.0)
+    rec, results, feedback = run_action(ros_domain_id, job)
+    visit = plan_visit(job, TEL, UNKNOWN_POINTING, now=H0)
+    assert rec.task_id == "task7" and rec.end == pytest.approx(visit.end, abs=1e-6)
+    assert rec.outcome == Outcome.COMPLETED and visit.n_exposures == 15
+    assert [r.task_id for r in results] == ["task7"]  # also published on the result topic
+    assert {f.phase for f in feedback} >= {"expose", "readout"}
+    assert feedback[-1].progress == pytest.approx(1.0)
+
+
+def test_an_action_for_a_field_below_the_limit_exposes_nothing_and_says_why(ros_domain_id):
+    """Work from outside the plan is checked like a queue's: every constraint, every exposure."""
+    rec, results, _ = run_action(ros_domain_id, task(8, 0, 600, 150.0, -80.0))  # never rises
+    assert rec.outcome == Outcome.SKIPPED and rec.start == rec.end
+    assert rec.reason.startswith("field at -") and "(limit 30.00)" in rec.reason
+    assert [r.task_id for r in results] == ["task8"]
 
 
 def test_queues_by_epoch_then_revision_idle_refused_while_exposing_no_status_lost(graph):
