@@ -181,6 +181,18 @@ def test_revisit_windows_are_rounded_from_the_flow_within_the_gap_or_solved_by_t
     assert best.objective >= rounded.objective - 1e-9
 
 
+def test_rounding_respects_windows_for_targets_of_opportunity_too():
+    inst = make_instance(4, 60, seed=3, telescopes=3)
+    config = MilpConfig(min_revisit_blocks=2)
+    mpb = np.where(np.arange(60) % 5 == 0, 3, 1)  # every fifth field may take 3 telescopes
+    model = model_of(inst, config, max_per_block=mpb)
+    flow = solvers.network_relaxation(model)
+    assert solvers.crowded_fields(model, flow.y).size and not solvers.feasible(model, flow.y)
+    for deadline in (float("inf"), 0.0):
+        rounded = solvers.round_flow(model, flow, 1e-3, deadline)
+        assert solvers.feasible(model, rounded.y) and rounded.objective <= flow.best_bound + 1e-9
+
+
 def test_greedy_keeps_and_fills_a_start():
     inst = make_instance(3, 40, seed=1)
     config = MilpConfig(min_revisit_blocks=2)
