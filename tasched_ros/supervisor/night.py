@@ -31,10 +31,12 @@ from ..cli.common import (
     guarded,
     load_config,
     print_table,
+    run_arguments,
     run_folder,
+    run_overrides,
     table_legend,
 )
-from ..core.config import RunConfig
+from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
 from . import accounting, netns, shm
@@ -106,6 +108,9 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     # and ``overrides`` is never an empty list (which a params file cannot type)
     pinned = [f"simulation.days={config.simulation.days}",
               f"simulation.seed={config.simulation.seed}"]
+    models = with_run_folder(config, run_dir).milp.export_dir
+    if models != config.milp.export_dir:  # milp.export on: the PuLP models go to <run>/models
+        pinned.append(f"milp.export_dir={models}")
     common: dict[str, object] = {"use_sim_time": True, "config_file": config_file,
                                  "overrides": [*overrides, *pinned]}
     sites = config.sites()
@@ -174,9 +179,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog=table_legend())
     config_arguments(parser)
-    parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
-    parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
-    parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
+    run_arguments(parser)
     parser.add_argument("--speed", type=float, default=2000.0,
                         help="sim seconds per wall second (default 2000)")
     parser.add_argument("--clock-rate", type=float, default=10.0, metavar="HZ",
@@ -215,10 +218,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def overrides_of(args: argparse.Namespace) -> list[str]:
-    extra = [f"simulation.days={args.days}"] if args.days is not None else []
-    extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
-    extra += ["simulation.weather=true"] if args.weather else []
-    return [*args.overrides, *extra]
+    return [*args.overrides, *run_overrides(args)]
 
 
 class Monitor:

@@ -18,6 +18,7 @@ from tasched_ros.core.model import SolveStatus
 from tasched_ros.core.planning import greedy, pulp_backend, pulp_model, solver_names, solvers
 from tasched_ros.core.planning.global_plan import align_history, plan_horizon
 from tasched_ros.core.planning.milp import MilpConfig, build_model
+from tasched_ros.supervisor.night import process_specs
 
 
 def model_of(inst, config, capacity=None, max_per_block=None):
@@ -249,6 +250,12 @@ def test_a_run_folder_gets_the_models_when_export_is_on(tmp_path):
     assert with_run_folder(load_run_config(), tmp_path).milp.export_dir == ""
     given = load_run_config(None, ["milp.export=mps", "milp.export_dir=/elsewhere"])
     assert with_run_folder(given, tmp_path).milp.export_dir == "/elsewhere"
+    small = ["inputs.site_set=n2", "inputs.fields=50"]
+    for extra, expected in ((["milp.export=mps"], [f"milp.export_dir={tmp_path / 'models'}"]),
+                            ([], [])):
+        specs = process_specs(load_run_config(None, [*small, *extra]), "", [], tmp_path, 100.0)
+        overrides = next(s for s in specs if s.name == "global_scheduler").params["overrides"]
+        assert [o for o in overrides if o.startswith("milp.export_dir")] == expected
 
 
 def test_tasched_plan_export_model_writes_a_model_pulp_solves_to_the_plans_objective(tmp_path):
