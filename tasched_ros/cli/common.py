@@ -29,6 +29,21 @@ def config_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="SECTION.KEY=VALUE", help="override one config key (repeatable)")
 
 
+def run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of a simulated run that stand for config keys (see :func:`run_overrides`)."""
+    parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
+    parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
+    parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
+
+
+def run_overrides(args: argparse.Namespace) -> list[str]:
+    """``--days``/``--seed``/``--weather`` as the ``section.key=value`` overrides they mean."""
+    extra = [f"simulation.days={args.days}"] if args.days is not None else []
+    extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
+    extra += ["simulation.weather=true"] if args.weather else []
+    return extra
+
+
 def load_config(args: argparse.Namespace, extra: Sequence[str] = ()) -> RunConfig:
     return load_run_config(args.config, [*args.overrides, *extra])
 

@@ -16,7 +16,9 @@ from .common import (
     guarded,
     load_config,
     print_table,
+    run_arguments,
     run_folder,
+    run_overrides,
     table_legend,
 )
 from .progress import progress_bar
@@ -30,17 +32,13 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=table_legend())
     config_arguments(parser)
-    parser.add_argument("--days", type=int, default=None, help="horizons (simulation.days)")
-    parser.add_argument("--seed", type=int, default=None, help="seed (simulation.seed)")
-    parser.add_argument("--weather", action="store_true", help="random clouds and seeing")
+    run_arguments(parser)
     parser.add_argument("--faults-per-day", type=float, default=None,
                         help="telescope faults per telescope per day (weather.fault_rate_per_day)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
     parser.add_argument("--no-report", action="store_true", help="skip <run folder>/report/")
     args = parser.parse_args(argv)
-    extra = [f"simulation.days={args.days}"] if args.days is not None else []
-    extra += [f"simulation.seed={args.seed}"] if args.seed is not None else []
-    extra += ["simulation.weather=true"] if args.weather else []
+    extra = run_overrides(args)
     extra += ([f"weather.fault_rate_per_day={args.faults_per_day}"]
               if args.faults_per_day is not None else [])
     config = load_config(args, extra)
