@@ -19,6 +19,7 @@ with the flow bound.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import os
 import pickle
@@ -96,7 +97,8 @@ def solve(model: MilpModel, config: MilpConfig, deadline: float,
                 out, _ = proc.communicate(
                     payload, timeout=max(deadline + config.kill_grace_s - time.monotonic(), 0))
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+                with contextlib.suppress(ProcessLookupError):  # it may end meanwhile
+                    os.killpg(proc.pid, signal.SIGKILL)
                 proc.communicate()
                 return PulpAnswer(None, detail=f"{name} killed at the deadline")
         if proc.returncode != 0 or not out:
