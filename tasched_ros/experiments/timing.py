@@ -5,6 +5,8 @@ process. Preprocessing = ephemeris and visibility (``PlanStatistics.visibility_s
 scheduling = model build + solve (``build_s + solve_s``). A warm-up plan first loads astropy,
 the IERS table and the solver so the first size does not pay for them. The peak RSS column is
 the process's high-water mark so far (``ru_maxrss``), i.e. an upper bound for that size.
+Sizes up to 20 x 1000 are planned :data:`REPEATS` times and the fastest is kept: on a shared
+machine the other processes only ever add time.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ PAPER_SIZES = tuple((10, f) for f in (50, 100, 200, 500, 1000)) + tuple(
     (s, 1000) for s in (1, 2, 5, 10, 20))
 LARGER_SIZES = ((20, 5000), (20, 10000))
 QUICK_SIZES = ((1, 50), (2, 50))
+REPEATS = 3
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,8 @@ def run_timing(quick: bool, base: Path | None, extra: Sequence[str],
     time_plan(config(1, 50))  # warm-up: imports, IERS table, solver start-up
     out = []
     for s, f in sizes(quick):
-        out.append(time_plan(config(s, f)))
+        runs = [time_plan(config(s, f)) for _ in range(REPEATS if s * f <= 20_000 else 1)]
+        out.append(min(runs, key=lambda t: t.visibility_s + t.scheduling_s))
         if on_size is not None:
             on_size(1)
     return out

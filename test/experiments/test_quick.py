@@ -11,7 +11,7 @@ import pytest
 
 from tasched_ros.core.survey.audit import AuditSky
 from tasched_ros.core.survey.metrics import survey_metrics
-from tasched_ros.experiments import catalog
+from tasched_ros.experiments import catalog, timing
 from tasched_ros.experiments.cli import main
 from tasched_ros.experiments.tables import paper_tables
 from tasched_ros.record.report.rundata import from_ledger
@@ -97,3 +97,17 @@ def test_bad_override_is_refused_before_any_run(tmp_path: Path,
     assert main(["table3", "--quick", "--out", str(tmp_path / "x"),
                  "--set", "visibility.min_altitude_deg=100"]) == 2
     assert "min_altitude_deg" in capsys.readouterr().err
+
+
+def test_quick_timing_splits_preprocessing_from_scheduling(tmp_path: Path) -> None:
+    out = tmp_path / "timing"
+    assert main(["timing", "--quick", "--quiet", "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    sizes = [(t["sites"], t["fields"]) for t in results["timings"]]
+    assert sizes == list(timing.QUICK_SIZES)
+    for t in results["timings"]:
+        assert t["visibility_s"] > 0 and t["build_s"] > 0 and t["solve_s"] >= 0
+        assert t["wall_s"] >= t["visibility_s"] + t["build_s"] + t["solve_s"]
+    text = (out / "table.md").read_text()
+    for statement in paper_tables()["timing"]["statements"]:
+        assert statement in text
