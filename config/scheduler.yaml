@@ -37,3 +37,6 @@ simulation:
   days: 1
   seed: 0
   weather: false
+follow_up:                   # targets of opportunity (SubmitTarget): relaxed against visibility
+  min_altitude_deg: 20.0
+  twilight_deg: -12.0        # never above 0: no follow-up in daylight

@@ -21,6 +21,7 @@ from .inputs.paths import config_dir
 from .inputs.settings import Section, load_section, plain, setting
 from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
+from .planning.follow_up import FollowUpConfig
 from .planning.milp import MilpConfig
 from .site.dispatch import DispatchConfig
 from .sky.photometry import QualityConfig
@@ -69,6 +70,7 @@ SECTIONS: dict[str, type] = {
     "inputs": InputsConfig, "horizon": HorizonConfig, "visibility": VisibilityConfig,
     "milp": MilpConfig, "dispatch": DispatchConfig, "quality": QualityConfig,
     "feedback": FeedbackConfig, "weather": WeatherConfig, "simulation": SimulationConfig,
+    "follow_up": FollowUpConfig,
 }
 
 
@@ -83,6 +85,7 @@ class RunConfig:
     feedback: FeedbackConfig = FeedbackConfig()
     weather: WeatherConfig = WeatherConfig()
     simulation: SimulationConfig = SimulationConfig()
+    follow_up: FollowUpConfig = FollowUpConfig()
 
     def sites(self) -> tuple[Site, ...]:
         return load_sites(resolve(self.inputs.sites), set_name=self.inputs.site_set or None)

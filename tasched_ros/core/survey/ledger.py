@@ -8,6 +8,8 @@ Re-reporting a task (``task_id`` is the key) follows one rule: a report replaces
 only if it is *more final* -- SKIPPED < FAILED = ABORTED < COMPLETED. A retried task that
 completes upgrades its FAILED row; a late duplicate or a weaker report is ignored (record
 returns False). Re-recording a ``plan_id`` replaces that plan (the planner re-published it).
+Targets of opportunity are kept with their latest state (``targets``, schema 2; a schema-1
+file gains the table when it is opened for writing).
 """
 
 from __future__ import annotations
@@ -33,14 +35,16 @@ from ..model import (
     SchedulingBlock,
     SolveStatus,
 )
+from .targets import Target, TargetStatus
 
 APPLICATION_ID = 0x74617363  # "tasc": marks the file as ours
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 FINALITY = {Outcome.SKIPPED: 0, Outcome.FAILED: 1, Outcome.ABORTED: 1, Outcome.COMPLETED: 2}
 
 RECORD_COLUMNS = tuple(f.name for f in fields(ObservationRecord))
 BLOCK_COLUMNS = tuple(f.name for f in fields(SchedulingBlock))
 STAT_COLUMNS = tuple(f.name for f in fields(PlanStatistics))
+TARGET_COLUMNS = tuple(f.name for f in fields(Target))
 
 def lookup(names: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of each key in ``names`` (first occurrence) and whether it is there at all."""
@@ -80,6 +84,9 @@ CREATE INDEX IF NOT EXISTS blocks_field ON blocks (field_id);
 CREATE TABLE IF NOT EXISTS weights (
     field_id INTEGER PRIMARY KEY, weight REAL NOT NULL, updated_at REAL NOT NULL);
 CREATE TABLE IF NOT EXISTS feedback_applied (plan_id TEXT PRIMARY KEY, applied_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS targets (
+    {", ".join(f'"{c}"' for c in TARGET_COLUMNS)}, recorded_at REAL NOT NULL,
+    PRIMARY KEY (target_id));
 """
 
 _UPSERT = f"""
@@ -89,6 +96,12 @@ ON CONFLICT (task_id) DO UPDATE SET
     {", ".join(f'"{c}" = excluded."{c}"' for c in RECORD_COLUMNS[1:])},
     finality = excluded.finality, recorded_at = excluded.recorded_at
 WHERE excluded.finality > observations.finality
+"""
+
+_TARGET_UPSERT = f"""
+INSERT INTO targets VALUES ({", ".join("?" * (len(TARGET_COLUMNS) + 1))})
+ON CONFLICT (target_id) DO UPDATE SET
+    {", ".join(f'"{c}" = excluded."{c}"' for c in (*TARGET_COLUMNS[1:], "recorded_at"))}
 """
 
 
@@ -202,7 +215,7 @@ class Ledger:
         if self.path != ":memory:":
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = NORMAL")
-        if not n_tables:
+        if not n_tables or version < SCHEMA_VERSION:  # new, or older: add what is missing
             with db:
                 db.executescript(_SCHEMA)
                 db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
@@ -379,3 +392,31 @@ class Ledger:
     def feedback_applied(self, plan_id: str) -> bool:
         row = self._db.execute("SELECT 1 FROM feedback_applied WHERE plan_id = ?", (plan_id,))
         return row.fetchone() is not None
+
+    # -- targets of opportunity -----------------------------------------------------------
+
+    def record_target(self, target: Target) -> None:
+        """Store (or replace) a target with its current state."""
+        values = [getattr(target, c) for c in TARGET_COLUMNS]
+        for name in ("sites", "block_ids"):
+            values[TARGET_COLUMNS.index(name)] = ",".join(getattr(target, name))
+        values[TARGET_COLUMNS.index("state")] = int(target.state)
+        with self._db:
+            self._db.execute(_TARGET_UPSERT, (*values, time.time()))
+
+    def targets(self) -> list[Target]:
+        """Every stored target, in submission order (none in a schema-1 file opened read-only)."""
+        known = self._db.execute(
+            "SELECT count(*) FROM sqlite_master WHERE name = 'targets'").fetchone()[0]
+        if not known:
+            return []
+        names = ", ".join(f'"{c}"' for c in TARGET_COLUMNS)
+        out = []
+        for row in self._db.execute(f"SELECT {names} FROM targets ORDER BY rowid"):
+            values = dict(zip(TARGET_COLUMNS, row, strict=True))
+            for name in ("sites", "block_ids"):
+                values[name] = tuple(values[name].split(",")) if values[name] else ()
+            values["state"] = TargetStatus(values["state"])
+            values["start"] = float("nan") if values["start"] is None else values["start"]
+            out.append(Target(**values))
+        return out

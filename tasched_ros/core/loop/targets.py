@@ -1,0 +1,148 @@
+"""The global level's targets of opportunity through a horizon: plan, cancel, observe, expire.
+
+:class:`TargetBook` holds every submitted target, keeps each state change in the ledger (so a
+restarted scheduler reloads them) and the follow-up blocks of the running plan per site. Every
+change that moves a block says which sites' plans changed: the node publishes those sites a new
+SitePlan revision. It runs in the thread that owns the ledger.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
+from ..planning.follow_up import FollowUpConfig, plan_target
+from ..sky.ephemeris import Ephemeris
+from ..sky.visibility import VisibilityConfig
+from ..survey.ledger import Ledger
+from ..survey.targets import Target, TargetStatus
+
+
+class Refused(ValueError):
+    """A target (or a cancel) the book does not take; the message says why."""
+
+
+@dataclass(eq=False)
+class RunningPlan:
+    """What the follow-up planning reads of the plan being executed."""
+
+    horizon: Horizon
+    ephemeris: Ephemeris | None = None
+    forecast_open: np.ndarray | None = None
+
+
+class TargetBook:
+    """Every target and the follow-up blocks of the running plan (see the module docstring)."""
+
+    def __init__(self, ledger: Ledger, sites: Sequence[Site], *, survey: VisibilityConfig,
+                 config: FollowUpConfig):
+        self.ledger = ledger
+        self.sites = tuple(sites)
+        self.survey = survey
+        self.config = config
+        self.targets: dict[str, Target] = {t.target_id: t for t in ledger.targets()}
+        self.blocks: dict[str, tuple[SchedulingBlock, ...]] = {}  # target id -> its blocks
+        self.running: RunningPlan | None = None
+
+    def blocks_for(self, site: str) -> list[SchedulingBlock]:
+        """The follow-up blocks the site's plan carries now."""
+        return [b for bs in self.blocks.values() for b in bs if b.site == site]
+
+    def submit(self, target: Target, now: float,
+               in_service: Mapping[str, int] | None = None) -> tuple[Target, set[str]]:
+        """Take a new target; plan it in the running horizon if it can start there.
+
+        Refused: a known id, or a window that closes within the running horizon without
+        one start that fits (the reason names the limits).
+        """
+        if target.target_id in self.targets:
+            raise Refused(f"target_id={target.target_id!r} already submitted "
+                          f"({self.targets[target.target_id].state.name})")
+        stored, changed = self._plan(target, now, in_service)
+        if stored.state == TargetStatus.PENDING and self.running is not None \
+                and target.window_end <= self.running.horizon.end:
+            raise Refused(f"not observable in its window: {stored.reason}")
+        self._keep(stored)
+        return stored, changed
+
+    def new_plan(self, running: RunningPlan, now: float,
+                 in_service: Mapping[str, int] | None = None) -> set[str]:
+        """A new plan runs: re-plan every open target into it; returns the sites touched."""
+        self.running = running
+        self.blocks = {}
+        changed = self.expire(now)
+        for target in [t for t in self.targets.values() if not t.state.final]:
+            stored, touched = self._plan(target, now, in_service)
+            changed |= touched
+            if stored != target:
+                self._keep(stored)
+        return changed
+
+    def cancel(self, target_id: str, reason: str, now: float) -> tuple[Target, set[str]]:
+        target = self.targets.get(target_id)
+        if target is None:
+            raise Refused(f"target_id={target_id!r} unknown")
+        if target.state.final:
+            raise Refused(f"target {target_id!r} is already {target.state.name}")
+        changed = {b.site for b in self.blocks.pop(target_id, ())}
+        stored = target.moved(TargetStatus.CANCELLED, reason or "cancelled", now)
+        self._keep(stored)
+        return stored, changed
+
+    def on_result(self, record: ObservationRecord, now: float,
+                  in_service: Mapping[str, int] | None = None) -> tuple[Target | None, set[str]]:
+        """A result of one of a target's tasks: OBSERVED once one completed with good quality.
+
+        Any other outcome plans the target again from ``now`` (a later start, maybe elsewhere).
+        """
+        target = next((t for t in self.targets.values() if record.block_id in t.block_ids), None)
+        if target is None or target.state != TargetStatus.SCHEDULED:
+            return None, set()
+        if record.outcome != Outcome.COMPLETED or not record.quality_ok:
+            stored, changed = self._plan(target, now, in_service)
+            self._keep(stored)
+            return stored, changed
+        stored = target.moved(TargetStatus.OBSERVED, f"{record.task_id} completed at "
+                              f"{record.end:.0f}", now, sites=target.sites,
+                              block_ids=target.block_ids, start=target.start)
+        self.blocks.pop(target.target_id, None)  # done: a revision no longer carries it
+        self._keep(stored)
+        return stored, set()
+
+    def expire(self, now: float) -> set[str]:
+        """Open targets whose window has ended expire; returns the sites whose plan changed."""
+        changed: set[str] = set()
+        for target in [t for t in self.targets.values() if not t.state.final]:
+            if now < target.window_end:
+                continue
+            changed |= {b.site for b in self.blocks.pop(target.target_id, ())}
+            why = ("its window ended without a completed, quality-ok observation"
+                   + (f" (last: {target.reason})" if target.reason else ""))
+            self._keep(target.moved(TargetStatus.EXPIRED, why, now))
+        return changed
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _plan(self, target: Target, now: float,
+              in_service: Mapping[str, int] | None) -> tuple[Target, set[str]]:
+        running = self.running
+        if running is None:
+            return target.moved(TargetStatus.PENDING, "waiting for the first plan", now), set()
+        choice = plan_target(target, self.sites, running.horizon, now, survey=self.survey,
+                             config=self.config, in_service=in_service,
+                             ephemeris=running.ephemeris, forecast_open=running.forecast_open)
+        old = {b.site for b in self.blocks.pop(target.target_id, ())}
+        if not choice.blocks:
+            return target.moved(TargetStatus.PENDING, choice.reason, now), old
+        self.blocks[target.target_id] = choice.blocks
+        stored = target.moved(TargetStatus.SCHEDULED, choice.reason, now, sites=choice.sites,
+                              block_ids=tuple(b.block_id for b in choice.blocks),
+                              start=choice.start)
+        return stored, old | set(choice.sites)
+
+    def _keep(self, target: Target) -> None:
+        self.targets[target.target_id] = target
+        self.ledger.record_target(target)

@@ -1,0 +1,152 @@
+"""Follow-up planning: where and when a target of opportunity can start soonest.
+
+A target is one point for a few telescopes during a window; it does not need the survey MILP.
+Its visibility over the rest of the running horizon is computed for every site at once
+(:func:`~tasched_ros.core.sky.visibility.compute_visibility` with one field) under the
+follow-up limits -- the survey's, relaxed by the ``follow_up`` section (lower altitude, brighter
+twilight, closer moon) but never into daylight -- and the earliest slot at which enough
+telescopes can observe it for its whole duration wins: at one site if one site has
+``n_telescopes`` in service (the soonest such site), else across sites at a common start
+(simultaneous multi-band follow-up). The result is one MODE_FOLLOW_UP block per chosen site,
+with a score above any survey block so the site puts it first.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..inputs.settings import Section, setting
+from ..model import FieldCatalog, Horizon, Mode, SchedulingBlock, Site
+from ..sky.ephemeris import Ephemeris
+from ..sky.visibility import VisibilityConfig, compute_visibility
+from ..slots import first_slot, slot_time
+from ..survey.targets import Target
+
+#: Score of a follow-up block: above any survey block's (those are O(priority * weight)).
+FOLLOW_UP_SCORE = 1e6
+#: Widest slew a follow-up task allows for (half the sky), degrees.
+WORST_SLEW_DEG = 180.0
+
+
+@dataclass(frozen=True)
+class FollowUpConfig(Section):
+    min_altitude_deg: float = setting(20.0, "lowest target altitude for follow-up (deg); the "
+                                      "survey's airmass limit does not apply", lo=0.0, hi=90.0)
+    twilight_deg: float = setting(-12.0, "sun altitude at or below which follow-up may observe "
+                                  "(deg); at most 0: never in daylight", lo=-90.0, hi=0.0)
+    min_moon_separation_deg: float = setting(10.0, "closest target-moon distance (deg); 0 = no "
+                                             "limit", lo=0.0, hi=180.0)
+    exposure_s: float = setting(60.0, "longest single exposure of a follow-up visit (s); a "
+                                "shorter target duration is one exposure", lo=1.0, hi=3600.0)
+
+    def limits(self, survey: VisibilityConfig) -> VisibilityConfig:
+        """The survey's constraints with this section's relaxations (any moon phase)."""
+        return replace(survey, min_altitude_deg=self.min_altitude_deg, max_airmass=0.0,
+                       twilight_deg=self.twilight_deg,
+                       min_moon_separation_deg=self.min_moon_separation_deg,
+                       moon_illumination_min=0.0, moon_illumination_max=1.0, moon_up="any")
+
+
+@dataclass(frozen=True)
+class FollowUpChoice:
+    """Where a target goes: one block per site (``blocks`` empty: nowhere, see ``reason``)."""
+
+    blocks: tuple[SchedulingBlock, ...]
+    start: float
+    reason: str
+
+    @property
+    def sites(self) -> tuple[str, ...]:
+        return tuple(b.site for b in self.blocks)
+
+
+def needed_slots(target: Target, sites: Sequence[Site], exposure_s: float,
+                 slot_s: float) -> int:
+    """Slots that hold the target's exposures with readouts and the slowest worst-case slew."""
+    tels = [t for s in sites for t in s.telescopes]
+    readout = max(t.readout_s for t in tels)
+    slew = max(WORST_SLEW_DEG / t.slew_rate_deg_s + t.settle_s for t in tels)
+    n_exposures = math.ceil(target.duration_s / min(exposure_s, target.duration_s))
+    return max(1, math.ceil((target.duration_s + n_exposures * readout + slew) / slot_s))
+
+
+def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: float, *,
+                survey: VisibilityConfig, config: FollowUpConfig,
+                in_service: Mapping[str, int] | None = None,
+                ephemeris: Ephemeris | None = None,
+                forecast_open: np.ndarray | None = None) -> FollowUpChoice:
+    """The soonest start of ``target`` in ``horizon`` from ``now`` (see the module docstring).
+
+    ``in_service[site]``: telescopes the site can use now (default: all of them); a site with
+    none is not considered. ``ephemeris`` may be the horizon's, computed once for all targets;
+    ``forecast_open[site, slot]`` the weather forecast the plan was made with.
+    """
+    lo = max(first_slot(horizon, now), first_slot(horizon, target.window_start))
+    end = min(target.window_end, horizon.end)
+    if end <= horizon.start or target.window_start >= horizon.end:
+        return FollowUpChoice((), math.nan, "window outside this horizon")
+    need = needed_slots(target, sites, config.exposure_s, horizon.slot_s)
+    hi = int((end - horizon.start) // horizon.slot_s)  # slots ending by the window end
+    if hi - lo < need:
+        return FollowUpChoice((), math.nan,
+                              f"window left ({max(0, hi - lo)} slots) shorter than the "
+                              f"{need} slots the target needs")
+    field = FieldCatalog(np.array([target.field_id]), np.array([target.ra_deg]),
+                         np.array([target.dec_deg]), np.array([target.priority]))
+    limits = config.limits(survey)
+    vis = compute_visibility(sites, field, horizon, limits, ephemeris=ephemeris,
+                             forecast_open=forecast_open)
+    ok = vis.mask[:, 0, :].copy()
+    ok[:, :lo] = False
+    ok[:, hi:] = False
+    # can start at slot i: slots i .. i+need-1 all observable, per site
+    runs = np.lib.stride_tricks.sliding_window_view(ok, need, axis=1).all(axis=2)
+    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    n = target.n_telescopes
+    one_site = runs & (capacity >= n)[:, None]
+    if one_site.any():
+        i = int(np.flatnonzero(one_site.any(axis=0))[0])
+        s = int(np.flatnonzero(one_site[:, i])[0])
+        chosen = [(s, n)]
+    else:
+        together = (runs * capacity[:, None]).sum(axis=0) >= n
+        if not together.any():
+            return FollowUpChoice((), math.nan, _never(target, limits, need, runs, capacity))
+        i = int(np.flatnonzero(together)[0])
+        chosen, left = [], n
+        for s in sorted(np.flatnonzero(runs[:, i]).tolist(), key=lambda s: -capacity[s]):
+            take = min(left, int(capacity[s]))
+            chosen.append((s, take))
+            left -= take
+            if not left:
+                break
+    blocks = tuple(_block(target, sites[s], horizon, i, need, k, config) for s, k in chosen)
+    where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
+    return FollowUpChoice(blocks, slot_time(horizon, i), f"starts {slot_time(horizon, i):.0f} "
+                          f"at {where}")
+
+
+def _never(target: Target, limits: VisibilityConfig, need: int, runs: np.ndarray,
+           capacity: np.ndarray) -> str:
+    if not runs.any():
+        return (f"never observable for {need} slots in its window this horizon (altitude >= "
+                f"{limits.min_altitude_deg:g} deg, sun <= {limits.twilight_deg:g} deg, moon >= "
+                f"{limits.min_moon_separation_deg:g} deg)")
+    return (f"never {target.n_telescopes} telescopes at once in its window (at most "
+            f"{int((runs * capacity[:, None]).sum(axis=0).max())} in service where it is up)")
+
+
+def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, n: int,
+           config: FollowUpConfig) -> SchedulingBlock:
+    return SchedulingBlock(
+        block_id=f"too/{target.target_id}/{site.name}/{first}", field_id=target.field_id,
+        ra_deg=target.ra_deg, dec_deg=target.dec_deg, site=site.name,
+        block_index=first // horizon.slots_per_block, start=slot_time(horizon, first),
+        end=slot_time(horizon, first + need), visible_slots=tuple(range(first, first + need)),
+        priority=target.priority, score=FOLLOW_UP_SCORE * target.priority, mode=Mode.FOLLOW_UP,
+        filter=target.filter, exposure_s=min(config.exposure_s, target.duration_s),
+        n_telescopes=n)

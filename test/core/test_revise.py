@@ -1,0 +1,61 @@
+"""A plan revision mid-horizon: a follow-up block pre-empts the survey, a withdrawal undoes it."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from test_dispatch import SPB, H, block
+from test_reassign import assert_valid_after, busy_plan
+
+from tasched_ros.core.model import Mode
+from tasched_ros.core.site.revise import revise
+
+
+def follow_up(n_telescopes: int = 1, first: int = 0, length: int = 4):
+    return replace(block(-7, first // SPB, range(first, first + length), ra=10.0, dec=5.0,
+                         score=1e6, n_telescopes=n_telescopes),
+                   block_id="too/at1/obs", mode=Mode.FOLLOW_UP)
+
+
+def test_a_follow_up_goes_in_at_the_next_boundary_and_the_survey_moves_around_it():
+    q, blocks = busy_plan(n_tel=2)
+    now = H.start + 3 * SPB * H.slot_s + 100.0  # inside block 3
+    first = int((now - H.start) // H.slot_s) + 1
+    too = follow_up(first=first - 1, length=5)
+    r = revise(q, [*blocks, too], now)
+    tasks = [t for n in r.queues.queues for t in r.queues.queues[n] if t.block_id == too.block_id]
+    assert len(tasks) == 1 and tasks[0].mode == Mode.FOLLOW_UP
+    # not before now: the slot in progress is not taken back
+    assert tasks[0].start == H.start + first * H.slot_s
+    assert tasks[0].end == H.start + (first - 1 + 5) * H.slot_s
+    assert r.moved == tasks
+    # the telescope's next task is the follow-up: it is first of what is left to run
+    n = tasks[0].telescope
+    ahead = sorted((t for t in r.queues.planned(n) if t.end > now), key=lambda t: t.start)
+    assert ahead[0].block_id == too.block_id
+    assert_valid_after(r.queues, now)
+    # history is kept as it was
+    before = {t.task_id for k in q.queues for t in q.queues[k] if t.end <= now}
+    after = {t.task_id for k in r.queues.queues for t in r.queues.queues[k] if t.end <= now}
+    assert before == after
+    # every survey block pending before is still queued or reported missed, never dropped
+    pending = {t.block_id for k in q.queues for t in q.planned(k) if t.end > now}
+    queued = {t.block_id for k in r.queues.queues for t in r.queues.planned(k)}
+    assert pending <= queued | {t.block_id for t in r.missed}
+
+
+def test_n_telescopes_get_it_at_once_and_a_withdrawal_returns_the_time():
+    q, blocks = busy_plan(n_tel=3)
+    now = H.start + 2 * SPB * H.slot_s
+    too = follow_up(n_telescopes=2, first=2 * SPB, length=6)
+    r = revise(q, [*blocks, too], now)
+    tasks = [t for k in r.queues.queues for t in r.queues.planned(k) if t.block_id == too.block_id]
+    assert len({t.telescope for t in tasks}) == 2
+    assert {(t.start, t.end) for t in tasks} == {(too.start, too.end)}
+    later = now + H.slot_s * 2 + 1.0
+    back = revise(r.queues, blocks, later)
+    left = [t for k in back.queues.queues for t in back.queues.queues[k]
+            if t.block_id == too.block_id]
+    assert all(t.start < later for t in left)  # the part already running stays as history
+    assert all(t.block_id != too.block_id for t in back.missed)  # withdrawn, not missed
+    assert_valid_after(back.queues, later)

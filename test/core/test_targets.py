@@ -1,0 +1,106 @@
+"""Targets of opportunity through a horizon: states, the ledger, a schema-1 ledger upgraded."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
+from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.sky.ephemeris import compute_ephemeris
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.targets import Target, TargetStatus
+
+CONFIG = load_run_config()
+SITES = CONFIG.sites()
+H = CONFIG.horizon_at(0)
+RUNNING = RunningPlan(H, compute_ephemeris(SITES, H))
+
+
+def target(target_id: str = "at1", **kw) -> Target:
+    base = dict(target_id=target_id, name="AT2026x", ra_deg=150.0, dec_deg=-20.0,
+                window_start=H.start, window_end=H.end, priority=5.0, duration_s=600.0,
+                filter="r")
+    return Target(**{**base, **kw})
+
+
+def book(ledger: Ledger) -> TargetBook:
+    return TargetBook(ledger, SITES, survey=CONFIG.visibility, config=CONFIG.follow_up)
+
+
+def result(block_id: str, outcome: Outcome, t: Target) -> ObservationRecord:
+    return ObservationRecord(f"{block_id}/t1", block_id, t.field_id, block_id.split("/")[2],
+                             "t1", H.start + 3600, H.start + 4200, outcome)
+
+
+def test_a_target_is_scheduled_observed_and_kept_across_a_restart(tmp_path):
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        assert b.new_plan(RUNNING, H.start) == set()
+        stored, changed = b.submit(target(), H.start)
+        assert stored.state == TargetStatus.SCHEDULED and changed == set(stored.sites)
+        assert [x.block_id for x in b.blocks_for(stored.sites[0])] == list(stored.block_ids)
+        with pytest.raises(Refused, match="already submitted"):
+            b.submit(target(), H.start)
+        # a skipped visit plans it again, later; a completed one makes it OBSERVED
+        again, _ = b.on_result(result(stored.block_ids[0], Outcome.SKIPPED, stored), H.start + 600)
+        assert again.state == TargetStatus.SCHEDULED and again.start > stored.start
+        done, changed = b.on_result(result(again.block_ids[0], Outcome.COMPLETED, again),
+                                    H.start + 9000)
+        assert done.state == TargetStatus.OBSERVED and "completed" in done.reason
+        assert b.blocks_for(again.sites[0]) == []
+        with pytest.raises(Refused, match="already OBSERVED"):
+            b.cancel("at1", "", H.start + 9000)
+    with Ledger(path) as ledger:
+        (reloaded,) = book(ledger).targets.values()
+    assert reloaded == done
+
+
+def test_cancel_withdraws_its_blocks_and_a_closed_window_expires():
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    one, _ = b.submit(target("a"), H.start)
+    two, _ = b.submit(target("b", ra_deg=200.0, window_end=H.start + 20 * 3600), H.start)
+    cancelled, changed = b.cancel("a", "false alarm", H.start + 60)
+    assert cancelled.state == TargetStatus.CANCELLED and cancelled.reason == "false alarm"
+    assert changed == set(one.sites)
+    assert all(x.block_id not in one.block_ids for s in one.sites for x in b.blocks_for(s))
+    with pytest.raises(Refused, match="unknown"):
+        b.cancel("zzz", "", H.start)
+    assert b.expire(two.window_end - 1) == set()
+    assert b.expire(two.window_end) == set(two.sites)
+    assert b.targets["b"].state == TargetStatus.EXPIRED
+    assert "window ended" in b.targets["b"].reason
+
+
+def test_a_target_never_observable_in_its_window_is_refused_with_the_reason():
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    with pytest.raises(Refused, match="never observable"):
+        # 5 deg from the March sun: never dark enough while it is up
+        b.submit(target(ra_deg=2.0, dec_deg=0.0), H.start)
+    assert "at1" not in b.targets
+    # a window beyond this horizon waits (PENDING) and is planned with the next plan
+    later, changed = b.submit(target("late", window_start=H.end + 60, window_end=H.end + 86000),
+                              H.start)
+    assert later.state == TargetStatus.PENDING and changed == set()
+
+
+def test_a_schema_1_ledger_gains_the_targets_table(tmp_path):
+    path = tmp_path / "old.sqlite"
+    with Ledger(path):
+        pass
+    db = sqlite3.connect(path)
+    db.execute("DROP TABLE targets")
+    db.execute("PRAGMA user_version = 1")
+    db.commit()
+    db.close()
+    with Ledger(path, read_only=True) as old:
+        assert old.targets() == []
+    with Ledger(path) as ledger:
+        ledger.record_target(target())
+        assert [t.target_id for t in ledger.targets()] == ["at1"]
+    assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == 2
