@@ -122,11 +122,16 @@ class Diagnostics:
 
     It also keeps the node's count of refused messages (:meth:`accept`): every status carries
     ``rejected_messages`` (total), ``rejected_by_topic`` and the process's ``callback_errors``.
+    With ``heartbeat`` the same array also goes out latched on that topic: the few readers
+    that need one node's pulse (sites, the global scheduler's) need not read every node's.
     """
 
-    def __init__(self, node: Node, report: Callable[[], tuple[bytes, str, Mapping[str, object]]]):
+    def __init__(self, node: Node, report: Callable[[], tuple[bytes, str, Mapping[str, object]]],
+                 heartbeat: str = ""):
         self.node = node
         self.report = report
+        self.heartbeat_pub = (node.create_publisher(DiagnosticArray, heartbeat, qos.HEARTBEAT_QOS)
+                              if heartbeat else None)
         self.rejected: Counter[str] = Counter()
         self.unlogged: Counter[str] = Counter()  # refused but not logged (a flood)
         self.logged_at: dict[str, float] = {}
@@ -155,6 +160,8 @@ class Diagnostics:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.pub.publish(array)
+        if self.heartbeat_pub is not None:
+            self.heartbeat_pub.publish(array)
 
 
     def accept(self, what: str, problem: str) -> bool:
@@ -177,6 +184,21 @@ class Diagnostics:
             + (f" (and {more} more refused since the last line)" if more else "")
         )
         return False
+
+
+class KeptPublisher:
+    """A publisher that keeps the last message it sent, for a service that hands it out."""
+
+    def __init__(self, node: Node, msg_type, topic: str, profile) -> None:
+        self.pub = node.create_publisher(msg_type, topic, profile)
+        self.last = None
+
+    def publish(self, msg) -> None:
+        self.last = msg
+        self.pub.publish(msg)
+
+    def get_subscription_count(self) -> int:
+        return self.pub.get_subscription_count()
 
 
 def node_path(node: Node) -> str:

@@ -25,7 +25,7 @@ from pathlib import Path
 import rclpy
 from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
-from tasched_interfaces.srv import Replan, SubmitTarget
+from tasched_interfaces.srv import GetSitePlan, Replan, SubmitTarget
 
 from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.loop.closing import ClosingRule, report_is_final
@@ -38,6 +38,7 @@ from tasched_ros.nodes.common import (
     OK,
     WARN,
     Diagnostics,
+    KeptPublisher,
     declare_run_config,
     now_s,
     steady_timer,
@@ -127,10 +128,9 @@ class GlobalScheduler(Node):
         self.n_replans = 0
         self.last_input = time.monotonic()
 
+        # each keeps its last plan: get_site_plan hands it to a site that did not hear it
         self.plan_pubs = {
-            s.name: self.create_publisher(
-                SitePlan, names.site_plan_topic(s.name), qos.SITE_PLAN_QOS
-            )
+            s.name: KeptPublisher(self, SitePlan, names.site_plan_topic(s.name), qos.SITE_PLAN_QOS)
             for s in self.sites
         }
         self.stats_pub = self.create_publisher(
@@ -148,8 +148,12 @@ class GlobalScheduler(Node):
             )
         self.create_service(SubmitTarget, names.SUBMIT_TARGET_SERVICE, self.submit_target)
         self.create_service(Replan, names.REPLAN_SERVICE, self.replan)
+        self.create_service(
+            GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, self.get_site_plan
+        )
         self.step_timer = steady_timer(self, 0.02, self.step)
-        self.diagnostics = Diagnostics(self, self.diagnose)
+        # the heartbeat: sites judge from it whether they hear the graph (ros/liveness.py)
+        self.diagnostics = Diagnostics(self, self.diagnose, heartbeat=names.HEARTBEAT_TOPIC)
         self.get_logger().info(
             f"global scheduler: {len(self.sites)} sites, {len(self.fields)} fields, "
             f"{self.days} horizon(s) from {self.work.horizon.start:.0f}"
@@ -237,6 +241,7 @@ class GlobalScheduler(Node):
             f"solve {s.solve_s:.2f} s"
         )
         self.phase = "running"
+        self.diagnostics.publish()  # the heartbeat names the new plan at once
 
     def horizon_closed(self, now: float) -> bool:
         """Whether the :class:`ClosingRule` closes the running horizon now (warns on timeout)."""
@@ -342,6 +347,13 @@ class GlobalScheduler(Node):
         self.start_plan(sub, plan_id, capacity, f"replan: {request.reason or 'requested'}")
         response.accepted, response.plan_id = True, plan_id
         response.reason = f"planning from {sub.start:.0f}; outcome on /plan_statistics"
+        return response
+
+    def get_site_plan(self, request, response):
+        """The plan last published for ``request.site`` (the pull of a site that heard none)."""
+        kept = self.plan_pubs.get(request.site)
+        response.found = kept is not None and kept.last is not None
+        response.plan = kept.last if response.found else SitePlan()
         return response
 
     def diagnose(self):

@@ -4,6 +4,12 @@ A SitePlan becomes one queue per telescope through :func:`dispatch_site`; telesc
 the dome go through :mod:`tasched_ros.core.site.reassign` exactly as in the offline simulator's
 site loop. Results are forwarded to ``/observation_results`` and summed up in SiteReports.
 A report stamped one slot or more after the horizon end is *final* for its plan.
+
+A site that hears nothing knows it (:mod:`tasched_ros.ros.liveness`): without a plan one slot
+into a planned horizon, or when the global scheduler's heartbeat names a plan it does not hold,
+it pulls its plan from ``/global_scheduler/get_site_plan``; with ``deaf_after_s`` set, a
+participant that hears neither clock nor heartbeat and gets no answer asks its supervisor for
+a restart (exit status 75).
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from tasched_interfaces.msg import (
     ObservationResult,
@@ -37,11 +44,13 @@ from tasched_ros.nodes.common import (
     declare_run_config,
     horizon_of,
     now_s,
+    steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_from_msg, task_to_msg
+from tasched_ros.ros.liveness import Liveness
 from tasched_ros.ros.params import ParameterError, declare
-from tasched_ros.ros.runner import run_nodes
+from tasched_ros.ros.runner import request_restart, run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.ros.validate import (
     conditions_problem,
@@ -51,8 +60,8 @@ from tasched_ros.ros.validate import (
 )
 
 OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)
-#: New plan readers a site adds for one horizon before it gives up (see check_plan_arrived).
-MAX_FRESH_READERS = 10
+#: Wall seconds between two watchdog looks at what the site hears (and between two pulls).
+WATCH_PERIOD_S = 1.0
 
 
 def site_from_config(node: Node, sites: Sequence[Site]) -> Site:
@@ -122,12 +131,9 @@ class SiteScheduler(Node):
         self.forward_pub = self.create_publisher(
             ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_QOS
         )
-        # the plan readers, newest last; never destroyed while spinning: rclpy's
-        # MultiThreadedExecutor may be adding a subscription to its wait set in another thread
-        # (destroying one mid-night crashed a site with InvalidHandle)
-        self.plan_subs = [self.subscribe_plan()]
-        self.resubscribed_at = -math.inf
-        self.fresh_readers: dict[float, int] = {}  # horizon start -> readers added for it
+        self.plan_sub = self.create_subscription(
+            SitePlan, names.site_plan_topic(site), self.on_plan, qos.SITE_PLAN_QOS
+        )
         self.create_subscription(
             SiteConditions,
             names.site_conditions_topic(site),
@@ -148,41 +154,100 @@ class SiteScheduler(Node):
                 qos.TELESCOPE_RESULT_QOS,
             )
         self.create_service(GetSitePlan, names.get_site_plan_service(site), self.get_site_plan)
+        self.init_liveness()
         self.tick_timer = self.create_timer(TICK_S, self.tick)
         self.diagnostics = Diagnostics(self, self.diagnose)
         self.get_logger().info(f"site scheduler of {site} ({len(self.tel_names)} telescopes)")
 
-    # -- plan and queues ------------------------------------------------------------------
+    # -- liveness: does the site hear the graph? ----------------------------------------
 
-    def subscribe_plan(self):
-        return self.create_subscription(
-            SitePlan, names.site_plan_topic(self.site.name), self.on_plan, qos.SITE_PLAN_QOS
+    def init_liveness(self) -> None:
+        deaf_after_s = declare(
+            self, "deaf_after_s", 0.0,
+            "wall seconds without clock or global heartbeat (and no answer to a pull) after "
+            "which the process exits 75 for its supervisor to restart it (0 = never)",
+            float_range=(0.0, 3600.0),
         )
+        self.pull_timeout_s = declare(
+            self, "pull_timeout_s", 2.0, "wall seconds a plan pull may go unanswered",
+            float_range=(0.1, 600.0),
+        )
+        self.liveness = Liveness(deaf_after_s, time.monotonic())
+        self.create_subscription(
+            DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
+        )
+        self.plan_client = self.create_client(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE)
+        self.pull_future = None
+        self.pulled_wall = -math.inf
+        self.n_pulls = self.n_pulled = 0
+        self.unknown_plan_seen = False  # the last heartbeat named a plan the site lacks
+        self.watchdog = steady_timer(self, WATCH_PERIOD_S, self.watch)
+
+    def on_heartbeat(self, msg: DiagnosticArray) -> None:
+        values = {kv.key: kv.value for status in msg.status[:1] for kv in status.values}
+        wall = time.monotonic()
+        self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
+
+    def held_plan_id(self) -> str:
+        return self.progress.plan.plan_id if self.progress is not None else ""
+
+    def watch(self) -> None:
+        """Once a wall second: pull a plan the site should hold, or ask for a restart."""
+        wall, live = time.monotonic(), self.liveness
+        live.clock(now_s(self), wall)
+        if self.pull_future is not None and live.unanswered_s(wall) > self.pull_timeout_s:
+            self.plan_client.remove_pending_request(self.pull_future)
+            self.pull_future = None
+        reason = live.restart_reason(wall, self.pull_timeout_s)
+        if reason:
+            self.get_logger().error(f"this process hears nothing: {reason}")
+            request_restart(self.context, reason)
+            return
+        unknown = live.beat_plan_id not in ("", self.held_plan_id())
+        if unknown and self.unknown_plan_seen:  # a second look: not just the plan in flight
+            self.pull_plan(f"the global scheduler's heartbeat names plan {live.beat_plan_id}")
+        elif live.deaf_after_s and live.silent_s(wall) > live.deaf_after_s / 2:
+            silent = live.silent_s(wall)
+            self.pull_plan(f"no heartbeat from the global scheduler for {silent:.0f} s")
+        self.unknown_plan_seen = unknown
 
     def check_plan_arrived(self, now: float) -> None:
-        """No plan a slot into a planned horizon: another plan reader, once a slot, a few times.
-
-        The plan is latched, so a new reader gets it as soon as it matches. In about one
-        night in ten a site heard /clock but never got its plan from a matched publisher; one
-        night needed four new readers (docs/performance.md). A plan that comes within the first
-        block is still dispatched from the horizon start.
-        """
+        """No plan a slot into a planned horizon: pull it (the clock moved, the plan did not)."""
         horizon = horizon_of(self.config, now)
         last = self.config.horizon_at(self.config.simulation.days - 1)
         have = self.progress is not None and self.progress.horizon.start >= horizon.start
-        due = horizon.start + horizon.slot_s <= now < last.end
-        if have or not due or now < self.resubscribed_at + horizon.slot_s:
+        if not have and horizon.start + horizon.slot_s <= now < last.end:
+            self.pull_plan(f"no plan {now - horizon.start:.0f} s into the horizon "
+                           f"({self.plan_sub.get_publisher_count()} plan publisher(s) matched)")
+
+    def pull_plan(self, why: str) -> None:
+        """Ask the global scheduler for this site's plan: one request at a time, one a second."""
+        wall = time.monotonic()
+        if self.pull_future is not None or wall < self.pulled_wall + WATCH_PERIOD_S:
             return
-        tries = self.fresh_readers.get(horizon.start, 0)
-        if tries >= MAX_FRESH_READERS:
+        self.pulled_wall = wall
+        self.liveness.pull_sent(wall)
+        if not self.plan_client.service_is_ready():
+            self.get_logger().warn(f"{why}; the global scheduler's get_site_plan is not there")
             return
-        self.get_logger().warn(
-            f"no plan {now - horizon.start:.0f} s into the horizon: another plan reader "
-            f"({tries + 1} of {MAX_FRESH_READERS})"
-        )
-        self.plan_subs.append(self.subscribe_plan())
-        self.fresh_readers[horizon.start] = tries + 1
-        self.resubscribed_at = now
+        self.get_logger().warn(f"{why}: pulling the plan from the global scheduler")
+        self.n_pulls += 1
+        self.pull_future = self.plan_client.call_async(GetSitePlan.Request(site=self.site.name))
+        self.pull_future.add_done_callback(self.on_pulled)
+
+    def on_pulled(self, future) -> None:
+        self.pull_future = None
+        self.liveness.pull_answered()
+        response = future.result()
+        if response is None or not response.found:
+            self.get_logger().warn("pulled: the global scheduler has no plan for this site yet")
+            return
+        if response.plan.plan_id != self.held_plan_id():
+            self.n_pulled += 1
+            self.get_logger().info(f"pulled plan {response.plan.plan_id}")
+        self.on_plan(response.plan)  # validated and deduplicated like a plan on the topic
+
+    # -- plan and queues ------------------------------------------------------------------
 
     def on_plan(self, msg: SitePlan) -> None:
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
@@ -364,7 +429,8 @@ class SiteScheduler(Node):
         if progress is None:
             return WARN, "waiting for a site plan", {
                 "results_forwarded": self.n_forwarded,
-                "plan_publishers": self.plan_subs[-1].get_publisher_count(),
+                "plan_publishers": self.plan_sub.get_publisher_count(),
+                **self.liveness_values(),
             }
         down = [n for n in self.tel_names if n not in progress.state.available]
         return (
@@ -378,8 +444,18 @@ class SiteScheduler(Node):
                 "dome_open": self.dome_open,
                 "results_forwarded": self.n_forwarded,
                 "queue_revisions": ",".join(f"{n}:{r}" for n, r in self.revision.items()),
+                **self.liveness_values(),
             },
         )
+
+    def liveness_values(self) -> dict[str, object]:
+        wall = time.monotonic()
+        return {
+            "plan_pulls": self.n_pulls,
+            "plans_pulled": self.n_pulled,
+            "heartbeat_silent_s": f"{self.liveness.silent_s(wall):.0f}",
+            "clock_stuck_s": f"{self.liveness.clock_stuck_s():.0f}",
+        }
 
 
 def main(args: Sequence[str] | None = None) -> int:

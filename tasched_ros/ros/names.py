@@ -82,6 +82,11 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
 SUBMIT_TARGET_SERVICE = "/global_scheduler/submit_target"
 REPLAN_SERVICE = "/global_scheduler/replan"
+#: The global scheduler's GetSitePlan: what it last sent a site (the pull of a site that
+#: heard no plan, see tasched_ros.ros.liveness).
+GLOBAL_GET_SITE_PLAN_SERVICE = "/global_scheduler/get_site_plan"
+#: The global scheduler's diagnostics status, latched, once a wall second and at each plan.
+HEARTBEAT_TOPIC = "/global_scheduler/heartbeat"
 
 GLOBAL_SCHEDULER_NODE = "global_scheduler"
 SITE_SCHEDULER_NODE = "site_scheduler"  # in namespace /<site>
@@ -139,9 +144,15 @@ ENDPOINTS: tuple[Endpoint, ...] = (
     Endpoint("topic", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "DIAGNOSTICS_QOS"),
     Endpoint("topic", "/clock", "rosgraph_msgs/msg/Clock", "CLOCK_QOS"),
     Endpoint(
+        "topic", HEARTBEAT_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", "HEARTBEAT_QOS"
+    ),
+    Endpoint(
         "service", "/global_scheduler/submit_target", "tasched_interfaces/srv/SubmitTarget", ""
     ),
     Endpoint("service", "/global_scheduler/replan", "tasched_interfaces/srv/Replan", ""),
+    Endpoint(
+        "service", GLOBAL_GET_SITE_PLAN_SERVICE, "tasched_interfaces/srv/GetSitePlan", ""
+    ),
     Endpoint(
         "service",
         "/<site>/site_scheduler/get_site_plan",

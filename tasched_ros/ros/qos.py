@@ -50,6 +50,8 @@ TELESCOPE_RESULT_QOS = reliable_stream(1000)
 OBSERVATION_RESULTS_QOS = reliable_stream(1000)
 #: ``/<site>/conditions`` (SiteConditions), weather -> site_scheduler.
 SITE_CONDITIONS_QOS = reliable_stream(10)
+#: ``/global_scheduler/heartbeat`` (diagnostic_msgs/DiagnosticArray), global_scheduler -> sites.
+HEARTBEAT_QOS = latched()
 #: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), every node -> anyone (ROS default QoS).
 DIAGNOSTICS_QOS = reliable_stream(10)
 #: ``/clock`` (rosgraph_msgs/Clock) publisher of sim_clock. rclpy's own /clock subscription is

@@ -8,6 +8,8 @@
 * applies the environment defaults (localhost discovery) before ``rclpy.init``;
 * spins until Ctrl-C / SIGTERM / shutdown, then destroys the nodes and shuts rclpy down cleanly;
 * turns a rejected parameter into one line on stderr naming the parameter and exit status 2;
+* exits with :data:`~tasched_ros.ros.liveness.EXIT_RESTART` (75) when a node asked for a
+  restart (:func:`request_restart`: it judged its own participant dead);
 * survives an exception escaping a callback: it is logged with its traceback, counted
   (:func:`callback_errors`, shown as ``callback_errors`` in every node's diagnostics) and the
   executor spins on. This is the last line of defence: nodes validate what they receive first
@@ -16,7 +18,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 
@@ -26,15 +30,35 @@ from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedEx
 from rclpy.node import Node
 
 from tasched_ros.ros import env
+from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.params import ParameterError
 
 EXIT_BAD_PARAMETER = 2
+#: Wall seconds a process that asked for a restart gets to shut down before it is ended hard.
+RESTART_GRACE_S = 10.0
 _errors = [0]  # exceptions that escaped a callback in this process
+_restart: list[str] = []  # why this process asked for a restart (empty: it did not)
 
 
 def callback_errors() -> int:
     """How many exceptions escaped a callback of this process (each was logged)."""
     return _errors[0]
+
+
+def request_restart(context, reason: str) -> None:
+    """Shut this process down so that it exits with ``EXIT_RESTART``: its supervisor restarts it.
+
+    A participant that hears nothing may also hang in its own shutdown, so the process is
+    ended with the same status after ``RESTART_GRACE_S`` whatever happens.
+    """
+    if not _restart:
+        print(f"requesting a restart (exit status {EXIT_RESTART}): {reason}", file=sys.stderr,
+              flush=True)
+        backstop = threading.Timer(RESTART_GRACE_S, os._exit, (EXIT_RESTART,))
+        backstop.daemon = True
+        backstop.start()
+    _restart.append(reason)
+    rclpy.try_shutdown(context=context)
 
 
 def spin_through_errors(executor: Executor, prog: str) -> None:
@@ -85,4 +109,4 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return EXIT_RESTART if _restart else 0

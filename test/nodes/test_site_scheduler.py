@@ -84,26 +84,24 @@ def test_plan_to_queues_fault_moves_work_latched_and_get_site_plan(graph):
     assert not graph.ros.call(GetSitePlan, service, GetSitePlan.Request(site="nowhere")).found
 
 
-def test_no_plan_a_slot_into_the_horizon_subscribes_afresh_and_dispatches_it(graph):
-    site = graph.add(
-        SiteScheduler,
-        namespace=names.site_ns(SITE.name),
-        parameter_overrides=node_params(Parameter("site", value=SITE.name)),
-    )
-    queues = graph.ros.collect(
-        TelescopeQueue, names.queue_topic(SITE.name, TELS[0]), qos.TELESCOPE_QUEUE_QOS
-    )
-    graph.run_clock(HORIZON.start, lambda t: len(site.plan_subs) > 1, step_s=30.0)
-    assert HORIZON.start + HORIZON.slot_s <= site.resubscribed_at < HORIZON.start + 2 * 600.0
-    graph.run_clock(site.resubscribed_at, lambda t: len(site.plan_subs) > 2, step_s=30.0)
-    assert site.fresh_readers == {HORIZON.start: 2}  # one more a slot later
+def test_no_plan_a_slot_into_the_horizon_is_pulled_and_dispatched_from_its_start(graph):
+    """Nothing on the plan topic: the site pulls from the global's get_site_plan in time."""
     plan = site_plan()
-    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
-        plan
-    )
-    graph.ros.wait_for(lambda: queues, 10, "a queue from the late plan")
+    asked: list[str] = []
+
+    def serve(request, response):
+        asked.append(request.site)
+        response.found, response.plan = True, plan
+        return response
+
+    graph.ros.node.create_service(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, serve)
+    site, queues = start_site(graph)
+    graph.run_clock(HORIZON.start, lambda t: queues[TELS[0]], step_s=30.0)
+    assert asked == [SITE.name] and site.n_pulled == 1
     dispatched = {t.block_id for n in TELS for t in site.progress.state.planned(n)}
-    assert dispatched == {b.block_id for b in plan.blocks}
+    assert dispatched == {b.block_id for b in plan.blocks}  # from the horizon start, not now
+    assert site.progress.plan.plan_id == plan.plan_id
+    assert from_time_msg(queues[TELS[0]][0].header.stamp) < HORIZON.start + HORIZON.block_s
 
 
 def conditions(dome_open: bool, t: float) -> SiteConditions:

@@ -1,0 +1,90 @@
+"""A site's own verdict on whether it hears the graph: plain Python, wall times passed in.
+
+A participant that hears nothing cannot be told so from outside without guessing (a loaded
+machine delays everyone's diagnostics), so the site process judges itself from two signals:
+
+* its ROS time: in simulation it moves only while ``/clock`` arrives;
+* the global scheduler's heartbeat (``/global_scheduler/heartbeat``, latched, once a wall
+  second and at each plan), which carries the global's ROS time and its last plan id.
+
+Verdicts, on the steady clock: the clock is *deaf* when the heartbeat's ROS time kept moving
+for ``deaf_after_s`` wall seconds after the process's own stopped (both stop together while the
+sim clock holds for a plan, so a hold is no verdict); the global is *silent* when no heartbeat
+came for ``deaf_after_s`` (or since start). The site then pulls its plan from the global
+scheduler (``/global_scheduler/get_site_plan``); a silent global whose pull goes unanswered, or
+a deaf clock, means the participant itself is dead: the process exits with
+:data:`EXIT_RESTART` and its supervisor starts it again (``tasched-night`` once, systemd with
+``RestartForceExitStatus=75``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Exit status of a process that asks its supervisor for a restart (sysexits EX_TEMPFAIL).
+EXIT_RESTART = 75
+
+
+@dataclass
+class Liveness:
+    """What the process heard, and when (``time.monotonic()`` seconds)."""
+
+    deaf_after_s: float
+    started_wall: float
+    ros_s: float = math.nan
+    beat_ros_s: float = math.nan
+    beat_moved_wall: float = math.nan
+    beat_ahead_since: float = math.nan  # the global's clock moved first after this one stopped
+    beat_wall: float = math.nan
+    beat_plan_id: str = ""
+    unanswered_since: float = math.nan  # a pull sent and not answered (nan: none pending)
+
+    def clock(self, ros_s: float, wall: float) -> None:
+        """The process's ROS time now (call once a wall second or more often)."""
+        if ros_s != self.ros_s:
+            self.ros_s, self.beat_ahead_since = ros_s, math.nan
+
+    def heartbeat(self, ros_s: float, plan_id: str, wall: float) -> None:
+        """A heartbeat arrived: the global's ROS time and last plan id."""
+        self.beat_wall, self.beat_plan_id = wall, plan_id
+        if math.isnan(self.beat_ros_s):  # the first one only says where the global's clock is
+            self.beat_ros_s = ros_s
+        elif ros_s != self.beat_ros_s:
+            self.beat_ros_s, self.beat_moved_wall = ros_s, wall
+            if math.isnan(self.beat_ahead_since):
+                self.beat_ahead_since = wall
+
+    def pull_sent(self, wall: float) -> None:
+        if math.isnan(self.unanswered_since):
+            self.unanswered_since = wall
+
+    def pull_answered(self) -> None:
+        self.unanswered_since = math.nan
+
+    def clock_stuck_s(self) -> float:
+        """Wall seconds the global's clock has been moving while this process's stood still."""
+        if math.isnan(self.beat_ahead_since):
+            return 0.0
+        return self.beat_moved_wall - self.beat_ahead_since
+
+    def silent_s(self, wall: float) -> float:
+        """Wall seconds since the last heartbeat (since start if none came yet)."""
+        return wall - (self.started_wall if math.isnan(self.beat_wall) else self.beat_wall)
+
+    def unanswered_s(self, wall: float) -> float:
+        return 0.0 if math.isnan(self.unanswered_since) else wall - self.unanswered_since
+
+    def restart_reason(self, wall: float, pull_timeout_s: float) -> str:
+        """Why the process should be restarted now ('' = it should not; never if disabled)."""
+        if self.deaf_after_s <= 0.0:
+            return ""
+        stuck = self.clock_stuck_s()
+        if stuck > self.deaf_after_s:
+            return (f"ROS time stuck at {self.ros_s:.0f} for {stuck:.0f} wall s while the "
+                    f"global scheduler's moved on to {self.beat_ros_s:.0f}: /clock is not heard")
+        silent = self.silent_s(wall)
+        if silent > self.deaf_after_s and self.unanswered_s(wall) > pull_timeout_s:
+            return (f"no heartbeat from the global scheduler for {silent:.0f} wall s and "
+                    f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")
+        return ""
