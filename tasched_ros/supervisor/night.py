@@ -39,6 +39,7 @@ from ..cli.common import (
 from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
+from ..ros.liveness import EXIT_RESTART
 from . import accounting, netns, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
@@ -52,6 +53,9 @@ START_INTERVAL_S = 0.3
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
+#: A site process that heard neither clock nor heartbeat for this many wall seconds (and got
+#: no answer to a plan pull) exits EXIT_RESTART; it is started again, once (ros/liveness.py).
+DEAF_AFTER_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -136,7 +140,7 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
         specs.append(ProcessSpec("weather", "tasched-weather",
                                  {**common, "sites": [s.name for s in sites]}))
     for s in sites:
-        params = {**common, "site": s.name}
+        params = {**common, "site": s.name, "deaf_after_s": DEAF_AFTER_S}
         if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
             params["external_drivers"] = outside[s.name]
         specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))
@@ -322,6 +326,7 @@ class Night:
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
+        self.restarts: list[dict[str, object]] = []  # processes restarted at their request
         self.stop_signal: int | None = None
         h = self.config.horizon_at(0)
         sim_s = self.config.simulation.days * h.duration_s
@@ -364,18 +369,41 @@ class Night:
         elif not self.args.exec:
             preload()
         for k, spec in enumerate(self.specs):
-            path = write_params(spec, params)
+            write_params(spec, params)
             time.sleep(START_INTERVAL_S if k else 0.0)
-            cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path)]
-            if self.hosts is not None:
-                host = host_of(spec)
-                self.group.start(spec.name, self.hosts.command(host, cmd),
-                                 self.hosts.environment(host, self.environ))
-            elif self.args.exec:
-                self.group.start(spec.name, cmd)
-            else:
-                self.group.fork(spec.name, cmd)
+            self.launch(spec, fork=not self.args.exec)
         self.global_name = "global_scheduler"
+
+    def launch(self, spec: ProcessSpec, *, fork: bool, append: bool = False) -> None:
+        """Start one process of the graph with its params file (written by :meth:`start`)."""
+        path = self.folder / "params" / f"{spec.name}.yaml"
+        cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path)]
+        if self.hosts is not None:
+            host = host_of(spec)
+            self.group.start(spec.name, self.hosts.command(host, cmd),
+                             self.hosts.environment(host, self.environ), append=append)
+        elif fork:
+            self.group.fork(spec.name, cmd)
+        else:
+            self.group.start(spec.name, cmd, append=append)
+
+    def restart_requested(self, name: str, status: int) -> bool:
+        """A process that exited EXIT_RESTART gets started again, once; False otherwise.
+
+        It comes back as a fresh interpreter (this one has rclpy imported by now, so it cannot
+        fork), its log going on in the same file; night.json lists the restart.
+        """
+        spec = next((s for s in self.specs if s.name == name), None)
+        if (status != EXIT_RESTART or spec is None or name == self.global_name
+                or any(r["process"] == name for r in self.restarts)):
+            return False
+        self.group.forget(name)
+        self.restarts.append({"process": name, "status": status,
+                              "wall_s": round(self.progress.wall(), 2)})
+        print(f"tasched-night: {name} asked for a restart (exit status {status}): "
+              "starting it again", file=sys.stderr, flush=True)
+        self.launch(spec, fork=False, append=True)
+        return True
 
     def watch(self) -> int | None:
         """Until the global scheduler exits; its status, or None if stopped otherwise."""
@@ -391,6 +419,7 @@ class Night:
                 exited = self.group.exited()
                 if self.global_name in exited:
                     return exited[self.global_name]
+                exited = {n: s for n, s in exited.items() if not self.restart_requested(n, s)}
                 if exited:
                     name, status = next(iter(exited.items()))
                     print(f"tasched-night: {name} exited early with status {status}:\n"
@@ -418,6 +447,7 @@ class Night:
             "speed": self.args.speed, "wall_s": p.wall(), "global_status": status,
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
+            "restarts": self.restarts,
             "hosts": ({h.name: {"netns": h.netns, "address": h.address}
                        for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,

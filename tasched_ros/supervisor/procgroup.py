@@ -90,13 +90,14 @@ class ProcessGroup:
     log_dir: Path
     children: list[Child] = field(default_factory=list)
 
-    def start(self, name: str, cmd: Sequence[str], env: Mapping[str, str] | None = None
-              ) -> Child:
+    def start(self, name: str, cmd: Sequence[str], env: Mapping[str, str] | None = None,
+              append: bool = False) -> Child:
         """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``.
 
-        ``env`` replaces the group's environment for this child (a host of its own).
+        ``env`` replaces the group's environment for this child (a host of its own); with
+        ``append`` the log goes on after what an earlier run of that name wrote (a restart).
         """
-        return self._launch(name, lambda log: subprocess.Popen(
+        return self._launch(name, append, lambda log: subprocess.Popen(
             list(cmd),
             env=dict(self.environ if env is None else env),
             stdin=subprocess.DEVNULL,
@@ -108,14 +109,14 @@ class ProcessGroup:
 
     def fork(self, name: str, cmd: Sequence[str]) -> Child:
         """Like :meth:`start`, but fork this (already imported) interpreter: see prefork."""
-        return self._launch(name, lambda log: fork_entry_point(
+        return self._launch(name, False, lambda log: fork_entry_point(
             cmd, self.environ, log.fileno(), _new_session))
 
-    def _launch(self, name: str, spawn: Callable[[BinaryIO], subprocess.Popen | ForkedProcess]
-                ) -> Child:
+    def _launch(self, name: str, append: bool,
+                spawn: Callable[[BinaryIO], subprocess.Popen | ForkedProcess]) -> Child:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
-        with open(log_path, "wb") as log:
+        with open(log_path, "ab" if append else "wb") as log:
             child = Child(name, spawn(log), log_path)
         self.children.append(child)
         return child
@@ -123,6 +124,12 @@ class ProcessGroup:
     def exited(self) -> dict[str, int]:
         """Name -> exit status of every child that has ended."""
         return {c.name: c.proc.returncode for c in self.children if c.proc.poll() is not None}
+
+    def forget(self, name: str) -> Child:
+        """Take the ended child ``name`` off the group (before it is started again)."""
+        child = next(c for c in self.children if c.name == name and c.proc.poll() is not None)
+        self.children.remove(child)
+        return child
 
     def pids(self) -> list[int]:
         return [c.proc.pid for c in self.children]

@@ -1,0 +1,123 @@
+"""A site that hears nothing knows it: it pulls its plan, or asks its supervisor for a restart.
+
+Real processes on the two-site test night. Cerro Tololo's site process is started deaf on
+purpose, through a ROS remapping: its plan subscription reads a topic nobody publishes (it must
+pull the plan from the global scheduler and still dispatch it from the horizon start), or its
+/clock subscriptions do (its ROS time never moves while the global's heartbeat does: it must
+exit with the restart status). The supervisor's side: ``tasched-night`` starts a process that
+exited that way again, once, its log going on in the same file, and lists it in night.json.
+"""
+
+from __future__ import annotations
+
+import json
+import stat
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from rosgraph_msgs.msg import Clock
+from tasched_interfaces.msg import TelescopeQueue
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.liveness import EXIT_RESTART
+from tasched_ros.ros.timeconv import from_time_msg
+from tasched_ros.supervisor import accounting
+from tasched_ros.supervisor.night import (
+    Night,
+    ProcessSpec,
+    child_environment,
+    executable,
+    parse_args,
+    process_specs,
+    write_params,
+)
+from tasched_ros.supervisor.procgroup import ProcessGroup
+
+pytestmark = pytest.mark.ros
+SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+DEAF = "cerro_tololo"
+
+
+def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str],
+              clock_subscribers: int, until, deaf_params: dict | None = None) -> dict:
+    """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
+    config = load_run_config(pair_config)
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    specs["sim_clock"] = replace(specs["sim_clock"], params={
+        **specs["sim_clock"].params, "wait_for_subscribers": clock_subscribers})
+    deaf = f"site_{DEAF}"
+    specs[deaf] = replace(specs[deaf], params={**specs[deaf].params, **(deaf_params or {})})
+    group = ProcessGroup(child_environment(domain_id), run / "logs")
+    seen: dict[str, object] = {"horizon": config.horizon_at(0), "run": run}
+    try:
+        with RosHarness("deaf_site_test") as ros:
+            # counts as the supervisor's /clock subscription
+            seen["clock"] = ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+            seen["queues"] = ros.collect(TelescopeQueue, names.queue_topic(DEAF, "t1"),
+                                         qos.TELESCOPE_QUEUE_QOS)
+            for spec in specs.values():
+                path = write_params(spec, run / "params")
+                extra = deaf_args if spec.name == deaf else []
+                group.start(spec.name, [executable(spec.executable), "--ros-args",
+                                        "--params-file", str(path), *extra])
+            ros.wait_for(lambda: until(group), 90.0, "the end of the scenario")
+    finally:
+        group.stop(grace_s=3.0)
+    seen["statuses"] = {c.name: c.proc.returncode for c in group.children}
+    seen["deaf_log"] = (run / "logs" / f"{deaf}.log").read_text(errors="replace")
+    return seen
+
+
+def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
+        pair_config, tmp_path, ros_domain_id):
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_subscribers=10,
+                     until=lambda group: "global_scheduler" in group.exited())
+    assert seen["statuses"]["global_scheduler"] == 0
+    assert "pulling the plan from the global scheduler" in seen["deaf_log"], seen["deaf_log"]
+    horizon = seen["horizon"]
+    first = seen["queues"][0]
+    assert first.tasks and from_time_msg(first.header.stamp) < horizon.start + horizon.block_s
+    accounts = {a.site: a for a in accounting.account(seen["run"] / "ledger.sqlite")}
+    assert accounts[DEAF].planned_blocks > 0
+    assert accounts[DEAF].with_result == accounts[DEAF].planned_blocks  # as if it had heard
+
+
+def test_a_site_that_hears_no_clock_asks_for_a_restart(pair_config, tmp_path, ros_domain_id):
+    # Cerro Tololo's scheduler and two drivers hear no /clock: the clock waits for the rest
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_subscribers=7,
+                     until=lambda group: f"site_{DEAF}" in group.exited(),
+                     deaf_params={"deaf_after_s": 3.0})
+    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
+    assert "requesting a restart" in seen["deaf_log"]
+    assert "ROS time stuck at 0" in seen["deaf_log"]
+
+
+def test_tasched_night_restarts_a_process_that_asks_for_it_once(pair_config, tmp_path):
+    night = Night(parse_args(["--config", str(pair_config), "--out", str(tmp_path / "run"),
+                              "--exec", "--no-bag"]))
+    night.global_name = "global_scheduler"
+    script = tmp_path / "asks_once.sh"  # exits 75 on its first run, 0 on its second
+    script.write_text(f"#!/bin/sh\nif [ -e {tmp_path}/ran ]; then echo second; exit 0; fi\n"
+                      f"touch {tmp_path}/ran; echo first; exit {EXIT_RESTART}\n")
+    script.chmod(script.stat().st_mode | stat.S_IXUSR)
+    spec = ProcessSpec(f"site_{DEAF}", str(script), {})
+    night.specs = [spec]
+    write_params(spec, night.folder / "params")
+    night.launch(spec, fork=False)
+    exited = RosHarness.wait_for(night.group.exited, 10.0, "the first run")
+    assert exited == {spec.name: EXIT_RESTART}
+    assert night.restart_requested(spec.name, EXIT_RESTART)
+    exited = RosHarness.wait_for(night.group.exited, 10.0, "the second run")
+    assert exited == {spec.name: 0}
+    assert not night.restart_requested(spec.name, EXIT_RESTART)  # only once
+    assert not night.restart_requested(spec.name, 1)
+    night.record(None)
+    restarts = json.loads((night.folder / "night.json").read_text())["restarts"]
+    assert [(r["process"], r["status"]) for r in restarts] == [(spec.name, EXIT_RESTART)]
+    log = (night.folder / "logs" / f"{spec.name}.log").read_text().split()
+    assert log == ["first", "second"]  # the restart's log goes on in the same file
