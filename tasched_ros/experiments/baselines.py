@@ -153,9 +153,8 @@ def paragraph(scores: Sequence[Score]) -> str:
             f"UNO {best(lambda m: m.uno, True)}, the lowest UC "
             f"{best(lambda m: m.uc_min, True)} min, the lowest median airmass "
             f"{best(lambda m: m.airmass_median, True)} and the deepest median m5 "
-            f"{best(lambda m: m.m5_median, False)}. [Why: TODO -- e.g. astroplan observes each "
-            f"field once near its best airmass and leaves the rest of the night empty; greedy "
-            f"repeats the top fields; ours trades airmass for coverage and uniformity.]")
+            f"{best(lambda m: m.m5_median, False)}. [Why: TODO -- read 'fields observed' and "
+            f"'observations' beside TAR: a scheduler can buy TAR by staying on few fields.]")
     return "\n\n".join(out) + "\n"
 
 

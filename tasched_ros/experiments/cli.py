@@ -15,12 +15,13 @@ import resource
 import shlex
 import sys
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import asdict
 from pathlib import Path
 
 from ..cli.common import config_arguments, guarded
+from ..cli.progress import progress_bar
 from ..core.errors import InputError
 from ..core.survey.summary import markdown_table
 from . import baselines, timing
@@ -35,22 +36,6 @@ ROS_NOT_YET = ("--ros is not implemented yet: the experiments run on the offline
                "graph (tasched-night; test/graph/). Run without --ros.")
 
 
-@contextmanager
-def progress(total: int, label: str, quiet: bool) -> Iterator[Callable[[int], None]]:
-    """A rich progress bar on stderr (none when quiet or nothing to count)."""
-    if quiet or total <= 0:
-        yield lambda n: None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=Console(stderr=True)) as bar:
-        task = bar.add_task(label, total=total)
-        yield lambda n: bar.advance(task, n)
-
-
 def figures(folder: Path) -> str:
     """The run's report through tasched-report; its path, or why there is none."""
     try:
@@ -61,7 +46,7 @@ def figures(folder: Path) -> str:
 
 
 def run_experiment(exp: Experiment, out: Path, args: argparse.Namespace,
-                   tick: Callable[[int], None]) -> tuple[str, dict]:
+                   tick: Callable[[], None]) -> tuple[str, dict]:
     results: list[RunResult] = []
     reports = {}
     for spec in exp.runs:
@@ -82,7 +67,7 @@ def run_experiment(exp: Experiment, out: Path, args: argparse.Namespace,
     return body, {"runs": results_json(results, exp.paper_key)}
 
 
-def run_timing(args: argparse.Namespace, tick: Callable[[int], None]) -> tuple[str, dict]:
+def run_timing(args: argparse.Namespace, tick: Callable[[], None]) -> tuple[str, dict]:
     timings = timing.run_timing(args.quick, args.config, args.overrides, tick)
     statements = "\n".join(f"- {s}" for s in paper_tables()["timing"]["statements"])
     body = (f"{markdown_table(timing.timing_rows(timings))}\nThe paper (section 5.3, Gurobi on "
@@ -91,9 +76,9 @@ def run_timing(args: argparse.Namespace, tick: Callable[[int], None]) -> tuple[s
 
 
 def run_baselines(out: Path, args: argparse.Namespace,
-                  tick: Callable[[int], None]) -> tuple[str, dict]:
+                  tick: Callable[[], None]) -> tuple[str, dict]:
     scores = baselines.run_baselines(out / "runs", quick=args.quick, base=args.config,
-                                     extra=args.overrides, on_run=lambda _: tick(1))
+                                     extra=args.overrides, on_run=lambda _: tick())
     return baselines.baselines_markdown(scores), {"scores": [
         {"inputs": s.inputs, "scheduler": s.scheduler, "wall_s": s.wall_s,
          "fields_observed": s.fields_observed, "violations": s.violations,
@@ -120,7 +105,8 @@ def run(name: str, out: Path, args: argparse.Namespace) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
     started, cpu0 = time.perf_counter(), cpu_s()
-    with progress(steps(name, args.quick), name, args.quiet) as tick:
+    bar = nullcontext(lambda: None) if args.quiet else progress_bar(steps(name, args.quick), name)
+    with bar as tick:
         if name == "timing":
             title = "Figure 8: preprocessing vs scheduling time"
             body, data = run_timing(args, tick)

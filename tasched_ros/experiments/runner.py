@@ -61,7 +61,7 @@ class RunResult:
         return self.metrics[-1]
 
 
-Progress = Callable[[int], None]
+Progress = Callable[[], None]
 
 
 def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
@@ -95,7 +95,7 @@ def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
                                      "build": plan.stats.build_s, "solve": plan.stats.solve_s,
                                      **outcome.timings_s})
             if on_horizon is not None:
-                on_horizon(1)
+                on_horizon()
     result.wall_s = time.perf_counter() - started
     return result
 

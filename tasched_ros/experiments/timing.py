@@ -64,7 +64,7 @@ def time_plan(config: RunConfig) -> Timing:
 
 
 def run_timing(quick: bool, base: Path | None, extra: Sequence[str],
-               on_size: Callable[[int], None] | None = None) -> list[Timing]:
+               on_size: Callable[[], None] | None = None) -> list[Timing]:
     def config(s: int, f: int) -> RunConfig:
         return load_run_config(base, [*extra, f"inputs.site_set=n{s}", f"inputs.fields={f}"])
 
@@ -74,7 +74,7 @@ def run_timing(quick: bool, base: Path | None, extra: Sequence[str],
         runs = [time_plan(config(s, f)) for _ in range(REPEATS if s * f <= 20_000 else 1)]
         out.append(min(runs, key=lambda t: t.visibility_s + t.scheduling_s))
         if on_size is not None:
-            on_size(1)
+            on_size()
     return out
 
 
