@@ -43,6 +43,7 @@
   <!-- Tests: pytest, hypothesis for the fuzzing of the services, catkin_pkg to parse
        package.xml, and the style/architecture gates run as commands. -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>action_msgs</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-mcap-ros2-support</test_depend>

@@ -43,6 +43,7 @@ KNOWN = {
     "rosgraph_msgs": ("rosgraph_msgs", None),
     "rcl_interfaces": ("rcl_interfaces", None),
     "lifecycle_msgs": ("lifecycle_msgs", None),
+    "action_msgs": ("action_msgs", None),
     "std_msgs": ("std_msgs", None),
     "std_srvs": ("std_srvs", None),
     "ament_index_python": ("ament_index_python", None),
@@ -60,7 +61,7 @@ BUILD_AND_TOOLS = {
 }
 TOOL_KEYS = {"ruff", "python3-import-linter"}  # test_depends run as commands, never imported
 LOCAL = {"tasched_ros", "nodegraph", "synthetic", "bench_visibility", "bench_night",
-         "test_dispatch", "conftest"}
+         "test_dispatch", "test_reassign", "conftest"}
 
 
 def imported(paths: list[Path]) -> set[str]:

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..core.config import with_run_folder
 from ..core.errors import InputError
 from ..core.inputs.plan_io import stats_dict
 from ..core.sim.simulator import Simulator
@@ -46,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     if (folder / "ledger.sqlite").exists():
         raise InputError("holds the ledger of an earlier run; choose another --out",
                          source=str(folder), value=str(folder / "ledger.sqlite"))
+    config = with_run_folder(config, folder)  # milp.export on: models go to <run>/models
     (folder / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
     entries, rows, stats = [], [], []
     with Ledger(folder / "ledger.sqlite") as ledger:

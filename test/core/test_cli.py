@@ -102,3 +102,15 @@ def test_a_source_checkout_finds_the_shipped_config_without_ament(monkeypatch):
     monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
     assert (config_dir() / "scheduler.yaml").is_file()
     assert config_dir() == Path(simulate.__file__).resolve().parents[2] / "config"
+
+
+def test_simulate_exports_each_horizons_model_into_its_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert simulate.main(["--set", "inputs.site_set=n2", "--set", "inputs.fields=50",
+                          "--set", "horizon.hours=6", "--set", "milp.export=lp",
+                          "--out", str(out), "--no-report"]) == 0
+    (model,) = sorted((out / "models").glob("*.lp"))
+    plan_id = json.loads((out / "plan_statistics.json").read_text())[0]["plan_id"]
+    assert model.stem == plan_id
+    text = model.read_text()
+    assert "Maximize" in text and " y_" in text  # PuLP's LP writer, readable names
