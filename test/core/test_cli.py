@@ -110,7 +110,7 @@ def test_simulate_exports_each_horizons_model_into_its_run_folder(tmp_path, caps
                           "--set", "horizon.hours=6", "--set", "milp.export=lp",
                           "--out", str(out), "--no-report"]) == 0
     (model,) = sorted((out / "models").glob("*.lp"))
-    plan_id = json.loads((out / "plan_statistics.json").read_text())[0]["plan_id"]
-    assert model.stem == plan_id
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        assert [model.stem] == ledger.plan_ids()
     text = model.read_text()
     assert "Maximize" in text and " y_" in text  # PuLP's LP writer, readable names
