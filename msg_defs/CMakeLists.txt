@@ -18,10 +18,13 @@ set(interface_files
   "msg/SiteConditions.msg"
   "msg/SiteReport.msg"
   "msg/PlanStatistics.msg"
+  "msg/TargetState.msg"
   "srv/SubmitTarget.srv"
   "srv/Replan.srv"
   "srv/SetTelescopeState.srv"
   "srv/GetSitePlan.srv"
+  "srv/CancelTarget.srv"
+  "srv/GetTargetState.srv"
   "action/ExecuteObservation.action"
 )
 

@@ -25,12 +25,19 @@ from pathlib import Path
 import rclpy
 from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
-from tasched_interfaces.srv import GetSitePlan, Replan, SubmitTarget
+from tasched_interfaces.srv import (
+    CancelTarget,
+    GetSitePlan,
+    GetTargetState,
+    Replan,
+    SubmitTarget,
+)
 
 from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.loop.closing import ClosingRule, report_is_final
 from tasched_ros.core.loop.replan import replan_capacity, replan_horizon
 from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
+from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import Horizon
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.summary import write_summary
@@ -47,13 +54,9 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
 from tasched_ros.ros.params import declare
 from tasched_ros.ros.runner import run_nodes
+from tasched_ros.ros.target_msgs import target_from_request, target_to_msg
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.ros.validate import report_problem, result_problem, target_problem
-
-FOLLOW_UP_NOTE = (
-    "follow-up scheduling of submitted targets is not implemented yet (a later issue): the "
-    "target is stored, not planned"
-)
 
 
 @dataclass
@@ -122,7 +125,11 @@ class GlobalScheduler(Node):
         self.reports: dict[str, SiteReport] = {}
         self.days_summary: list[dict] = []
         self.all_stats: list[dict] = []
-        self.targets: dict[str, SubmitTarget.Request] = {}
+        # targets of opportunity: reloaded from the ledger, planned into the running plan
+        self.book: TargetBook = self.worker.submit(
+            TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up
+        ).result()
+        self.plan_revision: dict[str, int] = {}  # SitePlan.revision sent per site
         self.n_results = 0
         self.n_stored = 0
         self.n_replans = 0
@@ -148,6 +155,9 @@ class GlobalScheduler(Node):
             )
         self.create_service(SubmitTarget, names.SUBMIT_TARGET_SERVICE, self.submit_target)
         self.create_service(Replan, names.REPLAN_SERVICE, self.replan)
+        self.create_service(CancelTarget, names.CANCEL_TARGET_SERVICE, self.cancel_target)
+        self.create_service(GetTargetState, names.GET_TARGET_STATE_SERVICE, self.target_state)
+        self.target_timer = steady_timer(self, 1.0, self.expire_targets)
         self.create_service(
             GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, self.get_site_plan
         )
@@ -212,25 +222,12 @@ class GlobalScheduler(Node):
         plan, work = planned.plan, self.work
         work.plan = planned
         stamp = to_time_msg(plan.horizon.start)
-        priority = dict(zip(self.fields.ids.tolist(), self.fields.priority.tolist()))
+        # the open targets go into the new plan (their follow-up blocks) before it is sent
+        running = RunningPlan(plan.horizon, planned.planned.ephemeris, planned.forecast_open)
+        self.worker.submit(self.book.new_plan, running, now_s(self), self.in_service()).result()
+        self.plan_revision = dict.fromkeys(self.plan_pubs, 0)
         for site in self.sites:
-            msg = SitePlan(
-                site=site.name,
-                plan_id=plan.plan_id,
-                horizon_start=to_time_msg(plan.horizon.start),
-                horizon_end=to_time_msg(plan.horizon.end),
-                slot_s=plan.horizon.slot_s,
-                block_s=plan.horizon.block_s,
-            )
-            msg.header.stamp = stamp
-            msg.blocks = [
-                block_to_msg(b, priority.get(b.field_id)) for b in plan.for_site(site.name)
-            ]
-            msg.reserve_blocks = [
-                block_to_msg(b, priority.get(b.field_id)) for b in planned.reserves[site.name]
-            ]
-            self.sent_blocks.update(b.block_id for b in (*msg.blocks, *msg.reserve_blocks))
-            self.plan_pubs[site.name].publish(msg)
+            self.publish_site_plan(site.name, stamp)
         stats = stats_to_msg(plan.stats, plan.plan_id)
         stats.header.stamp = stamp
         self.stats_pub.publish(stats)
@@ -242,6 +239,50 @@ class GlobalScheduler(Node):
         )
         self.phase = "running"
         self.diagnostics.publish()  # the heartbeat names the new plan at once
+
+    def publish_site_plan(self, site: str, stamp) -> None:
+        """The running plan's slice for ``site``, its follow-up blocks first, at its revision."""
+        planned = self.work.plan
+        plan = planned.plan
+        priority = dict(zip(self.fields.ids.tolist(), self.fields.priority.tolist()))
+        msg = SitePlan(
+            site=site,
+            plan_id=plan.plan_id,
+            horizon_start=to_time_msg(plan.horizon.start),
+            horizon_end=to_time_msg(plan.horizon.end),
+            slot_s=plan.horizon.slot_s,
+            block_s=plan.horizon.block_s,
+            revision=self.plan_revision[site],
+        )
+        msg.header.stamp = stamp
+        follow_ups = self.book.blocks_for(site)
+        msg.blocks = [
+            block_to_msg(b, priority.get(b.field_id))
+            for b in (*follow_ups, *plan.for_site(site))
+        ]
+        msg.reserve_blocks = [
+            block_to_msg(b, priority.get(b.field_id)) for b in planned.reserves[site]
+        ]
+        self.sent_blocks.update(b.block_id for b in (*msg.blocks, *msg.reserve_blocks))
+        self.field_ids.update(b.field_id for b in follow_ups)  # a target's results are valid
+        self.plan_pubs[site].publish(msg)
+
+    def publish_revisions(self, sites) -> None:
+        """A new SitePlan revision for each of ``sites`` whose follow-up blocks changed."""
+        if self.phase != "running" or self.work.plan is None:
+            return  # the next plan carries them
+        stamp = to_time_msg(now_s(self))
+        for site in sorted(sites):
+            self.plan_revision[site] += 1
+            self.publish_site_plan(site, stamp)
+            self.get_logger().info(
+                f"{site}: plan {self.work.plan.plan.plan_id} revision {self.plan_revision[site]} "
+                f"({len(self.book.blocks_for(site))} follow-up block(s))"
+            )
+
+    def in_service(self) -> dict[str, int]:
+        """Telescopes each reporting site can use now (dome closed: none)."""
+        return {name: len(r.telescopes_available) for name, r in self.reports.items()}
 
     def horizon_closed(self, now: float) -> bool:
         """Whether the :class:`ClosingRule` closes the running horizon now (warns on timeout)."""
@@ -287,9 +328,17 @@ class GlobalScheduler(Node):
         if not self.diagnostics.accept("observation_results", problem):
             return
         self.last_input = time.monotonic()
-        stored = self.worker.submit(self.ledger.record, record_from_msg(msg))
+        record = record_from_msg(msg)
+        stored = self.worker.submit(self.ledger.record, record)
         stored.add_done_callback(self.count_stored)
         self.n_results += 1
+        if record.field_id < 0:  # a target's (core/survey/targets.py): observed, or plan again
+            target, changed = self.worker.submit(
+                self.book.on_result, record, now_s(self), self.in_service()
+            ).result()
+            if target is not None:
+                self.get_logger().info(f"target {target.target_id}: {target.state.name}")
+            self.publish_revisions(changed)
 
     def count_stored(self, stored: Future) -> None:
         self.n_stored += int(bool(stored.result()))
@@ -317,18 +366,59 @@ class GlobalScheduler(Node):
         problem = target_problem(
             request,
             filters=self.filters,
-            max_telescopes=max(s.n_telescopes for s in self.sites),
+            max_telescopes=sum(s.n_telescopes for s in self.sites),
             now=now_s(self),
-            taken_ids=self.targets,
+            taken_ids=self.book.targets,
         )
         if problem:
             response.accepted, response.reason = False, f"refused: {problem}"
             return response
         target_id = request.target_id or f"target-{uuid.uuid4().hex[:8]}"
-        self.targets[target_id] = request
-        response.accepted, response.target_id = True, target_id
-        response.reason = f"stored as {target_id}; {FOLLOW_UP_NOTE}"
+        target = target_from_request(request, target_id)
+        try:
+            stored, changed = self.worker.submit(
+                self.book.submit, target, now_s(self), self.in_service()
+            ).result()
+        except Refused as exc:
+            response.accepted, response.reason = False, f"refused: {exc}"
+            return response
+        self.publish_revisions(changed)
+        response.accepted, response.target_id = True, stored.target_id
+        response.reason = f"{stored.state.name}: {stored.reason}"
+        self.get_logger().info(f"target {stored.target_id} ({stored.name}): {response.reason}")
         return response
+
+    def cancel_target(self, request, response):
+        try:
+            stored, changed = self.worker.submit(
+                self.book.cancel, request.target_id, request.reason, now_s(self)
+            ).result()
+        except Refused as exc:
+            response.accepted, response.reason = False, f"refused: {exc}"
+            known = self.book.targets.get(request.target_id)
+            if known is not None:
+                response.state = target_to_msg(known)
+            return response
+        self.publish_revisions(changed)
+        response.accepted, response.state = True, target_to_msg(stored)
+        response.reason = f"cancelled; {len(changed)} site plan(s) revised"
+        self.get_logger().info(f"target {stored.target_id}: CANCELLED ({stored.reason})")
+        return response
+
+    def target_state(self, request, response):
+        known = self.book.targets.get(request.target_id)
+        response.found = known is not None
+        if known is not None:
+            response.state = target_to_msg(known)
+        return response
+
+    def expire_targets(self) -> None:
+        """Once a wall second: targets whose window ended are EXPIRED, their blocks withdrawn."""
+        now = now_s(self)
+        if now <= 0.0:
+            return
+        changed = self.worker.submit(self.book.expire, now).result()
+        self.publish_revisions(changed)
 
     def replan(self, request, response):
         if self.phase != "running":
@@ -342,8 +432,7 @@ class GlobalScheduler(Node):
             return response
         self.n_replans += 1
         plan_id = f"{plan_id_for(horizon)}-replan{self.n_replans}"
-        in_service = {name: len(r.telescopes_available) for name, r in self.reports.items()}
-        capacity = replan_capacity(self.sites, in_service, sub)
+        capacity = replan_capacity(self.sites, self.in_service(), sub)
         self.start_plan(sub, plan_id, capacity, f"replan: {request.reason or 'requested'}")
         response.accepted, response.plan_id = True, plan_id
         response.reason = f"planning from {sub.start:.0f}; outcome on /plan_statistics"
@@ -364,7 +453,7 @@ class GlobalScheduler(Node):
             "days": self.days,
             "results_ingested": self.n_results,
             "ledger_rows_written": self.n_stored,
-            "targets_stored": len(self.targets),
+            "targets_stored": len(self.book.targets),
         }
         # a site whose scheduler never matched its plan topic would silently observe nothing
         unmatched = [n for n, pub in self.plan_pubs.items() if pub.get_subscription_count() == 0]

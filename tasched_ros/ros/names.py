@@ -81,6 +81,8 @@ OBSERVATION_RESULTS_TOPIC = "/observation_results"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
 SUBMIT_TARGET_SERVICE = "/global_scheduler/submit_target"
+CANCEL_TARGET_SERVICE = "/global_scheduler/cancel_target"
+GET_TARGET_STATE_SERVICE = "/global_scheduler/get_target_state"
 REPLAN_SERVICE = "/global_scheduler/replan"
 #: The global scheduler's GetSitePlan: what it last sent a site (the pull of a site that
 #: heard no plan, see tasched_ros.ros.liveness).
@@ -148,6 +150,12 @@ ENDPOINTS: tuple[Endpoint, ...] = (
     ),
     Endpoint(
         "service", "/global_scheduler/submit_target", "tasched_interfaces/srv/SubmitTarget", ""
+    ),
+    Endpoint(
+        "service", CANCEL_TARGET_SERVICE, "tasched_interfaces/srv/CancelTarget", ""
+    ),
+    Endpoint(
+        "service", GET_TARGET_STATE_SERVICE, "tasched_interfaces/srv/GetTargetState", ""
     ),
     Endpoint("service", "/global_scheduler/replan", "tasched_interfaces/srv/Replan", ""),
     Endpoint(

@@ -298,7 +298,8 @@ def target_problem(
             f"priority={req.priority} not in (0, {MAX_TARGET_PRIORITY:g}]",
         )
         yield 1 <= req.n_telescopes <= max_telescopes, (
-            f"n_telescopes={req.n_telescopes} not in [1, {max_telescopes}] (the largest site)"
+            f"n_telescopes={req.n_telescopes} not in [1, {max_telescopes}] (the array's "
+            "telescopes)"
         )
         known = ", ".join(sorted(filters))
         yield req.filter in filters, f"filter={req.filter!r} unknown (known: {known})"

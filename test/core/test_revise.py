@@ -59,3 +59,15 @@ def test_n_telescopes_get_it_at_once_and_a_withdrawal_returns_the_time():
     assert all(t.start < later for t in left)  # the part already running stays as history
     assert all(t.block_id != too.block_id for t in back.missed)  # withdrawn, not missed
     assert_valid_after(back.queues, later)
+
+
+def test_the_exposure_in_progress_finishes_and_the_follow_up_comes_right_after():
+    q, blocks = busy_plan(n_tel=1)
+    running = next(t for t in q.planned("t0") if t.end - t.start >= 3 * H.slot_s)
+    now = running.start + 1.5 * H.slot_s
+    too = follow_up(first=int((now - H.start) // H.slot_s) + 1, length=8)
+    too = replace(too, end=too.start + 2 * H.slot_s)  # needs 2 slots of its 8-slot run
+    r = revise(q, [*blocks, too], now)
+    (task,) = [t for t in r.queues.queues["t0"] if t.block_id == too.block_id]
+    assert running in r.queues.queues["t0"]  # not cut: the driver finishes it
+    assert task.start == running.end and task.end == running.end + 2 * H.slot_s

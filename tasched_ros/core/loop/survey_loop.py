@@ -120,7 +120,9 @@ class SurveyLoop:
         feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
         self.visibilities.append(self._first_visibility.pop(day, planned.planned.visibility))
         horizon = cfg.horizon_at(day)
-        metrics = survey_metrics(self.ledger.observations(until=horizon.end), self.fields.ids,
+        table = self.ledger.observations(until=horizon.end)
+        survey = table.select(table.field_id >= 0)  # a target's (negative id) is no coverage
+        metrics = survey_metrics(survey, self.fields.ids,
                                  self.visibilities, {s.name: s.n_telescopes for s in self.sites},
                                  sky=self.audit)
         summary = horizon_summary(self.ledger, day, horizon, planned.plan, metrics, feedback)

@@ -124,7 +124,9 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
             left -= take
             if not left:
                 break
-    blocks = tuple(_block(target, sites[s], horizon, i, need, k, config) for s, k in chosen)
+    run_end = {s: i + int(np.argmin(np.append(ok[s, i:], False))) for s, _ in chosen}
+    blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], k, config)
+                   for s, k in chosen)
     where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
     return FollowUpChoice(blocks, slot_time(horizon, i), f"starts {slot_time(horizon, i):.0f} "
                           f"at {where}")
@@ -140,13 +142,18 @@ def _never(target: Target, limits: VisibilityConfig, need: int, runs: np.ndarray
             f"{int((runs * capacity[:, None]).sum(axis=0).max())} in service where it is up)")
 
 
-def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, n: int,
-           config: FollowUpConfig) -> SchedulingBlock:
+def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, run_end: int,
+           n: int, config: FollowUpConfig) -> SchedulingBlock:
+    """The block of ``target`` at ``site``: its visit planned over [first, first + need).
+
+    ``visible_slots`` run on to ``run_end``: a site whose telescopes first finish a visit in
+    progress starts it later within that run.
+    """
     return SchedulingBlock(
         block_id=f"too/{target.target_id}/{site.name}/{first}", field_id=target.field_id,
         ra_deg=target.ra_deg, dec_deg=target.dec_deg, site=site.name,
         block_index=first // horizon.slots_per_block, start=slot_time(horizon, first),
-        end=slot_time(horizon, first + need), visible_slots=tuple(range(first, first + need)),
+        end=slot_time(horizon, first + need), visible_slots=tuple(range(first, run_end)),
         priority=target.priority, score=FOLLOW_UP_SCORE * target.priority, mode=Mode.FOLLOW_UP,
         filter=target.filter, exposure_s=min(config.exposure_s, target.duration_s),
         n_telescopes=n)

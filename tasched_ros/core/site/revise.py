@@ -2,11 +2,14 @@
 
 The global level revises a site's slice of the running plan when a target of opportunity is
 added or withdrawn (same plan id, higher revision). The site keeps what already happened --
-finished tasks as history, survey tasks in progress carry on -- except on the telescopes a
-follow-up block takes: there its task goes in at the next slot boundary and whatever it
-displaces is re-dispatched, like after a fault, around it (:func:`.dispatch.plan`); survey work
-that finds no room is missed and goes back to the global level. A withdrawn block's pending
-tasks leave the queues and its time returns to the survey.
+finished tasks as history, tasks in progress carry on -- and a follow-up block takes the
+telescopes that are free soonest: its task starts at the first slot boundary after their
+visits in progress (all ``n_telescopes`` at one start) and lasts the block's length within its
+visible run; the pending survey work it displaces is re-dispatched around it, like after a
+fault (:func:`.dispatch.plan`), and what finds no room is missed and goes back to the global
+level. The exposure in progress is not aborted: a queue change cannot free the mount before
+the driver's visit ends (the driver keeps it busy until the visit's planned end). A withdrawn
+block's pending tasks leave the queues and its time returns to the survey.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from ..model import Mode, ObservationTask, SchedulingBlock
-from ..slots import first_slot, slot_range, visible_run
+from ..slots import first_slot, visible_run
 from .dispatch import SiteQueues, make_task, plan
 from .reassign import Reassignment
 
@@ -39,13 +42,17 @@ def revise(state: SiteQueues, blocks: Sequence[SchedulingBlock], now: float) -> 
         if b.mode != Mode.FOLLOW_UP or b.block_id in started:
             continue
         lo, hi = visible_run(horizon, b.visible_slots, first)
-        if hi - lo < state.config.min_task_slots:
+        chosen = sorted(state.available,
+                        key=lambda n: (_free_from(keep.setdefault(n, []), now), n))
+        chosen = chosen[: b.n_telescopes]
+        if len(chosen) < b.n_telescopes:
+            continue  # dispatch places what it can; the rest is reported
+        s0 = max([lo] + [first_slot(horizon, _free_from(keep[n], now)) for n in chosen])
+        s1 = min(hi, s0 + round((b.end - b.start) / horizon.slot_s))
+        if s1 - s0 < state.config.min_task_slots:
             continue
-        free = [n for n in _by_idleness(state, keep, lo, hi) if n in state.available]
-        for n in free[: b.n_telescopes]:
-            # pre-empt: the telescope's survey task in progress yields at the boundary
-            keep[n] = [t for t in keep[n] if t.end <= now or t.mode == Mode.FOLLOW_UP]
-            task = make_task(b, n, horizon, lo, hi)
+        for n in chosen:
+            task = make_task(b, n, horizon, s0, s1)
             keep[n].append(task)
             follow_ups.append(task)
     pool = [(replace(t, telescope="", task_id=""), state.score(t))
@@ -59,13 +66,9 @@ def revise(state: SiteQueues, blocks: Sequence[SchedulingBlock], now: float) -> 
     return Reassignment(new, follow_ups, missed, [])
 
 
-def _by_idleness(state: SiteQueues, keep: dict[str, list[ObservationTask]], lo: int,
-                 hi: int) -> list[str]:
-    """Telescopes ordered by how little kept work (in progress) overlaps slots [lo, hi)."""
-    def busy(n: str) -> tuple[int, str]:
-        taken = 0
-        for t in keep.get(n, ()):
-            r = slot_range(state.horizon, t)
-            taken += max(0, min(r.stop, hi) - max(r.start, lo))
-        return taken, n
-    return sorted((t.name for t in state.site.telescopes), key=busy)
+def _free_from(kept: Sequence[ObservationTask], now: float) -> float:
+    """When a telescope is free for a follow-up: after its kept work still running or ahead.
+
+    That is a visit in progress, or a follow-up placed on it just before.
+    """
+    return max((t.end for t in kept if t.end > now), default=now)

@@ -1,0 +1,165 @@
+"""Targets of opportunity on the graph run as separate processes (real DDS).
+
+Ten minutes into the pair night a target near the zenith of both sites is submitted: the
+global scheduler plans it, sends the chosen site a new SitePlan revision, the site puts the
+follow-up task at the front of a telescope's queue (a new TelescopeQueue revision) and the
+driver observes it -- a COMPLETED result with its task id in the ledger, the target OBSERVED.
+A second target is cancelled and leaves the queues; a duplicate id and a target that never
+rises are refused with the reason. After the night a restarted global scheduler reads the
+targets' states back from the ledger.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+from rosgraph_msgs.msg import Clock
+from tasched_interfaces.msg import SchedulingBlock, TargetState, TelescopeQueue
+from tasched_interfaces.srv import CancelTarget, GetTargetState, SubmitTarget
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.model import Outcome
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+from tasched_ros.supervisor.night import (
+    child_environment,
+    executable,
+    process_specs,
+    write_params,
+)
+from tasched_ros.supervisor.procgroup import ProcessGroup
+
+pytestmark = pytest.mark.ros
+SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+SITES = ("alma", "cerro_tololo")
+TELESCOPES = ("t1", "t2")
+
+
+def start(group: ProcessGroup, spec, folder: Path) -> None:
+    path = write_params(spec, folder)
+    group.start(spec.name, [executable(spec.executable), "--ros-args", "--params-file",
+                            str(path)])
+
+
+def request(target_id: str, start: float, end: float, *, dec: float = -26.0,
+            duration_s: float = 300.0) -> SubmitTarget.Request:
+    return SubmitTarget.Request(
+        target_id=target_id, name=f"AT {target_id}", ra_deg=150.0, dec_deg=dec,
+        window_start=to_time_msg(start), window_end=to_time_msg(end), priority=10.0,
+        duration_s=duration_s, filter="r", n_telescopes=1)
+
+
+def front(queue: TelescopeQueue, now: float):
+    """The first planned task of ``queue`` not begun at ``now`` (a visit in progress ends)."""
+    ahead = [t for t in queue.tasks if from_time_msg(t.start) >= now and not t.reserve]
+    return min(ahead, key=lambda t: from_time_msg(t.start), default=None)
+
+
+@pytest.fixture(scope="module")
+def scenario(pair_config, tmp_path_factory, ros_domain_id):
+    run = tmp_path_factory.mktemp("too") / "run"
+    config = load_run_config(pair_config)
+    horizon = config.horizon_at(0)
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    group = ProcessGroup(child_environment(ros_domain_id), run / "logs")
+    seen: dict[str, object] = {"run": run, "horizon": horizon}
+    try:
+        for spec in specs.values():
+            start(group, spec, run / "params")
+        with RosHarness("too_test") as ros:
+            clock = ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+            queues = {(s, t): ros.collect(TelescopeQueue, names.queue_topic(s, t),
+                                          qos.TELESCOPE_QUEUE_QOS)
+                      for s in SITES for t in TELESCOPES}
+            ros.wait_for(lambda: all(queues.values()), 60.0, "every telescope's first queue")
+            ros.wait_for(lambda: clock and from_time_msg(clock[-1].clock) > horizon.start
+                         + 600.0, 30.0, "sim time 10 min into the horizon")
+            now = from_time_msg(clock[-1].clock)
+            revisions = {k: q[-1].revision for k, q in queues.items()}
+            sent = time.monotonic()
+            seen["too1"] = answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                                             request("too1", now, horizon.end))
+            assert answer.accepted, answer.reason
+
+            def revised():
+                return [k for k, q in queues.items() if q[-1].revision > revisions[k]
+                        and any(t.mode == SchedulingBlock.MODE_FOLLOW_UP for t in q[-1].tasks)]
+            ros.wait_for(revised, 10.0, "a telescope queue revision with the follow-up task")
+            seen["latency_wall_s"] = time.monotonic() - sent
+            key = revised()[0]
+            seen["too1_queue"] = queues[key][-1]
+            seen["too1_now"] = from_time_msg(clock[-1].clock)
+            seen["too1_key"] = key
+
+            seen["duplicate"] = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                                         request("too1", now, horizon.end))
+            seen["never"] = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                                     request("north", now, horizon.end, dec=85.0))
+            # a later window, then withdrawn: its task leaves the queue it was put in
+            late = request("too2", horizon.start + 7200.0, horizon.end)
+            seen["too2"] = answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, late)
+            assert answer.accepted, answer.reason
+
+            def holding(target_id):
+                return [k for k, q in queues.items()
+                        if any(f"/{target_id}/" in t.block_id for t in q[-1].tasks)]
+            ros.wait_for(lambda: holding("too2"), 10.0, "a queue holding too2")
+            seen["cancel"] = ros.call(CancelTarget, names.CANCEL_TARGET_SERVICE,
+                                      CancelTarget.Request(target_id="too2",
+                                                           reason="retracted"))
+            ros.wait_for(lambda: not holding("too2"), 10.0, "too2 gone from every queue")
+
+            ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
+                         "the global scheduler to finish the night")
+        group.stop(grace_s=3.0)
+        # a new global scheduler on the same ledger knows every target's state
+        restart = ProcessGroup(child_environment(ros_domain_id), run / "logs_restart")
+        try:
+            start(restart, specs["global_scheduler"], run / "params_restart")
+            with RosHarness("too_restart") as ros:
+                seen["after_restart"] = {
+                    tid: ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                                  GetTargetState.Request(target_id=tid), timeout=30.0)
+                    for tid in ("too1", "too2", "north")}
+        finally:
+            restart.stop(grace_s=3.0)
+    finally:
+        group.stop(grace_s=3.0)
+    print(f"SubmitTarget -> TelescopeQueue revision: {seen['latency_wall_s']:.3f} s wall")
+    return seen
+
+
+def test_a_target_reaches_a_queue_at_the_front_and_is_observed(scenario):
+    queue, now = scenario["too1_queue"], scenario["too1_now"]
+    first = front(queue, now)
+    assert first is not None and first.mode == SchedulingBlock.MODE_FOLLOW_UP
+    assert "/too1/" in first.block_id
+    assert (queue.site, queue.telescope) == scenario["too1_key"]
+    with Ledger(scenario["run"] / "ledger.sqlite", read_only=True) as ledger:
+        table = ledger.observations()
+        targets = {t.target_id: t for t in ledger.targets()}
+    mine = table.task_id == first.task_id
+    assert mine.any() and (table.outcome[mine] == Outcome.COMPLETED).all()
+    assert targets["too1"].state.name == "OBSERVED"
+    assert first.block_id in targets["too1"].block_ids
+
+
+def test_duplicates_and_targets_that_never_rise_are_refused_with_the_reason(scenario):
+    assert not scenario["duplicate"].accepted
+    assert "already submitted" in scenario["duplicate"].reason
+    never = scenario["never"]
+    assert not never.accepted and "never observable" in never.reason
+
+
+def test_a_cancelled_target_leaves_the_queues_and_stays_cancelled_after_a_restart(scenario):
+    cancel = scenario["cancel"]
+    assert cancel.accepted, cancel.reason
+    assert cancel.state.state == TargetState.CANCELLED and cancel.state.reason == "retracted"
+    after = scenario["after_restart"]
+    assert after["too2"].found and after["too2"].state.state == TargetState.CANCELLED
+    assert after["too1"].found and after["too1"].state.state == TargetState.OBSERVED
+    assert not after["north"].found  # refused targets are not kept
