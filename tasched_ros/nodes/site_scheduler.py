@@ -36,7 +36,6 @@ from tasched_ros.core.loop.closing import report_is_final
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
-from tasched_ros.core.site.revise import revise
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
@@ -173,8 +172,8 @@ class SiteScheduler(Node):
             self, "pull_timeout_s", 2.0, "wall seconds a plan pull may go unanswered",
             float_range=(0.1, 600.0),
         )
-        self.liveness = Liveness(deaf_after_s, time.monotonic())
-        self.create_subscription(
+        self.liveness = Liveness(deaf_after_s)
+        self.heartbeat_sub = self.create_subscription(
             DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
         )
         self.plan_client = self.create_client(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE)
@@ -190,12 +189,17 @@ class SiteScheduler(Node):
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
 
     def held_plan_id(self) -> str:
+        """The plan the site holds (or holds back until it hears the time)."""
+        if self.waiting_plan is not None:
+            return self.waiting_plan.plan_id
         return self.progress.plan.plan_id if self.progress is not None else ""
 
     def watch(self) -> None:
         """Once a wall second: pull a plan the site should hold, or ask for a restart."""
         wall, live = time.monotonic(), self.liveness
         live.clock(now_s(self), wall)
+        if self.heartbeat_sub.get_publisher_count():
+            live.global_seen(wall)
         if self.pull_future is not None and live.unanswered_s(wall) > self.pull_timeout_s:
             self.plan_client.remove_pending_request(self.pull_future)
             self.pull_future = None
@@ -254,9 +258,7 @@ class SiteScheduler(Node):
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
             return
         if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
-            if msg.revision > self.progress.plan.revision:
-                self.revise_plan(msg)
-            return  # a revision not above the held one: stale or a repeat
+            return
         now = now_s(self)
         if now <= 0.0:  # no /clock yet: "now" would be 1970; dispatch at the first tick
             self.waiting_plan = msg
@@ -284,24 +286,6 @@ class SiteScheduler(Node):
             f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
             f"{'the horizon start' if on_time else f'now ({start - horizon.start:.0f} s late)'}"
             f" to {len(state.available)} telescopes"
-        )
-        self.publish_queues()
-
-    def revise_plan(self, msg: SitePlan) -> None:
-        """A new revision of the held plan: follow-up blocks pre-empt, history stays."""
-        progress = self.progress
-        assert progress is not None
-        now = max(now_s(self), progress.horizon.start)
-        old = progress.plan.revision
-        change = revise(progress.state, [block_from_msg(b) for b in msg.blocks], now)
-        progress.plan = msg
-        self.apply(change)
-        if not self.dome_open:
-            self.apply(close_site(progress.state, now))
-        self.get_logger().info(
-            f"plan {msg.plan_id} revision {old} -> {msg.revision}: "
-            f"{len(change.moved)} follow-up task(s) placed, {len(change.missed)} survey task(s) "
-            "displaced and missed"
         )
         self.publish_queues()
 

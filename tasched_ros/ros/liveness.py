@@ -10,11 +10,13 @@ machine delays everyone's diagnostics), so the site process judges itself from t
 Verdicts, on the steady clock: the clock is *deaf* when the heartbeat's ROS time kept moving
 for ``deaf_after_s`` wall seconds after the process's own stopped (both stop together while the
 sim clock holds for a plan, so a hold is no verdict); the global is *silent* when no heartbeat
-came for ``deaf_after_s`` (or since start). The site then pulls its plan from the global
-scheduler (``/global_scheduler/get_site_plan``); a silent global whose pull goes unanswered, or
-a deaf clock, means the participant itself is dead: the process exits with
-:data:`EXIT_RESTART` and its supervisor starts it again (``tasched-night`` once, systemd with
-``RestartForceExitStatus=75``).
+came for ``deaf_after_s`` since the last one, or since discovery showed its heartbeat publisher
+(a global not discovered yet is starting or away, no verdict: under load two dozen processes
+started at once take well over ten seconds to discover each other). The site then pulls its
+plan from the global scheduler (``/global_scheduler/get_site_plan``); a silent global whose
+pull goes unanswered, or a deaf clock, means the participant itself is dead: the process exits
+with :data:`EXIT_RESTART` and its supervisor starts it again (``tasched-night`` once, systemd
+with ``Restart=on-failure``).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ class Liveness:
     """What the process heard, and when (``time.monotonic()`` seconds)."""
 
     deaf_after_s: float
-    started_wall: float
+    global_seen_wall: float = math.nan  # discovery first showed the heartbeat's publisher
     ros_s: float = math.nan
     beat_ros_s: float = math.nan
     beat_moved_wall: float = math.nan
@@ -44,6 +46,11 @@ class Liveness:
         """The process's ROS time now (call once a wall second or more often)."""
         if ros_s != self.ros_s:
             self.ros_s, self.beat_ahead_since = ros_s, math.nan
+
+    def global_seen(self, wall: float) -> None:
+        """Discovery shows the global scheduler's heartbeat publisher (call while it does)."""
+        if math.isnan(self.global_seen_wall):
+            self.global_seen_wall = wall
 
     def heartbeat(self, ros_s: float, plan_id: str, wall: float) -> None:
         """A heartbeat arrived: the global's ROS time and last plan id."""
@@ -69,8 +76,9 @@ class Liveness:
         return self.beat_moved_wall - self.beat_ahead_since
 
     def silent_s(self, wall: float) -> float:
-        """Wall seconds since the last heartbeat (since start if none came yet)."""
-        return wall - (self.started_wall if math.isnan(self.beat_wall) else self.beat_wall)
+        """Wall seconds since the last heartbeat, or since the global was discovered (else 0)."""
+        since = self.global_seen_wall if math.isnan(self.beat_wall) else self.beat_wall
+        return 0.0 if math.isnan(since) else wall - since
 
     def unanswered_s(self, wall: float) -> float:
         return 0.0 if math.isnan(self.unanswered_since) else wall - self.unanswered_since

@@ -6,7 +6,7 @@ from tasched_ros.ros.liveness import Liveness
 
 
 def test_a_clock_hold_is_no_verdict_but_a_clock_heard_by_the_global_only_is():
-    live = Liveness(deaf_after_s=10.0, started_wall=0.0)
+    live = Liveness(deaf_after_s=10.0)
     for wall in range(30):  # the sim clock holds: both ROS times stand still
         live.clock(100.0, float(wall))
         live.heartbeat(100.0, "p1", float(wall))
@@ -20,22 +20,28 @@ def test_a_clock_hold_is_no_verdict_but_a_clock_heard_by_the_global_only_is():
     assert live.clock_stuck_s() == 0.0
 
 
-def test_no_heartbeat_is_a_verdict_only_with_an_unanswered_pull():
-    live = Liveness(deaf_after_s=10.0, started_wall=0.0)
-    assert live.silent_s(11.0) == 11.0 and live.restart_reason(11.0, 2.0) == ""
+def test_no_heartbeat_is_a_verdict_only_once_the_global_was_discovered_and_a_pull_unanswered():
+    live = Liveness(deaf_after_s=10.0)
+    live.pull_sent(0.0)
+    assert live.silent_s(100.0) == 0.0 and live.restart_reason(100.0, 2.0) == ""  # not up yet
+    live.pull_answered()
+    live.global_seen(1.0)
+    live.global_seen(5.0)  # the first sighting counts
+    assert live.silent_s(11.0) == 10.0 and live.restart_reason(11.0, 2.0) == ""
     live.pull_sent(11.0)
     live.pull_sent(12.0)  # a second pull does not reset how long the first went unanswered
     assert live.restart_reason(13.0, 2.0) == ""
-    assert "no heartbeat from the global scheduler for 14 wall s" in live.restart_reason(14.0, 2.0)
+    assert "no heartbeat from the global scheduler for 13 wall s" in live.restart_reason(14.0, 2.0)
     live.pull_answered()  # the global answers: it is there, the topic is what is lost
     assert live.restart_reason(15.0, 2.0) == ""
 
 
 def test_a_heartbeat_resets_the_silence_and_zero_disables_restarts():
-    live = Liveness(deaf_after_s=10.0, started_wall=0.0)
+    live = Liveness(deaf_after_s=10.0)
     live.heartbeat(5.0, "", 20.0)
     live.pull_sent(20.0)
     assert live.silent_s(25.0) == 5.0 and live.restart_reason(25.0, 2.0) == ""
-    off = Liveness(deaf_after_s=0.0, started_wall=0.0)
+    off = Liveness(deaf_after_s=0.0)
+    off.global_seen(0.0)
     off.pull_sent(1.0)
     assert off.restart_reason(1000.0, 2.0) == ""
