@@ -36,6 +36,7 @@ from tasched_ros.core.loop.closing import report_is_final
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
+from tasched_ros.core.site.revise import revise
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
@@ -258,7 +259,9 @@ class SiteScheduler(Node):
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
             return
         if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
-            return
+            if msg.revision > self.progress.plan.revision:
+                self.revise_plan(msg)
+            return  # a revision not above the held one: stale or a repeat
         now = now_s(self)
         if now <= 0.0:  # no /clock yet: "now" would be 1970; dispatch at the first tick
             self.waiting_plan = msg
@@ -286,6 +289,24 @@ class SiteScheduler(Node):
             f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
             f"{'the horizon start' if on_time else f'now ({start - horizon.start:.0f} s late)'}"
             f" to {len(state.available)} telescopes"
+        )
+        self.publish_queues()
+
+    def revise_plan(self, msg: SitePlan) -> None:
+        """A new revision of the held plan: follow-up blocks pre-empt, history stays."""
+        progress = self.progress
+        assert progress is not None
+        now = max(now_s(self), progress.horizon.start)
+        old = progress.plan.revision
+        change = revise(progress.state, [block_from_msg(b) for b in msg.blocks], now)
+        progress.plan = msg
+        self.apply(change)
+        if not self.dome_open:
+            self.apply(close_site(progress.state, now))
+        self.get_logger().info(
+            f"plan {msg.plan_id} revision {old} -> {msg.revision}: "
+            f"{len(change.moved)} follow-up task(s) placed, {len(change.missed)} survey task(s) "
+            "displaced and missed"
         )
         self.publish_queues()
 
