@@ -1,4 +1,7 @@
-"""SubmitTarget refuses bad requests naming the field and value, accepts a good one."""
+"""SubmitTarget refuses bad requests naming the field and value, accepts a good one.
+
+Before any plan runs an accepted target is PENDING; with the plan it is planned (test/graph).
+"""
 
 from __future__ import annotations
 
@@ -42,7 +45,7 @@ BAD = [
     ({"priority": 1e300}, "priority=1e+300"),
     ({"priority": math.nan}, "priority=nan"),
     ({"n_telescopes": 0}, "n_telescopes=0"),
-    ({"n_telescopes": 255}, "n_telescopes=255 not in [1, 2]"),
+    ({"n_telescopes": 255}, "n_telescopes=255 not in [1, 4]"),  # n2: 2 sites x 2
     ({"filter": "Q"}, "filter='Q'"),
     ({"name": ""}, "name='' is empty"),
     ({"name": "x" * 100_000}, "name has 100000 characters"),
@@ -67,7 +70,7 @@ def test_submit_target_and_replan_answers(graph):
     ok = graph.ros.call(
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )
-    assert ok.accepted and ok.target_id == "t-1" and "later issue" in ok.reason
+    assert ok.accepted and ok.target_id == "t-1" and "PENDING" in ok.reason, ok.reason
     again = graph.ros.call(
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )
