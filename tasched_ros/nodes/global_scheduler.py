@@ -375,6 +375,7 @@ class GlobalScheduler(Node):
             return response
         target_id = request.target_id or f"target-{uuid.uuid4().hex[:8]}"
         target = target_from_request(request, target_id)
+        t0 = time.perf_counter()
         try:
             stored, changed = self.worker.submit(
                 self.book.submit, target, now_s(self), self.in_service()
@@ -385,7 +386,10 @@ class GlobalScheduler(Node):
         self.publish_revisions(changed)
         response.accepted, response.target_id = True, stored.target_id
         response.reason = f"{stored.state.name}: {stored.reason}"
-        self.get_logger().info(f"target {stored.target_id} ({stored.name}): {response.reason}")
+        self.get_logger().info(
+            f"target {stored.target_id} ({stored.name}): {response.reason} "
+            f"(planned and sent in {time.perf_counter() - t0:.3f} s wall)"
+        )
         return response
 
     def cancel_target(self, request, response):

@@ -71,3 +71,19 @@ def test_the_exposure_in_progress_finishes_and_the_follow_up_comes_right_after()
     (task,) = [t for t in r.queues.queues["t0"] if t.block_id == too.block_id]
     assert running in r.queues.queues["t0"]  # not cut: the driver finishes it
     assert task.start == running.end and task.end == running.end + 2 * H.slot_s
+
+
+def test_a_second_follow_up_takes_the_time_left_free_not_after_the_last_one():
+    q, blocks = busy_plan(n_tel=2)
+    now = H.start + 2 * SPB * H.slot_s + 10.0
+    later = replace(follow_up(first=5 * SPB, length=4), block_id="too/late/obs", score=2e6)
+    soon = follow_up(first=2 * SPB + 1, length=8)
+    soon = replace(soon, end=soon.start + 2 * H.slot_s)
+    r = revise(q, [*blocks, later, soon], now)
+    placed = {t.block_id: t for k in r.queues.queues for t in r.queues.planned(k)
+              if t.mode == Mode.FOLLOW_UP}
+    assert set(placed) == {later.block_id, soon.block_id}
+    # the later one holds slots far ahead on one telescope: the sooner one still starts now
+    assert placed[soon.block_id].start < placed[later.block_id].start
+    assert placed[soon.block_id].start <= H.start + (2 * SPB + 2) * H.slot_s + 3 * SPB * H.slot_s
+    assert_valid_after(r.queues, now)

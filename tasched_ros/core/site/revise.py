@@ -17,8 +17,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from ..model import Mode, ObservationTask, SchedulingBlock
-from ..slots import first_slot, visible_run
+import numpy as np
+
+from ..model import Horizon, Mode, ObservationTask, SchedulingBlock
+from ..slots import first_slot, slot_range, visible_run
 from .dispatch import SiteQueues, make_task, plan
 from .reassign import Reassignment
 
@@ -38,19 +40,22 @@ def revise(state: SiteQueues, blocks: Sequence[SchedulingBlock], now: float) -> 
             for n, q in state.queues.items()}
     started = {t.block_id for q in keep.values() for t in q}
     follow_ups: list[ObservationTask] = []
+    min_slots = state.config.min_task_slots
     for b in sorted(blocks, key=lambda b: (-b.score, b.block_id)):
         if b.mode != Mode.FOLLOW_UP or b.block_id in started:
             continue
         lo, hi = visible_run(horizon, b.visible_slots, first)
-        chosen = sorted(state.available,
-                        key=lambda n: (_free_from(keep.setdefault(n, []), now), n))
-        chosen = chosen[: b.n_telescopes]
-        if len(chosen) < b.n_telescopes:
-            continue  # dispatch places what it can; the rest is reported
-        s0 = max([lo] + [first_slot(horizon, _free_from(keep[n], now)) for n in chosen])
-        s1 = min(hi, s0 + round((b.end - b.start) / horizon.slot_s))
-        if s1 - s0 < state.config.min_task_slots:
-            continue
+        length = round((b.end - b.start) / horizon.slot_s)
+        busy = {n: _busy(horizon, keep.setdefault(n, []), now) for n in state.available}
+        soonest = {n: _first_free(busy[n], lo, hi, length, min_slots) for n in busy}
+        chosen = sorted((n for n in busy if soonest[n] is not None),
+                        key=lambda n: (soonest[n], n))[: b.n_telescopes]
+        together = np.logical_or.reduce([busy[n] for n in chosen]) if chosen else None
+        s0 = None if len(chosen) < b.n_telescopes else _first_free(together, lo, hi, length,
+                                                                    min_slots)
+        if s0 is None:
+            continue  # dispatch places what it can; the rest is reported missed
+        s1 = min(hi, s0 + length)
         for n in chosen:
             task = make_task(b, n, horizon, s0, s1)
             keep[n].append(task)
@@ -66,9 +71,22 @@ def revise(state: SiteQueues, blocks: Sequence[SchedulingBlock], now: float) -> 
     return Reassignment(new, follow_ups, missed, [])
 
 
-def _free_from(kept: Sequence[ObservationTask], now: float) -> float:
-    """When a telescope is free for a follow-up: after its kept work still running or ahead.
+def _busy(horizon: Horizon, kept: Sequence[ObservationTask], now: float) -> np.ndarray:
+    """Slots a telescope cannot give a follow-up: the past, its kept work still to run."""
+    mask = np.zeros(horizon.n_slots, dtype=bool)
+    mask[: first_slot(horizon, now)] = True
+    for t in kept:
+        if t.end > now:
+            mask[slot_range(horizon, t)] = True
+    return mask
 
-    That is a visit in progress, or a follow-up placed on it just before.
+
+def _first_free(busy: np.ndarray, lo: int, hi: int, length: int, min_slots: int) -> int | None:
+    """The first slot from ``lo`` where ``length`` free slots begin, or None.
+
+    The run may be cut at ``hi`` (the end of the visible run) if ``min_slots`` still fit.
     """
-    return max((t.end for t in kept if t.end > now), default=now)
+    for s in range(lo, hi - min_slots + 1):
+        if not busy[s:min(hi, s + length)].any():
+            return s
+    return None
