@@ -173,7 +173,7 @@ class SiteScheduler(Node):
             self, "pull_timeout_s", 2.0, "wall seconds a plan pull may go unanswered",
             float_range=(0.1, 600.0),
         )
-        self.liveness = Liveness(deaf_after_s)
+        self.liveness = Liveness(deaf_after_s, sim_time=self.get_parameter("use_sim_time").value)
         self.heartbeat_sub = self.create_subscription(
             DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
         )

@@ -12,7 +12,9 @@ for ``deaf_after_s`` wall seconds after the process's own stopped (both stop tog
 sim clock holds for a plan, so a hold is no verdict); the global is *silent* when no heartbeat
 came for ``deaf_after_s`` since the last one, or since discovery showed its heartbeat publisher
 (a global not discovered yet is starting or away, no verdict: under load two dozen processes
-started at once take well over ten seconds to discover each other). The site then pulls its
+started at once take well over ten seconds to discover each other, and a reader matched on the
+site's side is not yet matched on the global's). In simulation a process that still hears
+``/clock`` hears the graph: its silence counts from its last /clock too. The site then pulls its
 plan from the global scheduler (``/global_scheduler/get_site_plan``); a silent global whose
 pull goes unanswered, or a deaf clock, means the participant itself is dead: the process exits
 with :data:`EXIT_RESTART` and its supervisor starts it again (``tasched-night`` once, systemd
@@ -33,7 +35,9 @@ class Liveness:
     """What the process heard, and when (``time.monotonic()`` seconds)."""
 
     deaf_after_s: float
+    sim_time: bool = False  # ROS time is /clock: its moving means data arrives
     global_seen_wall: float = math.nan  # discovery first showed the heartbeat's publisher
+    clock_moved_wall: float = math.nan  # this process's ROS time last moved (sim time only)
     ros_s: float = math.nan
     beat_ros_s: float = math.nan
     beat_moved_wall: float = math.nan
@@ -46,6 +50,8 @@ class Liveness:
         """The process's ROS time now (call once a wall second or more often)."""
         if ros_s != self.ros_s:
             self.ros_s, self.beat_ahead_since = ros_s, math.nan
+            if ros_s > 0.0:
+                self.clock_moved_wall = wall
 
     def global_seen(self, wall: float) -> None:
         """Discovery shows the global scheduler's heartbeat publisher (call while it does)."""
@@ -76,8 +82,13 @@ class Liveness:
         return self.beat_moved_wall - self.beat_ahead_since
 
     def silent_s(self, wall: float) -> float:
-        """Wall seconds since the last heartbeat, or since the global was discovered (else 0)."""
+        """Wall seconds since the last heartbeat, or since the global was discovered (else 0).
+
+        In simulation, since the last /clock if that came later.
+        """
         since = self.global_seen_wall if math.isnan(self.beat_wall) else self.beat_wall
+        if self.sim_time and not math.isnan(self.clock_moved_wall):
+            since = max(since, self.clock_moved_wall)  # max(nan, x) is nan: not seen, no verdict
         return 0.0 if math.isnan(since) else wall - since
 
     def unanswered_s(self, wall: float) -> float:

@@ -70,6 +70,8 @@ def spin_through_errors(executor: Executor, prog: str) -> None:
         except (KeyboardInterrupt, ExternalShutdownException, ParameterError, ParameterException):
             raise
         except Exception as exc:  # noqa: BLE001  (any callback bug: the node must live on)
+            if not executor.context.ok():  # shut down meanwhile (e.g. a restart request)
+                return
             _errors[0] += 1
             print(
                 f"{prog}: error in a callback (#{_errors[0]}, node keeps running): "
@@ -77,8 +79,6 @@ def spin_through_errors(executor: Executor, prog: str) -> None:
                 file=sys.stderr,
                 flush=True,
             )
-            if not executor.context.ok():
-                return
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:

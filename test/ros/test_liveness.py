@@ -45,3 +45,13 @@ def test_a_heartbeat_resets_the_silence_and_zero_disables_restarts():
     off.global_seen(0.0)
     off.pull_sent(1.0)
     assert off.restart_reason(1000.0, 2.0) == ""
+
+
+def test_in_simulation_a_process_that_hears_the_clock_is_not_silent():
+    live = Liveness(deaf_after_s=10.0, sim_time=True)
+    live.global_seen(0.0)
+    live.pull_sent(0.0)
+    for wall in range(1, 30):  # /clock arrives, the heartbeat does not (yet)
+        live.clock(100.0 * wall, float(wall))
+    assert live.silent_s(30.0) == 1.0 and live.restart_reason(30.0, 2.0) == ""
+    assert "no heartbeat" in live.restart_reason(41.0, 2.0)  # then nothing at all
