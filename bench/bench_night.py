@@ -75,6 +75,8 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
             graph, offline.visibilities,
             AuditSky(config.sites(), config.fields(), config.visibility))),
         "tasks started before their block": str(early),
+        "processes restarted at their request": ", ".join(
+            r["process"] for r in night.get("restarts", [])) or "none",
     }
 
 

@@ -27,6 +27,7 @@ COLUMNS = {
     "without result": "planned tasks without a result",
     "identical": "identical to offline",
     "violations": "violations (graph ledger)",
+    "restarted": "processes restarted at their request",
 }
 
 
