@@ -34,7 +34,7 @@ _PUBLIC = {
     "HorizonPlanner": "planning.horizon_planner", "plan_horizon": "planning.global_plan",
     "MilpConfig": "planning.milp", "dispatch_site": "site.dispatch",
     "DispatchConfig": "site.dispatch", "run_site": "site.site_run",
-    "run_queue": "telescope.execution",
+    "run_queue": "telescope.session", "TelescopeSession": "telescope.session",
     # the survey and the simulator
     "Ledger": "survey.ledger", "survey_metrics": "survey.metrics",
     "SurveyMetrics": "survey.metrics", "SurveyLoop": "loop.survey_loop",

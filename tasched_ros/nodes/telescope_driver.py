@@ -1,18 +1,24 @@
 """``/<site>/<tel>/telescope_driver``: a mock telescope executing its queue on the ROS clock.
 
-Every time in a result comes from :mod:`tasched_ros.core.telescope.execution`
-(``next_visit`` on the queue, ``plan_visit`` timing, ``judge`` quality) evaluated at the
-visit's own instants, never at the moment a callback happened to run: a night through the
-graph then records exactly what the offline simulator records. The ROS clock only decides
-*when* a result is published.
+The queue runs in a :class:`~tasched_ros.core.telescope.session.TelescopeSession`, the
+core stepper the offline site loop advances too: the node only advances it on the ROS clock
+and turns its news into statuses and results. Every time in a result comes from the visit's
+own instants (``next_visit`` on the queue, ``plan_visit`` timing, ``judge`` quality), never
+from the moment a callback happened to run: a night through the graph then records exactly
+what the offline simulator records. The ROS clock only decides *when* a result is published.
+
+ExecuteObservation is a single-goal server (as the rclpy examples'): a goal is refused while
+the telescope is busy (a queue visit or another goal running, or not IDLE); one lock orders the
+goal's state changes with ``set_state`` and the dome, so a FAULT, OFFLINE or dome closing
+during a goal ends it ABORTED and the state it set stands; a cancel ends it CANCELED.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -22,18 +28,10 @@ from tasched_interfaces.msg import ObservationResult, SiteConditions, TelescopeQ
 from tasched_interfaces.msg import TelescopeStatus as Status
 from tasched_interfaces.srv import SetTelescopeState
 
-from tasched_ros.core.model import ObservationRecord, ObservationTask
+from tasched_ros.core.model import ObservationRecord
 from tasched_ros.core.sky.astro import altaz_deg
-from tasched_ros.core.telescope.execution import (
-    Conditions,
-    Mount,
-    SkyLimits,
-    Visit,
-    aborted,
-    judge,
-    next_visit,
-    plan_visit,
-)
+from tasched_ros.core.telescope.execution import Conditions, Mount, SkyLimits, plan_visit
+from tasched_ros.core.telescope.session import Step, TelescopeSession
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
@@ -53,23 +51,6 @@ from tasched_ros.ros.validate import conditions_problem, queue_problem, task_pro
 
 STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstance(v, int)}
 OUT_OF_SERVICE = (Status.FAULT, Status.OFFLINE)
-#: Feedback phases of ExecuteObservation, as fractions of the visit.
-PHASES = ("slew", "settle", "expose", "readout")
-
-
-@dataclass
-class Step:
-    """The visit in hand: chosen by ``next_visit``; ``started`` once its slew began."""
-
-    task: ObservationTask
-    visit: Visit
-    started: bool = False
-    exposing: bool = False
-    condition: Conditions | None = None
-
-    @property
-    def begin(self) -> float:
-        return self.visit.start - self.visit.slew_s
 
 
 class TelescopeDriver(Node):
@@ -91,20 +72,25 @@ class TelescopeDriver(Node):
             )
         self.default_conditions = Conditions(True, 0.0, self.config.weather.seeing_median_arcsec)
         self.limits = SkyLimits(self.site, self.config.visibility)  # checked before exposing
-        self.queue: list[ObservationTask] = []
+        # the queue, mount and done-set: the core stepper the offline run advances too
+        self.session = TelescopeSession(
+            self.site, self.telescope, limits=self.limits, quality=self.config.quality
+        )
         self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
         self.sequence = 0  # status messages published
         self.plan_id = ""
         self.horizon_start = math.nan
-        self.mount = Mount()
-        self.done: set[str] = set()
-        self.step: Step | None = None
         self.state = Status.IDLE
         self.reason = "waiting for a queue"
         self.conditions: list[tuple[float, Conditions]] = []
         self.dome_open = True
-        self.goal_active = False
+        # ExecuteObservation is a single-goal server: ``lock`` orders the goal's state changes
+        # with set_state and the dome; ``goal`` is the goal running, ``goal_stop`` why it must
+        # end (FAULT, OFFLINE, dome closed) with the instant
+        self.lock = threading.RLock()
+        self.goal: Step | None = None
+        self.goal_stop: tuple[str, float] | None = None
         self.n_results = 0
 
         site, tel = self.site.name, self.telescope.name
@@ -162,35 +148,40 @@ class TelescopeDriver(Node):
         if not self.diagnostics.accept("queue", problem):
             return
         tasks = [task_from_msg(t) for t in msg.tasks]
-        if tasks:
-            start = horizon_of(self.config, min(t.start for t in tasks)).start
-            if start != self.horizon_start:  # a new horizon: the simulator starts afresh too
-                self.horizon_start = start
-                self.mount = Mount(free_at=start)
-        self.queue, self.plan_id = tasks, msg.plan_id
-        self.epoch, self.revision = msg.epoch, msg.revision
-        step = self.step
-        if step is not None and step.started:
-            if all(t.task_id != step.task.task_id for t in tasks):
-                self.abort(f"task {step.task.task_id} not in queue revision {msg.revision}")
-        elif step is not None:
-            self.step = None  # not begun: choose again from the new queue
-        self.tick()
+        with self.lock:
+            session = self.session
+            if tasks:
+                start = horizon_of(self.config, min(t.start for t in tasks)).start
+                if start != self.horizon_start:  # a new horizon: the simulator starts afresh
+                    self.horizon_start = start
+                    session.mount = Mount(free_at=start)
+            session.tasks, self.plan_id = tasks, msg.plan_id
+            self.epoch, self.revision = msg.epoch, msg.revision
+            step = session.current
+            if step is not None and step.started:
+                if all(t.task_id != step.task.task_id for t in tasks):
+                    self.abort(f"task {step.task.task_id} not in queue revision {msg.revision}")
+            elif step is not None:
+                session.current = None  # not begun: choose again from the new queue
+            self.tick()
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
             return
         stamp = from_time_msg(msg.header.stamp)
         cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
-        self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [(stamp, cond)]
-        was_open, self.dome_open = self.dome_open, cond.dome_open
-        if was_open and not cond.dome_open:
-            if self.step is not None and self.step.started:
+        with self.lock:
+            self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [
+                (stamp, cond)
+            ]
+            was_open, self.dome_open = self.dome_open, cond.dome_open
+            if was_open and not cond.dome_open:
+                self.stop_goal("dome closed", stamp)
                 self.abort("dome closed", at=stamp)
-            self.set_state(Status.CLOSED, "dome closed")
-        elif cond.dome_open and self.state == Status.CLOSED:
-            self.set_state(Status.IDLE, "dome open")
-        self.tick()
+                self.set_state(Status.CLOSED, "dome closed")
+            elif cond.dome_open and self.state == Status.CLOSED:
+                self.set_state(Status.IDLE, "dome open")
+            self.tick()
 
     def condition_at(self, t: float) -> Conditions | None:
         """The conditions of ``t``'s slot; None while that slot's report is still due."""
@@ -203,75 +194,40 @@ class TelescopeDriver(Node):
             return None  # the report of this slot is on its way
         return latest[-1] if latest else self.default_conditions
 
+    def sky_at(self, t: float) -> Conditions:
+        """The conditions of ``t`` as known now (the default while unknown)."""
+        return self.condition_at(t) or self.default_conditions
+
     # -- execution ------------------------------------------------------------------------
 
     def tick(self) -> None:
-        """Advance the queue to the current ROS time; publish what finished."""
-        if self.goal_active or self.state in (*OUT_OF_SERVICE, Status.CLOSED):
-            return
-        now = now_s(self)
-        while True:
-            if self.step is None:
-                chosen = next_visit(
-                    self.queue, self.telescope, self.mount, self.done, limits=self.limits
-                )
-                if chosen is None:
-                    self.set_state(Status.IDLE, "queue done" if self.queue else "no queue")
-                    return
-                self.step = Step(*chosen)
-            step = self.step
-            if now < step.begin:
+        """Advance the queue's session to the current ROS time; publish what finished."""
+        with self.lock:
+            if self.goal is not None or self.state in (*OUT_OF_SERVICE, Status.CLOSED):
+                return
+            session = self.session
+            session.advance(now_s(self), self.condition_at, listener=self.on_phase)
+            step = session.current
+            if step is None:
+                self.set_state(Status.IDLE, "queue done" if session.tasks else "no queue")
+            elif not step.started:
                 self.set_state(Status.IDLE, f"next task {step.task.task_id} at {step.begin:.0f}")
-                return
-            if not step.started:  # announced even when the clock jumped past the slew
-                step.started = True
-                self.done.add(step.task.task_id)
-                if step.visit.slew_s > 0:
-                    self.set_state(Status.SLEWING, f"slewing to field {step.task.field_id}")
-            if now < step.visit.start:
-                return
-            if step.condition is None:
-                cond = self.condition_at(step.visit.start)
-                if cond is None:
-                    return
-                step.condition = cond
-                if step.task.reserve and not cond.dome_open:
-                    self.step = None  # a spare is not reported as skipped
-                    continue
-                if cond.dome_open and step.visit.n_exposures > 0:
-                    self.mount.pointing = (step.task.ra_deg, step.task.dec_deg)
-                    self.mount.free_at = step.visit.end
-                else:
-                    self.mount.free_at = max(self.mount.free_at, step.visit.start)
-            if not step.exposing and step.condition.dome_open and step.visit.n_exposures > 0:
-                step.exposing = True
-                self.set_state(Status.EXPOSING, f"exposing field {step.task.field_id}")
-            if now < step.visit.end:
-                return
-            self.publish_result(self.judged(step))
-            self.step = None
 
-    def judged(self, step: Step) -> ObservationRecord:
-        cond = step.condition or self.condition_at(step.visit.start) or self.default_conditions
-        return judge(
-            self.site,
-            self.telescope,
-            [step.task],
-            [step.visit],
-            [cond],
-            quality=self.config.quality,
-        )[0]
+    def on_phase(self, phase: str, step: Step) -> None:
+        """The session's news of a queue visit: its state, its result."""
+        if phase == "slew":  # announced even when the clock jumped past the slew
+            self.set_state(Status.SLEWING, f"slewing to field {step.task.field_id}")
+        elif phase == "expose":
+            self.set_state(Status.EXPOSING, f"exposing field {step.task.field_id}")
+        else:
+            self.publish_result(self.session.records([step])[0])
 
     def abort(self, reason: str, at: float | None = None) -> None:
         """Stop the visit in hand at ``at`` (default now): an ABORTED result if it had begun."""
-        step, self.step = self.step, None
-        if step is None or not step.started:
-            return
         at = now_s(self) if at is None else at
-        if step.begin >= at:  # it had not begun at that instant: as offline, it never ran
-            self.done.discard(step.task.task_id)
-            return
-        self.publish_result(aborted(self.judged(step), at, reason))
+        record = self.session.abort(at, reason, self.sky_at)
+        if record is not None:
+            self.publish_result(record)
 
     def publish_result(self, record: ObservationRecord) -> ObservationResult:
         msg = record_to_msg(record)
@@ -284,34 +240,40 @@ class TelescopeDriver(Node):
     # -- state ----------------------------------------------------------------------------
 
     def set_state(self, state: int, reason: str) -> None:
-        if (state, reason) != (self.state, self.reason):
-            self.state, self.reason = state, reason
-            self.publish_status()
+        with self.lock:
+            if (state, reason) != (self.state, self.reason):
+                self.state, self.reason = state, reason
+                self.publish_status()
+
+    def current_task_id(self) -> str:
+        step = self.goal or self.session.current
+        return step.task.task_id if step is not None and step.started else ""
 
     def publish_status(self) -> None:
-        ra, dec = self.mount.pointing
-        alt = az = math.nan
-        if not math.isnan(ra):
-            alt_a, az_a = altaz_deg(self.site, ra, dec, now_s(self))
-            alt, az = float(alt_a), float(az_a)
-        msg = Status(
-            site=self.site.name,
-            telescope=self.telescope.name,
-            state=self.state,
-            current_task_id=self.step.task.task_id if self.step and self.step.started else "",
-            ra_deg=float(ra),
-            dec_deg=float(dec),
-            alt_deg=alt,
-            az_deg=az,
-            queue_epoch=self.epoch,
-            queue_revision=self.revision,
-            sequence=self.sequence + 1,
-            reason=self.reason,
-        )
-        self.sequence += 1
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = self.site.name
-        self.status_pub.publish(msg)
+        with self.lock:  # the periodic status and a change never share a sequence number
+            ra, dec = self.session.mount.pointing
+            alt = az = math.nan
+            if not math.isnan(ra):
+                alt_a, az_a = altaz_deg(self.site, ra, dec, now_s(self))
+                alt, az = float(alt_a), float(az_a)
+            self.sequence += 1
+            msg = Status(
+                site=self.site.name,
+                telescope=self.telescope.name,
+                state=self.state,
+                current_task_id=self.current_task_id(),
+                ra_deg=float(ra),
+                dec_deg=float(dec),
+                alt_deg=alt,
+                az_deg=az,
+                queue_epoch=self.epoch,
+                queue_revision=self.revision,
+                sequence=self.sequence,
+                reason=self.reason,
+            )
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.frame_id = self.site.name
+            self.status_pub.publish(msg)
 
     def on_set_state(self, request, response):
         response.previous_state = self.state
@@ -326,25 +288,30 @@ class TelescopeDriver(Node):
             )
             return response
         name = STATE_NAMES[request.state]
-        if request.state == Status.IDLE and self.state not in OUT_OF_SERVICE:
-            response.reason = (
-                f"telescope is {STATE_NAMES[self.state]}, already in service: IDLE clears FAULT "
-                "or OFFLINE only (OFFLINE aborts an exposure)"
-            )
+        with self.lock:
+            response.previous_state = self.state
+            if request.state == Status.IDLE and self.state not in OUT_OF_SERVICE:
+                response.reason = (
+                    f"telescope is {STATE_NAMES[self.state]}, already in service: IDLE clears "
+                    "FAULT or OFFLINE only (OFFLINE aborts an exposure)"
+                )
+                return response
+            reason = request.reason or f"set_state {name}"
+            if request.state in OUT_OF_SERVICE:
+                why = f"telescope {self.telescope.name} {name.lower()}: {reason}"
+                self.stop_goal(why, now_s(self))
+                self.abort(why)
+                self.set_state(request.state, reason)
+            else:
+                mount = self.session.mount
+                mount.free_at = max(mount.free_at, now_s(self))
+                self.set_state(Status.IDLE if self.dome_open else Status.CLOSED, reason)
+                self.tick()
+            response.success = True
+            response.reason = f"now {STATE_NAMES[self.state]}"
             return response
-        reason = request.reason or f"set_state {name}"
-        if request.state in OUT_OF_SERVICE:
-            self.abort(f"telescope {self.telescope.name} {name.lower()}: {reason}")
-            self.set_state(request.state, reason)
-        else:
-            self.mount.free_at = max(self.mount.free_at, now_s(self))
-            self.set_state(Status.IDLE if self.dome_open else Status.CLOSED, reason)
-            self.tick()
-        response.success = True
-        response.reason = f"now {STATE_NAMES[self.state]}"
-        return response
 
-    # -- ExecuteObservation ---------------------------------------------------------------
+    # -- ExecuteObservation: a single-goal server -----------------------------------------
 
     def on_goal(self, goal) -> GoalResponse:
         problem = task_problem(
@@ -352,59 +319,68 @@ class TelescopeDriver(Node):
         )
         if not self.diagnostics.accept("execute_observation goal", problem):
             return GoalResponse.REJECT
-        busy = self.goal_active or self.state != Status.IDLE or (self.step and self.step.started)
-        if busy:
-            self.get_logger().warn(f"goal refused: telescope {STATE_NAMES[self.state]}")
-            return GoalResponse.REJECT
-        self.goal_active = True
-        return GoalResponse.ACCEPT
+        with self.lock:
+            queue_step = self.session.current
+            if self.goal is not None:
+                busy = f"goal {self.goal.task.task_id} running"
+            elif queue_step is not None and queue_step.started:
+                busy = f"queue task {queue_step.task.task_id} running"
+            elif self.state != Status.IDLE:
+                busy = f"telescope {STATE_NAMES[self.state]}"
+            else:
+                task = task_from_msg(goal.task)
+                visit = plan_visit(task, self.telescope, self.session.mount.pointing,
+                                   now=now_s(self), limits=self.limits)
+                self.goal, self.goal_stop = Step(task, visit, started=True), None
+                return GoalResponse.ACCEPT
+        self.get_logger().warn(f"goal {goal.task.task_id} refused: {busy}")
+        return GoalResponse.REJECT
+
+    def stop_goal(self, reason: str, at: float) -> None:
+        """Make the running goal end ABORTED at ``at`` (FAULT, OFFLINE, the dome closing)."""
+        if self.goal is not None and self.goal_stop is None:
+            self.goal_stop = (reason, at)
 
     def execute(self, goal_handle):
-        """Run one task outside the queue on the ROS clock, with phase feedback."""
+        """Run the accepted goal's visit on the ROS clock, with phase feedback."""
         try:
-            return self._execute(goal_handle)
+            return self._execute(goal_handle, self.goal)
         finally:
-            self.goal_active = False
+            with self.lock:
+                self.goal = self.goal_stop = None
 
-    def _execute(self, goal_handle):
-        task = task_from_msg(goal_handle.request.task)
-        now = now_s(self)
-        visit = plan_visit(task, self.telescope, self.mount.pointing, now=now, limits=self.limits)
-        step = Step(task, visit, started=True)
-        begin, tel = step.begin, self.telescope
-        marks = (
-            visit.start - tel.settle_s * (visit.slew_s > 0),
-            visit.start,
-            visit.end - tel.readout_s * (visit.n_exposures > 0),
-            visit.end,
-        )
+    def _execute(self, goal_handle, step: Step):
         last_phase = ""
-        while (now := now_s(self)) < visit.end:
-            if goal_handle.is_cancel_requested:
-                record = aborted(self.judged(step), now, "cancelled")
-                goal_handle.canceled()
-                return ExecuteObservation.Result(result=self.publish_result(record))
-            phase = PHASES[sum(now >= m for m in marks[:3])]
-            if phase != last_phase:
-                last_phase = phase
-                state = Status.SLEWING if phase in PHASES[:2] else Status.EXPOSING
-                self.set_state(state, f"action: {phase} field {task.field_id}")
-                progress = min(1.0, max(0.0, (now - begin) / max(visit.end - begin, 1e-9)))
-                goal_handle.publish_feedback(
-                    ExecuteObservation.Feedback(progress=progress, state=state, phase=phase)
-                )
+        while True:
+            with self.lock:
+                now = now_s(self)
+                if self.goal_stop is None and goal_handle.is_cancel_requested:
+                    record = self.session.abort_record(step, now, "cancelled", self.sky_at)
+                    goal_handle.canceled()
+                    self.set_state(Status.IDLE, f"action {step.task.task_id} cancelled")
+                    return ExecuteObservation.Result(result=self.publish_result(record))
+                if self.goal_stop is not None:  # the state is FAULT, OFFLINE or CLOSED now
+                    reason, at = self.goal_stop
+                    record = self.session.abort_record(step, at, reason, self.sky_at)
+                    goal_handle.abort()
+                    return ExecuteObservation.Result(result=self.publish_result(record))
+                if now >= step.visit.end:
+                    break
+                phase, progress = self.session.phase_at(step, now)
+                if phase != last_phase:
+                    last_phase = phase
+                    state = Status.SLEWING if phase in ("slew", "settle") else Status.EXPOSING
+                    self.set_state(state, f"action: {phase} field {step.task.field_id}")
+                    goal_handle.publish_feedback(
+                        ExecuteObservation.Feedback(progress=progress, state=state, phase=phase)
+                    )
             time.sleep(0.002)
-        step.condition = self.condition_at(visit.start) or self.default_conditions
-        if visit.n_exposures > 0:
-            self.mount.pointing = (task.ra_deg, task.dec_deg)
-            self.mount.free_at = max(self.mount.free_at, visit.end)
-        goal_handle.publish_feedback(
-            ExecuteObservation.Feedback(progress=1.0, state=Status.EXPOSING, phase="readout")
-        )
-        msg = self.publish_result(self.judged(step))
-        goal_handle.succeed()
-        self.set_state(Status.IDLE, f"action {task.task_id} done")
-        return ExecuteObservation.Result(result=msg)
+        with self.lock:
+            self.session.meet(step, self.sky_at(step.visit.start))
+            msg = self.publish_result(self.session.records([step])[0])
+            goal_handle.succeed()
+            self.set_state(Status.IDLE, f"action {step.task.task_id} done")
+            return ExecuteObservation.Result(result=msg)
 
     def diagnose(self):
         level = WARN if self.state in OUT_OF_SERVICE else OK
@@ -414,8 +390,8 @@ class TelescopeDriver(Node):
             {
                 "queue_revision": self.revision,
                 "plan_id": self.plan_id,
-                "tasks_in_queue": len(self.queue),
-                "tasks_done": len(self.done),
+                "tasks_in_queue": len(self.session.tasks),
+                "tasks_done": len(self.session.done),
                 "results_published": self.n_results,
             },
         )

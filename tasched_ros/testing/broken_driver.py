@@ -22,7 +22,7 @@ class BrokenDriver(TelescopeDriver):
 
     def on_queue(self, msg: TelescopeQueue) -> None:
         if msg.revision > self.revision:
-            self.done.clear()  # mistake 2: what ran is forgotten with every new queue
+            self.session.done.clear()  # mistake 2: what ran is forgotten with every new queue
         self.epoch = msg.epoch  # mistake 1: only the revision decides
         super().on_queue(msg)
 

@@ -16,8 +16,8 @@ from tasched_ros.core.telescope.execution import (
     judge,
     next_visit,
     plan_visit,
-    run_queue,
 )
+from tasched_ros.core.telescope.session import run_queue
 
 TEL = Telescope("t1", slew_rate_deg_s=2.0, readout_s=10.0, settle_s=5.0)
 SITE = Site("paranal", "Paranal", -70.40, -24.63, 2669.0, (TEL,))

@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
+from types import SimpleNamespace
 
+import astropy.units as u
+import numpy as np
 import pytest
+from action_msgs.msg import GoalStatus
+from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_body, get_sun
+from astropy.time import Time
 from nodegraph import OVERRIDES, Graph, node_params
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
@@ -15,7 +22,7 @@ from tasched_interfaces.srv import SetTelescopeState
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import ObservationTask, Outcome
-from tasched_ros.core.telescope.execution import UNKNOWN_POINTING, plan_visit
+from tasched_ros.core.telescope.execution import UNKNOWN_POINTING, SkyLimits, plan_visit
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
@@ -80,20 +87,48 @@ def send(queue_pub, tasks, revision=1, epoch=0):
     )
 
 
-def test_queue_results_match_plan_visit(graph):
+def astropy_outcome(rec, job: ObservationTask) -> Outcome:
+    """The outcome a record must have, from astropy alone: COMPLETED when the field is above
+    the altitude limit, the sun below twilight and the moon far enough at every exposure edge
+    and every <= 60 s between; SKIPPED (nothing exposed) otherwise."""
+    cycle = job.exposure_s + TEL.readout_s
+    n = round((rec.end - rec.start) / cycle)
+    if n == 0:
+        return Outcome.SKIPPED
+    t = np.linspace(rec.start, rec.end, max(2, int((rec.end - rec.start) // 60) + 2))
+    loc = EarthLocation.from_geodetic(SITE.lon_deg * u.deg, SITE.lat_deg * u.deg,
+                                      SITE.height_m * u.m)
+    frame = AltAz(obstime=Time(t, format="unix"), location=loc, pressure=0 * u.hPa)
+    target = SkyCoord(job.ra_deg * u.deg, job.dec_deg * u.deg)
+    alt = target.transform_to(frame).alt.deg
+    sun = get_sun(frame.obstime).transform_to(frame).alt.deg
+    moon = get_body("moon", frame.obstime, loc).transform_to(frame)
+    vis = CONFIG.visibility
+    ok = ((alt >= vis.min_altitude_deg).all() and (sun <= vis.twilight_deg).all()
+          and (moon.separation(target.transform_to(frame)).deg
+               >= vis.min_moon_separation_deg).all())
+    return Outcome.COMPLETED if ok else Outcome.SKIPPED
+
+
+def test_queue_results_match_plan_visit_and_astropy(graph):
     results, status, queue_pub = start_driver(graph)
-    tasks = [task(0, 600, 1200, 150.0, 20.0), task(1, 1200, 1800, 170.0, -10.0)]
+    tasks = [task(0, 600, 1200, 150.0, 20.0), task(1, 1200, 1800, 170.0, -10.0),
+             task(9, 1800, 2400, 150.0, -80.0)]  # the last never rises at Subaru
     graph.set_time(H0)
     send(queue_pub, tasks)
     graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
-    graph.run_clock(H0, lambda t: len(results) >= 2, step_s=5.0)
-    first = plan_visit(tasks[0], TEL, UNKNOWN_POINTING, now=H0)
-    second = plan_visit(tasks[1], TEL, (150.0, 20.0), now=first.end)
+    graph.run_clock(H0, lambda t: len(results) >= 3, step_s=5.0)
+    limits = SkyLimits(SITE, CONFIG.visibility)
+    first = plan_visit(tasks[0], TEL, UNKNOWN_POINTING, now=H0, limits=limits)
+    second = plan_visit(tasks[1], TEL, (150.0, 20.0), now=first.end, limits=limits)
+    third = plan_visit(tasks[2], TEL, (170.0, -10.0), now=second.end, limits=limits)
     got = [record_from_msg(r) for r in results]
-    assert [r.task_id for r in got] == ["task0", "task1"]
-    for rec, visit in zip(got, (first, second)):
+    assert [r.task_id for r in got] == ["task0", "task1", "task9"]
+    for rec, visit in zip(got, (first, second, third)):
         assert (rec.start, rec.end) == pytest.approx((visit.start, visit.end), abs=1e-6)
-        assert rec.outcome in (Outcome.COMPLETED, Outcome.FAILED)
+    expected = [astropy_outcome(r, job) for r, job in zip(got, tasks)]
+    assert expected == [Outcome.COMPLETED, Outcome.COMPLETED, Outcome.SKIPPED]
+    assert [r.outcome for r in got] == expected
     assert second.slew_s > 0  # the second visit slewed from the first field
     states = [s.state for s in status]
     assert TelescopeStatus.SLEWING in states and TelescopeStatus.EXPOSING in states
@@ -149,8 +184,9 @@ def test_out_of_range_parameters_are_refused(graph):
         )
 
 
-def run_action(ros_domain_id, job: ObservationTask):
-    """Send ``job`` as an ExecuteObservation goal at H0; (record, results topic, feedback).
+@contextmanager
+def action_rig(ros_domain_id):
+    """A driver, its topics and an ExecuteObservation client, the clock at H0.
 
     The action blocks its callback while the visit runs: it needs a multi-threaded spin.
     """
@@ -164,17 +200,9 @@ def run_action(ros_domain_id, job: ObservationTask):
         client = ActionClient(ros.node, ExecuteObservation,
                               names.execute_observation_action(SITE.name, TEL.name))
         assert client.wait_for_server(timeout_sec=10)
-        feedback: list = []
-        sent = client.send_goal_async(ExecuteObservation.Goal(task=task_to_msg(job)),
-                                      feedback_callback=lambda m: feedback.append(m.feedback))
-        handle = ros.wait_for(lambda: sent.done() and sent.result(), 10, "goal acceptance")
-        assert handle.accepted
-        done = handle.get_result_async()
-        graph.run_clock(H0, lambda t: done.done(), step_s=20.0)
-        rec = record_from_msg(done.result().result.result)
-        graph.ros.wait_for(lambda: results, 10, "the result on the result topic")
+        yield SimpleNamespace(graph=graph, client=client, results=results, status=status,
+                              driver=graph.nodes[-1])
         client.destroy()
-        return rec, list(results), feedback
     finally:
         ros.executor.shutdown(timeout_sec=2.0)
         for node in graph.nodes:
@@ -182,20 +210,103 @@ def run_action(ros_domain_id, job: ObservationTask):
         ros.close()
 
 
-def test_execute_observation_action_gives_feedback_and_the_result(ros_domain_id):
-    job = task(7, 0, 600, 150.0, 20.0)
-    rec, results, feedback = run_action(ros_domain_id, job)
-    visit = plan_visit(job, TEL, UNKNOWN_POINTING, now=H0)
+def send_goal(rig, job: ObservationTask):
+    """(goal handle once answered, the feedback list it fills)."""
+    feedback: list = []
+    sent = rig.client.send_goal_async(ExecuteObservation.Goal(task=task_to_msg(job)),
+                                      feedback_callback=lambda m: feedback.append(m.feedback))
+    handle = rig.graph.ros.wait_for(lambda: sent.done() and sent.result(), 10, "the answer")
+    return handle, feedback
+
+
+def set_state(rig, state: int, reason: str = ""):
+    return rig.graph.ros.call(
+        SetTelescopeState,
+        names.set_state_service(SITE.name, TEL.name),
+        SetTelescopeState.Request(site=SITE.name, telescope=TEL.name, state=state,
+                                  reason=reason),
+    )
+
+
+def run_action(rig, job: ObservationTask, step_s: float = 20.0):
+    """Run ``job`` as a goal from H0 to its end: (goal result, record, feedback)."""
+    handle, feedback = send_goal(rig, job)
+    assert handle.accepted
+    done = handle.get_result_async()
+    rig.graph.run_clock(H0, lambda t: done.done(), step_s=step_s, timeout=120.0)
+    rig.graph.ros.wait_for(lambda: rig.results, 10, "the result on the result topic")
+    return done.result(), record_from_msg(done.result().result.result), feedback
+
+
+def test_execute_observation_action_gives_phase_feedback_and_the_result(ros_domain_id):
+    job = task(7, 0, 600, 170.0, 20.0)
+    with action_rig(ros_domain_id) as rig:
+        rig.driver.session.mount.pointing = (150.0, 20.0)  # pointing elsewhere: it slews
+        result, rec, feedback = run_action(rig, job, step_s=2.0)
+        results = list(rig.results)
+    visit = plan_visit(job, TEL, (150.0, 20.0), now=H0)
+    assert result.status == GoalStatus.STATUS_SUCCEEDED
     assert rec.task_id == "task7" and rec.end == pytest.approx(visit.end, abs=1e-6)
-    assert rec.outcome == Outcome.COMPLETED and visit.n_exposures == 15
+    assert rec.outcome == Outcome.COMPLETED and visit.n_exposures == 14 and visit.slew_s > 5
     assert [r.task_id for r in results] == ["task7"]  # also published on the result topic
-    assert {f.phase for f in feedback} >= {"expose", "readout"}
-    assert feedback[-1].progress == pytest.approx(1.0)
+    assert [f.phase for f in feedback] == ["slew", "settle", "expose", "readout"]
+    # each phase's progress is the visit's elapsed fraction within that phase's interval
+    begin, span = H0, visit.end - H0
+    edges = [H0, visit.start - TEL.settle_s, visit.start, visit.end - TEL.readout_s, visit.end]
+    for f, lo, hi in zip(feedback, edges, edges[1:]):
+        assert (lo - begin) / span <= f.progress < (hi - begin) / span, (f.phase, f.progress)
+    assert [f.state for f in feedback] == [TelescopeStatus.SLEWING] * 2 + [
+        TelescopeStatus.EXPOSING] * 2
+
+
+def test_a_fault_during_a_goal_aborts_it_and_the_fault_stands(ros_domain_id):
+    with action_rig(ros_domain_id) as rig:
+        handle, feedback = send_goal(rig, task(10, 0, 600, 150.0, 20.0))
+        assert handle.accepted
+        done = handle.get_result_async()
+        t = rig.graph.run_clock(H0, lambda t: t >= H0 + 120 and feedback, step_s=10.0)
+        assert feedback[-1].phase == "expose"
+        second, _ = send_goal(rig, task(11, 0, 600, 160.0, 20.0))
+        assert not second.accepted  # one goal at a time
+        answer = set_state(rig, TelescopeStatus.FAULT, "test fault")
+        assert answer.success and answer.previous_state == TelescopeStatus.EXPOSING
+        rig.graph.ros.wait_for(done.done, 10, "the goal's end")
+        assert done.result().status == GoalStatus.STATUS_ABORTED
+        rec = record_from_msg(done.result().result.result)
+        assert rec.outcome == Outcome.ABORTED and "test fault" in rec.reason
+        assert rec.start == H0 and rec.end == pytest.approx(t, abs=1e-6)
+        rig.graph.run_clock(t, lambda t: t >= H0 + 700, step_s=50.0)  # past the visit's end
+        driver = rig.driver
+        rig.graph.ros.wait_for(lambda: rig.status[-1].sequence == driver.sequence, 5, "status")
+        assert rig.status[-1].state == TelescopeStatus.FAULT == driver.state
+        assert [r.task_id for r in rig.results] == ["task10"]
+
+
+def test_a_cancelled_goal_ends_aborted_at_the_cancel_and_the_telescope_is_idle(ros_domain_id):
+    with action_rig(ros_domain_id) as rig:
+        handle, feedback = send_goal(rig, task(12, 0, 600, 150.0, 20.0))
+        assert handle.accepted
+        done = handle.get_result_async()
+        t = rig.graph.run_clock(H0, lambda t: t >= H0 + 60 and feedback, step_s=10.0)
+        cancel = handle.cancel_goal_async()
+        rig.graph.ros.wait_for(lambda: cancel.done() and done.done(), 10, "the cancel")
+        assert done.result().status == GoalStatus.STATUS_CANCELED
+        rec = record_from_msg(done.result().result.result)
+        assert rec.outcome == Outcome.ABORTED and rec.reason == "cancelled"
+        assert rec.end == pytest.approx(t, abs=1e-6)
+        rig.graph.ros.wait_for(lambda: rig.status[-1].state == TelescopeStatus.IDLE, 5, "IDLE")
+        after, _ = send_goal(rig, task(13, 0, 600, 150.0, 20.0))
+        assert after.accepted  # free again
+        ended = after.get_result_async()
+        after.cancel_goal_async()
+        rig.graph.ros.wait_for(ended.done, 10, "the second cancel")
 
 
 def test_an_action_for_a_field_below_the_limit_exposes_nothing_and_says_why(ros_domain_id):
     """Work from outside the plan is checked like a queue's: every constraint, every exposure."""
-    rec, results, _ = run_action(ros_domain_id, task(8, 0, 600, 150.0, -80.0))  # never rises
+    with action_rig(ros_domain_id) as rig:
+        _, rec, _ = run_action(rig, task(8, 0, 600, 150.0, -80.0))  # never rises
+        results = list(rig.results)
     assert rec.outcome == Outcome.SKIPPED and rec.start == rec.end
     assert rec.reason.startswith("field at -") and "(limit 30.00)" in rec.reason
     assert [r.task_id for r in results] == ["task8"]
@@ -217,7 +328,7 @@ def test_queues_by_epoch_then_revision_idle_refused_while_exposing_no_status_los
     graph.ros.wait_for(lambda: driver.diagnostics.rejected["queue"] == 1, 10, "the refusal")
     send(queue_pub, [task(6, 600, 3600, 170.0, 20.0)], revision=1, epoch=200)  # a repeat
     graph.ros.wait_for(lambda: driver.diagnostics.rejected["queue"] == 2, 10, "the refusal")
-    assert [t.task_id for t in driver.queue] == ["task4"]
+    assert [t.task_id for t in driver.session.tasks] == ["task4"]
 
     graph.run_clock(H0, lambda t: t >= H0 + 900)
     graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 5, "exposing")

@@ -15,7 +15,8 @@ import numpy as np
 from ..model import Fault, ObservationRecord, ObservationTask
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
 from ..sky.visibility import VisibilityConfig
-from ..telescope.execution import Conditions, Mount, run_queue
+from ..telescope.execution import Conditions, Mount
+from ..telescope.session import run_queue
 from .dispatch import SiteQueues
 from .reassign import close_site, reassign, reopen, restore
 

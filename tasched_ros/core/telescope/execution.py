@@ -1,7 +1,8 @@
 """What a (simulated) telescope does with its tasks: slew, expose, read out, judge quality.
 
-The offline simulator and the mock ROS telescope driver both call these functions, so a night
-run through the node graph reproduces the offline schedule exactly: every time in a record is
+The offline simulator and the mock ROS telescope driver both step a
+:class:`~.session.TelescopeSession` over these functions, so a night run through the node
+graph reproduces the offline schedule exactly: every time in a record is
 derived from the task window, the slew model and the seeded conditions, never from when a
 process happened to wake up. Timing is sequential (each slew starts where the last visit
 ended); quality is judged in one vectorized batch.
@@ -18,7 +19,7 @@ skips the visit, a closing one aborts it.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -174,41 +175,6 @@ def next_visit(tasks: Sequence[ObservationTask], telescope: Telescope, mount: Mo
         return None
     return upcoming, plan_visit(upcoming, telescope, mount.pointing, now=mount.free_at,
                                 limits=limits)
-
-
-def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
-              conditions_at: Callable[[float], Conditions], mount: Mount, done: set[str], *,
-              until: float = np.inf, abort_at: float | None = None, abort_reason: str = "",
-              limits: VisibilityConfig | None = None,
-              quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
-    """Execute the queue's visits that begin before ``until``, updating ``mount`` and ``done``.
-
-    ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit still running at
-    ``abort_at`` (a fault, the dome closing) ends there as ABORTED. Every exposure is checked
-    against ``limits`` (None: timing only, no sky check).
-    """
-    sky = None if limits is None else SkyLimits(site, limits)
-    run, visits, conds = [], [], []
-    while (step := next_visit(tasks, telescope, mount, done, limits=sky)) is not None:
-        task, visit = step
-        if visit.start - visit.slew_s >= until:
-            break
-        cond = conditions_at(visit.start)
-        done.add(task.task_id)
-        if task.reserve and not cond.dome_open:
-            continue  # a spare is not reported as skipped
-        run.append(task)
-        visits.append(visit)
-        conds.append(cond)
-        if cond.dome_open and visit.n_exposures > 0:
-            mount.pointing = (task.ra_deg, task.dec_deg)
-            mount.free_at = visit.end
-        else:
-            mount.free_at = max(mount.free_at, visit.start)
-    records = judge(site, telescope, run, visits, conds, quality=quality)
-    if abort_at is None:
-        return records
-    return [aborted(r, abort_at, abort_reason) for r in records]
 
 
 def aborted(record: ObservationRecord, at: float, reason: str) -> ObservationRecord:

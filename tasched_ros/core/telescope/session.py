@@ -1,0 +1,175 @@
+"""A telescope working through its queue, one decision at a time: the offline run and the node.
+
+:class:`TelescopeSession` is the one stepper of the telescope level. The offline site loop
+(:func:`run_queue`) and the ROS driver node both advance it: offline straight through to the
+next event, the node on the ROS clock, waiting for each instant of a visit (its start, where
+the conditions are read, and its end, where it is judged) to come. Every decision (which task
+next, whether it runs under the sky of its start, where the mount points after it, what an
+abort leaves) is taken here, so the two runs record the same visits by construction; the clock
+only decides when a result becomes known.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model import ObservationRecord, ObservationTask, Site, Telescope
+from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
+from ..sky.visibility import VisibilityConfig
+from .execution import Conditions, Mount, SkyLimits, Visit, aborted, judge, next_visit
+
+#: The phases of a visit, in order (the ExecuteObservation feedback names them).
+PHASES = ("slew", "settle", "expose", "readout")
+
+
+@dataclass
+class Step:
+    """One visit in hand: ``started`` once its slew began, ``condition`` read at its start."""
+
+    task: ObservationTask
+    visit: Visit
+    started: bool = False
+    condition: Conditions | None = None
+
+    @property
+    def begin(self) -> float:
+        """When the telescope starts to move for it."""
+        return self.visit.start - self.visit.slew_s
+
+    @property
+    def exposes(self) -> bool:
+        """Whether it takes light: the dome was open at its start and an exposure fits."""
+        return bool(self.condition and self.condition.dome_open and self.visit.n_exposures > 0)
+
+
+#: What :meth:`TelescopeSession.advance` tells its listener: ("slew" | "expose" | "done", step).
+Listener = Callable[[str, Step], None]
+
+
+@dataclass
+class TelescopeSession:
+    """One telescope's queue, mount and done-set, advanced visit by visit."""
+
+    site: Site
+    telescope: Telescope
+    tasks: Sequence[ObservationTask] = ()
+    mount: Mount = field(default_factory=Mount)
+    done: set[str] = field(default_factory=set)
+    limits: SkyLimits | None = None
+    quality: QualityConfig = DEFAULT_QUALITY
+    current: Step | None = None
+
+    def advance(self, now: float, conditions_at: Callable[[float], Conditions | None], *,
+                wait: bool = True, listener: Listener | None = None) -> list[Step]:
+        """Carry the queue to ``now``: begin every visit that begins before it; the finished.
+
+        ``conditions_at(t)`` is the sky at ``t``, or None while it is not known yet (then the
+        session waits). With ``wait`` a visit reads the conditions only once ``now`` reached
+        its start and finishes only at its end (the clock-driven node); without, a begun visit
+        is decided at once (offline, where the conditions are a known trace).
+        """
+        finished = []
+        while True:
+            if self.current is None:
+                chosen = next_visit(self.tasks, self.telescope, self.mount, self.done,
+                                    limits=self.limits)
+                if chosen is None:
+                    return finished
+                self.current = Step(*chosen)
+            step = self.current
+            if not step.started:
+                if step.begin >= now:
+                    return finished
+                step.started = True
+                self.done.add(step.task.task_id)
+                if listener and step.visit.slew_s > 0:
+                    listener("slew", step)
+            if step.condition is None:
+                cond = None if wait and now < step.visit.start else conditions_at(step.visit.start)
+                if cond is None:
+                    return finished
+                if not self.meet(step, cond):
+                    self.current = None  # a spare is not reported as skipped
+                    continue
+                if listener and step.exposes:
+                    listener("expose", step)
+            if wait and now < step.visit.end:
+                return finished
+            self.current = None
+            finished.append(step)
+            if listener:
+                listener("done", step)
+
+    def meet(self, step: Step, condition: Conditions) -> bool:
+        """``step`` meets the sky of its start; False when it is dropped (a spare, dome closed).
+
+        The mount then points at the field and is busy until the visit ends if it exposed;
+        otherwise it is free again from the visit's start.
+        """
+        step.condition = condition
+        if step.task.reserve and not condition.dome_open:
+            return False
+        if step.exposes:
+            self.mount.pointing = (step.task.ra_deg, step.task.dec_deg)
+            self.mount.free_at = step.visit.end
+        else:
+            self.mount.free_at = max(self.mount.free_at, step.visit.start)
+        return True
+
+    def records(self, steps: Sequence[Step]) -> list[ObservationRecord]:
+        """The judged records of finished ``steps`` (one vectorized batch)."""
+        return judge(self.site, self.telescope, [s.task for s in steps],
+                     [s.visit for s in steps], [s.condition for s in steps],
+                     quality=self.quality)
+
+    def abort(self, at: float, reason: str,
+              conditions_at: Callable[[float], Conditions]) -> ObservationRecord | None:
+        """Stop the visit in hand at ``at``: its ABORTED record if it had begun by then.
+
+        A visit that had not begun at ``at`` never ran (as offline): its task is not done.
+        """
+        step, self.current = self.current, None
+        if step is None or not step.started:
+            return None
+        if step.begin >= at:
+            self.done.discard(step.task.task_id)
+            return None
+        return self.abort_record(step, at, reason, conditions_at)
+
+    def abort_record(self, step: Step, at: float, reason: str,
+                     conditions_at: Callable[[float], Conditions]) -> ObservationRecord:
+        """The record of ``step`` stopped at ``at``: ABORTED if it was still exposing."""
+        if step.condition is None:
+            step.condition = conditions_at(step.visit.start)
+        return aborted(self.records([step])[0], at, reason)
+
+    def phase_at(self, step: Step, t: float) -> tuple[str, float]:
+        """(phase, progress in [0, 1]) of ``step`` at ``t``, from the visit's own timing."""
+        visit, tel = step.visit, self.telescope
+        marks = (visit.start - tel.settle_s * (visit.slew_s > 0), visit.start,
+                 visit.end - tel.readout_s * (visit.n_exposures > 0))
+        phase = PHASES[sum(t >= m for m in marks)]
+        span = max(visit.end - step.begin, 1e-9)
+        return phase, min(1.0, max(0.0, (t - step.begin) / span))
+
+
+def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
+              conditions_at: Callable[[float], Conditions], mount: Mount, done: set[str], *,
+              until: float = np.inf, abort_at: float | None = None, abort_reason: str = "",
+              limits: VisibilityConfig | None = None,
+              quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
+    """Execute the queue's visits that begin before ``until``, updating ``mount`` and ``done``.
+
+    ``conditions_at(t)`` gives the :class:`Conditions` at a time. A visit still running at
+    ``abort_at`` (a fault, the dome closing) ends there as ABORTED. Every exposure is checked
+    against ``limits`` (None: timing only, no sky check).
+    """
+    sky = None if limits is None else SkyLimits(site, limits)
+    session = TelescopeSession(site, telescope, tasks, mount, done, sky, quality)
+    records = session.records(session.advance(until, conditions_at, wait=False))
+    if abort_at is None:
+        return records
+    return [aborted(r, abort_at, abort_reason) for r in records]

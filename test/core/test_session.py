@@ -1,0 +1,67 @@
+"""The telescope stepper: on a clock it decides exactly what the offline run decides."""
+
+import numpy as np
+import pytest
+from test_execution import SITE, T0, TEL, task, zenith_radec
+
+from tasched_ros.core.model import Outcome
+from tasched_ros.core.telescope.execution import Conditions, Mount, plan_visit
+from tasched_ros.core.telescope.session import PHASES, Step, TelescopeSession, run_queue
+
+
+def queue():
+    ra, dec = zenith_radec(T0 + 900.0)
+    return [task(2, ra, dec, T0 + 600, T0 + 1200), task(1, ra + 5, dec, T0, T0 + 600),
+            task(3, ra - 8, dec, T0 + 1200, T0 + 1800),
+            task(9, ra, dec, T0, T0 + 2400, reserve=True)]
+
+
+def dome(t: float) -> Conditions:
+    return Conditions(dome_open=not T0 + 1200 <= t < T0 + 1500, seeing_arcsec=0.8)
+
+
+def test_stepping_on_a_clock_records_what_the_offline_run_records():
+    offline = run_queue(SITE, TEL, queue(), dome, Mount(), set())
+    session = TelescopeSession(SITE, TEL, queue(), Mount())
+    news: list[tuple[str, str, float]] = []
+    finished = []
+    for now in np.arange(T0 - 60.0, T0 + 2600.0, 7.0):  # an uneven clock
+        finished += session.advance(float(now), dome,
+                                    listener=lambda p, s, t=now: news.append((p, s.task.task_id,
+                                                                              t)))
+    assert session.records(finished) == offline
+    # k3 meets the closed dome (SKIPPED); the spare k9 then too (dropped, not reported)
+    assert [(r.task_id, r.outcome) for r in offline] == [
+        ("k1", Outcome.COMPLETED), ("k2", Outcome.COMPLETED), ("k3", Outcome.SKIPPED)]
+    assert session.done == {"k1", "k2", "k3", "k9"}
+    # each visit: "slew" (it moved), "expose" (dome open) and "done" once, each when its time came
+    for phase, task_id, at in news:
+        step = next(s for s in finished if s.task.task_id == task_id)
+        mark = {"slew": step.begin, "expose": step.visit.start, "done": step.visit.end}[phase]
+        assert mark <= at <= mark + 7.0, (phase, task_id)
+    assert [(p, k) for p, k, _ in news if k == "k3"] == [("slew", "k3"), ("done", "k3")]
+
+
+def test_a_visit_not_begun_at_an_abort_never_ran_and_one_begun_is_aborted():
+    session = TelescopeSession(SITE, TEL, queue(), Mount())
+    session.advance(T0 + 10.0, dome)
+    assert session.current.task.task_id == "k1" and session.current.started
+    record = session.abort(T0 + 10.0, "fault", dome)
+    assert record.outcome == Outcome.ABORTED and record.end == T0 + 10.0
+    assert session.done == {"k1"} and session.current is None
+    session.advance(T0 + 10.0, dome)  # k2's slew begins later
+    assert session.current.task.task_id == "k2" and not session.current.started
+    assert session.abort(T0 + 10.0, "fault", dome) is None and session.done == {"k1"}
+
+
+def test_phases_and_progress_follow_the_visit_timing():
+    ra, dec = zenith_radec(T0)
+    session = TelescopeSession(SITE, TEL, mount=Mount(pointing=(ra + 10.0, dec)))
+    job = task(5, ra, dec, T0, T0 + 600)
+    step = Step(job, plan_visit(job, TEL, session.mount.pointing, now=T0))
+    v = step.visit
+    edges = [step.begin, v.start - TEL.settle_s, v.start, v.end - TEL.readout_s]
+    for phase, at in zip(PHASES, edges, strict=True):
+        assert session.phase_at(step, at)[0] == phase
+        assert session.phase_at(step, at)[1] == pytest.approx((at - T0) / (v.end - T0))
+    assert session.phase_at(step, v.end + 60.0)[1] == 1.0
