@@ -4,20 +4,21 @@ Ten minutes into the pair night a target near the zenith of both sites is submit
 global scheduler plans it, sends the chosen site a new SitePlan revision, the site puts the
 follow-up task at the front of a telescope's queue (a new TelescopeQueue revision) and the
 driver observes it -- a COMPLETED result with its task id in the ledger, the target OBSERVED.
-A second target is cancelled and leaves the queues; a duplicate id and a target that never
-rises are refused with the reason. After the night a restarted global scheduler reads the
+A second target is cancelled and leaves the queues; a third wants two telescopes and gets
+both of one site at one start, both COMPLETED; a duplicate id and a target that never rises
+are refused with the reason. After the night a restarted global scheduler reads the
 targets' states back from the ledger.
 """
 
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import pytest
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import SchedulingBlock, TargetState, TelescopeQueue
 from tasched_interfaces.srv import CancelTarget, GetTargetState, SubmitTarget
+from test_late_and_fault import start
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
@@ -25,12 +26,7 @@ from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
-from tasched_ros.supervisor.night import (
-    child_environment,
-    executable,
-    process_specs,
-    write_params,
-)
+from tasched_ros.supervisor.night import child_environment, process_specs
 from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
@@ -39,18 +35,12 @@ SITES = ("alma", "cerro_tololo")
 TELESCOPES = ("t1", "t2")
 
 
-def start(group: ProcessGroup, spec, folder: Path) -> None:
-    path = write_params(spec, folder)
-    group.start(spec.name, [executable(spec.executable), "--ros-args", "--params-file",
-                            str(path)])
-
-
 def request(target_id: str, start: float, end: float, *, dec: float = -26.0,
-            duration_s: float = 300.0) -> SubmitTarget.Request:
+            duration_s: float = 300.0, n_telescopes: int = 1) -> SubmitTarget.Request:
     return SubmitTarget.Request(
         target_id=target_id, name=f"AT {target_id}", ra_deg=150.0, dec_deg=dec,
         window_start=to_time_msg(start), window_end=to_time_msg(end), priority=10.0,
-        duration_s=duration_s, filter="r", n_telescopes=1)
+        duration_s=duration_s, filter="r", n_telescopes=n_telescopes)
 
 
 def front(queue: TelescopeQueue, now: float):
@@ -112,6 +102,14 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                                       CancelTarget.Request(target_id="too2",
                                                            reason="retracted"))
             ros.wait_for(lambda: not holding("too2"), 10.0, "too2 gone from every queue")
+            # two telescopes at once (the pair's sites have two each: one site takes both)
+            now = from_time_msg(clock[-1].clock)
+            seen["too3"] = answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                                             request("too3", now, horizon.end, n_telescopes=2))
+            assert answer.accepted, answer.reason
+            ros.wait_for(lambda: len(holding("too3")) == 2, 10.0, "two queues holding too3")
+            seen["too3_tasks"] = [t for k in holding("too3") for t in queues[k][-1].tasks
+                                  if "/too3/" in t.block_id]
 
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
                          "the global scheduler to finish the night")
@@ -163,3 +161,14 @@ def test_a_cancelled_target_leaves_the_queues_and_stays_cancelled_after_a_restar
     assert after["too2"].found and after["too2"].state.state == TargetState.CANCELLED
     assert after["too1"].found and after["too1"].state.state == TargetState.OBSERVED
     assert not after["north"].found  # refused targets are not kept
+
+
+def test_two_telescopes_observe_a_target_at_once(scenario):
+    tasks = scenario["too3_tasks"]
+    assert len({(t.site, t.telescope) for t in tasks}) == 2 and len({t.site for t in tasks}) == 1
+    assert len({(from_time_msg(t.start), from_time_msg(t.end)) for t in tasks}) == 1
+    with Ledger(scenario["run"] / "ledger.sqlite", read_only=True) as ledger:
+        table = ledger.observations()
+    for t in tasks:
+        mine = table.task_id == t.task_id
+        assert mine.any() and (table.outcome[mine] == Outcome.COMPLETED).all(), t.task_id
