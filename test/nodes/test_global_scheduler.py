@@ -11,8 +11,8 @@ import time
 import pytest
 from nodegraph import OVERRIDES, node_params
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from tasched_interfaces.msg import PlanStatistics, SitePlan
-from tasched_interfaces.srv import Replan, SubmitTarget
+from tasched_interfaces.msg import PlanStatistics, SitePlan, TargetState
+from tasched_interfaces.srv import GetTargetState, Replan, SubmitTarget
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.common import now_s
@@ -70,7 +70,16 @@ def test_submit_target_and_replan_answers(graph):
     ok = graph.ros.call(
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )
-    assert ok.accepted and ok.target_id == "t-1" and "PENDING" in ok.reason, ok.reason
+    assert ok.accepted and ok.target_id == "t-1", ok.reason
+    # what SubmitTarget did: the target is stored, readable back, waiting for a horizon
+    known = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                           GetTargetState.Request(target_id="t-1"))
+    assert known.found and known.state.target_id == "t-1" and known.state.name == GOOD["name"]
+    assert known.state.state == TargetState.PENDING and not known.state.sites
+    assert from_time_msg(known.state.updated) == pytest.approx(now_s(node), abs=120.0)
+    unknown = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                             GetTargetState.Request(target_id="t-2"))
+    assert not unknown.found
     again = graph.ros.call(
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )

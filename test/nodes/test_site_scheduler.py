@@ -95,13 +95,33 @@ def test_no_plan_a_slot_into_the_horizon_is_pulled_and_dispatched_from_its_start
         return response
 
     graph.ros.node.create_service(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, serve)
-    site, queues = start_site(graph)
-    graph.run_clock(HORIZON.start, lambda t: queues[TELS[0]], step_s=30.0)
-    assert asked == [SITE.name] and site.n_pulled == 1
-    dispatched = {t.block_id for n in TELS for t in site.progress.state.planned(n)}
+    _, queues = start_site(graph)
+    graph.run_clock(HORIZON.start, lambda t: all(queues[n] for n in TELS), step_s=30.0)
+    assert asked == [SITE.name]
+    assert_dispatched(queues, plan)
+
+
+def assert_dispatched(queues: dict[str, list[TelescopeQueue]], plan: SitePlan) -> None:
+    """The first queues of every telescope hold all of ``plan``'s blocks, sent in block 0."""
+    first = [queues[n][0] for n in TELS]
+    assert {q.plan_id for q in first} == {plan.plan_id}
+    dispatched = {t.block_id for q in first for t in q.tasks if not t.reserve}
     assert dispatched == {b.block_id for b in plan.blocks}  # from the horizon start, not now
-    assert site.progress.plan.plan_id == plan.plan_id
-    assert from_time_msg(queues[TELS[0]][0].header.stamp) < HORIZON.start + HORIZON.block_s
+    assert all(from_time_msg(q.header.stamp) < HORIZON.start + HORIZON.block_s for q in first)
+
+
+def test_a_plan_published_after_the_horizon_start_still_reaches_dispatch(graph):
+    """No plan at the start, no global to pull from: the plan arriving late is dispatched."""
+    _, queues = start_site(graph)
+    t = graph.run_clock(HORIZON.start, lambda t: t >= HORIZON.start + 2 * HORIZON.slot_s,
+                        step_s=30.0)
+    assert not any(queues.values())
+    plan = site_plan()
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        plan
+    )
+    graph.run_clock(t, lambda t: all(queues[n] for n in TELS), step_s=10.0)
+    assert_dispatched(queues, plan)
 
 
 def conditions(dome_open: bool, t: float) -> SiteConditions:
@@ -185,5 +205,5 @@ def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revis
                        parameter_overrides=params)  # ... and comes back
     graph.run_clock(HORIZON.start + 120.0, lambda t: driver.epoch == second.epoch, step_s=30.0)
     assert second.epoch > first.epoch and driver.revision == second.revision[tel]
-    assert {t.block_id for t in driver.queue} == {
+    assert {t.block_id for t in driver.session.tasks} == {
         t.block_id for t in second.progress.state.queues[tel]}
