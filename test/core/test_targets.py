@@ -51,7 +51,8 @@ def test_a_target_is_scheduled_observed_and_kept_across_a_restart(tmp_path):
         done, changed = b.on_result(result(again.block_ids[0], Outcome.COMPLETED, again),
                                     H.start + 9000)
         assert done.state == TargetStatus.OBSERVED and "completed" in done.reason
-        assert b.blocks_for(again.sites[0]) == []
+        # the plan keeps the block (a second copy may be exposing): no new revision
+        assert changed == set() and b.blocks_for(again.sites[0])
         with pytest.raises(Refused, match="already OBSERVED"):
             b.cancel("at1", "", H.start + 9000)
     with Ledger(path) as ledger:

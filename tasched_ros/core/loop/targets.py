@@ -108,7 +108,7 @@ class TargetBook:
         stored = target.moved(TargetStatus.OBSERVED, f"{record.task_id} completed at "
                               f"{record.end:.0f}", now, sites=target.sites,
                               block_ids=target.block_ids, start=target.start)
-        self.blocks.pop(target.target_id, None)  # done: a revision no longer carries it
+        # its blocks stay in the plan: another copy may still be exposing (n_telescopes > 1)
         self._keep(stored)
         return stored, set()
 
