@@ -37,6 +37,8 @@
 /**/site_scheduler:
   ros__parameters:
     site: subaru
+    deaf_after_s: 0.0               # > 0: exit 75 (restart me) after this long hearing nothing
+    pull_timeout_s: 2.0             # wall s a pull of the plan from the global may take
 /**/telescope_driver:
   ros__parameters:
     site: subaru

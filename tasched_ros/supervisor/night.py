@@ -47,8 +47,9 @@ from .procgroup import ProcessGroup
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
 DEFAULT_DOMAIN_ID = 17
 #: Wall seconds between two process starts. Forked processes create their DDS participants
-#: within a second of each other otherwise, and then about one night in four had a site
-#: process that never received from the global scheduler or the clock (docs/performance.md).
+#: within a second of each other otherwise; a site that then hears nothing pulls its plan or
+#: asks for a restart, but one that discovers the global only after the horizon started takes
+#: its plan late (docs/performance.md, "A site that hears nothing").
 START_INTERVAL_S = 0.3
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
