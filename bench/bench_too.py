@@ -7,7 +7,7 @@ and prints, per target, the wall seconds from the service call to the first new 
 revision that holds its follow-up task, and the service's own answer time. Target: <= 1 s.
 
 Usage: ``.venv/bin/python bench/bench_too.py [--speed 1 --speed 2000] [--targets 5]
-[--domain-id 185] [--set k=v ...]``.
+[--settle S] [--domain-id 185] [--set k=v ...]``.
 """
 
 from __future__ import annotations
@@ -20,8 +20,13 @@ import time
 from pathlib import Path
 
 
-def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int) -> list[tuple]:
-    """One night at ``speed``: (target, site/telescope, answer s, queue s) per target."""
+def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
+          settle_s: float) -> list[tuple]:
+    """One night at ``speed``: (target, site/telescope, answer s, queue s) per target.
+
+    ``settle_s`` wall seconds pass between the first queues and the first target: the site
+    processes' start-up work (their drivers' first visits) is then behind them.
+    """
     from rosgraph_msgs.msg import Clock
     from tasched_interfaces.msg import SchedulingBlock, TelescopeQueue
     from tasched_interfaces.srv import SubmitTarget
@@ -57,6 +62,7 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int) ->
             ros.wait_for(lambda: all(queues.values()), 600.0, "every telescope's first queue")
             client = ros.node.create_client(SubmitTarget, names.SUBMIT_TARGET_SERVICE)
             client.wait_for_service(timeout_sec=30.0)  # discovery is not part of the figure
+            time.sleep(settle_s)
             for k in range(n_targets):
                 now = from_time_msg(clock[-1].clock)
                 target_id = f"bench{k}"
@@ -94,13 +100,16 @@ def main() -> None:
                         help="sim speed (repeatable; default 1 and 2000)")
     parser.add_argument("--targets", type=int, default=5)
     parser.add_argument("--domain-id", type=int, default=185)
+    parser.add_argument("--settle", type=float, default=0.0,
+                        help="wall seconds to wait after the first queues before submitting")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     for speed in args.speed or [1.0, 2000.0]:
-        rows = trial(speed, args.targets, args.overrides, args.domain_id)
-        print(f"\nspeed {speed:g}x ({' '.join(args.overrides) or 'shipped config'}):")
+        rows = trial(speed, args.targets, args.overrides, args.domain_id, args.settle)
+        print(f"\nspeed {speed:g}x ({' '.join(args.overrides) or 'shipped config'}, "
+              f"first target {args.settle:g} s after the first queues):")
         print(f"{'target':<8} {'queue at':<22} {'answer s':>9} {'queue s':>8}")
         for target_id, where, answered, queued in rows:
             print(f"{target_id:<8} {where:<22} {answered:9.3f} {queued:8.3f}")

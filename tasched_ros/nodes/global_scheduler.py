@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 import uuid
 from collections.abc import Sequence
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
 from tasched_interfaces.srv import (
@@ -130,6 +132,11 @@ class GlobalScheduler(Node):
             TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up
         ).result()
         self.plan_revision: dict[str, int] = {}  # SitePlan.revision sent per site
+        self.revising = threading.Lock()  # revisions go out from the services and the worker
+        self.expiring: Future | None = None
+        # the target services wait for the ledger worker (busy for a minute while it plans a
+        # horizon): in their own group they never hold up results, reports or the plan pull
+        self.target_group = MutuallyExclusiveCallbackGroup()
         self.n_results = 0
         self.n_stored = 0
         self.n_replans = 0
@@ -153,10 +160,19 @@ class GlobalScheduler(Node):
             self.create_subscription(
                 SiteReport, names.site_report_topic(s.name), self.on_report, qos.SITE_REPORT_QOS
             )
-        self.create_service(SubmitTarget, names.SUBMIT_TARGET_SERVICE, self.submit_target)
+        self.create_service(
+            SubmitTarget, names.SUBMIT_TARGET_SERVICE, self.submit_target,
+            callback_group=self.target_group,
+        )
         self.create_service(Replan, names.REPLAN_SERVICE, self.replan)
-        self.create_service(CancelTarget, names.CANCEL_TARGET_SERVICE, self.cancel_target)
-        self.create_service(GetTargetState, names.GET_TARGET_STATE_SERVICE, self.target_state)
+        self.create_service(
+            CancelTarget, names.CANCEL_TARGET_SERVICE, self.cancel_target,
+            callback_group=self.target_group,
+        )
+        self.create_service(
+            GetTargetState, names.GET_TARGET_STATE_SERVICE, self.target_state,
+            callback_group=self.target_group,
+        )
         self.target_timer = steady_timer(self, 1.0, self.expire_targets)
         self.create_service(
             GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, self.get_site_plan
@@ -225,9 +241,10 @@ class GlobalScheduler(Node):
         # the open targets go into the new plan (their follow-up blocks) before it is sent
         running = RunningPlan(plan.horizon, planned.planned.ephemeris, planned.forecast_open)
         self.worker.submit(self.book.new_plan, running, now_s(self), self.in_service()).result()
-        self.plan_revision = dict.fromkeys(self.plan_pubs, 0)
-        for site in self.sites:
-            self.publish_site_plan(site.name, stamp)
+        with self.revising:
+            self.plan_revision = dict.fromkeys(self.plan_pubs, 0)
+            for site in self.sites:
+                self.publish_site_plan(site.name, stamp)
         stats = stats_to_msg(plan.stats, plan.plan_id)
         stats.header.stamp = stamp
         self.stats_pub.publish(stats)
@@ -272,13 +289,15 @@ class GlobalScheduler(Node):
         if self.phase != "running" or self.work.plan is None:
             return  # the next plan carries them
         stamp = to_time_msg(now_s(self))
-        for site in sorted(sites):
-            self.plan_revision[site] += 1
-            self.publish_site_plan(site, stamp)
-            self.get_logger().info(
-                f"{site}: plan {self.work.plan.plan.plan_id} revision {self.plan_revision[site]} "
-                f"({len(self.book.blocks_for(site))} follow-up block(s))"
-            )
+        with self.revising:
+            for site in sorted(sites):
+                self.plan_revision[site] += 1
+                self.publish_site_plan(site, stamp)
+                self.get_logger().info(
+                    f"{site}: plan {self.work.plan.plan.plan_id} revision "
+                    f"{self.plan_revision[site]} ({len(self.book.blocks_for(site))} follow-up "
+                    "block(s))"
+                )
 
     def in_service(self) -> dict[str, int]:
         """Telescopes each reporting site can use now (dome closed: none)."""
@@ -333,12 +352,15 @@ class GlobalScheduler(Node):
         stored.add_done_callback(self.count_stored)
         self.n_results += 1
         if record.field_id < 0:  # a target's (core/survey/targets.py): observed, or plan again
-            target, changed = self.worker.submit(
-                self.book.on_result, record, now_s(self), self.in_service()
-            ).result()
-            if target is not None:
-                self.get_logger().info(f"target {target.target_id}: {target.state.name}")
-            self.publish_revisions(changed)
+            judged = self.worker.submit(self.book.on_result, record, now_s(self),
+                                        self.in_service())
+            judged.add_done_callback(self.target_judged)  # runs in the worker: never waits
+
+    def target_judged(self, judged: Future) -> None:
+        target, changed = judged.result()
+        if target is not None:
+            self.get_logger().info(f"target {target.target_id}: {target.state.name}")
+        self.publish_revisions(changed)
 
     def count_stored(self, stored: Future) -> None:
         self.n_stored += int(bool(stored.result()))
@@ -419,10 +441,10 @@ class GlobalScheduler(Node):
     def expire_targets(self) -> None:
         """Once a wall second: targets whose window ended are EXPIRED, their blocks withdrawn."""
         now = now_s(self)
-        if now <= 0.0:
+        if now <= 0.0 or (self.expiring is not None and not self.expiring.done()):
             return
-        changed = self.worker.submit(self.book.expire, now).result()
-        self.publish_revisions(changed)
+        self.expiring = self.worker.submit(self.book.expire, now)
+        self.expiring.add_done_callback(lambda done: self.publish_revisions(done.result()))
 
     def replan(self, request, response):
         if self.phase != "running":
