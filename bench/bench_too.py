@@ -33,7 +33,7 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
 
     from tasched_ros.core.config import load_run_config
     from tasched_ros.ros import names, qos
-    from tasched_ros.ros.harness import RosHarness
+    from tasched_ros.ros.harness import RosHarness, RosTimeout
     from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
     from tasched_ros.supervisor.night import (
         child_environment,
@@ -59,14 +59,17 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                                                     names.queue_topic(s.name, t.name),
                                                     qos.TELESCOPE_QUEUE_QOS)
                       for s in config.sites() for t in s.telescopes}
-            ros.wait_for(lambda: all(queues.values()), 600.0, "every telescope's first queue")
+            try:
+                ros.wait_for(lambda: all(queues.values()), 300.0, "every telescope's queue")
+            except RosTimeout:  # a site that never got its plan: measure at the others
+                print("no queue yet at", [k for k, q in queues.items() if not q], flush=True)
             client = ros.node.create_client(SubmitTarget, names.SUBMIT_TARGET_SERVICE)
             client.wait_for_service(timeout_sec=30.0)  # discovery is not part of the figure
             time.sleep(settle_s)
             for k in range(n_targets):
                 now = from_time_msg(clock[-1].clock)
                 target_id = f"bench{k}"
-                held = {key: q[-1].revision for key, q in queues.items()}
+                held = {key: q[-1].revision for key, q in queues.items() if q}
                 request = SubmitTarget.Request(
                     target_id=target_id, name=target_id, ra_deg=(90.0 + 47.0 * k) % 360.0,
                     dec_deg=-30.0 + 12.0 * k, window_start=to_time_msg(now),
@@ -82,7 +85,8 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                     continue
 
                 def arrived(target_id=target_id, held=held):
-                    return [key for key, q in queues.items() if q[-1].revision > held[key]
+                    return [key for key, q in queues.items() if q and q[-1].revision
+                            > held.get(key, 0)
                             and any(t.mode == SchedulingBlock.MODE_FOLLOW_UP
                                     and f"/{target_id}/" in t.block_id for t in q[-1].tasks)]
                 ros.wait_for(arrived, 30.0, f"a queue with {target_id}")
