@@ -11,6 +11,7 @@ and in the global scheduler's ledger.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -68,6 +69,8 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                                   qos.TELESCOPE_QUEUE_QOS)
             ct_t2 = ros.collect(TelescopeQueue, names.queue_topic("cerro_tololo", "t2"),
                                 qos.TELESCOPE_QUEUE_QOS)
+            alma_t1_status = ros.collect(TelescopeStatus, names.status_topic("alma", "t1"),
+                                         qos.TELESCOPE_STATUS_QOS)
             ct_t2_status = ros.collect(TelescopeStatus, names.status_topic("cerro_tololo", "t2"),
                                        qos.TELESCOPE_STATUS_QOS)
             ros.wait_for(lambda: plans and alma_t1 and alma_t2, 60.0, "the plan, ALMA's queues")
@@ -79,6 +82,8 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: clock and from_time_msg(clock[-1].clock) > horizon.start
                          + 600.0, 30.0, "sim time 10 min into the horizon")
             revision = max(q.revision for q in alma_t2)
+            seen["alma_t2_before_queue"] = max(alma_t2, key=lambda q: q.revision)
+            seen["alma_t1_queue"] = max(alma_t1, key=lambda q: q.revision)
             answer = ros.call(SetTelescopeState, names.set_state_service("alma", "t1"),
                               SetTelescopeState.Request(site="alma", telescope="t1",
                                                         state=TelescopeStatus.FAULT,
@@ -89,7 +94,10 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                          "a new t2 queue after the fault")
             seen["alma_t2_before"] = revision
             seen["alma_t2_after"] = alma_t2[-1]
-            seen["alma_t1_queue"] = alma_t1[0]
+            fault = ros.wait_for(lambda: next((m for m in alma_t1_status
+                                               if m.state == TelescopeStatus.FAULT), None),
+                                 10.0, "t1's FAULT status")
+            seen["fault_stamp"] = from_time_msg(fault.header.stamp)  # the site reassigns then
 
             # the site scheduler and t1 driver of Cerro Tololo join after the plan is out
             start(group, ProcessSpec("late_ct_scheduler", "tasched-site-scheduler", late),
@@ -130,26 +138,51 @@ def test_late_site_gets_its_plan_and_late_driver_its_queue(scenario):
     assert executed == {"t1", "t2"}, "both late drivers executed tasks"
 
 
-def test_fault_moves_pending_tasks_and_the_ledger_records_the_missed(scenario):
+def test_fault_moves_pending_tasks_and_the_ledger_records_the_missed(scenario, pair_config):
+    """Exactly t1's tasks pending at the fault move to t2; those that did not are missed, and
+    each had no room left on t2 (fewer free slots in its window than a task needs)."""
     answer = scenario["fault_answer"]
     assert answer.success, answer.reason
     assert answer.previous_state != TelescopeStatus.FAULT
-    after = scenario["alma_t2_after"]
+    after, before = scenario["alma_t2_after"], scenario["alma_t2_before_queue"]
     assert after.revision > scenario["alma_t2_before"]
-    t1_pending = {t.block_id for t in scenario["alma_t1_queue"].tasks
-                  if not t.reserve and from_time_msg(t.start) > scenario["fault_at"]}
-    moved = t1_pending & {t.block_id for t in after.tasks}
-    assert t1_pending and moved, "t1's pending tasks went to t2"
+    t_fault = scenario["fault_stamp"]
+    on_t2_before = {t.block_id for t in before.tasks if not t.reserve}
+    # t1's tasks pending at the fault, by block (a task's id names its telescope)
+    pending = {t.block_id: t for t in scenario["alma_t1_queue"].tasks
+               if not t.reserve and from_time_msg(t.end) > t_fault
+               and t.block_id not in on_t2_before}
+    new_on_t2 = {t.block_id for t in after.tasks if not t.reserve} - on_t2_before
+    assert pending and new_on_t2, "t1's pending tasks went to t2"
+    assert new_on_t2 <= set(pending), "t2 got work that was not t1's pending work"
     report = scenario["alma_report"]
     assert report.plan_id == scenario["plan_id"]
     assert "t1" not in report.telescopes_available
-    assert report.missed_block_ids
+    not_moved = set(pending) - new_on_t2
+    assert not_moved <= set(report.missed_block_ids), "a pending t1 task neither moved nor missed"
     with Ledger(scenario["run"] / "ledger.sqlite", read_only=True) as ledger:
         missed = {b.block_id for b in ledger.missed_blocks(scenario["plan_id"])}
         table = ledger.observations(sites=["alma"])
     assert set(report.missed_block_ids) <= missed
-    assert t1_pending <= moved | missed, "a pending t1 task neither moved nor missed"
-    t1_late = (table.telescope == "t1") & (table.start > scenario["fault_at"])
+    # a missed task did not fit: t2 had fewer than min_task_slots free slots in what was left
+    config = load_run_config(pair_config)
+    h, need = config.horizon_at(0), config.dispatch.min_task_slots
+    first = math.ceil((t_fault - h.start) / h.slot_s - 1e-9)
+    t2_busy = set()
+    for t in after.tasks:
+        if not t.reserve:
+            t2_busy.update(range(round((from_time_msg(t.start) - h.start) / h.slot_s),
+                                 round((from_time_msg(t.end) - h.start) / h.slot_s)))
+    for k in set(pending) - new_on_t2:
+        task = pending[k]
+        lo = max(first, round((from_time_msg(task.start) - h.start) / h.slot_s))
+        hi = round((from_time_msg(task.end) - h.start) / h.slot_s)
+        run = longest = 0
+        for slot in range(lo, hi):
+            run = 0 if slot in t2_busy else run + 1
+            longest = max(longest, run)
+        assert longest < need, (k, lo, hi, longest)
+    t1_late = (table.telescope == "t1") & (table.start > t_fault)
     assert not (table.outcome[t1_late] == Outcome.COMPLETED).any(), "t1 observed while down"
     summary = json.loads((scenario["run"] / "summary.json").read_text())
-    assert summary["days"][0]["feedback"]["missed"] > 0
+    assert summary["days"][0]["feedback"]["missed"] >= len(not_moved)
