@@ -65,3 +65,17 @@ def test_phases_and_progress_follow_the_visit_timing():
         assert session.phase_at(step, at)[0] == phase
         assert session.phase_at(step, at)[1] == pytest.approx((at - T0) / (v.end - T0))
     assert session.phase_at(step, v.end + 60.0)[1] == 1.0
+
+
+def test_a_visit_is_held_until_the_conditions_through_its_end_are_known():
+    """The node may hear of a dome closing late: a visit's result waits for that report."""
+    session = TelescopeSession(SITE, TEL, queue()[1:2], Mount())
+    known_until = T0 + 300.0
+
+    def reported(t: float) -> Conditions | None:
+        return Conditions() if t <= known_until else None
+
+    assert session.advance(T0 + 700.0, reported) == []  # k1 ended at T0 + 600, unreported
+    assert session.current.task.task_id == "k1"
+    known_until = T0 + 600.0
+    assert [s.task.task_id for s in session.advance(T0 + 700.0, reported)] == ["k1"]

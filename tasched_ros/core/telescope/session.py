@@ -68,8 +68,9 @@ class TelescopeSession:
 
         ``conditions_at(t)`` is the sky at ``t``, or None while it is not known yet (then the
         session waits). With ``wait`` a visit reads the conditions only once ``now`` reached
-        its start and finishes only at its end (the clock-driven node); without, a begun visit
-        is decided at once (offline, where the conditions are a known trace).
+        its start and finishes only at its end, once the conditions up to its end are known
+        (the clock-driven node: a dome closing reported late still aborts it); without, a
+        begun visit is decided at once (offline, where the conditions are a known trace).
         """
         finished = []
         while True:
@@ -96,8 +97,8 @@ class TelescopeSession:
                     continue
                 if listener and step.exposes:
                     listener("expose", step)
-            if wait and now < step.visit.end:
-                return finished
+            if wait and (now < step.visit.end or conditions_at(step.visit.end) is None):
+                return finished  # a dome closing reported late must still abort it
             self.current = None
             finished.append(step)
             if listener:
