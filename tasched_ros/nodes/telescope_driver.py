@@ -184,14 +184,19 @@ class TelescopeDriver(Node):
             self.tick()
 
     def condition_at(self, t: float) -> Conditions | None:
-        """The conditions of ``t``'s slot; None while that slot's report is still due."""
+        """The conditions of ``t``'s slot; None until that slot's report came.
+
+        Once a weather station was heard it reports every slot, however late a loaded process
+        hears it: waiting for the report (not for a sim-time deadline) is what keeps a dome
+        closing from arriving after the visit it aborts was judged. Never heard: the default.
+        """
         if not self.conditions:
             return self.default_conditions
         horizon = horizon_of(self.config, t)
         slot = horizon.start + (t - horizon.start) // horizon.slot_s * horizon.slot_s
         latest = [c for s, c in self.conditions if s <= t]
-        if self.conditions[-1][0] < slot and now_s(self) < slot + horizon.slot_s:
-            return None  # the report of this slot is on its way
+        if self.conditions[-1][0] < slot:
+            return None  # the report of this slot is on its way (the weather reports each)
         return latest[-1] if latest else self.default_conditions
 
     def sky_at(self, t: float) -> Conditions:

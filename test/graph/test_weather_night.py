@@ -35,13 +35,6 @@ def weather_config(pair_config):
     return path
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known, cause not proven: graph visits run through dome closings the offline run aborts; "
-    "likely the driver gives up waiting for a slot's SiteConditions one sim slot after it "
-    "began (0.15 s wall at 2000x), so under load it judges a visit before it hears the dome "
-    "close (measured 2026-12-15: 2 of 22 offline ABORTED records "
-    "missing with the driver of 8b4acdc, 8 COMPLETED-vs-ABORTED and 4 extra with today's at "
-    "load ~40); see the report of issue #9"))
 def test_weather_night_with_a_non_default_dispatch_equals_the_offline_run(weather_config,
                                                                           tmp_path, night):
     proc = subprocess.run(night(weather_config, tmp_path / "run"), capture_output=True,

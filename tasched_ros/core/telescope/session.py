@@ -40,6 +40,11 @@ class Step:
         return self.visit.start - self.visit.slew_s
 
     @property
+    def last_instant(self) -> float:
+        """The visit's last moment (in its last slot, not the next one's first)."""
+        return max(self.visit.start, self.visit.end - 1e-6)
+
+    @property
     def exposes(self) -> bool:
         """Whether it takes light: the dome was open at its start and an exposure fits."""
         return bool(self.condition and self.condition.dome_open and self.visit.n_exposures > 0)
@@ -97,7 +102,7 @@ class TelescopeSession:
                     continue
                 if listener and step.exposes:
                     listener("expose", step)
-            if wait and (now < step.visit.end or conditions_at(step.visit.end) is None):
+            if wait and (now < step.visit.end or conditions_at(step.last_instant) is None):
                 return finished  # a dome closing reported late must still abort it
             self.current = None
             finished.append(step)
