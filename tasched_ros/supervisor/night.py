@@ -20,7 +20,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +36,7 @@ from ..cli.common import (
     run_overrides,
     table_legend,
 )
+from ..cli.progress import live_status
 from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
@@ -203,6 +204,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="give up after this many wall seconds (default: from the horizon)")
     parser.add_argument("--no-bag", action="store_true",
                         help="do not record the night's topics into <run folder>/bag")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress line (the final table and messages only)")
     parser.add_argument("--no-report", action="store_true",
                         help="do not write <run folder>/report/ at the end")
     parser.add_argument("--hosts", choices=("local", "netns"), default="local",
@@ -414,32 +417,33 @@ class Night:
         monitor = Monitor(self.domain_id, self.progress)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
-        tty, last = sys.stdout.isatty(), 0.0
-        try:
-            while self.stop_signal is None:
-                exited = self.group.exited()
-                if self.global_name in exited:
-                    return exited[self.global_name]
-                exited = {n: s for n, s in exited.items() if not self.restart_requested(n, s)}
-                if exited:
-                    name, status = next(iter(exited.items()))
-                    print(f"tasched-night: {name} exited early with status {status}:\n"
-                          f"{log_tail(self.folder / 'logs' / f'{name}.log')}", file=sys.stderr)
-                    return None
-                if self.progress.wall() > self.timeout_s:
-                    print(f"tasched-night: timed out after {self.timeout_s:.0f} s",
-                          file=sys.stderr)
-                    return None
-                if self.progress.wall() - last >= (0.5 if tty else 5.0):
-                    last = self.progress.wall()
-                    line = progress_line(self.config, self.progress)
-                    print(f"\r{line}" if tty else line, end="" if tty else "\n", flush=True)
-                time.sleep(0.1)
-            return None
-        finally:
-            if tty:
-                print()
-            monitor.close()
+        with live_status(quiet=self.args.quiet) as show:
+            try:
+                return self._wait_for_global(show)
+            finally:
+                monitor.close()
+
+    def _wait_for_global(self, show: Callable[[str], None]) -> int | None:
+        """Poll the children and the clock; show the progress line twice a wall second."""
+        last = 0.0
+        while self.stop_signal is None:
+            exited = self.group.exited()
+            if self.global_name in exited:
+                return exited[self.global_name]
+            exited = {n: s for n, s in exited.items() if not self.restart_requested(n, s)}
+            if exited:
+                name, status = next(iter(exited.items()))
+                print(f"tasched-night: {name} exited early with status {status}:\n"
+                      f"{log_tail(self.folder / 'logs' / f'{name}.log')}", file=sys.stderr)
+                return None
+            if self.progress.wall() > self.timeout_s:
+                print(f"tasched-night: timed out after {self.timeout_s:.0f} s", file=sys.stderr)
+                return None
+            if self.progress.wall() - last >= 0.5:
+                last = self.progress.wall()
+                show(progress_line(self.config, self.progress))
+            time.sleep(0.1)
+        return None
 
     def record(self, status: int | None) -> None:
         p = self.progress

@@ -6,7 +6,7 @@ import io
 
 from rich.console import Console
 
-from tasched_ros.cli.progress import progress_bar
+from tasched_ros.cli.progress import live_status, progress_bar
 
 
 def test_a_terminal_gets_a_bar_that_reaches_the_total():
@@ -25,3 +25,19 @@ def test_a_log_gets_nothing():
         for _ in range(3):
             step()
     assert out.getvalue() == ""
+
+
+def test_a_status_line_is_live_on_a_terminal_and_sparse_in_a_log():
+    out = io.StringIO()
+    with live_status(Console(file=out, force_terminal=False), every_s=3600.0) as show:
+        for k in range(5):
+            show(f"results {k}")
+    assert out.getvalue() == "results 0\n"  # once per every_s, plain text
+    quiet = io.StringIO()
+    with live_status(Console(file=quiet, force_terminal=True), quiet=True) as show:
+        show("results 1")
+    assert quiet.getvalue() == ""
+    live = io.StringIO()
+    with live_status(Console(file=live, force_terminal=True, width=80)) as show:
+        show("results 7")
+    assert "results 7" in live.getvalue()
