@@ -219,6 +219,16 @@ def send_goal(rig, job: ObservationTask):
     return handle, feedback
 
 
+def goal_under_way(rig, job: ObservationTask, for_s: float):
+    """Send ``job`` at H0 and run the clock ``for_s`` into it: (handle, result future, time)."""
+    handle, feedback = send_goal(rig, job)
+    assert handle.accepted
+    done = handle.get_result_async()
+    t = rig.graph.run_clock(H0, lambda t: t >= H0 + for_s and feedback, step_s=10.0)
+    assert feedback[-1].phase == "expose"
+    return handle, done, t
+
+
 def set_state(rig, state: int, reason: str = ""):
     return rig.graph.ros.call(
         SetTelescopeState,
@@ -261,11 +271,7 @@ def test_execute_observation_action_gives_phase_feedback_and_the_result(ros_doma
 
 def test_a_fault_during_a_goal_aborts_it_and_the_fault_stands(ros_domain_id):
     with action_rig(ros_domain_id) as rig:
-        handle, feedback = send_goal(rig, task(10, 0, 600, 150.0, 20.0))
-        assert handle.accepted
-        done = handle.get_result_async()
-        t = rig.graph.run_clock(H0, lambda t: t >= H0 + 120 and feedback, step_s=10.0)
-        assert feedback[-1].phase == "expose"
+        _, done, t = goal_under_way(rig, task(10, 0, 600, 150.0, 20.0), 120.0)
         second, _ = send_goal(rig, task(11, 0, 600, 160.0, 20.0))
         assert not second.accepted  # one goal at a time
         answer = set_state(rig, TelescopeStatus.FAULT, "test fault")
@@ -284,10 +290,7 @@ def test_a_fault_during_a_goal_aborts_it_and_the_fault_stands(ros_domain_id):
 
 def test_a_cancelled_goal_ends_aborted_at_the_cancel_and_the_telescope_is_idle(ros_domain_id):
     with action_rig(ros_domain_id) as rig:
-        handle, feedback = send_goal(rig, task(12, 0, 600, 150.0, 20.0))
-        assert handle.accepted
-        done = handle.get_result_async()
-        t = rig.graph.run_clock(H0, lambda t: t >= H0 + 60 and feedback, step_s=10.0)
+        handle, done, t = goal_under_way(rig, task(12, 0, 600, 150.0, 20.0), 60.0)
         cancel = handle.cancel_goal_async()
         rig.graph.ros.wait_for(lambda: cancel.done() and done.done(), 10, "the cancel")
         assert done.result().status == GoalStatus.STATUS_CANCELED
