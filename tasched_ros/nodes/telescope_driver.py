@@ -71,6 +71,13 @@ class TelescopeDriver(Node):
                 self.get_name(), "telescope", f"no telescope {tel_name!r} at {site_name}"
             )
         self.default_conditions = Conditions(True, 0.0, self.config.weather.seeing_median_arcsec)
+        self.weather_timeout_s = declare(
+            self, "weather_timeout_s", 10.0,
+            "wall seconds without a SiteConditions report after which the driver stops waiting "
+            "for each slot's report and goes on with the last conditions it heard (a weather "
+            "station that died must not stall the telescope)", float_range=(0.1, 3600.0))
+        self.conditions_heard_at = -math.inf  # steady clock of the last report
+        self.weather_silent = False
         self.limits = SkyLimits(self.site, self.config.visibility)  # checked before exposing
         # the queue, mount and done-set: the core stepper the offline run advances too
         self.session = TelescopeSession(
@@ -174,6 +181,10 @@ class TelescopeDriver(Node):
             self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [
                 (stamp, cond)
             ]
+            self.conditions_heard_at = time.monotonic()
+            if self.weather_silent:
+                self.weather_silent = False
+                self.get_logger().info("the weather station reports again")
             was_open, self.dome_open = self.dome_open, cond.dome_open
             if was_open and not cond.dome_open:
                 self.stop_goal("dome closed", stamp)
@@ -188,16 +199,26 @@ class TelescopeDriver(Node):
 
         Once a weather station was heard it reports every slot, however late a loaded process
         hears it: waiting for the report (not for a sim-time deadline) is what keeps a dome
-        closing from arriving after the visit it aborts was judged. Never heard: the default.
+        closing from arriving after the visit it aborts was judged. Never heard: the default;
+        silent for ``weather_timeout_s`` wall seconds: the last conditions heard.
         """
         if not self.conditions:
             return self.default_conditions
         horizon = horizon_of(self.config, t)
         slot = horizon.start + (t - horizon.start) // horizon.slot_s * horizon.slot_s
         latest = [c for s, c in self.conditions if s <= t]
-        if self.conditions[-1][0] < slot:
+        if self.conditions[-1][0] < slot and not self.weather_gone():
             return None  # the report of this slot is on its way (the weather reports each)
         return latest[-1] if latest else self.default_conditions
+
+    def weather_gone(self) -> bool:
+        """No report for ``weather_timeout_s`` wall seconds: the station is taken as down."""
+        gone = time.monotonic() - self.conditions_heard_at > self.weather_timeout_s
+        if gone and not self.weather_silent:
+            self.weather_silent = True
+            self.get_logger().warn(f"no SiteConditions for {self.weather_timeout_s:g} s: going on "
+                                   "with the last conditions heard")
+        return gone
 
     def sky_at(self, t: float) -> Conditions:
         """The conditions of ``t`` as known now (the default while unknown)."""
@@ -398,6 +419,7 @@ class TelescopeDriver(Node):
                 "tasks_in_queue": len(self.session.tasks),
                 "tasks_done": len(self.session.done),
                 "results_published": self.n_results,
+                "weather_silent": self.weather_silent,
             },
         )
 

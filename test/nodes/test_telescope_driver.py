@@ -17,7 +17,12 @@ from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from tasched_interfaces.action import ExecuteObservation
-from tasched_interfaces.msg import ObservationResult, TelescopeQueue, TelescopeStatus
+from tasched_interfaces.msg import (
+    ObservationResult,
+    SiteConditions,
+    TelescopeQueue,
+    TelescopeStatus,
+)
 from tasched_interfaces.srv import SetTelescopeState
 
 from tasched_ros.core.config import load_run_config
@@ -29,6 +34,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_from_msg, task_to_msg
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.params import ParameterError
+from tasched_ros.ros.timeconv import to_time_msg
 
 pytestmark = pytest.mark.ros
 
@@ -53,12 +59,12 @@ def task(k: int, start: float, end: float, ra: float, dec: float) -> Observation
     )
 
 
-def start_driver(graph):
+def start_driver(graph, *extra: Parameter):
     graph.add(
         TelescopeDriver,
         namespace=names.telescope_ns(SITE.name, TEL.name),
         parameter_overrides=node_params(
-            Parameter("site", value=SITE.name), Parameter("telescope", value=TEL.name)
+            Parameter("site", value=SITE.name), Parameter("telescope", value=TEL.name), *extra
         ),
     )
     results = graph.ros.collect(
@@ -132,6 +138,23 @@ def test_queue_results_match_plan_visit_and_astropy(graph):
     assert second.slew_s > 0  # the second visit slewed from the first field
     states = [s.state for s in status]
     assert TelescopeStatus.SLEWING in states and TelescopeStatus.EXPOSING in states
+
+
+def test_a_weather_station_that_falls_silent_does_not_stall_the_telescope(graph):
+    """Once heard, the driver waits for each slot's report; a silent station is given up."""
+    results, status, queue_pub = start_driver(graph, Parameter("weather_timeout_s", value=1.0))
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
+    report = SiteConditions(site=SITE.name, dome_open=True, cloud_fraction=0.0,
+                            seeing_arcsec=1.0)
+    report.header.stamp = to_time_msg(H0)
+    conditions.publish(report)  # the only report: the station dies after it
+    graph.set_time(H0)
+    send(queue_pub, [task(0, 600, 1200, 150.0, 20.0)])
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    graph.run_clock(H0, lambda t: len(results) >= 1, step_s=30.0)
+    assert record_from_msg(results[0]).outcome == Outcome.COMPLETED
 
 
 def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
