@@ -23,12 +23,12 @@ from pathlib import Path
 from ..cli.common import config_arguments, guarded
 from ..cli.progress import progress_bar
 from ..core.errors import InputError
-from ..core.survey.summary import markdown_table
+from ..core.survey.summary import markdown_table, no_nan
 from . import baselines, timing
 from .catalog import BUILDERS, Experiment, experiment
 from .environment import environment, environment_markdown
 from .runner import RunResult, run_offline
-from .tables import comparison_markdown, no_nan, paper_tables, results_json
+from .tables import comparison_markdown, paper_tables, results_json
 
 NAMES = (*BUILDERS, "timing", "baselines")
 ROS_NOT_YET = ("--ros is not implemented yet: the experiments run on the offline simulator, "

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from ..core.survey.metrics import SurveyMetrics
-from ..core.survey.summary import markdown_table
+from ..core.survey.summary import markdown_table, no_nan
 from .runner import RunResult
 
 PAPER_TABLES = Path(__file__).with_name("paper_tables.yaml")
@@ -134,10 +134,3 @@ def results_json(results: Sequence[RunResult], paper_key: str) -> list[dict[str,
              "ours": [no_nan(asdict(m)) for m in r.metrics],
              "paper": cells.get(r.spec.key)} for r in results]
 
-
-def no_nan(value: Any) -> Any:
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: no_nan(v) for k, v in value.items()}
-    return value

@@ -105,20 +105,21 @@ def legend_text() -> str:
     return "\n".join(f"* {name}: {text}" for name, text in LEGEND.items()) + "\n"
 
 
-def _no_nan(value: Any) -> Any:
+def no_nan(value: Any) -> Any:
+    """``value`` with every non-finite float (in nested dicts and lists) as None, for JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _no_nan(v) for k, v in value.items()}
+        return {k: no_nan(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_no_nan(v) for v in value]
+        return [no_nan(v) for v in value]
     return value
 
 
 def write_summary(folder: Path, entries: Sequence[dict[str, Any]]) -> list[dict[str, str]]:
     """Write ``summary.json`` and ``summary.md`` into ``folder``; returns the table rows."""
     folder.mkdir(parents=True, exist_ok=True)
-    doc = json.dumps({"days": _no_nan(list(entries))}, indent=1, allow_nan=False)
+    doc = json.dumps({"days": no_nan(list(entries))}, indent=1, allow_nan=False)
     (folder / SUMMARY_JSON).write_text(doc)
     rows = table_rows(entries)
     (folder / SUMMARY_MD).write_text(
