@@ -60,8 +60,9 @@ BUILD_AND_TOOLS = {
     "ros-jazzy-rosidl-core-generators", "catkin_pkg", "ruff", "import-linter",
 }
 TOOL_KEYS = {"ruff", "python3-import-linter"}  # test_depends run as commands, never imported
-LOCAL = {"tasched_ros", "nodegraph", "synthetic", "bench_visibility", "bench_night",
-         "test_dispatch", "test_reassign", "conftest"}
+# modules of this repository imported by name from the test, bench and script folders
+LOCAL = {"tasched_ros", "conftest"} | {p.stem for d in ("test", "bench", "scripts")
+                                       for p in (ROOT / d).rglob("*.py")}
 
 
 def imported(paths: list[Path]) -> set[str]:
