@@ -401,8 +401,10 @@ def _run_goal(s: DriverSession, client: ActionClient, cancel: bool):
     cancel_sent = False
     while not result.done() and s.now < job.end + 120.0:
         s.advance(s.now + CLOCK_STEP_S)
-        if cancel and not cancel_sent and any(f.phase == "expose" for f in feedback):
-            handle.cancel_goal_async()
+        if cancel and not cancel_sent and feedback:
+            # cancel once the goal runs, and let the driver answer before the clock moves on
+            # (else a loaded driver may reach the visit's end first and complete it)
+            s.wait(handle.cancel_goal_async().done, "the cancel response")
             cancel_sent = True
     if not s.wait(result.done, "the action result"):
         return job, None, feedback
