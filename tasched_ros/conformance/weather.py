@@ -49,7 +49,8 @@ class WeatherSession:
         self.clock_pub = self.ros.node.create_publisher(Clock, names.CLOCK_TOPIC,
                                                         qos.CLOCK_QOS)
         self.horizon = self.config.horizon_at(0)
-        self.now = self.horizon.start - CLOCK_STEP_S
+        # a lead-in before the first slot: the station hears the clock before slot 0 begins
+        self.now = self.horizon.start - 6 * CLOCK_STEP_S
 
 
 def run_weather_rules(s: WeatherSession) -> list[RuleResult]:
@@ -60,6 +61,10 @@ def run_weather_rules(s: WeatherSession) -> list[RuleResult]:
 def _rules(s: WeatherSession) -> Iterator[tuple[str, bool, str]]:
     s.ros.wait_for(lambda: s.clock_pub.get_subscription_count() >= 1, s.timeout_s,
                    "a /clock subscription (use_sim_time:=true)")
+    topic = names.site_conditions_topic(s.site)
+    s.ros.wait_for(lambda: s.ros.node.count_publishers(topic) >= 1, s.timeout_s,
+                   f"a publisher of {topic}")
+    time.sleep(SETTLE_S)  # discovery is two-sided: let our reader match the station's writer
     slot_s = s.horizon.slot_s
     end = s.horizon.start + s.n_slots * slot_s
     while s.now < end:

@@ -76,10 +76,7 @@ class TelescopeDriver(Node):
             "wall seconds without a SiteConditions report after which the driver stops waiting "
             "for each slot's report and goes on with the last conditions it heard (a weather "
             "station that died must not stall the telescope)", float_range=(0.1, 3600.0))
-        # steady clock of the last report; from the start when the run simulates weather: a
-        # station is then expected before the first visit is judged (not the clear default)
-        self.expect_weather = self.config.simulation.weather
-        self.conditions_heard_at = time.monotonic() if self.expect_weather else -math.inf
+        self.conditions_heard_at = -math.inf  # steady clock of the last report
         self.weather_silent = False
         self.limits = SkyLimits(self.site, self.config.visibility)  # checked before exposing
         # the queue, mount and done-set: the core stepper the offline run advances too
@@ -202,13 +199,11 @@ class TelescopeDriver(Node):
 
         Once a weather station was heard it reports every slot, however late a loaded process
         hears it: waiting for the report (not for a sim-time deadline) is what keeps a dome
-        closing from arriving after the visit it aborts was judged. Never heard: the default
-        (in a run that simulates weather, only after ``weather_timeout_s``); silent for
-        ``weather_timeout_s`` wall seconds: the last conditions heard.
+        closing from arriving after the visit it aborts was judged. Never heard: the default;
+        silent for ``weather_timeout_s`` wall seconds: the last conditions heard.
         """
         if not self.conditions:
-            waiting = self.expect_weather and not self.weather_gone()
-            return None if waiting else self.default_conditions
+            return self.default_conditions
         horizon = horizon_of(self.config, t)
         slot = horizon.start + (t - horizon.start) // horizon.slot_s * horizon.slot_s
         latest = [c for s, c in self.conditions if s <= t]
