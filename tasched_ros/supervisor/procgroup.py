@@ -23,16 +23,23 @@ from typing import BinaryIO
 from .prefork import ForkedProcess, fork_entry_point
 
 _PR_SET_PDEATHSIG = 1
-try:  # resolved here, in the parent: the child only calls it (no dlopen between fork and exec)
-    _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+try:  # resolved here, in the parent: the child only calls them (no dlopen between fork and exec)
+    _LIBC = ctypes.CDLL(None, use_errno=True)
+    _PRCTL, _SIGNAL = _LIBC.prctl, _LIBC.signal
 except (OSError, AttributeError):  # not Linux: the session still isolates the child
-    _PRCTL = None
+    _PRCTL = _SIGNAL = None
+_SIG_DFL = 0
 
 
 def _die_with_parent() -> None:
-    """Runs in the child between fork and exec: SIGTERM when the parent goes away."""
+    """Runs in the child between fork and exec: SIGTERM when the parent goes away.
+
+    SIGINT gets its default action back: a supervisor started in the background by a shell
+    inherits SIGINT ignored and would pass that on, so the polite first stop would be lost.
+    """
     if _PRCTL is not None:
         _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+        _SIGNAL(int(signal.SIGINT), _SIG_DFL)
 
 
 def _new_session() -> None:
