@@ -3,7 +3,11 @@
 Sim time advances ``speed`` x wall time in ``rate_hz`` steps. With ``hold_for_plans`` it stops
 at each horizon start until a PlanStatistics stamped at or after it arrives: no sim time passes
 while the global level solves, which keeps a night deterministic and the plan inside its first
-slot whatever the solver's wall time.
+slot whatever the solver's wall time. With ``hold_for_sites`` it also stays there until every
+site of the run config has reported (SiteReport) that it holds that horizon's plan: a plan is only
+out once it has arrived, and at 2000x a site whose discovery of the global scheduler takes one
+more wall second would otherwise dispatch 2000 s late. A site that has not reported after
+``site_report_timeout_s`` wall seconds is named in a warning and the clock goes on without it.
 """
 
 from __future__ import annotations
@@ -11,14 +15,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from functools import partial
 
 import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from tasched_interfaces.msg import PlanStatistics
+from tasched_interfaces.msg import PlanStatistics, SiteReport
 
 from tasched_ros.core.config import parse_utc
 from tasched_ros.core.errors import InputError
+from tasched_ros.core.loop.survey_loop import plan_id_for
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -30,7 +36,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
-from tasched_ros.ros.validate import stats_problem
+from tasched_ros.ros.validate import report_problem, stats_problem
 
 NS = 1_000_000_000
 HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
@@ -43,7 +49,7 @@ class SimClock(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_clock", **kwargs)
-        cfg = declare_run_config(self, ("horizon", "simulation"))
+        cfg = declare_run_config(self, ("inputs", "horizon", "simulation"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
         self.speed = declare(
             self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)
@@ -54,6 +60,12 @@ class SimClock(Node):
         start = declare(self, "start_time", "", "ISO start ('' = first horizon - 60 s)")
         end = declare(self, "end_time", "", "ISO end ('' = last horizon end + 60 s)")
         self.hold = declare(self, "hold_for_plans", True, "hold at horizon starts until planned")
+        hold_sites = declare(self, "hold_for_sites", True,
+                             "also hold until every site reported the horizon's plan")
+        self.report_timeout_s = declare(
+            self, "site_report_timeout_s", 20.0,
+            "wall seconds a held clock waits for the sites' reports", float_range=(0.0, 3600.0)
+        )
         self.wait_subscribers = declare(
             self,
             "wait_for_subscribers",
@@ -70,6 +82,10 @@ class SimClock(Node):
             raise ParameterError(self.get_name(), "end_time", "must be after start_time")
         self.step_ns = round(self.speed * NS / rate_hz)
         self.holds = [round(s * NS) for s in starts]
+        self.sites = frozenset(s.name for s in cfg.sites()) if hold_sites else frozenset()
+        self.hold_of_plan = {plan_id_for(cfg.horizon_at(d)): h for d, h in enumerate(self.holds)}
+        self.reported = {h: set() for h in self.holds}  # sites holding each horizon's plan
+        self.released: set[int] = set()  # holds let go without every site's report
         self.planned_ns = -1
         self.held_since: float | None = None
         self.hold_log: list[float] = []
@@ -79,6 +95,9 @@ class SimClock(Node):
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
         )
+        for site in sorted(self.sites):
+            self.create_subscription(SiteReport, names.site_report_topic(site),
+                                     partial(self.on_report, site), qos.SITE_REPORT_QOS)
         self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
         self.diagnostics = Diagnostics(self, self.diagnose)
 
@@ -93,6 +112,28 @@ class SimClock(Node):
             return
         self.planned_ns = max(self.planned_ns, time_msg_to_ns(msg.header.stamp))
 
+    def on_report(self, site: str, msg: SiteReport) -> None:
+        if not self.diagnostics.accept(f"{site}/site_report", report_problem(msg, (site,))):
+            return
+        hold = self.hold_of_plan.get(msg.plan_id)
+        if hold is not None:
+            self.reported[hold].add(site)
+
+    def ready(self, hold: int) -> bool:
+        """The horizon starting at ``hold`` is planned and every site has its plan (or is late)."""
+        if hold > self.planned_ns:
+            return False
+        if hold in self.released or self.reported[hold] >= self.sites:
+            return True
+        if self.held_since is None or time.monotonic() - self.held_since < self.report_timeout_s:
+            return False
+        self.released.add(hold)
+        self.get_logger().warn(
+            f"no report of the plan from {', '.join(sorted(self.sites - self.reported[hold]))} "
+            f"after {self.report_timeout_s:g} s: the clock goes on without them"
+        )
+        return True
+
     def step(self) -> None:
         if not self.started:
             if self.pub.get_subscription_count() < self.wait_subscribers:
@@ -102,7 +143,7 @@ class SimClock(Node):
         if self.ended:
             return
         target = min(self.t_ns + self.step_ns, self.end_ns)
-        blocked = next((h for h in self.holds if h > self.planned_ns), None) if self.hold else None
+        blocked = next((h for h in self.holds if not self.ready(h)), None) if self.hold else None
         if blocked is not None and target >= blocked >= self.t_ns:
             target = blocked
             if self.t_ns == blocked and self.held_since is None:
@@ -111,7 +152,8 @@ class SimClock(Node):
             self.hold_log.append(time.monotonic() - self.held_since)
             self.held_since = None
             self.get_logger().info(
-                f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan"
+                f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan "
+                f"and the sites' reports"
             )
         moved, self.t_ns = target != self.t_ns, target
         # While held, every node would wake at rate_hz for nothing and starve the planner:

@@ -46,8 +46,10 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
     """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s
     specs["sim_clock"] = replace(specs["sim_clock"], params={
-        **specs["sim_clock"].params, "wait_for_subscribers": clock_subscribers})
+        **specs["sim_clock"].params, "wait_for_subscribers": clock_subscribers,
+        "site_report_timeout_s": 2.0})
     deaf = f"site_{DEAF}"
     specs[deaf] = replace(specs[deaf], params={**specs[deaf].params, **(deaf_params or {})})
     group = ProcessGroup(child_environment(domain_id), run / "logs")

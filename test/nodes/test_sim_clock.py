@@ -1,0 +1,66 @@
+"""The sim clock holds a horizon's start until the plan is out *and* every site holds it.
+
+A site process that discovers the global scheduler one wall second late would otherwise dispatch
+2000 s late at 2000x (a CI night lost Cerro Tololo's first block that way). The probe plays the
+global scheduler (PlanStatistics) and the site schedulers (SiteReports).
+"""
+
+from __future__ import annotations
+
+import time
+
+from nodegraph import CONFIG, HORIZON, node_params
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from tasched_interfaces.msg import PlanStatistics, SiteReport
+
+from tasched_ros.core.loop.survey_loop import plan_id_for
+from tasched_ros.nodes.sim_clock import SimClock
+from tasched_ros.ros import names, qos
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
+
+SITES = [s.name for s in CONFIG.sites()]
+PLAN_ID = plan_id_for(HORIZON)
+
+
+def start_clock(graph, timeout_s: float) -> tuple[list, dict]:
+    graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0),
+        Parameter("site_report_timeout_s", value=timeout_s), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    reports = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+               for s in SITES}
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0,
+                       "the clock at the horizon start")
+    msg = PlanStatistics(plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    stats.publish(msg)
+    return ticks, reports
+
+
+def now(ticks: list) -> float:
+    return from_time_msg(ticks[-1].clock)
+
+
+def report(publisher, site: str) -> None:
+    msg = SiteReport(site=site, plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    publisher.publish(msg)
+
+
+def test_the_clock_holds_until_every_site_reported_the_plan(graph):
+    assert len(SITES) == 2
+    ticks, reports = start_clock(graph, timeout_s=600.0)
+    report(reports[SITES[0]], SITES[0])
+    time.sleep(1.5)  # 3000 sim s at 2000x if it did not hold
+    assert now(ticks) == HORIZON.start, "the clock moved before the second site had its plan"
+    report(reports[SITES[1]], SITES[1])
+    graph.ros.wait_for(lambda: now(ticks) > HORIZON.start, 10.0, "the clock past the hold")
+
+
+def test_a_site_that_never_reports_holds_the_clock_only_for_the_timeout(graph):
+    ticks, reports = start_clock(graph, timeout_s=1.0)
+    report(reports[SITES[0]], SITES[0])
+    graph.ros.wait_for(lambda: now(ticks) > HORIZON.start, 10.0, "the clock past the timeout")
