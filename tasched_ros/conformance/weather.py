@@ -3,7 +3,9 @@
 The kit owns ``/clock`` (the station runs with ``use_sim_time:=true``), runs it across
 ``n_slots`` slots of the run's grid and checks every SiteConditions it hears (docs/interfaces.md,
 "Weather"): valid values for this site, at least one report stamped in every slot, and no
-report stamped in the future of the clock.
+report stamped in the future of the clock. Before the clock leaves a slot the kit waits up to
+``REPORT_WAIT_S`` wall seconds (repeating the slot's last time) for that slot's report: a station
+owes one report a slot, not one within the few milliseconds a fast clock spends in it.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ WEATHER_RULES = {
     "once_a_slot": "at least one report stamped in every slot of the clock",
     "not_ahead_of_clock": "no report stamped after the clock's time when it was heard",
 }
+REPORT_WAIT_S = 3.0  # wall seconds the clock stays in a slot that has no report yet
 
 
 @dataclass
@@ -43,7 +46,7 @@ class WeatherSession:
 
     def __post_init__(self) -> None:
         self.heard: list[tuple[float, SiteConditions]] = []  # (clock when heard, message)
-        self.ros.node.create_subscription(
+        self.reader = self.ros.node.create_subscription(
             SiteConditions, names.site_conditions_topic(self.site),
             lambda m: self.heard.append((self.now, m)), qos.SITE_CONDITIONS_QOS)
         self.clock_pub = self.ros.node.create_publisher(Clock, names.CLOCK_TOPIC,
@@ -58,17 +61,31 @@ def run_weather_rules(s: WeatherSession) -> list[RuleResult]:
     return [RuleResult(name, bool(ok), detail) for name, ok, detail in _rules(s)]
 
 
+def wait_for_report(s: WeatherSession, slot: int) -> None:
+    """Hold the clock in ``slot`` until a report stamped in it came, at most REPORT_WAIT_S."""
+    start = s.horizon.start + slot * s.horizon.slot_s
+    deadline = time.monotonic() + REPORT_WAIT_S
+    while time.monotonic() < deadline and not any(
+            start <= from_time_msg(m.header.stamp) < start + s.horizon.slot_s for _, m in s.heard):
+        s.clock_pub.publish(Clock(clock=to_time_msg(s.now)))  # rclpy's /clock is best effort
+        time.sleep(0.05)
+
+
 def _rules(s: WeatherSession) -> Iterator[tuple[str, bool, str]]:
     s.ros.wait_for(lambda: s.clock_pub.get_subscription_count() >= 1, s.timeout_s,
                    "a /clock subscription (use_sim_time:=true)")
     topic = names.site_conditions_topic(s.site)
-    s.ros.wait_for(lambda: s.ros.node.count_publishers(topic) >= 1, s.timeout_s,
-                   f"a publisher of {topic}")
-    time.sleep(SETTLE_S)  # discovery is two-sided: let our reader match the station's writer
+    s.ros.wait_for(lambda: s.reader.get_publisher_count() >= 1, s.timeout_s,
+                   f"our reader of {topic} matched to a publisher")
+    time.sleep(SETTLE_S)  # discovery is two-sided: let the station's writer match our reader
     slot_s = s.horizon.slot_s
     end = s.horizon.start + s.n_slots * slot_s
     while s.now < end:
-        s.now = min(s.now + CLOCK_STEP_S, end)
+        step = min(s.now + CLOCK_STEP_S, end)
+        slot = math.floor((s.now - s.horizon.start) / slot_s)
+        if slot >= 0 and step >= s.horizon.start + (slot + 1) * slot_s:
+            wait_for_report(s, slot)
+        s.now = step
         s.clock_pub.publish(Clock(clock=to_time_msg(s.now)))
         time.sleep(CLOCK_PAUSE_S)
     time.sleep(SETTLE_S)

@@ -52,9 +52,7 @@ def test_a_broken_driver_fails_the_rules_it_breaks(ros_domain_id):
 
 
 @pytest.mark.parametrize(("module", "failing"), [
-    pytest.param("tasched_ros.nodes.weather", set(), marks=pytest.mark.xfail(
-        strict=False, reason="known: in about 1 suite run of 3 the kit misses the station's "
-        "slot-0 report (its reader matches after the first publish); passes alone")),
+    ("tasched_ros.nodes.weather", set()),
     ("tasched_ros.testing.broken_weather", {"once_a_slot"}),
 ])
 def test_weather_stations(ros_domain_id, module, failing):
