@@ -27,6 +27,8 @@ from .site.dispatch import DispatchConfig
 from .sky.photometry import QualityConfig
 from .sky.visibility import VisibilityConfig
 from .survey.feedback import FeedbackConfig
+from .telescope.execution import SkyLimits
+from .world.faults import FaultConfig
 from .world.weather import WeatherConfig
 
 
@@ -70,7 +72,7 @@ SECTIONS: dict[str, type] = {
     "inputs": InputsConfig, "horizon": HorizonConfig, "visibility": VisibilityConfig,
     "milp": MilpConfig, "dispatch": DispatchConfig, "quality": QualityConfig,
     "feedback": FeedbackConfig, "weather": WeatherConfig, "simulation": SimulationConfig,
-    "follow_up": FollowUpConfig,
+    "follow_up": FollowUpConfig, "faults": FaultConfig,
 }
 
 
@@ -86,6 +88,14 @@ class RunConfig:
     weather: WeatherConfig = WeatherConfig()
     simulation: SimulationConfig = SimulationConfig()
     follow_up: FollowUpConfig = FollowUpConfig()
+    faults: FaultConfig = FaultConfig()
+
+    def sky_limits(self, site: Site) -> SkyLimits:
+        """What a telescope at ``site`` checks before it exposes (offline and driver alike).
+
+        The survey's limits for survey tasks, the ``follow_up`` relaxation for follow-up tasks.
+        """
+        return SkyLimits(site, self.visibility, self.follow_up.limits(self.visibility))
 
     def sites(self) -> tuple[Site, ...]:
         return load_sites(resolve(self.inputs.sites), set_name=self.inputs.site_set or None)

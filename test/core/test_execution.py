@@ -3,7 +3,8 @@ exposure (shortened or skipped with the reason), batch quality."""
 
 import numpy as np
 
-from tasched_ros.core.model import ObservationTask, Outcome, Site, Telescope
+from tasched_ros.core.config import RunConfig
+from tasched_ros.core.model import Mode, ObservationTask, Outcome, Site, Telescope
 from tasched_ros.core.sky.astro import altaz_deg
 from tasched_ros.core.sky.constraints import sample_sky
 from tasched_ros.core.sky.ephemeris import moon_state
@@ -155,3 +156,24 @@ def test_a_reserve_is_only_chosen_where_its_exposures_pass():
     mount = Mount(free_at=end + 60.0)
     assert next_visit([spare], TEL, mount, set()) is not None  # timing alone would take it
     assert next_visit([spare], TEL, mount, set(), limits=LIMITS) is None
+
+
+def test_a_follow_up_task_meets_the_follow_up_limits_and_a_survey_task_the_survey_ones():
+    """One check for the offline run and the driver: RunConfig.sky_limits picks by task mode."""
+    ra, dec = np.meshgrid(np.arange(0, 360, 2.0), np.arange(-88, 60, 2.0))
+    alt = np.stack([altaz_deg(SITE, ra, dec, t)[0] for t in (NIGHT, NIGHT + 600.0)])
+    moon_ra, moon_dec, _, _ = moon_state(SITE, NIGHT)
+    far = angular_separation_deg(ra, dec, float(moon_ra), float(moon_dec)) > 60.0
+    k = np.flatnonzero(((alt > 23.0) & (alt < 28.0)).all(axis=0).ravel() & far.ravel())[0]
+    low = (float(ra.flat[k]), float(dec.flat[k]))  # 23-28 deg up: under 30, over 20
+    limits = RunConfig().sky_limits(SITE)
+    survey = task(11, *low, NIGHT, NIGHT + 600.0)
+    too = task(12, *low, NIGHT, NIGHT + 600.0, mode=Mode.FOLLOW_UP)
+    assert limits.of(survey) == RunConfig().visibility and limits.of(too).min_altitude_deg == 20.0
+    records = run_queue(SITE, TEL, [survey, too], lambda t: Conditions(), Mount(), set(),
+                        limits=limits)
+    assert records[0].outcome == Outcome.SKIPPED and "(limit 30.00)" in records[0].reason
+    assert records[1].outcome == Outcome.COMPLETED and records[1].reason == ""
+    # without a follow-up relaxation every task meets the survey's limits
+    plain = SkyLimits(SITE, RunConfig().visibility)
+    assert plan_visit(too, TEL, low, limits=plain).n_exposures == 0

@@ -79,3 +79,43 @@ def test_a_visit_is_held_until_the_conditions_through_its_end_are_known():
     assert session.current.task.task_id == "k1"
     known_until = T0 + 600.0
     assert [s.task.task_id for s in session.advance(T0 + 700.0, reported)] == ["k1"]
+
+
+def test_an_abort_mid_slew_leaves_what_the_offline_abort_leaves():
+    """The driver aborts a visit still slewing (its sky not met yet); offline met it at its
+    begin: the record, the mount and so the next visit must agree."""
+    ra, dec = zenith_radec(T0 + 900.0)
+    tasks = [task(1, ra + 40.0, dec, T0, T0 + 600), task(2, ra, dec, T0 + 900, T0 + 1500)]
+    at = T0 + 5.0  # k1's slew (40 deg at 2 deg/s, then settle) is under way
+
+    def sky(t: float) -> Conditions:
+        return Conditions(seeing_arcsec=0.8)
+
+    offline_mount, offline_done = Mount(pointing=(ra, dec), free_at=T0), set()
+    offline = run_queue(SITE, TEL, tasks, sky, offline_mount, offline_done, until=at,
+                        abort_at=at, abort_reason="fault")
+    session = TelescopeSession(SITE, TEL, tasks, Mount(pointing=(ra, dec), free_at=T0))
+    session.advance(at, sky)
+    assert session.current.started and session.current.condition is None  # slewing
+    assert [session.abort(at, "fault", sky)] == offline
+    assert offline[0].outcome == Outcome.ABORTED and offline[0].end == at
+    assert session.mount == offline_mount and session.mount.pointing == (ra + 40.0, dec)
+    after = run_queue(SITE, TEL, tasks, sky, offline_mount, offline_done)
+    assert session.records(session.advance(T0 + 2000.0, sky)) == after
+    assert [r.task_id for r in after] == ["k2"]
+
+
+def test_a_spare_aborted_mid_slew_under_a_closed_dome_leaves_no_record_as_offline():
+    ra, dec = zenith_radec(T0)
+    spare = [task(9, ra + 40.0, dec, T0, T0 + 600, reserve=True)]
+    at = T0 + 5.0  # the dome closes while the telescope slews to the spare
+
+    def sky(t: float) -> Conditions:
+        return Conditions(dome_open=t < at)
+
+    offline = run_queue(SITE, TEL, spare, sky, Mount(pointing=(ra, dec), free_at=T0), set(),
+                        until=at, abort_at=at, abort_reason="dome closed")
+    session = TelescopeSession(SITE, TEL, spare, Mount(pointing=(ra, dec), free_at=T0))
+    session.advance(at, sky)
+    assert session.current.started
+    assert offline == [] and session.abort(at, "dome closed", sky) is None

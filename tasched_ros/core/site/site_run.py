@@ -14,8 +14,7 @@ import numpy as np
 
 from ..model import Fault, ObservationRecord, ObservationTask
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
-from ..sky.visibility import VisibilityConfig
-from ..telescope.execution import Conditions, Mount
+from ..telescope.execution import Conditions, Mount, SkyLimits
 from ..telescope.session import run_queue
 from .dispatch import SiteQueues
 from .reassign import close_site, reassign, reopen, restore
@@ -48,7 +47,7 @@ def site_events(state: SiteQueues, faults: Sequence[Fault],
 
 def run_site(state: SiteQueues, conditions_at: Callable[[float], Conditions], *,
              faults: Sequence[Fault] = (), dome_open: np.ndarray | None = None,
-             limits: VisibilityConfig | None = None,
+             limits: SkyLimits | None = None,
              quality: QualityConfig = DEFAULT_QUALITY) -> SiteRun:
     """Execute ``state``'s queues through the horizon; ``dome_open[slot]`` is the actual dome.
 

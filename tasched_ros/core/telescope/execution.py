@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..model import ObservationRecord, ObservationTask, Outcome, Site, Telescope
+from ..model import Mode, ObservationRecord, ObservationTask, Outcome, Site, Telescope
 from ..sky.astro import altaz_deg
 from ..sky.constraints import Limits, sample_sky
 from ..sky.ephemeris import moon_state
@@ -52,10 +52,22 @@ MAX_CHECK_STEP_S = 60.0
 
 @dataclass(frozen=True)
 class SkyLimits:
-    """The predictable constraints a telescope at ``site`` checks before it exposes."""
+    """The predictable constraints a telescope at ``site`` checks before it exposes.
+
+    A follow-up (ToO) task is checked against ``follow_up`` (the relaxed limits it was planned
+    under: ``RunConfig.sky_limits`` gives both), any other against ``config``; without
+    ``follow_up`` every task meets ``config``.
+    """
 
     site: Site
     config: VisibilityConfig
+    follow_up: VisibilityConfig | None = None
+
+    def of(self, task: ObservationTask) -> VisibilityConfig:
+        """The limits ``task`` is held to."""
+        if task.mode == Mode.FOLLOW_UP and self.follow_up is not None:
+            return self.follow_up
+        return self.config
 
     def exposures(self, task: ObservationTask, start: float, n: int,
                   cycle_s: float) -> tuple[int, str]:
@@ -69,12 +81,13 @@ class SkyLimits:
         spacing = cycle_s / steps
         t = start + spacing * np.arange(n * steps + 1)
         sky = sample_sky(self.site, task.ra_deg, task.dec_deg, t)
-        broken = sky.broken(Limits.of(self.config, spacing))
+        config = self.of(task)
+        broken = sky.broken(Limits.of(config, spacing))
         bad = np.flatnonzero(broken)
         if bad.size == 0:
             return n, ""
         first = int(bad[0])
-        return max(0, (first - 1) // steps), sky.describe(first, int(broken[first]), self.config)
+        return max(0, (first - 1) // steps), sky.describe(first, int(broken[first]), config)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ import numpy as np
 
 from ..model import ObservationRecord, ObservationTask, Site, Telescope
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
-from ..sky.visibility import VisibilityConfig
 from .execution import Conditions, Mount, SkyLimits, Visit, aborted, judge, next_visit
 
 #: The phases of a visit, in order (the ExecuteObservation feedback names them).
@@ -135,13 +134,18 @@ class TelescopeSession:
               conditions_at: Callable[[float], Conditions]) -> ObservationRecord | None:
         """Stop the visit in hand at ``at``: its ABORTED record if it had begun by then.
 
-        A visit that had not begun at ``at`` never ran (as offline): its task is not done.
+        A visit that had not begun at ``at`` never ran (as offline): its task is not done. One
+        stopped before it met its sky (mid-slew) meets it now, as the offline run's did when it
+        began: the mount ends where :meth:`meet` leaves it (at the field, busy until the visit's
+        planned end, if it would have exposed), and a spare under a closed dome leaves no record.
         """
         step, self.current = self.current, None
         if step is None or not step.started:
             return None
         if step.begin >= at:
             self.done.discard(step.task.task_id)
+            return None
+        if step.condition is None and not self.meet(step, conditions_at(step.visit.start)):
             return None
         return self.abort_record(step, at, reason, conditions_at)
 
@@ -165,7 +169,7 @@ class TelescopeSession:
 def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask],
               conditions_at: Callable[[float], Conditions], mount: Mount, done: set[str], *,
               until: float = np.inf, abort_at: float | None = None, abort_reason: str = "",
-              limits: VisibilityConfig | None = None,
+              limits: SkyLimits | None = None,
               quality: QualityConfig = DEFAULT_QUALITY) -> list[ObservationRecord]:
     """Execute the queue's visits that begin before ``until``, updating ``mount`` and ``done``.
 
@@ -173,8 +177,7 @@ def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask]
     ``abort_at`` (a fault, the dome closing) ends there as ABORTED. Every exposure is checked
     against ``limits`` (None: timing only, no sky check).
     """
-    sky = None if limits is None else SkyLimits(site, limits)
-    session = TelescopeSession(site, telescope, tasks, mount, done, sky, quality)
+    session = TelescopeSession(site, telescope, tasks, mount, done, limits, quality)
     records = session.records(session.advance(until, conditions_at, wait=False))
     if abort_at is None:
         return records
