@@ -40,3 +40,6 @@ simulation:
 follow_up:                   # targets of opportunity (SubmitTarget): relaxed against visibility
   min_altitude_deg: 20.0
   twilight_deg: -12.0        # never above 0: no follow-up in daylight
+faults:                      # random telescope faults, the same offline and in the graph
+  mtbf_h: 0.0                # mean hours between failures of each telescope (0: never fails)
+  mttr_h: 1.0                # mean hours to repair

@@ -34,14 +34,13 @@ def main(argv: list[str] | None = None) -> int:
         epilog=table_legend())
     config_arguments(parser)
     run_arguments(parser)
-    parser.add_argument("--faults-per-day", type=float, default=None,
-                        help="telescope faults per telescope per day (weather.fault_rate_per_day)")
+    parser.add_argument("--mtbf-h", type=float, default=None,
+                        help="mean hours between failures of each telescope (faults.mtbf_h)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
     parser.add_argument("--no-report", action="store_true", help="skip <run folder>/report/")
     args = parser.parse_args(argv)
     extra = run_overrides(args)
-    extra += ([f"weather.fault_rate_per_day={args.faults_per_day}"]
-              if args.faults_per_day is not None else [])
+    extra += [f"faults.mtbf_h={args.mtbf_h}"] if args.mtbf_h is not None else []
     config = load_config(args, extra)
     folder = run_folder(args.out)
     if (folder / "ledger.sqlite").exists():

@@ -97,10 +97,15 @@ def _set_run_config(node: Node, params: Sequence[Parameter]) -> SetParametersRes
     return SetParametersResult(successful=True)
 
 
+def day_of(config: RunConfig, t: float) -> int:
+    """Index of the horizon containing instant ``t`` (the seed offset of its simulated world)."""
+    first = config.horizon_at(0)
+    return max(0, int((t - first.start) // first.duration_s))
+
+
 def horizon_of(config: RunConfig, t: float) -> Horizon:
     """The horizon of the run containing instant ``t`` (horizons tile time from the first)."""
-    first = config.horizon_at(0)
-    return config.horizon_at(max(0, int((t - first.start) // first.duration_s)))
+    return config.horizon_at(day_of(config, t))
 
 
 def now_s(node: Node) -> float:

@@ -30,13 +30,15 @@ from tasched_interfaces.srv import SetTelescopeState
 
 from tasched_ros.core.model import ObservationRecord
 from tasched_ros.core.sky.astro import altaz_deg
-from tasched_ros.core.telescope.execution import Conditions, Mount, SkyLimits, plan_visit
+from tasched_ros.core.telescope.execution import Conditions, Mount, plan_visit
 from tasched_ros.core.telescope.session import Step, TelescopeSession
+from tasched_ros.core.world.faults import FaultSchedule, simulate_faults
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
     WARN,
     Diagnostics,
+    day_of,
     declare_run_config,
     horizon_of,
     now_s,
@@ -46,7 +48,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_to_msg, task_from_msg
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
-from tasched_ros.ros.timeconv import from_time_msg
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.ros.validate import conditions_problem, queue_problem, task_problem
 
 STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstance(v, int)}
@@ -59,7 +61,8 @@ class TelescopeDriver(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(names.TELESCOPE_DRIVER_NODE, **kwargs)
         self.config = declare_run_config(
-            self, ("inputs", "horizon", "visibility", "quality", "weather"))
+            self, ("inputs", "horizon", "visibility", "quality", "weather", "follow_up", "faults",
+                   "simulation"))
         site_name = declare(self, "site", "", "site name (as in the site table)")
         tel_name = declare(self, "telescope", "", "telescope name within the site")
         self.site = next((s for s in self.config.sites() if s.name == site_name), None)
@@ -78,7 +81,7 @@ class TelescopeDriver(Node):
             "station that died must not stall the telescope)", float_range=(0.1, 3600.0))
         self.conditions_heard_at = -math.inf  # steady clock of the last report
         self.weather_silent = False
-        self.limits = SkyLimits(self.site, self.config.visibility)  # checked before exposing
+        self.limits = self.config.sky_limits(self.site)  # checked before exposing
         # the queue, mount and done-set: the core stepper the offline run advances too
         self.session = TelescopeSession(
             self.site, self.telescope, limits=self.limits, quality=self.config.quality
@@ -99,6 +102,10 @@ class TelescopeDriver(Node):
         self.goal: Step | None = None
         self.goal_stop: tuple[str, float] | None = None
         self.n_results = 0
+        # the mock hardware's random faults: the simulator's, drawn for this telescope alone
+        self.fault_schedule = FaultSchedule()
+        self.fault_horizon = -math.inf  # start of the horizon the schedule was drawn for
+        self.model_fault = False  # the FAULT held now is the fault model's (not set_state's)
 
         site, tel = self.site.name, self.telescope.name
         self.status_pub = self.create_publisher(
@@ -156,6 +163,7 @@ class TelescopeDriver(Node):
             return
         tasks = [task_from_msg(t) for t in msg.tasks]
         with self.lock:
+            self.run_fault_model(now_s(self))  # a fault that came first acts first
             session = self.session
             if tasks:
                 start = horizon_of(self.config, min(t.start for t in tasks)).start
@@ -178,6 +186,7 @@ class TelescopeDriver(Node):
         stamp = from_time_msg(msg.header.stamp)
         cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
         with self.lock:
+            self.run_fault_model(stamp)  # the faults before this report act before it
             self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [
                 (stamp, cond)
             ]
@@ -229,6 +238,7 @@ class TelescopeDriver(Node):
     def tick(self) -> None:
         """Advance the queue's session to the current ROS time; publish what finished."""
         with self.lock:
+            self.run_fault_model(now_s(self))
             if self.goal is not None or self.state in (*OUT_OF_SERVICE, Status.CLOSED):
                 return
             session = self.session
@@ -238,6 +248,56 @@ class TelescopeDriver(Node):
                 self.set_state(Status.IDLE, "queue done" if session.tasks else "no queue")
             elif not step.started:
                 self.set_state(Status.IDLE, f"next task {step.task.task_id} at {step.begin:.0f}")
+
+    # -- the fault model (mock hardware) -------------------------------------------------
+
+    def run_fault_model(self, until: float) -> None:
+        """Fail and repair at the instants the seeded fault model gives (``faults`` section).
+
+        The schedule is :func:`simulate_faults` of this telescope for the horizon and seed the
+        offline simulator uses, so both runs meet the same faults; each acts at its own instant
+        (the visit in hand is aborted there, the status is stamped with it), however late the
+        clock callback that notices it runs.
+        """
+        if not self.config.faults.enabled:
+            return
+        events = self.fault_schedule.due(until)
+        horizon = horizon_of(self.config, until)
+        # a later horizon draws its own faults (a late report of an earlier one replays none)
+        if horizon.start > self.fault_horizon:
+            self.fault_horizon = horizon.start
+            day, seed = day_of(self.config, until), self.config.simulation.seed
+            mine = {self.site.name: [self.telescope.name]}
+            self.fault_schedule = FaultSchedule(
+                tuple(simulate_faults(mine, horizon, self.config.faults, seed + day)))
+            events += self.fault_schedule.due(until)
+        for at, down in events:
+            if down:
+                self.fail(at)
+            else:
+                self.repair(at)
+
+    def fail(self, at: float) -> None:
+        """A modelled fault begins at ``at``: the queue runs up to it, then as set_state(FAULT)."""
+        if self.state in OUT_OF_SERVICE:
+            return  # already out of service by set_state: that state stands
+        if self.goal is None and self.state != Status.CLOSED:
+            self.session.advance(at, self.condition_at, listener=self.on_phase)
+        why = f"telescope {self.telescope.name} fault: fault model"
+        self.stop_goal(why, at)
+        self.abort(why, at=at)
+        self.set_state(Status.FAULT, "fault model: failed", at=at)
+        self.model_fault = True
+
+    def repair(self, at: float) -> None:
+        """The modelled fault ends at ``at``: back in service, as set_state(IDLE) at ``at``."""
+        if not self.model_fault or self.state != Status.FAULT:
+            return  # an operator's set_state took over
+        self.model_fault = False
+        mount = self.session.mount
+        mount.free_at = max(mount.free_at, at)
+        self.set_state(Status.IDLE if self.dome_open else Status.CLOSED,
+                       "fault model: repaired", at=at)
 
     def on_phase(self, phase: str, step: Step) -> None:
         """The session's news of a queue visit: its state, its result."""
@@ -265,17 +325,19 @@ class TelescopeDriver(Node):
 
     # -- state ----------------------------------------------------------------------------
 
-    def set_state(self, state: int, reason: str) -> None:
+    def set_state(self, state: int, reason: str, at: float | None = None) -> None:
+        """Change state and say so; the status is stamped ``at`` (default now)."""
         with self.lock:
             if (state, reason) != (self.state, self.reason):
                 self.state, self.reason = state, reason
-                self.publish_status()
+                self.publish_status(at)
 
     def current_task_id(self) -> str:
         step = self.goal or self.session.current
         return step.task.task_id if step is not None and step.started else ""
 
-    def publish_status(self) -> None:
+    def publish_status(self, at: float | None = None) -> None:
+        """The status now; stamped ``at`` when it reports a change of that instant (a fault)."""
         with self.lock:  # the periodic status and a change never share a sequence number
             ra, dec = self.session.mount.pointing
             alt = az = math.nan
@@ -297,7 +359,7 @@ class TelescopeDriver(Node):
                 sequence=self.sequence,
                 reason=self.reason,
             )
-            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.stamp = self.get_clock().now().to_msg() if at is None else to_time_msg(at)
             msg.header.frame_id = self.site.name
             self.status_pub.publish(msg)
 
@@ -315,6 +377,7 @@ class TelescopeDriver(Node):
             return response
         name = STATE_NAMES[request.state]
         with self.lock:
+            self.run_fault_model(now_s(self))
             response.previous_state = self.state
             if request.state == Status.IDLE and self.state not in OUT_OF_SERVICE:
                 response.reason = (
@@ -323,6 +386,7 @@ class TelescopeDriver(Node):
                 )
                 return response
             reason = request.reason or f"set_state {name}"
+            self.model_fault = False  # the operator's state replaces the model's
             if request.state in OUT_OF_SERVICE:
                 why = f"telescope {self.telescope.name} {name.lower()}: {reason}"
                 self.stop_goal(why, now_s(self))

@@ -8,7 +8,7 @@ from tasched_ros.core.sim.simulator import Simulator
 from tasched_ros.core.site.dispatch import dispatch_site
 from tasched_ros.core.survey.audit import count_violations
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.core.world.weather import simulate_faults
+from tasched_ros.core.world.faults import simulate_faults
 
 
 def small(*extra: str):
@@ -50,12 +50,12 @@ def test_same_seed_same_schedule(tmp_path):
 
 
 def test_faults_move_work_and_report_misses(tmp_path):
-    cfg = small("weather.fault_rate_per_day=6", "weather.fault_mean_s=7200", "simulation.seed=3")
+    cfg = small("faults.mtbf_h=4", "faults.mttr_h=2", "simulation.seed=3")
     with Ledger(tmp_path / "f.sqlite") as ledger:
         sim = Simulator(cfg, ledger)
         o = next(sim.run(1))
         faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in sim.sites},
-                                 o.planned.plan.horizon, cfg.weather, cfg.simulation.seed)
+                                 o.planned.plan.horizon, cfg.faults, cfg.simulation.seed)
         assert faults
         for r in o.records:  # nothing observed on a telescope while it is down
             for f in faults:

@@ -1,4 +1,4 @@
-"""Seeded weather and faults: reproducible, on the slot grid, with the configured statistics."""
+"""Seeded weather: reproducible, on the slot grid, with the configured statistics."""
 
 from __future__ import annotations
 
@@ -10,9 +10,7 @@ from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import Horizon
 from tasched_ros.core.world.weather import (
     WeatherConfig,
-    down_intervals,
     forecast_open,
-    simulate_faults,
     simulate_weather,
 )
 
@@ -66,24 +64,6 @@ def test_forecast_is_the_trace_without_error_and_close_to_it_with_some():
     agree = (noisy == t.dome_open).mean()
     assert 0.8 < agree < 1.0
     assert np.array_equal(noisy, forecast_open(t, WeatherConfig(forecast_cloud_sigma=0.15), 1))
-
-
-def test_faults_off_by_default_and_poisson_when_on():
-    tels = {"a": [f"t{i}" for i in range(10)], "b": ["t0"]}
-    assert simulate_faults(tels, DAY, seed=1) == []
-    cfg = WeatherConfig(fault_rate_per_day=0.5, fault_mean_s=1800.0)
-    faults = simulate_faults(tels, LONG, cfg, seed=1)
-    assert faults == simulate_faults(tels, LONG, cfg, seed=1)
-    expected = 11 * 0.5 * 200
-    assert abs(len(faults) - expected) < 4 * np.sqrt(expected)
-    for f in faults:
-        assert LONG.start <= f.start < f.end <= LONG.end
-    for site, names in tels.items():
-        for name in names:
-            mine = [f for f in faults if (f.site, f.telescope) == (site, name)]
-            assert all(a.end < b.start for a, b in zip(mine, mine[1:], strict=False))
-    down = down_intervals(faults, "b")
-    assert set(down) == {"t0"} and len(down["t0"]) == sum(f.site == "b" for f in faults)
 
 
 def test_bad_config_and_seeing_are_refused():

@@ -28,13 +28,14 @@ from tasched_interfaces.srv import SetTelescopeState
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import ObservationTask, Outcome
 from tasched_ros.core.telescope.execution import UNKNOWN_POINTING, SkyLimits, plan_visit
+from tasched_ros.core.world.faults import FaultConfig, simulate_faults
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_from_msg, task_to_msg
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.params import ParameterError
-from tasched_ros.ros.timeconv import to_time_msg
+from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
 
@@ -371,3 +372,40 @@ def test_queues_by_epoch_then_revision_idle_refused_while_exposing_no_status_los
     # every status reached a TELESCOPE_STATUS_QOS reader, numbered without a gap
     graph.ros.wait_for(lambda: status[-1].sequence == driver.sequence, 5, "the last status")
     assert [s.sequence for s in status] == list(range(1, driver.sequence + 1))
+
+
+def test_the_fault_model_fails_and_repairs_the_telescope_at_its_own_instants(graph):
+    """faults.mtbf_h > 0: the driver fails at each modelled start and is back at its end, the
+    visit aborted and the statuses stamped at those instants (not when the clock noticed), and
+    a late report of a passed horizon replays none of its faults."""
+    model = [Parameter("faults.mtbf_h", value=0.5), Parameter("faults.mttr_h", value=0.25)]
+    results, status, queue_pub = start_driver(graph, *model)
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    horizon = CONFIG.horizon_at(0)
+    faults = simulate_faults({SITE.name: [TEL.name]}, horizon,
+                             FaultConfig(mtbf_h=0.5, mttr_h=0.25), CONFIG.simulation.seed)
+    first = faults[0]
+    assert H0 + 1200 < first.start < first.end < H0 + 3000  # seed 0: 2317 s to 2919 s
+    graph.set_time(H0)
+    send(queue_pub, [task(0, 600, 3000, 150.0, 20.0), task(1, 3000, 3600, 150.0, 20.0)])
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    t = graph.run_clock(H0, lambda t: len(results) >= 2, step_s=50.0)
+    cut, after = (record_from_msg(r) for r in results)
+    assert cut.outcome == Outcome.ABORTED and cut.end == first.start  # not the clock's step
+    assert "fault model" in cut.reason
+    assert after.task_id == "task1" and after.start == H0 + 3000  # in service again
+
+    def stamps(state: int) -> list[float]:
+        return [from_time_msg(s.header.stamp) for s in status
+                if s.state == state and s.reason.startswith("fault model")]
+    assert stamps(TelescopeStatus.FAULT)[:1] == [first.start]
+    assert stamps(TelescopeStatus.IDLE)[:1] == [first.end]
+
+    t = graph.run_clock(t, lambda t: t > horizon.end + 60.0, step_s=600.0)
+    late = SiteConditions(site=SITE.name, dome_open=True, seeing_arcsec=1.0)
+    late.header.stamp = to_time_msg(horizon.end - 60.0)
+    conditions.publish(late)
+    graph.run_clock(t, lambda u: u > t + 200.0, step_s=50.0)
+    here = [f.start for f in faults]
+    assert [s for s in stamps(TelescopeStatus.FAULT) if s < horizon.end] == here

@@ -28,8 +28,8 @@ from tasched_ros.record.report.cli import main as report_main
 from tasched_ros.record.report.cli import write_report
 from tasched_ros.record.report.rundata import load_config
 
-# seed 3 with two faults per telescope and day: some exposures are aborted by a fault
-ARGS = ["--days", "2", "--seed", "3", "--weather", "--faults-per-day", "2",
+# seed 3 with a fault per telescope every 12 h: some exposures are aborted by a fault
+ARGS = ["--days", "2", "--seed", "3", "--weather", "--mtbf-h", "12",
         "--set", "inputs.site_set=n2", "--set", "inputs.fields=100"]  # fmt: skip
 EXPECTED_FIGURES = {
     "metrics_by_day.png",

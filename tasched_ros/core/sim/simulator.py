@@ -25,7 +25,8 @@ from ..survey.feedback import WeightUpdate
 from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics
 from ..telescope.execution import Conditions
-from ..world.weather import WeatherTrace, simulate_faults
+from ..world.faults import simulate_faults
+from ..world.weather import WeatherTrace
 
 
 @dataclass(eq=False)
@@ -91,7 +92,7 @@ class Simulator:
         planned = self.loop.plan(day)
         horizon, trace = planned.plan.horizon, planned.weather
         faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in self.sites},
-                                 horizon, cfg.weather, cfg.simulation.seed + day)
+                                 horizon, cfg.faults, cfg.simulation.seed + day)
         t_plan = time.perf_counter()
 
         queues, records, missed = {}, [], []
@@ -103,7 +104,7 @@ class Simulator:
             run = run_site(state,
                            conditions_lookup(trace, i, horizon, cfg.weather.seeing_median_arcsec),
                            faults=faults, dome_open=None if trace is None else trace.dome_open[i],
-                           limits=cfg.visibility, quality=cfg.quality)
+                           limits=cfg.sky_limits(site), quality=cfg.quality)
             queues[site.name] = run.state
             records += run.records
             missed += run.missed

@@ -1,4 +1,4 @@
-"""Seeded stochastic site weather and telescope faults, for simulations.
+"""Seeded stochastic site weather, for simulations (telescope faults: :mod:`.faults`).
 
 Cloud cover switches between a clear and a cloudy regime (a two-state Markov chain, drawn as
 geometric run lengths) with AR(1) fluctuations on top; seeing is lognormal around the site
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..inputs.settings import Section, setting
-from ..model import Fault, Horizon
+from ..model import Horizon
 
 
 @dataclass(frozen=True)
@@ -47,8 +47,6 @@ class WeatherConfig(Section):
                                     lo=0.0, hi=100.0)
     forecast_cloud_sigma: float = setting(0.0, "std of the forecast's cloud error (0: perfect)",
                                           lo=0.0)
-    fault_rate_per_day: float = setting(0.0, "faults per telescope per day (0: none)", lo=0.0)
-    fault_mean_s: float = setting(3600.0, "mean fault duration (exponential)", lo=1.0)
 
 
 @dataclass(eq=False)
@@ -77,7 +75,7 @@ def simulate_weather(site_names: Sequence[str], horizon: Horizon,
     regime = np.empty((len(names), n), dtype=bool)
     noise = np.empty((len(names), 4, n))
     for i, name in enumerate(names):
-        rng = _site_rng(seed, name, 0)
+        rng = stream_rng(seed, name, 0)
         regime[i] = _regimes(rng, n, dt / config.clear_mean_s, dt / config.cloudy_mean_s)
         noise[i] = rng.standard_normal((4, n))
     cloud_level = np.where(regime, config.cloudy_cloud, config.clear_cloud)
@@ -109,42 +107,14 @@ def forecast_open(trace: WeatherTrace, config: WeatherConfig = WeatherConfig(),
     if config.forecast_cloud_sigma == 0.0:
         return trace.dome_open.copy()
     n = trace.horizon.n_slots
-    noise = np.stack([_site_rng(seed, s, 1).standard_normal(n) for s in trace.site_names])
+    noise = np.stack([stream_rng(seed, s, 1).standard_normal(n) for s in trace.site_names])
     error = config.forecast_cloud_sigma * _ar1(noise, trace.horizon.slot_s / config.cloud_tau_s)
     cloud = np.clip(trace.cloud_fraction + error, 0.0, 1.0)
     return _open(config, cloud, trace.wind_speed_m_s, trace.humidity_percent)
 
 
-def simulate_faults(site_telescopes: Mapping[str, Sequence[str]], horizon: Horizon,
-                    config: WeatherConfig = WeatherConfig(), seed: int = 0) -> list[Fault]:
-    """Telescope outages: a Poisson process per telescope, exponential durations, merged.
-
-    Sorted by (site, telescope, start); clipped to the horizon.
-    """
-    faults: list[Fault] = []
-    rate = config.fault_rate_per_day * horizon.duration_s / 86400.0
-    for site, telescopes in site_telescopes.items():
-        for tel in telescopes:
-            rng = _site_rng(seed, f"{site}/{tel}", 2)
-            k = rng.poisson(rate)
-            start = np.sort(horizon.start + rng.uniform(0.0, horizon.duration_s, k))
-            end = np.minimum(start + rng.exponential(config.fault_mean_s, k), horizon.end)
-            for a, b in _merge(start, end):
-                faults.append(Fault(site, tel, float(a), float(b)))
-    return faults
-
-
-def down_intervals(faults: Sequence[Fault],
-                   site: str) -> dict[str, tuple[tuple[float, float], ...]]:
-    """The ``down`` argument of ``dispatch_site`` for one site."""
-    out: dict[str, list[tuple[float, float]]] = {}
-    for f in faults:
-        if f.site == site:
-            out.setdefault(f.telescope, []).append((f.start, f.end))
-    return {k: tuple(v) for k, v in out.items()}
-
-
-def _site_rng(seed: int, name: str, stream: int) -> np.random.Generator:
+def stream_rng(seed: int, name: str, stream: int) -> np.random.Generator:
+    """The random stream ``stream`` of one site or telescope: independent of every other name."""
     return np.random.default_rng([seed, zlib.crc32(name.encode()), stream])
 
 
@@ -177,14 +147,3 @@ def _open(config: WeatherConfig, cloud: np.ndarray, wind: np.ndarray,
           humidity: np.ndarray) -> np.ndarray:
     return ((cloud < config.cloud_close) & (wind < config.wind_close_m_s)
             & (humidity < config.humidity_close))
-
-
-def _merge(start: np.ndarray, end: np.ndarray) -> list[tuple[float, float]]:
-    """Union of sorted-by-start intervals."""
-    out: list[tuple[float, float]] = []
-    for a, b in zip(start, end, strict=True):
-        if out and a <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], b))
-        else:
-            out.append((a, b))
-    return out

@@ -32,7 +32,8 @@ from ...core.model import (
 )
 from ...core.sky.visibility import compute_visibility
 from ...core.survey.ledger import Ledger, ObservationTable
-from ...core.world.weather import forecast_open, simulate_faults, simulate_weather
+from ...core.world.faults import simulate_faults
+from ...core.world.weather import forecast_open, simulate_weather
 
 
 @dataclass(eq=False)
@@ -111,7 +112,7 @@ def make_day(
         forecast, dome = forecast_open(trace, config.weather, seed), trace.dome_open
     faults = (
         simulate_faults(
-            {s.name: [t.name for t in s.telescopes] for s in sites}, horizon, config.weather, seed
+            {s.name: [t.name for t in s.telescopes] for s in sites}, horizon, config.faults, seed
         )
         if with_faults
         else []
@@ -133,14 +134,6 @@ def make_days(
             "no plan recorded: the run never planned a horizon", source="plans", value=0
         )
     return [make_day(config, sites, fields, k, with_faults) for k in indices]
-
-
-def simulated_faults(folder: Path, config: RunConfig) -> bool:
-    """Faults come from the config's fault model only in ``tasched-simulate`` runs.
-
-    The node graph (a folder with ``night.json``) injects faults through ``set_state`` instead.
-    """
-    return config.weather.fault_rate_per_day > 0 and not (folder / "night.json").exists()
 
 
 def _ledger_extras(path: Path) -> tuple[list[str], dict[str, str]]:
@@ -216,5 +209,5 @@ def from_ledger(folder: Path) -> RunData:
     with Ledger(path, read_only=True) as ledger:
         plan_ids, reasons = _ledger_extras(path)
         return assemble(
-            folder, "ledger", config, ledger, plan_ids, reasons, simulated_faults(folder, config)
+            folder, "ledger", config, ledger, plan_ids, reasons, config.faults.enabled
         )

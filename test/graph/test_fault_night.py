@@ -1,0 +1,63 @@
+"""A night with random telescope faults through the graph equals the offline run.
+
+The fault model (``faults.mtbf_h`` / ``faults.mttr_h``, seeded) fails ALMA's t2 twice in the
+3 h night (seed 3: at 43 and 128 min, for 27 and 44 min). The mock driver fails and is repaired
+at those instants on the sim clock; the site scheduler hears the FAULT status and reassigns, as
+the offline site loop does when the same fault begins: every record of the graph's ledger must
+equal the offline :class:`Simulator`'s.
+"""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.model import Outcome
+from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.world.faults import simulate_faults
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def fault_config(pair_config):
+    config = yaml.safe_load(pair_config.read_text())
+    config["faults"] = {"mtbf_h": 2.0, "mttr_h": 0.5}
+    path = pair_config.with_name("night_pair_faults.yaml")
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    return path
+
+
+def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_config, tmp_path,
+                                                           night):
+    proc = subprocess.run(night(fault_config, tmp_path / "run"), capture_output=True,
+                          text=True, timeout=400)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    config = load_run_config(fault_config)
+    offline = simulate_offline(config)
+    with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
+        graph = ledger.observations()
+
+    # the faults mattered offline: one hit an exposure, and work planned on the failed
+    # telescope went elsewhere or was lost
+    faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in config.sites()},
+                             config.horizon_at(0), config.faults, config.simulation.seed)
+    assert faults, "the seed draws no fault"
+    table = offline.table
+    assert Outcome.ABORTED in set(table.outcome.tolist())
+    clear = simulate_offline(load_run_config(pair_config)).table
+    hit = {(f.site, f.telescope) for f in faults}
+    on_failed = {str(b) for b, s, t in zip(clear.block_id, clear.site, clear.telescope,
+                                           strict=True) if (s, t) in hit}
+    where = {str(b): (s, t) for b, s, t in zip(table.block_id, table.site, table.telescope,
+                                              strict=True)}
+    assert any(where.get(b) not in hit for b in on_failed), "no block moved or missed"
+    assert np.count_nonzero(table.outcome == Outcome.COMPLETED) > 0
+
+    result = compare(graph, table)
+    assert result.identical, result
