@@ -3,8 +3,10 @@
 The inputs are one run config (sites, fields, horizons, constraints, quality model). Schedulers:
 
 * ``ours``: the project's global MILP, site dispatch and execution (:func:`run_offline`);
-* ``greedy``: the same pipeline with the global level's greedy fallback plan in place of the
-  MILP every horizon (:func:`runner.planning`);
+* ``ours-no-airmass``: the same with ``milp.w_airmass=0``, the block score before it had an
+  image-quality term;
+* ``greedy``: the same pipeline with ``milp.solver=greedy``: the greedy planner in place of the
+  flow and the MILP every horizon;
 * ``astroplan-priority`` / ``astroplan-sequential``: astroplan's ``PriorityScheduler`` and
   ``SequentialScheduler`` per site and telescope, merged (:mod:`.astroplan_baseline`).
 
@@ -34,11 +36,14 @@ from .astroplan_baseline import dark_runs, schedule_site
 from .runner import RunSpec, run_offline
 from .tables import num, pct
 
-SCHEDULERS = ("ours", "greedy", "astroplan-priority", "astroplan-sequential")
+# The pipeline's schedulers are the shipped config with these overrides.
+PIPELINES = {"ours": (), "ours-no-airmass": ("milp.w_airmass=0",),
+             "greedy": ("milp.solver=greedy",)}
+SCHEDULERS = (*PIPELINES, "astroplan-priority", "astroplan-sequential")
 # Dates of the 2026-03 lunation (the moon's illuminated fraction from our ephemeris: 1 % on
 # 2026-03-20, 100 % on 2026-04-02); horizons start at 12:00 UTC as in config/scheduler.yaml.
 DATES = {"new": "2026-03-19T12:00:00Z", "full": "2026-04-01T12:00:00Z"}
-FAST = ("ours", "greedy", "astroplan-priority")
+FAST = (*PIPELINES, "astroplan-priority")
 # astroplan's SequentialScheduler evaluates every constraint of every remaining block at every
 # step (several CPU minutes for one site x 50 fields here), so it runs on 50 fields only.
 INPUTS = ((1, 200, "new", FAST), (2, 200, "new", FAST), (1, 200, "full", FAST),
@@ -83,8 +88,8 @@ def score_table(name: str, spec: RunSpec, config: RunConfig, table: ObservationT
 
 def run_pipeline(name: str, spec: RunSpec, folder: Path, base: Path | None,
                  extra: Sequence[str]) -> Score:
-    result = run_offline(spec, folder / spec.key / name, base=base, extra=extra,
-                         planner="greedy" if name == "greedy" else "milp")
+    result = run_offline(spec, folder / spec.key / name, base=base,
+                         extra=(*extra, *PIPELINES[name]))
     with Ledger(result.folder / "ledger.sqlite", read_only=True) as ledger:
         table = ledger.observations()
     return score_table(name, spec, result.config, table,

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,10 +19,6 @@ import numpy as np
 from ..core.config import RunConfig, load_run_config
 from ..core.errors import InputError
 from ..core.inputs.plan_io import stats_dict
-from ..core.model import SolveStatus
-from ..core.planning import global_plan, greedy
-from ..core.planning.milp import MilpModel
-from ..core.planning.solvers import SolveResult
 from ..core.sim.simulator import Simulator
 from ..core.survey.ledger import Ledger
 from ..core.survey.metrics import SurveyMetrics
@@ -65,12 +60,10 @@ Progress = Callable[[], None]
 
 
 def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
-                extra: Sequence[str] = (), on_horizon: Progress | None = None,
-                planner: str = "milp") -> RunResult:
+                extra: Sequence[str] = (), on_horizon: Progress | None = None) -> RunResult:
     """Simulate ``spec`` into ``folder`` (which must not hold a ledger yet).
 
-    ``planner`` is ``milp`` (the project's global scheduler) or ``greedy`` (its greedy
-    fallback plan for every horizon: :func:`greedy_planning`).
+    Which planner runs is the config's (``milp.solver=greedy`` in ``extra`` for the greedy one).
     """
     config = spec.config(base, extra)
     folder.mkdir(parents=True, exist_ok=True)
@@ -81,7 +74,7 @@ def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
     result = RunResult(spec, folder, config)
     entries, stats = [], []
     started = time.perf_counter()
-    with Ledger(folder / "ledger.sqlite") as ledger, planning(planner):
+    with Ledger(folder / "ledger.sqlite") as ledger:
         sim = Simulator(config, ledger)
         for n in range(spec.days):
             outcome = sim.run_horizon(n * spec.day_step)
@@ -98,34 +91,6 @@ def run_offline(spec: RunSpec, folder: Path, *, base: Path | None = None,
                 on_horizon()
     result.wall_s = time.perf_counter() - started
     return result
-
-
-def greedy_solve(model: MilpModel, config: object) -> SolveResult:
-    """The greedy fallback plan (:func:`greedy.plan`) as the horizon's answer, no MILP."""
-    y = greedy.plan(model)
-    objective = model.objective(y)
-    return SolveResult(y, objective, objective, SolveStatus.GREEDY_FALLBACK, "greedy",
-                       "greedy baseline: best coefficient first, no MILP")
-
-
-@contextmanager
-def planning(planner: str) -> Iterator[None]:
-    """``milp``: nothing changes; ``greedy``: the global level's solve is the greedy plan.
-
-    The core has no solver hook, so the baseline swaps the one name ``plan_horizon`` calls,
-    restored on exit. Visibility, scoring, dispatch, execution and metrics are untouched.
-    """
-    if planner == "milp":
-        yield
-        return
-    if planner != "greedy":
-        raise InputError("unknown planner; known: milp, greedy", source="planner", value=planner)
-    original = global_plan.solve
-    global_plan.solve = greedy_solve
-    try:
-        yield
-    finally:
-        global_plan.solve = original
 
 
 def finite(value: float) -> float | None:

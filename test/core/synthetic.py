@@ -56,10 +56,10 @@ def make_instance(n_sites: int, n_fields: int, *, seed: int = 0, telescopes: int
     mask = (hours_from(transit) < half_width[..., None]) & dark[:, None, :]
     mask &= reachable[..., None]
     mask[:, rng.random(n_fields) < never_fraction, :] = False
-    visibility = Visibility(
-        horizon, tuple(s.name for s in sites), ids.copy(), mask,
-        np.broadcast_to(np.float32(np.nan), mask.shape),  # altitude unused by the MILP
-        dark)
+    # 90 deg at transit, 30 deg where the field leaves its window: the airmass term's input
+    altitude = (90.0 - 60.0 * hours_from(transit) / half_width[..., None]).astype(np.float32)
+    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask, altitude,
+                            dark)
 
     observed = rng.random(n_fields) < observed_fraction
     count = np.where(observed, rng.integers(1, 40, n_fields), 0)
@@ -80,7 +80,8 @@ def hand_instance(mask: np.ndarray, *, telescopes: int = 1, priority: np.ndarray
     ids = np.arange(10, 10 + n_fields, dtype=np.int64)
     fields = FieldCatalog(ids, np.linspace(0, 300, n_fields), np.zeros(n_fields),
                           np.ones(n_fields) if priority is None else priority)
-    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask,
-                            np.broadcast_to(np.float32(np.nan), mask.shape), mask.any(axis=1))
+    zenith = np.broadcast_to(np.float32(90.0), mask.shape)  # airmass term: same for everyone
+    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask, zenith,
+                            mask.any(axis=1))
     return Instance(sites, fields, visibility, FieldHistory.empty(ids) if history is None
                     else history)

@@ -144,6 +144,88 @@ def test_greedy_is_feasible_and_no_better_than_optimum():
         assert model.objective(y) <= solvers.network_relaxation(model).best_bound + 1e-9
 
 
+def plan_breaks(model, y, config):
+    """Brute force over the chosen units, written from the rules, not from the model's rows."""
+    nb = model.capacity.shape[1]
+    g = max(config.min_revisit_blocks, 1)
+    units = [(int(model.site[i]), int(model.field[i]), int(model.block[i]))
+             for i in np.flatnonzero(y) for _ in range(int(y[i]))]
+    bad = [i for i in range(model.n_y) if not 0 <= y[i] <= model.upper[i]]
+    for s in range(model.capacity.shape[0]):
+        for b in range(nb):
+            if sum(1 for u in units if u[0] == s and u[2] == b) > model.capacity[s, b]:
+                bad.append(("capacity", s, b))
+    for f in {u[1] for u in units}:
+        blocks = [u[2] for u in units if u[1] == f]
+        if config.max_visits_per_field and len(blocks) > config.max_visits_per_field:
+            bad.append(("visit cap", f))
+        for b in range(nb):  # every window of g blocks, each holding <= max_per_block visits
+            if sum(1 for k in blocks if b <= k < b + g) > model.max_per_block[f]:
+                bad.append(("window", f, b))
+    return bad
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_greedy_never_breaks_caps_or_revisit_windows(seed):
+    inst = make_instance(3, 30, seed=seed, telescopes=3)
+    mpb = np.where(np.arange(30) % 7 == 0, 2, 1)  # a few fields may take two telescopes
+    for extra in ({}, {"min_revisit_blocks": 2}, {"min_revisit_blocks": 4},
+                  {"max_visits_per_field": 1}, {"max_visits_per_field": 3,
+                                                "min_revisit_blocks": 3}):
+        config = MilpConfig(**extra)
+        model = model_of(inst, config, max_per_block=mpb)
+        y = greedy.plan(model)
+        assert y.sum() > 0 and plan_breaks(model, y, config) == [], extra
+
+
+def test_greedy_spreads_visits_like_the_milp():
+    """The repeat term steers greedy: its UNO (std of visits per field) is near the MILP's.
+
+    Best coefficient first without it gave 1.2-1.6 here (one field 6-10 times) against the
+    MILP's 0.49; this greedy 0.55.
+    """
+    inst = make_instance(2, 200, seed=2)
+    for config in (MilpConfig(), MilpConfig(min_revisit_blocks=3)):
+        model = model_of(inst, config)
+        best, y = solvers.solve(model, config).y, greedy.plan(model)
+        visits = [np.bincount(model.field, v, len(inst.fields)) for v in (best, y)]
+        assert np.std(visits[1]) <= 1.25 * np.std(visits[0])
+        assert visits[1].max() <= visits[0].max() + 1
+        assert model.objective(y) >= 0.99 * model.objective(best)
+
+
+def test_milp_solver_greedy_plans_through_the_config():
+    inst = make_instance(2, 60, seed=4)
+    config = load_run_config(None, ["milp.solver=greedy"]).milp
+    model = model_of(inst, config)
+    result = solvers.solve(model, config)
+    assert result.solver == "greedy" and result.status == SolveStatus.FEASIBLE
+    assert np.array_equal(result.y, greedy.plan(model))
+    assert result.objective <= solvers.network_relaxation(model).best_bound <= result.best_bound
+    assert 0.0 < result.gap < 1.0
+    with pytest.raises(InputError, match="'greedy' for the greedy planner") as err:
+        load_run_config(None, ["milp.solver=greedyy"])
+    assert "greedyy" in str(err.value)
+
+
+def test_airmass_term_steers_the_exact_flow_to_the_higher_field():
+    mask = np.ones((1, 3, 12), bool)  # one telescope, two blocks, three equal fields
+    inst = hand_instance(mask)
+    altitude = np.empty(mask.shape, np.float32)
+    altitude[0] = np.array([35.0, 80.0, 60.0])[:, None]
+    inst.visibility = replace(inst.visibility, altitude_deg=altitude)
+    for w in (0.25, 2.0):
+        config = MilpConfig(w_airmass=w)
+        model = model_of(inst, config)
+        c = model.c[:model.n_y]
+        assert c[model.field == 1][0] - c[model.field == 0][0] == pytest.approx(
+            w * (np.sin(np.radians(80.0)) - np.sin(np.radians(35.0))), rel=1e-6)
+        result = solvers.solve(model, config)
+        assert result.solver == solvers.FLOW_SOLVER and result.status == SolveStatus.OPTIMAL
+        assert sorted(model.field[result.y > 0].tolist()) == [1, 2]  # the two highest
+        assert result.objective == pytest.approx(brute_force(model, config), rel=1e-9)
+
+
 def test_target_of_opportunity_takes_several_telescopes():
     mask = np.zeros((1, 2, 6), bool)
     mask[0, :, :] = True

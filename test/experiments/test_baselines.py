@@ -1,5 +1,6 @@
-"""Baselines on the same inputs: the greedy plan really replaces the MILP, astroplan's schedules
-are merged into observations our metrics and our exact audit can score."""
+"""Baselines on the same inputs: the greedy planner (milp.solver=greedy) really replaces the
+MILP, astroplan's schedules are merged into observations our metrics and our exact audit can
+score."""
 
 from __future__ import annotations
 
@@ -11,13 +12,11 @@ import pytest
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.planning import global_plan, solvers
 from tasched_ros.core.sky.visibility import compute_visibility
 from tasched_ros.core.survey.audit import AuditSky, find_violations
 from tasched_ros.core.survey.ledger import ObservationTable
 from tasched_ros.experiments import baselines
 from tasched_ros.experiments.astroplan_baseline import dark_runs, schedule_site
-from tasched_ros.experiments.runner import planning
 
 
 def test_greedy_and_ours_score_the_same_inputs(tmp_path: Path) -> None:
@@ -31,18 +30,14 @@ def test_greedy_and_ours_score_the_same_inputs(tmp_path: Path) -> None:
     assert "greedy" not in {s["solver"] for s in stats["ours"]}
     configs = {name: json.loads((tmp_path / key / name / "config.json").read_text())
                for name in ("ours", "greedy")}
-    assert configs["ours"] == configs["greedy"]  # exactly the same inputs
+    assert configs["greedy"]["milp"].pop("solver") == "greedy"
+    configs["ours"]["milp"].pop("solver")
+    assert configs["ours"] == configs["greedy"]  # exactly the same inputs, another solver
     for s in scores:
         assert s.metrics.n_observations > 0 and s.metrics.n_violations == 0
         assert s.violations == []
     # the MILP's plan is optimal for its objective, so greedy's is never better
     assert stats["ours"][0]["objective"] >= stats["greedy"][0]["objective"] - 1e-9
-    assert global_plan.solve is solvers.solve  # the swap is undone
-
-
-def test_planning_refuses_an_unknown_planner() -> None:
-    with pytest.raises(InputError, match="unknown planner"), planning("random"):
-        pass
 
 
 def test_astroplan_priority_schedule_is_feasible_and_scored() -> None:

@@ -46,6 +46,9 @@ class MilpConfig(Section):
     w_priority: float = setting(1.0, "weight of eq. (1): priority x feedback weight", lo=0.0)
     w_length: float = setting(1.0, "weight of eq. (2): visible fraction of the block", lo=0.0)
     w_uniformity: float = setting(1.0, "weight of eq. (3): squashed uniformity score", lo=0.0)
+    w_airmass: float = setting(0.25, "weight of the image-quality term: mean 1/airmass "
+                                    "(sin altitude) of the block's visible slots, 1 at the "
+                                    "zenith; 0 = off (docs/milp.md)", lo=0.0, hi=100.0)
     rho: float = setting(1.0, "eq. (3) constant (T in hours); a score of 1 maps to 0.5", lo=0.0)
     w_repeat: float = setting(1.0, "the k-th visit of a field in the horizon loses "
                                    "w_repeat * (1 - 1/k); 0 = off", lo=0.0)
@@ -54,7 +57,7 @@ class MilpConfig(Section):
     min_revisit_blocks: int = setting(0, "blocks between visits of a field; 0/1 = off", lo=0)
     solver: str = setting("PULP_CBC_CMD", "PuLP solver of the MILP: any name "
                           "pulp.listSolvers(onlyAvailable=True) gives (cbc = PULP_CBC_CMD, "
-                          "highs = HiGHS)")
+                          "highs = HiGHS); greedy = the greedy planner, no flow and no MILP")
     lp_fast_path: bool = setting(True, "accept the min-cost flow (exact without revisit gap) "
                                        "or its rounding when within mip_gap; false = always "
                                        "run the PuLP MILP, warm-started")
@@ -156,6 +159,8 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
            + config.w_length * scoring.length_term(length, horizon.slots_per_block)
            + config.w_uniformity
            * scoring.uniformity_term(history, block_starts, config.rho)[field, block])
+    if config.w_airmass > 0:
+        c_y += config.w_airmass * scoring.airmass_term(visibility, site, field, block)
 
     fb = field * nb + block
     fb_upper = np.bincount(fb, weights=upper_y, minlength=n_fields * nb).reshape(n_fields, nb)

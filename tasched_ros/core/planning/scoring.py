@@ -13,6 +13,10 @@ to [0, 1] before weighting; with that, weights 1/1/1 mean "equally important":
   A field never observed (f = 0, T = 0 or t_l unknown) scores 1, the supremum of any observed
   field, so a new field is preferred to every observed one. ``t_c < t_l`` counts as 0.
 
+A fourth term is ours, for image quality (the paper prioritises fields near the zenith, its
+figure 9, without saying how): :func:`airmass_term`, the mean ``1 / airmass`` of the block's
+visible slots, 1 at the zenith and 0.5 at 30 deg.
+
 The diminishing-returns term (k-th visit of a field within one horizon is worth less) is
 :func:`repeat_penalty`; it is our replacement for the paper's per-slot re-solve, see docs/milp.md.
 """
@@ -21,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import FieldHistory
+from ..model import FieldHistory, Visibility
 
 HOUR_S = 3600.0
 
@@ -47,6 +51,24 @@ def uniformity_term(history: FieldHistory, block_start: np.ndarray, rho: float) 
         s = rho * np.clip(since_h, 0.0, None) / exposure_h[:, None]
         squashed = s / (1.0 + s)
     return np.where(observed[:, None], np.nan_to_num(squashed, nan=0.0), 1.0)
+
+
+def airmass_term(visibility: Visibility, site: np.ndarray, field: np.ndarray,
+                 block: np.ndarray) -> np.ndarray:
+    """Mean ``1 / X = sin(altitude)`` (plane-parallel airmass X) of each candidate's visible slots.
+
+    A reward in [0, 1] rather than a penalty in X: it has no unbounded tail at low altitude
+    limits, and as it is never negative it never makes an observation worth less than an idle
+    telescope, so it trades zenith distance against the other terms without costing TAR. Only
+    the candidates' visible slots are read (``altitude_deg`` is the slot middle's).
+    """
+    spb = visibility.horizon.slots_per_block
+    slots = block[:, None] * spb + np.arange(spb)
+    s, f = site[:, None], field[:, None]
+    visible = visibility.mask[s, f, slots]
+    inv_airmass = np.sin(np.radians(visibility.altitude_deg[s, f, slots]))  # float32: memory
+    total = np.where(visible, inv_airmass, 0.0).sum(axis=1, dtype=np.float64)
+    return total / np.maximum(visible.sum(axis=1), 1)
 
 
 def repeat_penalty(n_visits: int, strength: float) -> np.ndarray:

@@ -15,6 +15,8 @@
   that warm start must equal ours (a check of the two formulations). Without a solver answer
   the warm start is returned, flagged; the gap is taken against the best bound known
   (the solver's or the flow relaxation's).
+* ``milp.solver: greedy``: the greedy plan (:mod:`greedy`) alone, with a bound that costs no
+  solve (:func:`capacity_bound`), so its gap is honest if loose.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from ortools.graph.python import min_cost_flow
 from ..model import SolveStatus
 from . import greedy, pulp_backend
 from .milp import MilpConfig, MilpModel
+from .solver_names import GREEDY
 
 COST_SCALE_BITS = 30
 FLOW_SOLVER = f"ortools-mcf {ortools.__version__}"
@@ -59,6 +62,8 @@ def solve(model: MilpModel, config: MilpConfig) -> SolveResult:
     if model.n_y == 0:
         return SolveResult(np.zeros(0, np.int64), 0.0, 0.0, SolveStatus.EMPTY, "none",
                            "no candidate (site, field, block)")
+    if config.solver == GREEDY:
+        return solve_greedy(model)
     flow = network_relaxation(model)
     if not model.needs_branching or feasible(model, flow.y):
         if config.lp_fast_path:
@@ -70,6 +75,29 @@ def solve(model: MilpModel, config: MilpConfig) -> SolveResult:
         if config.lp_fast_path and warm.gap <= config.mip_gap:
             return warm
     return solve_milp(model, config, deadline, warm)
+
+
+def solve_greedy(model: MilpModel) -> SolveResult:
+    """The greedy plan as the horizon's answer (``milp.solver: greedy``), FEASIBLE."""
+    y = greedy.plan(model)
+    objective = model.objective(y)
+    bound = capacity_bound(model)
+    return SolveResult(y, objective, max(bound, objective), SolveStatus.FEASIBLE, GREEDY,
+                       f"greedy planner (milp.solver), {relative_gap(objective, bound):.1e} "
+                       f"below the capacity bound")
+
+
+def capacity_bound(model: MilpModel) -> float:
+    """A valid upper bound without a solve: each telescope-block earns at most its best ``c``.
+
+    Every unit of ``y`` fills one unit of its (site, block) capacity, repeat values are <= 0
+    and the per-field rows only remove plans, so ``sum capacity[s, b] * max(c of (s, b), 0)``
+    bounds the objective (loosely: it ignores that a field fills one block once).
+    """
+    nb = model.capacity.shape[1]
+    best = np.zeros(model.capacity.size)
+    np.maximum.at(best, model.site * nb + model.block, model.c[:model.n_y])
+    return float(model.capacity.ravel() @ best)
 
 
 def solve_milp(model: MilpModel, config: MilpConfig, deadline: float,
