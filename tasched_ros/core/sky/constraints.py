@@ -117,11 +117,11 @@ class Limits:
             return sin_moon < -self.sin_moon_edge
         return np.ones(np.shape(sin_moon), dtype=bool)
 
-    def altitude(self, sin_alt: np.ndarray) -> np.ndarray:
-        return sin_alt >= self.sin_alt_min
+    def altitude(self, sin_alt: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return np.greater_equal(sin_alt, self.sin_alt_min, out=out)
 
-    def separation(self, cos_sep: np.ndarray) -> np.ndarray:
-        return cos_sep <= self.cos_sep_max
+    def separation(self, cos_sep: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return np.less_equal(cos_sep, self.cos_sep_max, out=out)
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,12 @@ from .constraints import Limits
 from .ephemeris import Ephemeris, compute_ephemeris
 
 NODE_SPACING_S = 86400.0
+#: Fields evaluated together: their [field, 3 x sample] block (7 MB at 24 h) stays in cache.
+FIELD_CHUNK = 512
+#: Multiply-adds per matrix product at most. OpenBLAS hands larger products to its threads,
+#: which on a busy machine wait for each other: 10 sites x 10000 fields with 512-field
+#: products took 4.2x the wall and 2.8x the CPU time of these (2 cores, load ~3).
+SINGLE_THREAD_PRODUCT = 500_000
 
 
 @dataclass(frozen=True)
@@ -145,48 +151,85 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
                          source="ephemeris", value=ephemeris.site_names)
     is_open = check_forecast(forecast_open, (len(sites), n_slots))
     limits = Limits.of(config, 0.5 * horizon.slot_s)
-    dark = whole_slot(limits.dark(np.sin(np.radians(ephemeris.sun_alt_deg))).T).T
+    dark = whole_slot(limits.dark(np.sin(np.radians(ephemeris.sun_alt_deg))))
     telescope_time = dark & is_open
-    usable = telescope_time & whole_slot(moon_ok(ephemeris, limits).T).T
-    cirs = field_vectors(fields, ephemeris.t_unix)  # [sample, 3, field]
+    usable = telescope_time & whole_slot(moon_ok(ephemeris, limits))
+    weights, at_nodes = field_nodes(fields, ephemeris.t_unix)
+    n, n_coeff = weights.shape[0], at_nodes.shape[1]
+    # chunks of whole products of `rows` fields, zero rows appended to fill the last one
+    rows = min(2 ** int(math.log2(max(1, SINGLE_THREAD_PRODUCT // (3 * n * n_coeff)))),
+               FIELD_CHUNK)
+    chunk = min(FIELD_CHUNK, rows * -(-len(fields) // rows))
+    at_nodes = np.concatenate([at_nodes, np.zeros((-len(fields) % chunk, n_coeff))])
     moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
                               np.radians(ephemeris.moon_dec_deg))  # [site, sample, 3]
     mask = np.empty((len(sites), len(fields), n_slots), dtype=bool)
     altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
     entries = config.resolved.astroplan_constraints
+    # Work arrays reused by every chunk: a fresh multi-megabyte array per chunk would cost
+    # more in page faults than the arithmetic done in it.
+    product = np.empty((chunk, 3 * n))
+    sin_alt, slot_alt = np.empty((chunk, n)), np.empty((chunk, n_slots))
+    ok, sep_ok = np.empty((chunk, n), bool), np.empty((chunk, n), bool)
     for s in range(len(sites)):
-        # One product per sample gives the east and up components of the field in the horizon
-        # frame and the cosine of its moon separation. The frame is a rotation, so with the
-        # diurnal aberration d (< 1.6e-6) added to east, |h| = sqrt(1 + 2 d east + d^2)
-        # = 1 + d east to 1e-12, and sin(alt) = up / |h| = up - d up east (no north needed).
-        rows = np.concatenate([ephemeris.horizon_matrix[s][:, 1:], moon[s][:, None, :]], axis=1)
-        east, up, cos_sep = np.matmul(rows, cirs).transpose(1, 0, 2)  # each [sample, field]
-        sin_alt = up * east
-        sin_alt *= -ephemeris.diurab[s]
-        sin_alt += up
-        ok = limits.altitude(sin_alt) & limits.separation(cos_sep)
-        altitude[s] = np.degrees(np.arcsin(np.clip(sin_alt[1::2], -1.0, 1.0))).T
-        if entries:  # astroplan's verdict at the same instants: [field, sample]
-            ok &= astroplan_mask(sites[s], fields, entries, ephemeris.t_unix).T
-        mask[s] = (whole_slot(ok) & usable[s][:, None]).T
+        # Rows east and up of the horizon matrix and the moon, times the interpolation
+        # weights: one (node x 3, 3 x sample) matrix maps the node vectors of a field to its
+        # east and up components and the cosine of its moon separation at every sample.
+        frame = np.concatenate([ephemeris.horizon_matrix[s][:, 1:], moon[s][:, None, :]],
+                               axis=1)
+        basis = np.einsum("tqi,tn->qtni", frame, weights).reshape(3 * n, n_coeff).T
+        extra = (astroplan_mask(sites[s], fields, entries, ephemeris.t_unix) if entries
+                 else None)  # astroplan's verdict at the same instants: [field, sample]
+        for lo in range(0, len(fields), chunk):
+            part = slice(lo, lo + chunk)
+            k = min(chunk, len(fields) - lo)
+            np.matmul(at_nodes[part].reshape(-1, rows, n_coeff), basis,
+                      out=product.reshape(-1, rows, 3 * n))
+            east, up, cos_sep = product[:k, :n], product[:k, n:2 * n], product[:k, 2 * n:]
+            # The frame is a rotation, so with the diurnal aberration d (< 1.6e-6) added to
+            # east, |h| = sqrt(1 + 2 d east + d^2) = 1 + d east to 1e-12, and
+            # sin(alt) = up / |h| = up - d up east (no north component needed).
+            here = sin_alt[:k]
+            np.multiply(up, east, out=here)
+            here *= -ephemeris.diurab[s]
+            here += up
+            limits.altitude(here, out=ok[:k])
+            ok[:k] &= limits.separation(cos_sep, out=sep_ok[:k])
+            if extra is not None:
+                ok[:k] &= extra[part]
+            whole_slot(ok[:k], out=mask[s, part])
+            mask[s, part] &= usable[s]
+            alt = np.clip(here[:, 1::2], -1.0, 1.0, out=slot_alt[:k])
+            np.degrees(np.arcsin(alt, out=alt), out=altitude[s, part])
     return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
 
 
-def whole_slot(ok: np.ndarray) -> np.ndarray:
-    """[sample, ...] -> [slot, ...]: a slot passes when its two edges and its middle pass."""
-    return ok[0:-1:2] & ok[1::2] & ok[2::2]
+def whole_slot(ok: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """[..., sample] -> [..., slot]: a slot passes when its two edges and its middle pass."""
+    out = np.logical_and(ok[..., 0:-1:2], ok[..., 1::2], out=out)
+    out &= ok[..., 2::2]
+    return out
 
 
-def field_vectors(fields: FieldCatalog, t_unix: np.ndarray) -> np.ndarray:
-    """Geocentric CIRS unit vectors [time, 3, field], linear between nodes <= 1 day apart."""
+def field_nodes(fields: FieldCatalog, t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Geocentric CIRS unit vectors at nodes <= 1 day apart, and the samples' weights on them.
+
+    ``weights[sample, node]`` interpolates linearly (two non-zero per sample, summing to 1);
+    ``at_nodes[field, 3 * node + axis]``. A field's vector at sample ``t`` is ``weights[t]``
+    applied to its node vectors, so the interpolation folds into the per-site product instead
+    of a [sample, 3, field] array of interpolated vectors.
+    """
     n_nodes = max(2, math.ceil((t_unix[-1] - t_unix[0]) / NODE_SPACING_S) + 1)
     nodes = np.linspace(t_unix[0], t_unix[-1], n_nodes)
-    at_nodes = astro.cirs_vectors(fields.ra_deg[None, :], fields.dec_deg[None, :],
-                                  astro.time_scales(nodes[:, None]))  # [node, field, 3]
-    at_nodes = np.ascontiguousarray(at_nodes.transpose(0, 2, 1))  # [node, 3, field]
+    at_nodes = astro.cirs_vectors(fields.ra_deg[:, None], fields.dec_deg[:, None],
+                                  astro.time_scales(nodes[None, :]))  # [field, node, 3]
     k = np.clip(np.searchsorted(nodes, t_unix, side="right") - 1, 0, n_nodes - 2)
-    w = ((t_unix - nodes[k]) / (nodes[k + 1] - nodes[k]))[:, None, None]
-    return at_nodes[k] + w * (at_nodes[k + 1] - at_nodes[k])
+    w = (t_unix - nodes[k]) / (nodes[k + 1] - nodes[k])
+    weights = np.zeros((t_unix.shape[0], n_nodes))
+    rows = np.arange(t_unix.shape[0])
+    weights[rows, k] = 1.0 - w
+    weights[rows, k + 1] = w
+    return weights, at_nodes.reshape(len(fields), 3 * n_nodes)
 
 
 def moon_ok(ephemeris: Ephemeris, limits: Limits) -> np.ndarray:
