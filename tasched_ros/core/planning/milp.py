@@ -149,10 +149,10 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
     nb = horizon.n_blocks
     n_fields = visibility.field_ids.shape[0]
     lengths = visibility.block_lengths()
-    ub3 = np.minimum(capacity[:, None, :], max_per_block[None, :, None])
-    site, field, block = np.nonzero((lengths >= config.min_block_slots) & (ub3 > 0))
+    open_cell = (capacity > 0)[:, None, :] & (max_per_block > 0)[None, :, None]
+    site, field, block = np.nonzero((lengths >= config.min_block_slots) & open_cell)
     length = lengths[site, field, block].astype(np.int64)
-    upper_y = ub3[site, field, block].astype(np.float64)
+    upper_y = np.minimum(capacity[site, block], max_per_block[field]).astype(np.float64)
 
     block_starts = horizon.start + horizon.block_s * np.arange(nb)
     c_y = (config.w_priority * scoring.priority_term(priority, weight)[field]
@@ -182,7 +182,7 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
     def add_family(family: int, key: np.ndarray, members: np.ndarray, limit_of_key) -> None:
         """One row per distinct ``key`` whose members' upper bounds can exceed its limit."""
         nonlocal n_rows
-        keys, inverse = np.unique(key, return_inverse=True)
+        keys, inverse = unique_keys(key)
         limits = limit_of_key(keys)
         binding = np.bincount(inverse, weights=upper_y[members]) > limits
         new_id = np.cumsum(binding) - 1 + n_rows
@@ -231,3 +231,14 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
         capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap, revisit_blocks=g,
         site_names=tuple(visibility.site_names), field_ids=visibility.field_ids,
         row_family=np.concatenate(families), row_key=np.concatenate(row_keys))
+
+
+def unique_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, return_inverse=True)`` of non-negative integer keys, without a sort.
+
+    The keys index (site or field) x block cells, so a table of that size replaces the sort:
+    0.6 of the 2.7 s of building 50 sites x 10000 fields went to ``np.unique``.
+    """
+    seen = np.zeros(int(key.max(initial=-1)) + 1, bool)
+    seen[key] = True
+    return np.flatnonzero(seen), (np.cumsum(seen) - 1)[key]
