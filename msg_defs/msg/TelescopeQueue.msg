@@ -3,7 +3,7 @@
 # queue whose pair is greater than the one it holds and ignores any other (a stale latched copy,
 # a repeat). A new epoch means the site scheduler restarted: its revisions start again at 1.
 
-std_msgs/Header header                    # stamp = when the queue was made
+std_msgs/Header header                    # stamp = the instant this revision applies from (the fault or dome change that made it, else when it was made)
 string site                               # site name
 string telescope                          # telescope name within the site
 string plan_id                            # SitePlan.plan_id the queue was derived from

@@ -318,8 +318,13 @@ class SiteScheduler(Node):
         self.progress.state = change.queues
         self.progress.missed |= {t.block_id for t in change.missed if not t.reserve}
 
-    def publish_queues(self) -> None:
-        """Publish every telescope queue that changed (revision + 1), then a report."""
+    def publish_queues(self, at: float | None = None) -> None:
+        """Publish every telescope queue that changed (revision + 1), then a report.
+
+        A queue is stamped with the instant it applies from, ``at`` (the fault or dome change
+        that made it; default now): a driver that hears it late still ends a visit that left the
+        queue there, as the offline run does, not when the message happened to arrive.
+        """
         progress = self.progress
         assert progress is not None
         for n in self.tel_names:
@@ -337,7 +342,7 @@ class SiteScheduler(Node):
                 revision=self.revision[n],
                 tasks=[task_to_msg(t) for t in tasks],
             )
-            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.stamp = to_time_msg(now_s(self) if at is None else at)
             msg.header.frame_id = self.site.name
             self.queue_pubs[n].publish(msg)
         self.publish_report()
@@ -357,7 +362,7 @@ class SiteScheduler(Node):
         if msg.state in OUT_OF_SERVICE and name in progress.state.available:
             self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigning")
             self.apply(reassign(progress.state, name, t))
-            self.publish_queues()
+            self.publish_queues(at=t)
         elif msg.state not in OUT_OF_SERVICE and name not in progress.state.available:
             # any state in service brings it back (CLOSED too: a fault cleared while the dome
             # is shut); work the closed dome cannot do stays missed until it reopens
@@ -367,7 +372,7 @@ class SiteScheduler(Node):
             progress.state = restore(progress.state, name, t)
             if not self.dome_open:
                 self.apply(close_site(progress.state, t))
-            self.publish_queues()
+            self.publish_queues(at=t)
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
@@ -383,7 +388,7 @@ class SiteScheduler(Node):
         else:
             self.get_logger().info("dome open: re-dispatching")
             progress.state = reopen(progress.state, t)
-        self.publish_queues()
+        self.publish_queues(at=t)
 
     def on_result(self, name: str, msg: ObservationResult) -> None:
         problem = result_problem(

@@ -175,7 +175,10 @@ class TelescopeDriver(Node):
             step = session.current
             if step is not None and step.started:
                 if all(t.task_id != step.task.task_id for t in tasks):
-                    self.abort(f"task {step.task.task_id} not in queue revision {msg.revision}")
+                    # at the instant the revision applies from (its stamp), however late it came
+                    self.abort(f"task {step.task.task_id} not in queue revision {msg.revision}",
+                               at=min(from_time_msg(msg.header.stamp) or now_s(self),
+                                      now_s(self)))
             elif step is not None:
                 session.current = None  # not begun: choose again from the new queue
             self.tick()

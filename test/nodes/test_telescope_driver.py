@@ -81,17 +81,18 @@ def start_driver(graph, *extra: Parameter):
     return results, status, queue_pub
 
 
-def send(queue_pub, tasks, revision=1, epoch=0):
-    queue_pub.publish(
-        TelescopeQueue(
-            site=SITE.name,
-            telescope=TEL.name,
-            plan_id="p",
-            epoch=epoch,
-            revision=revision,
-            tasks=[task_to_msg(t) for t in tasks],
-        )
+def send(queue_pub, tasks, revision=1, epoch=0, stamp=None):
+    msg = TelescopeQueue(
+        site=SITE.name,
+        telescope=TEL.name,
+        plan_id="p",
+        epoch=epoch,
+        revision=revision,
+        tasks=[task_to_msg(t) for t in tasks],
     )
+    if stamp is not None:
+        msg.header.stamp = to_time_msg(stamp)
+    queue_pub.publish(msg)
 
 
 def astropy_outcome(rec, job: ObservationTask) -> Outcome:
@@ -409,3 +410,16 @@ def test_the_fault_model_fails_and_repairs_the_telescope_at_its_own_instants(gra
     graph.run_clock(t, lambda u: u > t + 200.0, step_s=50.0)
     here = [f.start for f in faults]
     assert [s for s in stamps(TelescopeStatus.FAULT) if s < horizon.end] == here
+
+
+def test_a_revision_heard_late_ends_the_visit_that_left_it_at_the_revisions_stamp(graph):
+    """The site closed at 1200 s; its empty revision reaches a driver that is at 1500 s."""
+    results, status, queue_pub = start_driver(graph)
+    send(queue_pub, [task(7, 600, 3600, 150.0, 20.0)], revision=1)
+    graph.run_clock(H0, lambda t: t >= H0 + 1500)
+    graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 5, "exposing")
+    send(queue_pub, [], revision=2, stamp=H0 + 1200)
+    graph.ros.wait_for(lambda: results, 10, "the aborted visit's result")
+    record = record_from_msg(results[-1])
+    assert record.outcome == Outcome.ABORTED and "revision 2" in record.reason
+    assert record.end == H0 + 1200
