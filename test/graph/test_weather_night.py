@@ -35,9 +35,6 @@ def weather_config(pair_config):
     return path
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known defect (issue #9): in about 2 runs of 5 one or two of the 22 records (a different "
-    "block each time) differ from the offline run; the race is not found yet"))
 def test_weather_night_with_a_non_default_dispatch_equals_the_offline_run(weather_config,
                                                                           tmp_path, night):
     proc = subprocess.run(night(weather_config, tmp_path / "run"), capture_output=True,
