@@ -22,6 +22,7 @@ from tasched_ros.core.config import SECTIONS, RunConfig, load_run_config, with_o
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import Horizon
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import ParameterError, declare, declare_section
 from tasched_ros.ros.runner import callback_errors
 
@@ -129,6 +130,8 @@ class Diagnostics:
     ``rejected_messages`` (total), ``rejected_by_topic`` and the process's ``callback_errors``.
     With ``heartbeat`` the same array also goes out latched on that topic: the few readers
     that need one node's pulse (sites, the global scheduler's) need not read every node's.
+    A managed node's status carries its ``lifecycle_state``, and is at least WARN while the
+    node is not active (paused: it takes no work).
     """
 
     def __init__(self, node: Node, report: Callable[[], tuple[bytes, str, Mapping[str, object]]],
@@ -155,6 +158,11 @@ class Diagnostics:
             "rejected_by_topic": ",".join(f"{k}:{v}" for k, v in sorted(self.rejected.items())),
             "callback_errors": callback_errors(),
         }
+        if isinstance(self.node, ManagedNode):  # a paused node says so, whatever else it says
+            state = self.node.lifecycle_state
+            values["lifecycle_state"] = state
+            if state != "active":
+                level, message = max(level, WARN), f"{state}: {message}"
         status = DiagnosticStatus(
             level=level,
             name=node_path(self.node),

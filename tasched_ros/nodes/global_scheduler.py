@@ -9,6 +9,11 @@ the horizon start until it sees them), ingests results, and at the horizon end -
 feedback weights, the survey metrics and the summary. All ledger work (and the planning,
 which reads it) runs in one worker thread: SQLite stays single-threaded, the executor never
 blocks, and results are stored in the order they arrived, before the feedback that needs them.
+
+A managed node (:mod:`tasched_ros.ros.managed`): configure loads the config, opens the ledger
+and creates the endpoints, cleanup closes the ledger; while inactive (paused) the horizon
+state machine stands still (no plan computed or sent), SubmitTarget and Replan are refused and
+targets do not expire, but results are still stored: nothing done is lost.
 """
 
 from __future__ import annotations
@@ -25,7 +30,6 @@ from pathlib import Path
 
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
 from tasched_interfaces.srv import (
     CancelTarget,
@@ -54,6 +58,7 @@ from tasched_ros.nodes.common import (
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
+from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.target_msgs import target_from_request, target_to_msg
@@ -72,11 +77,14 @@ class HorizonWork:
     reported_missed: set[str] = field(default_factory=set)
 
 
-class GlobalScheduler(Node):
+class GlobalScheduler(ManagedNode):
     """The global level; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(names.GLOBAL_SCHEDULER_NODE, **kwargs)
+
+    def configure(self) -> None:
+        """Read the parameters, open the ledger, create the endpoints."""
         self.config = cfg = declare_run_config(self)
         ledger_path = declare(self, "ledger_path", "", "ledger SQLite path ('' = in memory)")
         self.run_dir = declare(self, "run_dir", "", "where summary.json goes ('' = nowhere)")
@@ -117,7 +125,9 @@ class GlobalScheduler(Node):
         self.field_ids = set(self.fields.ids.tolist())
         self.sent_blocks: set[str] = set()
         self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
+        self.resources.callback(self.worker.shutdown, wait=True)
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
+        self.resources.callback(self.worker.submit, self.ledger.close)  # closed before that
         self.loop = SurveyLoop(cfg, self.ledger, sites=self.sites, fields=self.fields)
         self.work = HorizonWork(0, cfg.horizon_at(0))
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
@@ -193,6 +203,8 @@ class GlobalScheduler(Node):
 
     def step(self) -> None:
         """Advance the day's phase; runs on the steady clock so it works while sim time holds."""
+        if not self.active:
+            return
         now = now_s(self)
         work = self.work
         # plan ahead: the history is complete once the last day closed. In simulation not before
@@ -385,6 +397,9 @@ class GlobalScheduler(Node):
             )
 
     def submit_target(self, request, response):
+        if not self.active:
+            response.accepted, response.reason = False, "refused: the global scheduler is paused"
+            return response
         problem = target_problem(
             request,
             filters=self.filters,
@@ -441,12 +456,16 @@ class GlobalScheduler(Node):
     def expire_targets(self) -> None:
         """Once a wall second: targets whose window ended are EXPIRED, their blocks withdrawn."""
         now = now_s(self)
-        if now <= 0.0 or (self.expiring is not None and not self.expiring.done()):
+        busy = self.expiring is not None and not self.expiring.done()
+        if now <= 0.0 or busy or not self.active:
             return
         self.expiring = self.worker.submit(self.book.expire, now)
         self.expiring.add_done_callback(lambda done: self.publish_revisions(done.result()))
 
     def replan(self, request, response):
+        if not self.active:
+            response.reason = "the global scheduler is paused: activate it first"
+            return response
         if self.phase != "running":
             response.reason = f"cannot replan while {self.phase} (no horizon running)"
             return response
@@ -496,11 +515,6 @@ class GlobalScheduler(Node):
         )
         level = WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") or unmatched else OK
         return level, f"day {self.work.day + 1}: {self.phase}, {s.status.name}", values
-
-    def destroy_node(self) -> None:
-        self.worker.submit(self.ledger.close)
-        self.worker.shutdown(wait=True)
-        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -10,6 +10,11 @@ into a planned horizon, or when the global scheduler's heartbeat names a plan it
 it pulls its plan from ``/global_scheduler/get_site_plan``; with ``deaf_after_s`` set, a
 participant that hears neither clock nor heartbeat and gets no answer asks its supervisor for
 a restart (exit status 75).
+
+A managed node (:mod:`tasched_ros.ros.managed`): configure loads the config and creates the
+endpoints; while inactive (paused) it holds the plans it receives and publishes no queue and no
+report -- it still forwards the drivers' results, so nothing done is lost -- and on activation
+it dispatches the plan held and sends every queue that changed meanwhile.
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from tasched_ros.nodes.common import (
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_from_msg, task_to_msg
 from tasched_ros.ros.liveness import Liveness
+from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import request_restart, run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -99,11 +105,14 @@ class PlanProgress:
                    for t in self.state.planned(name))
 
 
-class SiteScheduler(Node):
+class SiteScheduler(ManagedNode):
     """One site's scheduler; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(names.SITE_SCHEDULER_NODE, **kwargs)
+
+    def configure(self) -> None:
+        """Read the parameters and the site table, create the endpoints."""
         self.config = declare_run_config(self, ("inputs", "horizon", "dispatch", "simulation"))
         self.site = site_from_config(self, self.config.sites())
         site = self.site.name
@@ -160,6 +169,13 @@ class SiteScheduler(Node):
         self.diagnostics = Diagnostics(self, self.diagnose)
         self.get_logger().info(f"site scheduler of {site} ({len(self.tel_names)} telescopes)")
 
+    def activate(self) -> None:
+        """Dispatch the plan held while inactive; send the queues that changed meanwhile."""
+        if self.waiting_plan is not None:
+            self.on_plan(self.waiting_plan)
+        if self.progress is not None:
+            self.publish_queues()
+
     # -- liveness: does the site hear the graph? ----------------------------------------
 
     def init_liveness(self) -> None:
@@ -201,6 +217,8 @@ class SiteScheduler(Node):
         live.clock(now_s(self), wall)
         if self.heartbeat_sub.get_publisher_count():
             live.global_seen(wall)
+        if not self.active:  # paused: no pull, no restart
+            return
         if self.pull_future is not None and live.unanswered_s(wall) > self.pull_timeout_s:
             self.plan_client.remove_pending_request(self.pull_future)
             self.pull_future = None
@@ -257,6 +275,9 @@ class SiteScheduler(Node):
 
     def on_plan(self, msg: SitePlan) -> None:
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
+            return
+        if not self.active:  # paused: dispatched on activation
+            self.waiting_plan = msg
             return
         if self.progress is not None and msg.plan_id == self.progress.plan.plan_id:
             if msg.revision > self.progress.plan.revision:
@@ -324,9 +345,12 @@ class SiteScheduler(Node):
         A queue is stamped with the instant it applies from, ``at`` (the fault or dome change
         that made it; default now): a driver that hears it late still ends a visit that left the
         queue there, as the offline run does, not when the message happened to arrive.
+        While paused, nothing goes out: the changes do on activation, stamped then.
         """
         progress = self.progress
         assert progress is not None
+        if not self.active:
+            return
         for n in self.tel_names:
             tasks = tuple(progress.state.queues.get(n, ()))
             if self.sent.get(n) == tasks and self.revision[n]:
@@ -408,6 +432,8 @@ class SiteScheduler(Node):
         self.publish_report()
 
     def tick(self) -> None:
+        if not self.active:
+            return
         now = now_s(self)
         if self.waiting_plan is not None and now > 0.0:
             self.on_plan(self.waiting_plan)
@@ -422,6 +448,8 @@ class SiteScheduler(Node):
     def publish_report(self) -> None:
         progress = self.progress
         assert progress is not None
+        if not self.active:
+            return
         now = now_s(self)
         if report_is_final(now, progress.horizon) and not progress.all_reported():
             return  # a final report waits for the drivers' last results (they may lag the clock)

@@ -11,6 +11,11 @@ ExecuteObservation is a single-goal server (as the rclpy examples'): a goal is r
 the telescope is busy (a queue visit or another goal running, or not IDLE); one lock orders the
 goal's state changes with ``set_state`` and the dome, so a FAULT, OFFLINE or dome closing
 during a goal ends it ABORTED and the state it set stands; a cancel ends it CANCELED.
+
+A managed node (:mod:`tasched_ros.ros.managed`): configure connects the mock hardware and
+creates the endpoints; deactivating it is an operator's pause -- the visit or goal in hand ends
+ABORTED, the telescope reports OFFLINE (its site moves the work to the others), goals and
+set_state are refused and nothing is published until it is activated again (IDLE).
 """
 
 from __future__ import annotations
@@ -22,7 +27,6 @@ from collections.abc import Sequence
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.node import Node
 from tasched_interfaces.action import ExecuteObservation
 from tasched_interfaces.msg import ObservationResult, SiteConditions, TelescopeQueue
 from tasched_interfaces.msg import TelescopeStatus as Status
@@ -46,6 +50,7 @@ from tasched_ros.nodes.common import (
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_to_msg, task_from_msg
+from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -55,11 +60,14 @@ STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstan
 OUT_OF_SERVICE = (Status.FAULT, Status.OFFLINE)
 
 
-class TelescopeDriver(Node):
+class TelescopeDriver(ManagedNode):
     """Mock driver of one telescope; see the module docstring and docs/interfaces.md."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(names.TELESCOPE_DRIVER_NODE, **kwargs)
+
+    def configure(self) -> None:
+        """Read the parameters, connect the mock hardware, create the endpoints."""
         self.config = declare_run_config(
             self, ("inputs", "horizon", "visibility", "quality", "weather", "follow_up", "faults",
                    "simulation"))
@@ -93,6 +101,7 @@ class TelescopeDriver(Node):
         self.horizon_start = math.nan
         self.state = Status.IDLE
         self.reason = "waiting for a queue"
+        self.paused = False  # deactivated while in service: OFFLINE until activated
         self.conditions: list[tuple[float, Conditions]] = []
         self.dome_open = True
         # ExecuteObservation is a single-goal server: ``lock`` orders the goal's state changes
@@ -147,8 +156,24 @@ class TelescopeDriver(Node):
             callback_group=ReentrantCallbackGroup(),
         )
         self.diagnostics = Diagnostics(self, self.diagnose)
-        self.publish_status()
         self.get_logger().info(f"driver of {site}/{tel} ready")
+
+    def activate(self) -> None:
+        """Say the state; after a pause, back in service as ``set_state(IDLE)`` brings it."""
+        with self.lock:
+            if self.paused:
+                self.paused = False
+                self.back_in_service("activated: back in service")
+            else:
+                self.publish_status()
+
+    def deactivate(self) -> None:
+        """An operator's pause: what runs ends ABORTED, the telescope OFFLINE (a FAULT stands)."""
+        with self.lock:
+            self.run_fault_model(now_s(self))
+            if self.state not in OUT_OF_SERVICE:
+                self.out_of_service(Status.OFFLINE, "paused (deactivated)")
+                self.paused = True
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -242,7 +267,8 @@ class TelescopeDriver(Node):
         """Advance the queue's session to the current ROS time; publish what finished."""
         with self.lock:
             self.run_fault_model(now_s(self))
-            if self.goal is not None or self.state in (*OUT_OF_SERVICE, Status.CLOSED):
+            if (not self.active or self.goal is not None
+                    or self.state in (*OUT_OF_SERVICE, Status.CLOSED)):
                 return
             session = self.session
             session.advance(now_s(self), self.condition_at, listener=self.on_phase)
@@ -284,7 +310,7 @@ class TelescopeDriver(Node):
         """A modelled fault begins at ``at``: the queue runs up to it, then as set_state(FAULT)."""
         if self.state in OUT_OF_SERVICE:
             return  # already out of service by set_state: that state stands
-        if self.goal is None and self.state != Status.CLOSED:
+        if self.active and self.goal is None and self.state != Status.CLOSED:
             self.session.advance(at, self.condition_at, listener=self.on_phase)
         why = f"telescope {self.telescope.name} fault: fault model"
         self.stop_goal(why, at)
@@ -329,9 +355,12 @@ class TelescopeDriver(Node):
     # -- state ----------------------------------------------------------------------------
 
     def set_state(self, state: int, reason: str, at: float | None = None) -> None:
-        """Change state and say so; the status is stamped ``at`` (default now)."""
+        """Change state and say so; the status is stamped ``at`` (default now).
+
+        Inactive, the state stays what the pause made it (OFFLINE) until activated.
+        """
         with self.lock:
-            if (state, reason) != (self.state, self.reason):
+            if self.active and (state, reason) != (self.state, self.reason):
                 self.state, self.reason = state, reason
                 self.publish_status(at)
 
@@ -342,6 +371,8 @@ class TelescopeDriver(Node):
     def publish_status(self, at: float | None = None) -> None:
         """The status now; stamped ``at`` when it reports a change of that instant (a fault)."""
         with self.lock:  # the periodic status and a change never share a sequence number
+            if not self.active:
+                return
             ra, dec = self.session.mount.pointing
             alt = az = math.nan
             if not math.isnan(ra):
@@ -379,6 +410,9 @@ class TelescopeDriver(Node):
             )
             return response
         name = STATE_NAMES[request.state]
+        if not self.active:
+            response.reason = f"the driver is {self.lifecycle_state} (paused): activate it first"
+            return response
         with self.lock:
             self.run_fault_model(now_s(self))
             response.previous_state = self.state
@@ -391,18 +425,26 @@ class TelescopeDriver(Node):
             reason = request.reason or f"set_state {name}"
             self.model_fault = False  # the operator's state replaces the model's
             if request.state in OUT_OF_SERVICE:
-                why = f"telescope {self.telescope.name} {name.lower()}: {reason}"
-                self.stop_goal(why, now_s(self))
-                self.abort(why)
-                self.set_state(request.state, reason)
+                self.out_of_service(request.state, reason)
             else:
-                mount = self.session.mount
-                mount.free_at = max(mount.free_at, now_s(self))
-                self.set_state(Status.IDLE if self.dome_open else Status.CLOSED, reason)
-                self.tick()
+                self.back_in_service(reason)
             response.success = True
             response.reason = f"now {STATE_NAMES[self.state]}"
             return response
+
+    def out_of_service(self, state: int, reason: str) -> None:
+        """FAULT or OFFLINE now: the goal and the visit in hand end ABORTED with ``reason``."""
+        why = f"telescope {self.telescope.name} {STATE_NAMES[state].lower()}: {reason}"
+        self.stop_goal(why, now_s(self))
+        self.abort(why)
+        self.set_state(state, reason)
+
+    def back_in_service(self, reason: str) -> None:
+        """IDLE now (CLOSED under a shut dome): the queue goes on from here."""
+        mount = self.session.mount
+        mount.free_at = max(mount.free_at, now_s(self))
+        self.set_state(Status.IDLE if self.dome_open else Status.CLOSED, reason)
+        self.tick()
 
     # -- ExecuteObservation: a single-goal server -----------------------------------------
 
@@ -414,7 +456,9 @@ class TelescopeDriver(Node):
             return GoalResponse.REJECT
         with self.lock:
             queue_step = self.session.current
-            if self.goal is not None:
+            if not self.active:
+                busy = f"driver {self.lifecycle_state} (paused)"
+            elif self.goal is not None:
                 busy = f"goal {self.goal.task.task_id} running"
             elif queue_step is not None and queue_step.started:
                 busy = f"queue task {queue_step.task.task_id} running"
