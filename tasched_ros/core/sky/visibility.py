@@ -9,7 +9,9 @@ below ``twilight_deg``, moon phase/position window, forecast. Per (site, field, 
 (and airmass) limit and moon separation, by a vectorised product of each field's apparent
 (CIRS) unit vector with the site's per-sample horizon matrix. Field CIRS vectors are computed at
 nodes at most a day apart and interpolated linearly: precession, nutation and annual aberration
-are that smooth (interpolation error < 0.01 arcsec). ``altitude_deg`` is the slot middle's.
+are that smooth (interpolation error < 0.01 arcsec). ``altitude_deg`` is the slot middle's, for
+every slot; the per-field constraints are evaluated only in the slots the site can use at all
+(dark, forecast open, moon window), the mask being False in the others anyway.
 
 Moon semantics: a slot is usable only if the illuminated fraction is inside
 [``moon_illumination_min``, ``moon_illumination_max``] *and* the moon's position satisfies
@@ -163,29 +165,40 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
     at_nodes = np.concatenate([at_nodes, np.zeros((-len(fields) % chunk, n_coeff))])
     moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
                               np.radians(ephemeris.moon_dec_deg))  # [site, sample, 3]
-    mask = np.empty((len(sites), len(fields), n_slots), dtype=bool)
+    mask = np.zeros((len(sites), len(fields), n_slots), dtype=bool)
     altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
     entries = config.resolved.astroplan_constraints
     # Work arrays reused by every chunk: a fresh multi-megabyte array per chunk would cost
     # more in page faults than the arithmetic done in it.
-    product = np.empty((chunk, 3 * n))
-    sin_alt, slot_alt = np.empty((chunk, n)), np.empty((chunk, n_slots))
-    ok, sep_ok = np.empty((chunk, n), bool), np.empty((chunk, n), bool)
+    product_buffer = np.empty(chunk * 3 * n)
+    sin_alt_buffer = np.empty(chunk * n)
+    slot_alt, ok_buffer = np.empty((chunk, n_slots)), np.empty(2 * chunk * n, bool)
+    middles = np.arange(1, 2 * n_slots, 2)
     for s in range(len(sites)):
+        # The samples read: every slot middle (the altitude) and the edges of the slots the
+        # site can use at all (the mask; it stays False in the others).
+        slots = np.flatnonzero(usable[s])
+        samples = np.union1d(middles, np.concatenate([2 * slots, 2 * slots + 2]))
+        m = samples.shape[0]
+        edge_0, middle, edge_1 = (np.searchsorted(samples, 2 * slots + i) for i in range(3))
+        at_middles = np.searchsorted(samples, middles)
         # Rows east and up of the horizon matrix and the moon, times the interpolation
         # weights: one (node x 3, 3 x sample) matrix maps the node vectors of a field to its
-        # east and up components and the cosine of its moon separation at every sample.
-        frame = np.concatenate([ephemeris.horizon_matrix[s][:, 1:], moon[s][:, None, :]],
-                               axis=1)
-        basis = np.einsum("tqi,tn->qtni", frame, weights).reshape(3 * n, n_coeff).T
-        extra = (astroplan_mask(sites[s], fields, entries, ephemeris.t_unix) if entries
-                 else None)  # astroplan's verdict at the same instants: [field, sample]
+        # east and up components and the cosine of its moon separation at those samples.
+        frame = np.concatenate([ephemeris.horizon_matrix[s][samples, 1:],
+                                moon[s][samples, None, :]], axis=1)
+        basis = np.einsum("tqi,tn->qtni", frame, weights[samples]).reshape(3 * m, n_coeff).T
+        extra = (astroplan_mask(sites[s], fields, entries, ephemeris.t_unix[samples])
+                 if entries else None)  # astroplan's verdict at the same instants
+        product = product_buffer[:chunk * 3 * m].reshape(chunk, 3 * m)
+        sin_alt = sin_alt_buffer[:chunk * m].reshape(chunk, m)
+        ok, sep_ok = ok_buffer[:2 * chunk * m].reshape(2, chunk, m)
         for lo in range(0, len(fields), chunk):
             part = slice(lo, lo + chunk)
             k = min(chunk, len(fields) - lo)
             np.matmul(at_nodes[part].reshape(-1, rows, n_coeff), basis,
-                      out=product.reshape(-1, rows, 3 * n))
-            east, up, cos_sep = product[:k, :n], product[:k, n:2 * n], product[:k, 2 * n:]
+                      out=product.reshape(-1, rows, 3 * m))
+            east, up, cos_sep = product[:k, :m], product[:k, m:2 * m], product[:k, 2 * m:]
             # The frame is a rotation, so with the diurnal aberration d (< 1.6e-6) added to
             # east, |h| = sqrt(1 + 2 d east + d^2) = 1 + d east to 1e-12, and
             # sin(alt) = up / |h| = up - d up east (no north component needed).
@@ -197,10 +210,10 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
             ok[:k] &= limits.separation(cos_sep, out=sep_ok[:k])
             if extra is not None:
                 ok[:k] &= extra[part]
-            whole_slot(ok[:k], out=mask[s, part])
-            mask[s, part] &= usable[s]
-            alt = np.clip(here[:, 1::2], -1.0, 1.0, out=slot_alt[:k])
-            np.degrees(np.arcsin(alt, out=alt), out=altitude[s, part])
+            mask[s][part, slots] = ok[:k, edge_0] & ok[:k, middle] & ok[:k, edge_1]
+            alt = np.take(here, at_middles, axis=1, out=slot_alt[:k])
+            np.degrees(np.arcsin(np.clip(alt, -1.0, 1.0, out=alt), out=alt),
+                       out=altitude[s, part])
     return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
 
 
