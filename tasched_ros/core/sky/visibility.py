@@ -217,11 +217,9 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
     return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
 
 
-def whole_slot(ok: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def whole_slot(ok: np.ndarray) -> np.ndarray:
     """[..., sample] -> [..., slot]: a slot passes when its two edges and its middle pass."""
-    out = np.logical_and(ok[..., 0:-1:2], ok[..., 1::2], out=out)
-    out &= ok[..., 2::2]
-    return out
+    return ok[..., 0:-1:2] & ok[..., 1::2] & ok[..., 2::2]
 
 
 def field_nodes(fields: FieldCatalog, t_unix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
