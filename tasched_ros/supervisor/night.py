@@ -8,6 +8,13 @@ the global scheduler to exit after the last horizon's results; then stops everyt
 then SIGTERM/SIGKILL, whole process groups) and prints the paper's metrics. Ctrl-C stops it all
 at once and exits non-zero. The run folder keeps the exact parameters, every process's log, the
 ledger, ``plan_statistics.json``, ``summary.json``/``summary.md`` and ``night.json`` (timings).
+
+With ``--managed`` the global scheduler, site schedulers and drivers start unconfigured
+(``autostart:=false``) and the supervisor's lifecycle manager (:mod:`.lifecycle`) brings them up
+in order -- the global scheduler, each site scheduler, then the drivers -- before the sim clock
+may start: the clock waits for the supervisor's own /clock subscription, made once the graph is
+active. A node that fails to come up is named on stderr and in night.json (``lifecycle``), the
+night does not start, and the exit status is :data:`EXIT_NOT_ACTIVATED`.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ from ..cli.progress import live_status
 from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
+from ..ros import names
 from ..ros.liveness import EXIT_RESTART
 from . import accounting, netns, shm
 from .prefork import preload
@@ -55,6 +63,7 @@ START_INTERVAL_S = 0.3
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
+EXIT_NOT_ACTIVATED = 4  # --managed: a managed node did not come up (named in night.json)
 #: A site process that heard neither clock nor heartbeat for this many wall seconds (and got
 #: no answer to a plan pull) exits EXIT_RESTART; it is started again, once (ros/liveness.py).
 DEAF_AFTER_S = 10.0
@@ -102,12 +111,13 @@ def external_drivers(config: RunConfig, items: Sequence[str]) -> dict[str, list[
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                   run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
                   bag_dir: Path | None = None, external: Sequence[str] = (),
-                  weather: bool = True) -> list[ProcessSpec]:
+                  weather: bool = True, managed: bool = False) -> list[ProcessSpec]:
     """Every process of the night and its parameters (identical to what the nodes read).
 
     With ``bag_dir`` the bag recorder comes first, so it is there when the first topics are.
     ``external`` telescopes (``SITE/TEL``) get no mock driver and, without ``weather``, no
     weather node starts: real nodes serve those topics (docs/interfaces.md, "Plugging in").
+    ``managed``: the lifecycle nodes start unconfigured, for the supervisor's manager.
     """
     outside = external_drivers(config, external)
     # days and seed are always spelled out: the params files then say which night this was,
@@ -129,9 +139,11 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     subscribers = 3 + int(weather) + mocks + (2 if bag_dir else 0)
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
+    lifecycle = {"autostart": False} if managed else {}
     specs += [
         ProcessSpec("global_scheduler", "tasched-global-scheduler", {
-            **common, "ledger_path": str(run_dir / "ledger.sqlite"), "run_dir": str(run_dir),
+            **common, **lifecycle, "ledger_path": str(run_dir / "ledger.sqlite"),
+            "run_dir": str(run_dir),
             "days": int(config.simulation.days), "exit_when_done": True}),
         ProcessSpec("sim_clock", "tasched-sim-clock", {
             **common, "speed": float(speed), "rate_hz": float(clock_rate_hz),
@@ -142,11 +154,27 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
         specs.append(ProcessSpec("weather", "tasched-weather",
                                  {**common, "sites": [s.name for s in sites]}))
     for s in sites:
-        params = {**common, "site": s.name, "deaf_after_s": DEAF_AFTER_S}
+        params = {**common, **lifecycle, "site": s.name, "deaf_after_s": DEAF_AFTER_S}
         if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
             params["external_drivers"] = outside[s.name]
         specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))
     return specs
+
+
+def managed_nodes(config: RunConfig, external: Sequence[str] = ()) -> dict[str, list[str]]:
+    """The lifecycle nodes of each process of the night (no mock driver: not ours to manage)."""
+    outside = external_drivers(config, external)
+    nodes = {"global_scheduler": [f"/{names.GLOBAL_SCHEDULER_NODE}"]}
+    for s in config.sites():
+        nodes[f"site_{s.name}"] = [f"{names.site_ns(s.name)}/{names.SITE_SCHEDULER_NODE}"] + [
+            f"{names.telescope_ns(s.name, t.name)}/{names.TELESCOPE_DRIVER_NODE}"
+            for t in s.telescopes if t.name not in outside.get(s.name, ())]
+    return nodes
+
+
+def bring_up_order(nodes: Sequence[str]) -> list[str]:
+    """The global scheduler, then every site scheduler, then every driver (by namespace depth)."""
+    return sorted(nodes, key=lambda name: name.count("/"))
 
 
 def write_params(spec: ProcessSpec, folder: Path) -> Path:
@@ -220,6 +248,13 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-weather", action="store_true",
                         help="start no weather node: an external station publishes "
                              "/<site>/conditions")
+    parser.add_argument("--managed", action="store_true",
+                        help="start the global scheduler, site schedulers and drivers "
+                             "unconfigured; a lifecycle manager brings them up in order before "
+                             "the clock starts (exit status 4 if one fails)")
+    parser.add_argument("--transition-timeout", type=float, default=60.0, metavar="S",
+                        help="with --managed: wall seconds each lifecycle transition (and each "
+                             "node's services, to appear) may take (default 60)")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -232,11 +267,10 @@ def overrides_of(args: argparse.Namespace) -> list[str]:
 class Monitor:
     """The supervisor's own node: sim time, plans and results, for the progress line."""
 
-    def __init__(self, domain_id: int, progress: Progress) -> None:
-        from rosgraph_msgs.msg import Clock
+    def __init__(self, domain_id: int, progress: Progress, clock: bool = True) -> None:
         from tasched_interfaces.msg import ObservationResult, PlanStatistics
 
-        from ..ros import names, qos
+        from ..ros import qos
         from ..ros.harness import RosHarness
         from ..ros.timeconv import from_time_msg
 
@@ -244,12 +278,22 @@ class Monitor:
         self._seconds = from_time_msg
         self.ros = RosHarness("night_supervisor", domain_id=domain_id)
         node = self.ros.node
-        node.create_subscription(Clock, names.CLOCK_TOPIC, self._on_clock, qos.CLOCK_QOS)
+        if clock:
+            self.listen_to_clock()
         node.create_subscription(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
                                  self._on_result, qos.OBSERVATION_RESULTS_QOS)
         node.create_subscription(PlanStatistics, names.PLAN_STATISTICS_TOPIC, self._on_plan,
                                  qos.PLAN_STATISTICS_QOS)
         self.horizon_starts: list[float] = []
+
+    def listen_to_clock(self) -> None:
+        """Subscribe /clock: the sim clock counts this subscriber before it starts."""
+        from rosgraph_msgs.msg import Clock
+
+        from ..ros import qos
+
+        self.ros.node.create_subscription(Clock, names.CLOCK_TOPIC, self._on_clock,
+                                          qos.CLOCK_QOS)
 
     def _on_clock(self, msg) -> None:
         p, now = self.progress, self._seconds(msg.clock)
@@ -323,10 +367,17 @@ class Night:
                           else int(env_domain) if env_domain.isdigit() else DEFAULT_DOMAIN_ID)
         self.environ = child_environment(self.domain_id)
         config_file = str(args.config.resolve()) if args.config else ""
+        if args.managed and args.single_process:
+            raise InputError("the lifecycle manager brings up node processes; one process "
+                             "starts its nodes itself", source="--managed", value="")
         self.specs = process_specs(self.config, config_file, self.overrides, self.folder,
                                    args.speed, args.clock_rate,
                                    None if args.no_bag else self.folder / "bag",
-                                   external=args.external, weather=not args.no_weather)
+                                   external=args.external, weather=not args.no_weather,
+                                   managed=args.managed)
+        self.managed = managed_nodes(self.config, args.external) if args.managed else {}
+        self.lifecycle: list[dict[str, str]] = []  # every bring-up's outcome, per node
+        self.manager = None
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
@@ -407,16 +458,49 @@ class Night:
         print(f"tasched-night: {name} asked for a restart (exit status {status}): "
               "starting it again", file=sys.stderr, flush=True)
         self.launch(spec, fork=False, append=True)
+        if self.manager is not None:  # it starts unconfigured: bring it up again
+            threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
+                             daemon=True).start()
         return True
+
+    def bring_up(self, nodes: Sequence[str]) -> bool:
+        """Configure then activate ``nodes`` in order; every outcome goes into night.json."""
+        t0 = time.monotonic()
+        outcomes = self.manager.bring_up(bring_up_order(nodes))
+        self.lifecycle += [{**o.as_dict(), "wall_s": round(self.progress.wall(), 2)}
+                           for o in outcomes]
+        failed = [o for o in outcomes if not o.ok]
+        for o in failed:
+            print(f"tasched-night: {o.node} did not come up: {o.problem}", file=sys.stderr,
+                  flush=True)
+        if not failed:
+            print(f"tasched-night: {len(outcomes)} managed node(s) active in "
+                  f"{time.monotonic() - t0:.1f} s", flush=True)
+        return not failed
+
+    def lifecycle_failed(self) -> list[str]:
+        """Nodes whose last bring-up failed (a later successful one clears an earlier failure)."""
+        last = {o["node"]: o["problem"] for o in self.lifecycle}
+        return [node for node, problem in last.items() if problem]
 
     def watch(self) -> int | None:
         """Until the global scheduler exits; its status, or None if stopped otherwise."""
         if self.hosts is not None:  # the monitor listens from the global host
             self.hosts.enter(GLOBAL_HOST)
             os.environ.update(self.hosts.environment(GLOBAL_HOST, {}))
-        monitor = Monitor(self.domain_id, self.progress)
+        monitor = Monitor(self.domain_id, self.progress, clock=not self.managed)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
+        if self.managed:
+            from .lifecycle import LifecycleManager
+
+            timeout = self.args.transition_timeout
+            self.manager = LifecycleManager(monitor.ros.node, transition_timeout_s=timeout,
+                                            wait_s=timeout)
+            if not self.bring_up([n for nodes in self.managed.values() for n in nodes]):
+                monitor.close()
+                return None
+            monitor.listen_to_clock()  # the last /clock subscriber: the clock starts
         with live_status(quiet=self.args.quiet) as show:
             try:
                 return self._wait_for_global(show)
@@ -453,6 +537,7 @@ class Night:
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
             "restarts": self.restarts,
+            "lifecycle": self.lifecycle if self.managed else None,
             "hosts": ({h.name: {"netns": h.netns, "address": h.address}
                        for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,
@@ -482,6 +567,11 @@ class Night:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         self.record(status)
+        not_up = self.lifecycle_failed()
+        if not_up and status is None:
+            print(f"tasched-night: the night did not start: {', '.join(not_up)} did not come up "
+                  f"(night.json 'lifecycle'; logs in {self.folder / 'logs'})", file=sys.stderr)
+            return EXIT_NOT_ACTIVATED
         if self.stop_signal is not None:
             print(f"tasched-night: stopped by signal {self.stop_signal}; every process ended "
                   f"(logs in {self.folder / 'logs'})", file=sys.stderr)
@@ -507,6 +597,10 @@ class Night:
             from ..record.report.cli import try_report  # matplotlib: only when reporting
 
             print(try_report(self.folder))
+        if not_up:
+            print(f"tasched-night: {', '.join(not_up)} did not come up again after a restart",
+                  file=sys.stderr)
+            return EXIT_NOT_ACTIVATED
         return EXIT_SITE_LOST if any(a.silent for a in accounts) else 0
 
 

@@ -1,0 +1,43 @@
+"""``tasched-night --managed``: the lifecycle manager brings the graph up; the night is the same.
+
+The pair night (2 sites x 2 telescopes, one 3 h horizon) with every managed node started
+unconfigured and brought up in order by the supervisor before the clock starts: its ledger
+equals, record by record, the offline simulator's, as the default start path's does.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.supervisor.night import bring_up_order
+
+pytestmark = pytest.mark.ros
+
+
+def test_a_managed_night_brings_every_node_up_in_order_and_equals_offline(pair_config,
+                                                                          tmp_path, night):
+    out = tmp_path / "run"
+    proc = subprocess.run(night(pair_config, out, "--managed", "--no-bag", "--no-report"),
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    info = json.loads((out / "night.json").read_text())
+    brought = [o["node"] for o in info["lifecycle"]]
+    assert brought == bring_up_order(brought) and brought[0] == "/global_scheduler"
+    assert len(brought) == 1 + 2 + 4 and {o["state"] for o in info["lifecycle"]} == {"active"}
+    # the clock started after the bring-up: no node missed a moment of the night
+    assert info["first_clock_wall_s"] >= max(o["wall_s"] for o in info["lifecycle"])
+    for site in ("alma", "cerro_tololo"):
+        params = (out / "params" / f"site_{site}.yaml").read_text()
+        assert "autostart: false" in params
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        graph = ledger.observations()
+    assert offline.planned_task_ids <= set(graph.task_id.tolist()), "a task without result"
+    result = compare(graph, offline.table)
+    assert result.identical, result
