@@ -9,6 +9,7 @@
     overrides: ["inputs.site_set=n2", "inputs.fields=50"]
 /**/global_scheduler:
   ros__parameters:
+    autostart: true                 # managed node: false = wait unconfigured for a manager
     ledger_path: ""                 # '' = in memory
     run_dir: ""                     # '' = write no summary.json / plan_statistics.json
     days: 0                         # 0 = simulation.days
@@ -38,8 +39,10 @@
   ros__parameters:
     site: subaru
     deaf_after_s: 0.0               # > 0: exit 75 (restart me) after this long hearing nothing
+    autostart: true                 # managed node: false = wait unconfigured for a manager
     pull_timeout_s: 2.0             # wall s a pull of the plan from the global may take
 /**/telescope_driver:
   ros__parameters:
     site: subaru
     telescope: t1
+    autostart: true                 # managed node: false = wait unconfigured for a manager
