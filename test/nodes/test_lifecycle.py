@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
 from action_msgs.msg import GoalStatus
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nodegraph import HORIZON, SITE, node_params, site_plan
 from rclpy.parameter import Parameter
 from tasched_interfaces.msg import SitePlan, TelescopeQueue, TelescopeStatus
+from tasched_interfaces.srv import SubmitTarget
 from test_telescope_driver import TEL, action_rig, goal_under_way, send_goal, set_state, task
 
+from tasched_ros.nodes.global_scheduler import GlobalScheduler
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
@@ -109,7 +112,8 @@ def test_deactivating_a_busy_driver_aborts_its_goal_and_refuses_new_work(ros_dom
         assert not refused.accepted
         answer = set_state(rig, TelescopeStatus.IDLE)
         assert not answer.success and "paused" in answer.reason
-        rig.graph.ros.wait_for(lambda: any(lifecycle_value(s) == "inactive" and s.level
+        rig.graph.ros.wait_for(lambda: any(lifecycle_value(s) == "inactive"
+                                           and s.level == DiagnosticStatus.WARN
                                            for s in statuses_of(diagnostics, name)), 5,
                                "diagnostics saying inactive (WARN)")
 
@@ -137,3 +141,30 @@ def test_a_node_whose_configure_fails_is_named_and_the_others_still_come_up(grap
     assert manager.change(SITE_NODE, CLEANUP).state == "unconfigured"
     assert [o.state for o in manager.bring_up([SITE_NODE])] == ["active"]
 
+
+
+def ledger_threads() -> int:
+    return sum(t.name.startswith("ledger") for t in threading.enumerate())
+
+
+def test_the_global_scheduler_opens_its_ledger_on_configure_and_closes_it_on_cleanup(
+        graph, tmp_path):
+    before = ledger_threads()
+    manager = LifecycleManager(graph.ros.node, transition_timeout_s=20.0, wait_s=10.0)
+    graph.add(GlobalScheduler, parameter_overrides=node_params(
+        MANAGED, Parameter("ledger_path", value=str(tmp_path / "no" / "such" / "dir.sqlite"))))
+    failed = manager.bring_up(["/global_scheduler"])[0]
+    assert not failed.ok and failed.state == "unconfigured" and ledger_threads() == before
+    gone = graph.nodes.pop()  # a second /global_scheduler would share its services
+    graph.ros.executor.remove_node(gone)
+    gone.destroy_node()
+    graph.add(GlobalScheduler, parameter_overrides=node_params(
+        MANAGED, Parameter("ledger_path", value=str(tmp_path / "ledger.sqlite"))))
+    assert manager.bring_up(["/global_scheduler"])[0].ok and ledger_threads() == before + 1
+    assert (tmp_path / "ledger.sqlite").exists()
+    assert manager.pause(["/global_scheduler"])[0].ok
+    answer = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request())
+    assert not answer.accepted and "paused" in answer.reason
+    assert manager.change("/global_scheduler", CLEANUP).state == "unconfigured"
+    assert ledger_threads() == before  # the ledger closed, its worker gone
+    assert manager.bring_up(["/global_scheduler"])[0].ok  # the same file opened again
