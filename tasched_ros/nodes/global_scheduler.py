@@ -44,9 +44,10 @@ from tasched_ros.core.loop.closing import ClosingRule, report_is_final
 from tasched_ros.core.loop.replan import replan_capacity, replan_horizon
 from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
-from tasched_ros.core.model import Horizon
+from tasched_ros.core.model import Horizon, ObservationRecord
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.summary import write_summary
+from tasched_ros.core.survey.targets import Target
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -149,6 +150,7 @@ class GlobalScheduler(ManagedNode):
         self.target_group = MutuallyExclusiveCallbackGroup()
         self.n_results = 0
         self.n_stored = 0
+        self.started = str(time.time_ns())  # this run, in the heartbeat: sites see a restart
         self.n_replans = 0
         self.last_input = time.monotonic()
 
@@ -359,23 +361,30 @@ class GlobalScheduler(ManagedNode):
         if not self.diagnostics.accept("observation_results", problem):
             return
         self.last_input = time.monotonic()
-        record = record_from_msg(msg)
-        stored = self.worker.submit(self.ledger.record, record)
-        stored.add_done_callback(self.count_stored)
         self.n_results += 1
-        if record.field_id < 0:  # a target's (core/survey/targets.py): observed, or plan again
-            judged = self.worker.submit(self.book.on_result, record, now_s(self),
-                                        self.in_service())
-            judged.add_done_callback(self.target_judged)  # runs in the worker: never waits
+        judged = self.worker.submit(self.ingest, record_from_msg(msg), now_s(self),
+                                    self.in_service())
+        judged.add_done_callback(self.target_judged)  # runs in the worker: never waits
+
+    def ingest(self, record: ObservationRecord, now: float,
+               in_service: dict[str, int]) -> tuple[Target | None, set[str]]:
+        """Store a result (in the worker); one of a target's that changed the ledger is judged.
+
+        A site re-sends what it stored after a silence (docs/operations.md, "A link drops"):
+        the ledger keeps each task's result once, and a repeat changes no target either.
+        """
+        if not self.ledger.record(record):
+            return None, set()
+        self.n_stored += 1
+        if record.field_id >= 0:
+            return None, set()
+        return self.book.on_result(record, now, in_service)  # observed, or planned again
 
     def target_judged(self, judged: Future) -> None:
         target, changed = judged.result()
         if target is not None:
             self.get_logger().info(f"target {target.target_id}: {target.state.name}")
         self.publish_revisions(changed)
-
-    def count_stored(self, stored: Future) -> None:
-        self.n_stored += int(bool(stored.result()))
 
     def on_report(self, msg: SiteReport) -> None:
         if not self.diagnostics.accept("site_report", report_problem(msg, self.telescopes)):
@@ -499,6 +508,7 @@ class GlobalScheduler(ManagedNode):
             "results_ingested": self.n_results,
             "ledger_rows_written": self.n_stored,
             "targets_stored": len(self.book.targets),
+            "started": self.started,
         }
         # a site whose scheduler never matched its plan topic would silently observe nothing
         unmatched = [n for n, pub in self.plan_pubs.items() if pub.get_subscription_count() == 0]

@@ -23,7 +23,9 @@ import math
 import time
 from collections import Counter
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -42,6 +44,7 @@ from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
 from tasched_ros.core.site.revise import revise
+from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
@@ -53,7 +56,7 @@ from tasched_ros.nodes.common import (
     steady_timer,
 )
 from tasched_ros.ros import names, qos
-from tasched_ros.ros.convert import block_from_msg, task_to_msg
+from tasched_ros.ros.convert import block_from_msg, record_from_msg, record_to_msg, task_to_msg
 from tasched_ros.ros.liveness import Liveness
 from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import ParameterError, declare
@@ -69,6 +72,9 @@ from tasched_ros.ros.validate import (
 OUT_OF_SERVICE = (TelescopeStatus.FAULT, TelescopeStatus.OFFLINE)
 #: Wall seconds between two watchdog looks at what the site hears (and between two pulls).
 WATCH_PERIOD_S = 1.0
+#: Wall seconds without the global scheduler's heartbeat (once a second) after which its return
+#: counts as a link that came back: the site then re-sends the results it stored.
+RESEND_AFTER_S = 3.0
 
 
 def site_from_config(node: Node, sites: Sequence[Site]) -> Site:
@@ -127,7 +133,8 @@ class SiteScheduler(ManagedNode):
         self.sent: dict[str, tuple[ObservationTask, ...]] = {}
         self.dome_open = True
         self.progress: PlanProgress | None = None
-        self.n_forwarded = 0
+        self.n_forwarded = self.n_resent = 0
+        self.init_results()
 
         self.queue_pubs = {
             n: self.create_publisher(
@@ -203,7 +210,59 @@ class SiteScheduler(ManagedNode):
     def on_heartbeat(self, msg: DiagnosticArray) -> None:
         values = {kv.key: kv.value for status in msg.status[:1] for kv in status.values}
         wall = time.monotonic()
+        last = self.liveness.beat_wall  # NaN before the first heartbeat
+        silent_s = wall - last if last == last else math.inf
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
+        started = values.get("started", "")
+        if started != self.global_started:  # the first heartbeat, or a restarted global
+            self.resend(f"the global scheduler's run {started or '?'} is new to this site")
+        elif silent_s > RESEND_AFTER_S:
+            self.resend(f"the global scheduler is heard again after {silent_s:.0f} s")
+        self.global_started = started
+
+    # -- results: stored at the site, forwarded, re-sent after a silence ----------------------
+
+    def init_results(self) -> None:
+        path = declare(
+            self, "results_path", "",
+            "SQLite file keeping every result this site forwarded ('' = in memory), re-sent "
+            "when the global scheduler is heard again after a silence or restarted, and kept "
+            "across a restart of the site")
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        # one thread owns the SQLite connection (the executor's threads take turns)
+        self.results_worker = ThreadPoolExecutor(1, thread_name_prefix="site_results")
+        self.results = self.results_worker.submit(Ledger, path or ":memory:").result()
+        self.resources.callback(self.results_worker.shutdown)
+        self.resources.callback(lambda: self.results_worker.submit(self.results.close).result())
+        self.global_started: str | None = None  # the global's run its last heartbeat named
+
+    def in_results_thread(self, work, *args) -> None:
+        """Run ``work`` in the thread that owns the site's result store; log what it raises."""
+        def failed(future) -> None:
+            if future.exception() is not None:
+                self.get_logger().error(f"site result store: {future.exception()!r}")
+        self.results_worker.submit(work, *args).add_done_callback(failed)
+
+    def store_and_forward(self, msg: ObservationResult) -> None:
+        """Keep the result durably at the site, then send it on (in the results thread)."""
+        self.results.record(record_from_msg(msg))
+        self.forward_pub.publish(msg)
+
+    def resend(self, why: str) -> None:
+        """Send every stored result of the last two horizons again: the ledger keeps each once."""
+        def send_stored() -> None:
+            since = now_s(self) - 2 * self.config.horizon_at(0).duration_s
+            records = self.results.records(since=since)
+            for record in records:
+                msg = record_to_msg(record)
+                msg.header.stamp = self.get_clock().now().to_msg()
+                msg.header.frame_id = self.site.name
+                self.forward_pub.publish(msg)
+            if records:
+                self.n_resent += len(records)
+                self.get_logger().info(f"{why}: re-sent {len(records)} stored result(s)")
+        self.in_results_thread(send_stored)
 
     def held_plan_id(self) -> str:
         """The plan the site holds (or holds back until it hears the time)."""
@@ -420,7 +479,7 @@ class SiteScheduler(ManagedNode):
         )
         if not self.diagnostics.accept(f"{name}/result", problem):
             return
-        self.forward_pub.publish(msg)
+        self.in_results_thread(self.store_and_forward, msg)
         self.n_forwarded += 1
         progress = self.progress
         if progress is None:
@@ -488,6 +547,7 @@ class SiteScheduler(ManagedNode):
         if progress is None:
             return WARN, "waiting for a site plan", {
                 "results_forwarded": self.n_forwarded,
+                "results_resent": self.n_resent,
                 "plan_publishers": self.plan_sub.get_publisher_count(),
                 **self.liveness_values(),
             }
@@ -502,6 +562,7 @@ class SiteScheduler(ManagedNode):
                 "blocks_missed": len(progress.missed),
                 "dome_open": self.dome_open,
                 "results_forwarded": self.n_forwarded,
+                "results_resent": self.n_resent,
                 "queue_revisions": ",".join(f"{n}:{r}" for n, r in self.revision.items()),
                 **self.liveness_values(),
             },

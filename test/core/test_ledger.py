@@ -59,6 +59,22 @@ def test_record_is_idempotent_and_upgrades_only_to_more_final():
         assert led.record_many([rec("b", 2, 0, 1), rec("b", 2, 0, 1), rec("c", 3, 0, 1)]) == 2
 
 
+def test_records_read_back_what_was_stored_reasons_and_unknowns_included(tmp_path):
+    stored = [rec("x", 4, 600.0, 900.0, Outcome.ABORTED, ok=False, reason="dome closed"),
+              rec("w", 5, 0.0, 300.0, airmass=1.3, seeing_arcsec=0.9, m5=22.1)]
+    with Ledger(tmp_path / "site.sqlite") as led:
+        led.record_many(stored)
+    with Ledger(tmp_path / "site.sqlite") as led:  # what a restarted site re-sends
+        back = led.records()
+        assert led.records(since=300.0) == back[1:]
+    assert [r.task_id for r in back] == ["w", "x"]  # by start
+    x = back[1]
+    assert (x.block_id, x.field_id, x.start, x.end, x.outcome, x.quality_ok, x.reason) == (
+        "blk-x", 4, 600.0, 900.0, Outcome.ABORTED, False, "dome closed")
+    assert np.isnan(x.airmass)  # NaN went in as NULL
+    assert back[0].airmass == 1.3 and back[0].m5 == 22.1 and np.isnan(back[0].sky_mag_arcsec2)
+
+
 def test_file_ledger_survives_reopen_in_wal_mode(tmp_path):
     path = tmp_path / "survey.sqlite"
     with Ledger(path) as led:

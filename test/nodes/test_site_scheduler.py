@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nodegraph import OVERRIDES, node_params, site_plan
 from rclpy.parameter import Parameter
 from tasched_interfaces.msg import (
+    ObservationResult,
     SiteConditions,
     SitePlan,
     TelescopeQueue,
@@ -14,9 +16,11 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.config import load_run_config
+from tasched_ros.core.model import ObservationRecord, Outcome
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.convert import record_from_msg, record_to_msg, task_from_msg
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
@@ -207,3 +211,52 @@ def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revis
     assert second.epoch > first.epoch and driver.revision == second.revision[tel]
     assert {t.block_id for t in driver.session.tasks} == {
         t.block_id for t in second.progress.state.queues[tel]}
+
+
+def heartbeat(started: str, plan_id: str) -> DiagnosticArray:
+    """The global scheduler's heartbeat as docs/interfaces.md describes it."""
+    msg = DiagnosticArray(status=[DiagnosticStatus(name="global_scheduler", values=[
+        KeyValue(key="plan_id", value=plan_id), KeyValue(key="started", value=started)])])
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    return msg
+
+
+def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, tmp_path):
+    """A restarted global scheduler (a new ``started`` in its heartbeat) gets the site's stored
+    results again, and so does it from a restarted site process, which kept them on disk."""
+    path = tmp_path / "site_results.sqlite"
+    params = node_params(Parameter("site", value=SITE.name),
+                         Parameter("results_path", value=str(path)))
+    site = graph.add(SiteScheduler, namespace=names.site_ns(SITE.name),
+                     parameter_overrides=params)
+    forwarded = graph.ros.collect(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
+                                  qos.OBSERVATION_RESULTS_QOS)
+    beat = graph.ros.publisher(DiagnosticArray, names.HEARTBEAT_TOPIC, qos.HEARTBEAT_QOS)
+    plan = site_plan()
+    beat.publish(heartbeat("run-1", plan.plan_id))
+    queue = graph.ros.collect(TelescopeQueue, names.queue_topic(SITE.name, TELS[0]),
+                              qos.TELESCOPE_QUEUE_QOS)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        plan)
+    graph.ros.wait_for(lambda: queue and queue[-1].tasks, 10, "a queue with a task")
+    task = task_from_msg(queue[-1].tasks[0])
+    result = record_to_msg(ObservationRecord(
+        task.task_id, task.block_id, task.field_id, task.site, task.telescope, task.start,
+        task.end, Outcome.ABORTED, reason="test: the dome closed"))
+    result.header.stamp = to_time_msg(task.end)
+    graph.ros.publisher(ObservationResult, names.result_topic(SITE.name, TELS[0]),
+                        qos.TELESCOPE_RESULT_QOS).publish(result)
+    graph.ros.wait_for(lambda: len(forwarded) == 1, 10, "the forwarded result")
+    beat.publish(heartbeat("run-2", plan.plan_id))  # the global scheduler restarted
+    graph.ros.wait_for(lambda: len(forwarded) == 2, 10, "the result sent again")
+    assert site.n_resent == 1
+
+    graph.ros.executor.remove_node(site)  # the site process dies and comes back
+    graph.nodes.remove(site)
+    site.destroy_node()
+    graph.add(SiteScheduler, namespace=names.site_ns(SITE.name), parameter_overrides=params)
+    graph.ros.wait_for(lambda: len(forwarded) == 3, 10, "the result from the site's store")
+    again = [record_from_msg(m) for m in forwarded]
+    assert {r.task_id for r in again} == {task.task_id}
+    assert {(r.outcome, r.reason) for r in again} == {(Outcome.ABORTED, "test: the dome closed")}

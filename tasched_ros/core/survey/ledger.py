@@ -14,6 +14,7 @@ file gains the table when it is opened for writing).
 
 from __future__ import annotations
 
+import math
 import sqlite3
 import time
 from collections.abc import Iterable, Sequence
@@ -243,6 +244,19 @@ class Ledger:
             before = self._db.total_changes
             self._db.executemany(_UPSERT, rows)
             return self._db.total_changes - before
+
+    def records(self, *, since: float = -math.inf) -> list[ObservationRecord]:
+        """The stored reports starting at or after ``since``, reasons included, by start.
+
+        What a site re-sends to the global scheduler after a silence.
+        """
+        columns = ", ".join(f'"{c}"' for c in RECORD_COLUMNS)
+        rows = self._db.execute(f"SELECT {columns} FROM observations WHERE start >= ? "
+                                "ORDER BY start, task_id", (since,)).fetchall()
+        def number(v: float | None) -> float:
+            return math.nan if v is None else v  # SQLite stores a NaN as NULL
+        return [ObservationRecord(*r[:7], Outcome(r[7]), *map(number, r[8:12]), bool(r[12]),
+                                  r[13]) for r in rows]
 
     def observations(self, *, since: float | None = None, until: float | None = None,
                      sites: Sequence[str] | None = None) -> ObservationTable:
