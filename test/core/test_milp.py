@@ -181,8 +181,8 @@ def test_greedy_never_breaks_caps_or_revisit_windows(seed):
 def test_greedy_spreads_visits_like_the_milp():
     """The repeat term steers greedy: its UNO (std of visits per field) is near the MILP's.
 
-    Best coefficient first without it gave 1.2-1.6 here (one field 6-10 times) against the
-    MILP's 0.49; this greedy 0.55.
+    Best coefficient first without it gave 1.3-1.7 here (one field 8-11 times) against the
+    MILP's 0.49; this greedy 0.54.
     """
     inst = make_instance(2, 200, seed=2)
     for config in (MilpConfig(), MilpConfig(min_revisit_blocks=3)):

@@ -46,9 +46,9 @@ class MilpConfig(Section):
     w_priority: float = setting(1.0, "weight of eq. (1): priority x feedback weight", lo=0.0)
     w_length: float = setting(1.0, "weight of eq. (2): visible fraction of the block", lo=0.0)
     w_uniformity: float = setting(1.0, "weight of eq. (3): squashed uniformity score", lo=0.0)
-    w_airmass: float = setting(0.25, "weight of the image-quality term: mean 1/airmass "
-                                    "(sin altitude) of the block's visible slots, 1 at the "
-                                    "zenith; 0 = off (docs/milp.md)", lo=0.0, hi=100.0)
+    w_airmass: float = setting(0.1, "weight of the image-quality term: mean 1/airmass "
+                                   "(sin altitude) of the block's visible slots, 1 at the "
+                                   "zenith; 0 = off (docs/milp.md)", lo=0.0, hi=100.0)
     rho: float = setting(1.0, "eq. (3) constant (T in hours); a score of 1 maps to 0.5", lo=0.0)
     w_repeat: float = setting(1.0, "the k-th visit of a field in the horizon loses "
                                    "w_repeat * (1 - 1/k); 0 = off", lo=0.0)
