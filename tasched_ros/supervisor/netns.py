@@ -82,6 +82,34 @@ class Netem:
         return cls(*values)
 
 
+@dataclass
+class LinkCut:
+    """A host's link down from ``start_s`` to ``end_s`` (``--cut``).
+
+    Both in sim seconds after the first horizon start; with the wall times (supervisor's) it
+    really went down and up, once it did.
+    """
+
+    host: str
+    start_s: float
+    end_s: float
+    down_wall_s: float | None = None
+    up_wall_s: float | None = None
+
+    @classmethod
+    def parse(cls, host: str, text: str, source: str) -> LinkCut:
+        """``AT,FOR``: down AT sim seconds after the first horizon start, for FOR sim seconds."""
+        try:
+            at, length = (float(p) for p in text.split(","))
+        except ValueError as err:
+            raise InputError(f"{text!r}: expected AT,FOR (sim seconds after the first horizon "
+                             "start, then how long)", source=source, value=text) from err
+        if not (0 <= at < 1e7 and 0 < length < 1e7):
+            raise InputError(f"{text!r}: expected AT in [0, 1e7) and FOR in (0, 1e7) sim "
+                             "seconds", source=source, value=text)
+        return cls(host, at, at + length)
+
+
 def require_root() -> None:
     if os.geteuid() != 0 or shutil.which("ip") is None:
         raise InputError("network-namespace hosts need root and iproute2 (`ip`)",

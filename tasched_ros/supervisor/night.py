@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import yaml
@@ -243,6 +243,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--netem", action="append", default=[], metavar="SITE=MS[,LOSS%%]",
                         help="with --hosts netns: latency (ms) and loss (%%) on a site's link, "
                              "each direction, e.g. --netem subaru=150,1")
+    parser.add_argument("--cut", action="append", default=[], metavar="SITE=AT,FOR",
+                        help="with --hosts netns: cut a site's link for real (ip link down) AT "
+                             "sim seconds after the first horizon start, for FOR sim seconds, "
+                             "e.g. --cut subaru=3600,1800")
     parser.add_argument("--external", nargs="+", default=[], metavar="SITE/TEL",
                         help="telescopes driven by an external (real) driver node: no mock "
                              "driver is started for them")
@@ -380,6 +384,11 @@ class Night:
         self.lifecycle: list[dict[str, str]] = []  # every bring-up's outcome, per node
         self.manager = None
         self.group = ProcessGroup(self.environ, self.folder / "logs")
+        self.cuts: list[netns.LinkCut] = []
+        if (args.netem or args.cut) and args.hosts != "netns":
+            raise InputError("a site's link exists only between private hosts: add --hosts "
+                             "netns", source="--netem" if args.netem else "--cut",
+                             value=(args.netem or args.cut)[0])
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
         self.restarts: list[dict[str, object]] = []  # processes restarted at their request
@@ -402,6 +411,12 @@ class Night:
                 raise InputError(f"unknown site; sites: {', '.join(sites)}", source="--netem",
                                  value=item)
             self.netem[site] = netns.Netem.parse(rule, f"--netem {site}")
+        for item in args.cut:
+            site, _, rule = item.partition("=")
+            if site not in sites:
+                raise InputError(f"unknown site {site!r}; sites: {', '.join(sites)}",
+                                 source="--cut", value=item)
+            self.cuts.append(netns.LinkCut.parse(site, rule, f"--cut {site}"))
         return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
 
     def _on_signal(self, signum: int, _frame: object) -> None:
@@ -524,11 +539,25 @@ class Night:
             if self.progress.wall() > self.timeout_s:
                 print(f"tasched-night: timed out after {self.timeout_s:.0f} s", file=sys.stderr)
                 return None
+            self.apply_cuts()
             if self.progress.wall() - last >= 0.5:
                 last = self.progress.wall()
                 show(progress_line(self.config, self.progress))
             time.sleep(0.1)
         return None
+
+    def apply_cuts(self) -> None:
+        """Cut and restore the --cut links as the sim clock passes their instants."""
+        t = self.progress.clock_s - self.config.horizon_at(0).start  # NaN before /clock
+        for cut in self.cuts:
+            if cut.down_wall_s is None and t >= cut.start_s:
+                self.hosts.set_link(cut.host, False)
+                cut.down_wall_s = self.progress.wall()
+                print(f"tasched-night: {cut.host}'s link cut at sim +{t:.0f} s", flush=True)
+            elif cut.up_wall_s is None and cut.down_wall_s is not None and t >= cut.end_s:
+                self.hosts.set_link(cut.host, True)
+                cut.up_wall_s = self.progress.wall()
+                print(f"tasched-night: {cut.host}'s link back at sim +{t:.0f} s", flush=True)
 
     def record(self, status: int | None) -> None:
         p = self.progress
@@ -538,6 +567,7 @@ class Night:
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
             "restarts": self.restarts,
+            "cuts": [asdict(c) for c in self.cuts],
             "lifecycle": self.lifecycle if self.managed else None,
             "hosts": ({h.name: {"netns": h.netns, "address": h.address}
                        for h in self.hosts.hosts.values()} if self.hosts else None),

@@ -18,9 +18,11 @@ from pathlib import Path
 import pytest
 
 from tasched_ros.core.config import load_run_config
+from tasched_ros.core.errors import InputError
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.supervisor.netns import NETNS_DIR, NetnsHosts
+from tasched_ros.supervisor.night import Night, parse_args
 
 pytestmark = [pytest.mark.ros,
               pytest.mark.skipif(os.geteuid() != 0, reason="network namespaces need root")]
@@ -127,3 +129,39 @@ def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id
     assert not any(cut + 1.0 < t < back - 0.2 for t in heard), "messages crossed a cut link"
     assert any(t > back for t in heard), "the link came back but b was not heard again"
     assert namespaces(ros_domain_id) == []
+
+
+def test_a_site_cut_off_mid_night_loses_no_result(pair_config, tmp_path, night, ros_domain_id):
+    """Cerro Tololo's link goes down for real for 4000 sim s mid-night (8 s wall at 500x): the
+    site observes on, hears the global scheduler again, sends its stored results again, and the
+    ledger holds each result exactly once -- the night equals the offline run. (Cut off from
+    the global host the site also loses /clock, so in simulation it produces little during the
+    cut; that a result DDS never delivered is re-sent is shown by test_site_scheduler.py.)"""
+    out = tmp_path / "run"
+    cmd = [*night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
+                  "--no-report", "--cut", "cerro_tololo=3600,4000")]
+    cmd[cmd.index("--speed") + 1] = "500"
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    cut = json.loads((out / "night.json").read_text())["cuts"][0]
+    assert cut["down_wall_s"] is not None and cut["up_wall_s"] > cut["down_wall_s"] + 5.0
+    site_log = (out / "logs" / "site_cerro_tololo.log").read_text()
+    assert "re-sent" in site_log and "heard again" in site_log, site_log[-3000:]
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        graph = ledger.observations()
+    assert offline.planned_task_ids <= set(graph.task_id.tolist())
+    result = compare(graph, offline.table)
+    assert result.identical, result
+    assert namespaces(ros_domain_id) == []
+
+
+@pytest.mark.parametrize(("args", "named"), [
+    (["--cut", "cerro_tololo=3600,600"], "--hosts netns"),  # no link without private hosts
+    (["--hosts", "netns", "--cut", "nowhere=3600,600"], "nowhere"),
+    (["--hosts", "netns", "--cut", "alma=3600"], "3600"),
+    (["--hosts", "netns", "--cut", "alma=3600,-5"], "-5"),
+])
+def test_a_bad_cut_is_refused_naming_it(pair_config, tmp_path, args, named):
+    with pytest.raises(InputError, match=named.replace("-", r"\-")):
+        Night(parse_args(["--config", str(pair_config), "--out", str(tmp_path / "run"), *args]))
