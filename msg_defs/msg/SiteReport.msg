@@ -1,5 +1,6 @@
 # A site's summary of how its current plan is going, for the global scheduler.
-# Published latched on /<site>/site_report after every result and on every telescope change.
+# Published latched on /<site>/site_report after every result and on every telescope change,
+# and again when none went out for report_period_s (5 s wall): the site's sign of life.
 
 std_msgs/Header header                    # stamp = time of the report
 string site                               # site name

@@ -94,6 +94,14 @@ class GlobalScheduler(ManagedNode):
         )
         self.days = days or cfg.simulation.days
         self.exit_when_done = declare(self, "exit_when_done", False, "exit after the last day")
+        self.silent_after_s = declare(
+            self, "site_silent_after_s", 30.0,
+            "wall seconds without a SiteReport (sites send one at least every report_period_s) "
+            "after which a site counts as silent: no telescope of it in a replan (0 = never)",
+            float_range=(0.0, 86400.0),
+        )
+        self.report_wall: dict[str, float] = {}  # when each site's last report came (wall)
+        self.silent: set[str] = set()
         self.closing = ClosingRule(
             report_timeout_s=declare(
                 self,
@@ -314,8 +322,21 @@ class GlobalScheduler(ManagedNode):
                 )
 
     def in_service(self) -> dict[str, int]:
-        """Telescopes each reporting site can use now (dome closed: none)."""
-        return {name: len(r.telescopes_available) for name, r in self.reports.items()}
+        """Telescopes each reporting site can use now (dome closed or silent: none)."""
+        self.find_silent()
+        return {name: 0 if name in self.silent else len(r.telescopes_available)
+                for name, r in self.reports.items()}
+
+    def find_silent(self) -> None:
+        """Sites that reported once and then not for ``site_silent_after_s`` wall seconds."""
+        if not self.silent_after_s:
+            return
+        wall = time.monotonic()
+        for site, heard in self.report_wall.items():
+            if site not in self.silent and wall - heard > self.silent_after_s:
+                self.silent.add(site)
+                self.get_logger().warn(f"{site} is silent: no SiteReport for "
+                                       f"{wall - heard:.0f} s; none of its telescopes in a replan")
 
     def horizon_closed(self, now: float) -> bool:
         """Whether the :class:`ClosingRule` closes the running horizon now (warns on timeout)."""
@@ -389,8 +410,11 @@ class GlobalScheduler(ManagedNode):
     def on_report(self, msg: SiteReport) -> None:
         if not self.diagnostics.accept("site_report", report_problem(msg, self.telescopes)):
             return
-        self.last_input = time.monotonic()
+        self.last_input = self.report_wall[msg.site] = time.monotonic()
         self.reports[msg.site] = msg
+        if msg.site in self.silent:
+            self.silent.discard(msg.site)
+            self.get_logger().info(f"{msg.site} is heard again")
         work = self.work
         if work.plan is None or msg.plan_id != work.plan.plan.plan_id:
             return
@@ -513,6 +537,8 @@ class GlobalScheduler(ManagedNode):
         # a site whose scheduler never matched its plan topic would silently observe nothing
         unmatched = [n for n, pub in self.plan_pubs.items() if pub.get_subscription_count() == 0]
         values["sites_without_plan_subscriber"] = ",".join(unmatched)
+        self.find_silent()
+        values["silent_sites"] = ",".join(sorted(self.silent))
         if plan is None:
             return OK, f"day {self.work.day + 1}: {self.phase}", values
         s = plan.plan.stats
@@ -523,7 +549,8 @@ class GlobalScheduler(ManagedNode):
             solve_s=s.solve_s,
             blocks_assigned=s.n_assigned,
         )
-        level = WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") or unmatched else OK
+        level = (WARN if s.status.name in ("GREEDY_FALLBACK", "INFEASIBLE") or unmatched
+                 or self.silent else OK)
         return level, f"day {self.work.day + 1}: {self.phase}, {s.status.name}", values
 
 

@@ -196,6 +196,13 @@ class SiteScheduler(ManagedNode):
             self, "pull_timeout_s", 2.0, "wall seconds a plan pull may go unanswered",
             float_range=(0.1, 600.0),
         )
+        self.report_period_s = declare(
+            self, "report_period_s", 5.0,
+            "wall seconds after which the SiteReport goes out again when no result or change "
+            "sent one: the global scheduler takes a site it has not heard for "
+            "site_silent_after_s as silent", float_range=(0.1, 3600.0),
+        )
+        self.report_wall = -math.inf  # when the last SiteReport went out
         self.liveness = Liveness(deaf_after_s, sim_time=self.get_parameter("use_sim_time").value)
         self.heartbeat_sub = self.create_subscription(
             DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
@@ -293,6 +300,8 @@ class SiteScheduler(ManagedNode):
             silent = live.silent_s(wall)
             self.pull_plan(f"no heartbeat from the global scheduler for {silent:.0f} s")
         self.unknown_plan_seen = unknown
+        if self.progress is not None and wall - self.report_wall >= self.report_period_s:
+            self.publish_report()  # the site's sign of life to the global scheduler
 
     def check_plan_arrived(self, now: float) -> None:
         """No plan a slot into a planned horizon: pull it (the clock moved, the plan did not)."""
@@ -536,6 +545,7 @@ class SiteScheduler(ManagedNode):
         report.header.frame_id = self.site.name
         progress.final_sent = progress.final_sent or report_is_final(now, progress.horizon)
         self.report_pub.publish(report)
+        self.report_wall = time.monotonic()
 
     def get_site_plan(self, request, response):
         response.found = self.progress is not None and request.site == self.site.name

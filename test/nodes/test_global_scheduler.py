@@ -9,9 +9,11 @@ import math
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from nodegraph import OVERRIDES, node_params
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from tasched_interfaces.msg import PlanStatistics, SitePlan, TargetState
+from tasched_interfaces.msg import PlanStatistics, SitePlan, SiteReport, TargetState
 from tasched_interfaces.srv import GetTargetState, Replan, SubmitTarget
 
 from tasched_ros.core.config import load_run_config
@@ -110,3 +112,42 @@ def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
     new = plans[-1]
     assert new.plan_id == answer.plan_id and "replan: test" in stats[-1].detail
     assert all(from_time_msg(b.start) >= h.start + 3600 for b in new.blocks)
+
+
+def test_a_site_that_stops_reporting_is_silent_until_it_reports_again(graph):
+    """No SiteReport for site_silent_after_s: none of its telescopes count (a replan leaves it
+    out) and the diagnostics name it; its next report brings it back."""
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params(
+        Parameter("site_silent_after_s", value=1.5)))
+    sites = [s.name for s in load_run_config(None, OVERRIDES).sites()]
+    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+            for s in sites}
+    diagnostics = graph.ros.collect(DiagnosticArray, names.DIAGNOSTICS_TOPIC,
+                                    qos.DIAGNOSTICS_QOS)
+
+    def report(site: str) -> None:
+        msg = SiteReport(site=site, plan_id="p", telescopes_available=["t1", "t2"])
+        msg.header.stamp = to_time_msg(NOW)
+        pubs[site].publish(msg)
+
+    def silent_in_diagnostics() -> str | None:
+        for array in diagnostics[-3:]:
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if "silent_sites" in values:
+                    return values["silent_sites"]
+        return None
+
+    quiet, talking = sites
+    for site in sites:
+        report(site)
+    graph.ros.wait_for(lambda: len(node.reports) == 2, 10, "both sites' reports")
+    assert node.in_service() == {quiet: 2, talking: 2}
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:  # only one site keeps talking
+        report(talking)
+        time.sleep(0.3)
+    assert node.in_service() == {quiet: 0, talking: 2}
+    graph.ros.wait_for(lambda: silent_in_diagnostics() == quiet, 10, "the silent site named")
+    report(quiet)
+    graph.ros.wait_for(lambda: node.in_service() == {quiet: 2, talking: 2}, 10, "it is back")

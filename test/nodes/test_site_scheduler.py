@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nodegraph import OVERRIDES, node_params, site_plan
@@ -10,6 +12,7 @@ from tasched_interfaces.msg import (
     ObservationResult,
     SiteConditions,
     SitePlan,
+    SiteReport,
     TelescopeQueue,
     TelescopeStatus,
 )
@@ -260,3 +263,19 @@ def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, 
     again = [record_from_msg(m) for m in forwarded]
     assert {r.task_id for r in again} == {task.task_id}
     assert {(r.outcome, r.reason) for r in again} == {(Outcome.ABORTED, "test: the dome closed")}
+
+
+def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
+    """Its SiteReport is the global scheduler's sign that the site is there (silent sites)."""
+    graph.add(SiteScheduler, namespace=names.site_ns(SITE.name), parameter_overrides=node_params(
+        Parameter("site", value=SITE.name), Parameter("report_period_s", value=0.5)))
+    reports = graph.ros.collect(SiteReport, names.site_report_topic(SITE.name),
+                                qos.SITE_REPORT_QOS)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        site_plan())
+    graph.ros.wait_for(lambda: reports, 10, "the report of the dispatch")
+    first = len(reports)
+    time.sleep(3.0)  # the clock stands still: no result, no change
+    assert len(reports) - first >= 2  # the watchdog looks once a wall second
+    assert {r.plan_id for r in reports} == {"plan-test"}
