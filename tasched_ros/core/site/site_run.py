@@ -2,7 +2,9 @@
 
 An event loop over the moments that change the site (a telescope fails or returns, the dome
 closes or opens): before each event every telescope runs the tasks that start before it; the
-event then goes through the same reassignment functions the site-scheduler node calls.
+event then goes through the same reassignment functions the site-scheduler node calls, and the
+changed queues go to the telescopes as the node's new revisions go to the drivers. Nothing is
+known before its instant: a fault is met when it begins, as the node meets the FAULT status.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 from ..model import Fault, ObservationRecord, ObservationTask
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
 from ..telescope.execution import Conditions, Mount, SkyLimits
-from ..telescope.session import run_queue
+from ..telescope.session import TelescopeSession
 from .dispatch import SiteQueues
 from .reassign import close_site, reassign, reopen, restore
 
@@ -51,30 +53,62 @@ def run_site(state: SiteQueues, conditions_at: Callable[[float], Conditions], *,
              quality: QualityConfig = DEFAULT_QUALITY) -> SiteRun:
     """Execute ``state``'s queues through the horizon; ``dome_open[slot]`` is the actual dome.
 
-    Every exposure is checked against ``limits`` (see :func:`run_queue`).
+    Each telescope is one :class:`TelescopeSession` for the whole horizon, carried from event
+    to event as the driver node carries it on its clock: a visit still running at an event
+    stays in hand (a later fault or closing aborts it), and one the event stops is aborted at
+    the event's instant. Every exposure is checked against ``limits`` (see :func:`run_queue`).
     """
     start = Mount(free_at=state.horizon.start)
     run = SiteRun(state, mounts={t.name: replace(start) for t in state.site.telescopes})
-    done: set[str] = set()
+    sessions = {t.name: TelescopeSession(state.site, t, tuple(state.queues.get(t.name, ())),
+                                         run.mounts[t.name], limits=limits, quality=quality)
+                for t in state.site.telescopes}
     for t, kind, who in site_events(state, faults, dome_open):
-        for telescope in state.site.telescopes:
-            name = telescope.name
+        for name, session in sessions.items():
             if name not in run.state.available:
                 continue
-            aborts = kind == _CLOSE or (kind == _DOWN and who == name)
-            reason = "dome closed" if kind == _CLOSE else f"telescope {name} fault"
-            run.records += run_queue(state.site, telescope, run.state.queues.get(name, ()),
-                                     conditions_at, run.mounts[name], done, until=t,
-                                     abort_at=t if aborts else None, abort_reason=reason,
-                                     limits=limits, quality=quality)
+            # the last event decides what is begun at once, as the driver's clock runs on
+            run.records += session.records(session.advance(t, conditions_at,
+                                                           wait=kind != _END))
+            if kind == _CLOSE or (kind == _DOWN and who == name):
+                reason = "dome closed" if kind == _CLOSE else f"telescope {name} fault"
+                run.records += _some(session.abort(t, reason, conditions_at))
         if kind == _DOWN and who in run.state.available:
             change = reassign(run.state, who, t)
             run.state, run.missed = change.queues, run.missed + change.missed
         elif kind == _UP and who not in run.state.available:
             run.state = restore(run.state, who, t)
+            mount = sessions[who].mount  # back in service from t, as the driver at set IDLE
+            mount.free_at = max(mount.free_at, t)
         elif kind == _CLOSE:
             change = close_site(run.state, t)
             run.state, run.missed = change.queues, run.missed + change.missed
         elif kind == _OPEN:
             run.state = reopen(run.state, t)
+        for name, session in sessions.items():
+            run.records += _some(_new_queue(session, run.state, name, t, conditions_at))
     return run
+
+
+def _some(record: ObservationRecord | None) -> list[ObservationRecord]:
+    return [] if record is None else [record]
+
+
+def _new_queue(session: TelescopeSession, state: SiteQueues, name: str, t: float,
+               conditions_at: Callable[[float], Conditions]) -> ObservationRecord | None:
+    """Hand ``name``'s queue to its session if it changed, as a new revision reaches a driver.
+
+    A visit begun stays in hand if its task is still queued, else it is aborted at ``t`` (its
+    record returned); one not begun yet is chosen again from the new queue.
+    """
+    tasks = tuple(state.queues.get(name, ()))
+    if tasks == tuple(session.tasks):
+        return None
+    session.tasks = tasks
+    step = session.current
+    if step is None or not step.started:
+        session.current = None
+        return None
+    if any(task.task_id == step.task.task_id for task in tasks):
+        return None
+    return session.abort(t, f"task {step.task.task_id} not in the new queue", conditions_at)
