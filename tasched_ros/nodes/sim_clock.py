@@ -8,6 +8,12 @@ site of the run config has reported (SiteReport) that it holds that horizon's pl
 out once it has arrived, and at 2000x a site whose discovery of the global scheduler takes one
 more wall second would otherwise dispatch 2000 s late. A site that has not reported after
 ``site_report_timeout_s`` wall seconds is named in a warning and the clock goes on without it.
+
+With the fault model on (``faults.mtbf_h`` > 0) it holds the same way at each modelled fault's
+start and end (core/world/faults.py, the draw of every telescope of the run) until the site's
+SiteReport shows the telescope out (or back): no sim time passes between the driver's FAULT
+(or IDLE) and the queues the site sends in answer, as none passes offline, so no other
+telescope begins a visit the new queues would not hold.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from tasched_interfaces.msg import PlanStatistics, SiteReport
 from tasched_ros.core.config import parse_utc
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.loop.survey_loop import plan_id_for
+from tasched_ros.core.world.faults import FaultEvent, fault_events, simulate_faults
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -49,7 +56,7 @@ class SimClock(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_clock", **kwargs)
-        cfg = declare_run_config(self, ("inputs", "horizon", "simulation"))
+        cfg = declare_run_config(self, ("inputs", "horizon", "simulation", "faults"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
         self.speed = declare(
             self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)
@@ -86,6 +93,18 @@ class SimClock(Node):
         self.hold_of_plan = {plan_id_for(cfg.horizon_at(d)): h for d, h in enumerate(self.holds)}
         self.reported = {h: set() for h in self.holds}  # sites holding each horizon's plan
         self.released: set[int] = set()  # holds let go without every site's report
+        # modelled fault instants (ns, 1 us after the instant: the drivers' clock is then at or
+        # past it) -> the events there that no SiteReport has shown taken in yet
+        self.fault_holds: dict[int, set[FaultEvent]] = {}
+        if self.hold and cfg.faults.enabled:
+            telescopes = {s.name: [t.name for t in s.telescopes] for s in cfg.sites()}
+            for day in range(len(starts)):
+                horizon = cfg.horizon_at(day)
+                drawn = simulate_faults(telescopes, horizon, cfg.faults,
+                                        cfg.simulation.seed + day)
+                for event in fault_events(drawn, horizon):
+                    at = math.ceil(event.at * NS) + 1000
+                    self.fault_holds.setdefault(at, set()).add(event)
         self.planned_ns = -1
         self.held_since: float | None = None
         self.hold_log: list[float] = []
@@ -95,7 +114,8 @@ class SimClock(Node):
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
         )
-        for site in sorted(self.sites):
+        fault_sites = {e.site for events in self.fault_holds.values() for e in events}
+        for site in sorted(self.sites | fault_sites):
             self.create_subscription(SiteReport, names.site_report_topic(site),
                                      partial(self.on_report, site), qos.SITE_REPORT_QOS)
         self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
@@ -118,6 +138,10 @@ class SimClock(Node):
         hold = self.hold_of_plan.get(msg.plan_id)
         if hold is not None:
             self.reported[hold].add(site)
+        available = set(msg.telescopes_available)
+        for at, waiting in self.fault_holds.items():
+            if at <= self.t_ns:  # only reports heard once the clock is at the fault count
+                waiting -= {e for e in waiting if e.site == site and e.taken_in(available)}
 
     def ready(self, hold: int) -> bool:
         """The horizon starting at ``hold`` is planned and every site has its plan (or is late)."""
@@ -134,6 +158,21 @@ class SimClock(Node):
         )
         return True
 
+    def fault_ready(self, at: int) -> bool:
+        """Every site concerned has taken in the faults of instant ``at`` (or is late)."""
+        waiting = self.fault_holds[at]
+        if not waiting:
+            return True
+        if (self.t_ns != at or self.held_since is None
+                or time.monotonic() - self.held_since < self.report_timeout_s):
+            return False
+        late = ", ".join(sorted(f"{e.site}/{e.telescope} {'fault' if e.down else 'repair'}"
+                                for e in waiting))
+        self.get_logger().warn(f"no SiteReport taking in the modelled {late} at {at / NS:.0f} "
+                               f"after {self.report_timeout_s:g} s: the clock goes on")
+        waiting.clear()
+        return True
+
     def step(self) -> None:
         if not self.started:
             if self.pub.get_subscription_count() < self.wait_subscribers:
@@ -143,7 +182,14 @@ class SimClock(Node):
         if self.ended:
             return
         target = min(self.t_ns + self.step_ns, self.end_ns)
-        blocked = next((h for h in self.holds if not self.ready(h)), None) if self.hold else None
+        blocked = None
+        if self.hold:
+            for at in [at for at in self.fault_holds if at < self.t_ns]:  # passed
+                del self.fault_holds[at]
+            plan = next((h for h in self.holds if not self.ready(h)), None)
+            fault = next((at for at in sorted(self.fault_holds) if not self.fault_ready(at)),
+                         None)
+            blocked = min((h for h in (plan, fault) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
             target = blocked
             if self.t_ns == blocked and self.held_since is None:
@@ -153,7 +199,7 @@ class SimClock(Node):
             self.held_since = None
             self.get_logger().info(
                 f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan "
-                f"and the sites' reports"
+                f"or a modelled fault and the sites' reports"
             )
         moved, self.t_ns = target != self.t_ns, target
         # While held, every node would wake at rate_hz for nothing and starve the planner:

@@ -115,6 +115,8 @@ class TelescopeDriver(ManagedNode):
         self.fault_schedule = FaultSchedule()
         self.fault_horizon = -math.inf  # start of the horizon the schedule was drawn for
         self.model_fault = False  # the FAULT held now is the fault model's (not set_state's)
+        self.fault_wake = None  # a ROS-time timer at the next modelled instant
+        self.fault_wake_at: float | None = None
 
         site, tel = self.site.name, self.telescope.name
         self.status_pub = self.create_publisher(
@@ -188,7 +190,9 @@ class TelescopeDriver(ManagedNode):
             return
         tasks = [task_from_msg(t) for t in msg.tasks]
         with self.lock:
-            self.run_fault_model(now_s(self))  # a fault that came first acts first
+            # the held queue runs up to now first, as offline before a new queue (and the faults
+            # that came first act first)
+            self.tick()
             session = self.session
             if tasks:
                 start = horizon_of(self.config, min(t.start for t in tasks)).start
@@ -305,6 +309,22 @@ class TelescopeDriver(ManagedNode):
                 self.fail(at)
             else:
                 self.repair(at)
+        self.wake_at(self.fault_schedule.next_at())
+
+    def wake_at(self, at: float | None) -> None:
+        """Tick at ``at`` on the ROS clock (the next modelled instant).
+
+        The sim clock holds at a modelled instant until the site has answered: the driver must
+        act there, not at its next periodic tick.
+        """
+        if at == self.fault_wake_at:
+            return
+        if self.fault_wake is not None:
+            self.destroy_timer(self.fault_wake)
+        self.fault_wake, self.fault_wake_at = None, at
+        if at is not None:
+            self.fault_wake = self.create_timer(max(at - now_s(self), 1e-6), self.tick,
+                                                callback_group=self.tick_timer.callback_group)
 
     def fail(self, at: float) -> None:
         """A modelled fault begins at ``at``: the queue runs up to it, then as set_state(FAULT)."""

@@ -8,7 +8,12 @@ import pytest
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import Fault, Horizon
-from tasched_ros.core.world.faults import FaultConfig, FaultSchedule, simulate_faults
+from tasched_ros.core.world.faults import (
+    FaultConfig,
+    FaultSchedule,
+    fault_events,
+    simulate_faults,
+)
 
 DAY = Horizon(start=1_700_000_000.0)
 LONG = Horizon(start=1_700_000_000.0, duration_s=400 * 86400.0)
@@ -60,6 +65,19 @@ def test_the_schedule_hands_out_each_start_and_end_once_in_order():
     assert schedule.due(300.0) == [(300.0, True)]
     assert schedule.due(1e9) == [(400.0, False)]
     assert FaultSchedule().due(1e9) == []
+    assert FaultSchedule(faults).next_at() == 100.0 and schedule.next_at() is None
+
+
+def test_fault_events_and_what_a_site_report_must_show_to_have_taken_one_in():
+    h = Horizon(start=0.0, duration_s=3600.0)
+    faults = [Fault("a", "t1", 500.0, 3600.0), Fault("a", "t0", 100.0, 200.0)]
+    events = fault_events(faults, h)
+    assert [(e.at, e.telescope, e.down) for e in events] == [
+        (100.0, "t0", True), (200.0, "t0", False), (500.0, "t1", True)]  # clipped: no end
+    out, back = events[0], events[1]
+    assert not out.taken_in(["t0", "t1"]) and out.taken_in(["t1"])
+    assert not back.taken_in(["t1"]) and back.taken_in(["t0", "t1"])
+    assert back.taken_in([])  # dome closed or every telescope out: nobody observes meanwhile
 
 
 def test_bad_values_are_refused():

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from nodegraph import CONFIG, HORIZON, node_params
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SiteReport
 
 from tasched_ros.core.loop.survey_loop import plan_id_for
+from tasched_ros.core.world.faults import FaultConfig, fault_events, simulate_faults
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -64,3 +66,38 @@ def test_a_site_that_never_reports_holds_the_clock_only_for_the_timeout(graph):
     ticks, reports = start_clock(graph, timeout_s=1.0)
     report(reports[SITES[0]], SITES[0])
     graph.ros.wait_for(lambda: now(ticks) > HORIZON.start, 10.0, "the clock past the timeout")
+
+
+def test_with_the_fault_model_the_clock_holds_each_fault_until_its_site_took_it_in(graph):
+    """No sim time passes between a modelled FAULT and the site's answer (as offline)."""
+    graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
+        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
+        sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    reports = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+               for s in SITES}
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    telescopes = {s.name: [t.name for t in s.telescopes] for s in CONFIG.sites()}
+    first = fault_events(simulate_faults(telescopes, HORIZON, FaultConfig(mtbf_h=1.0),
+                                         CONFIG.simulation.seed), HORIZON)[0]
+    assert first.down
+    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
+    msg = PlanStatistics(plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    stats.publish(msg)
+    graph.ros.wait_for(lambda: now(ticks) >= first.at, 20.0, "the clock at the first fault")
+    assert now(ticks) == pytest.approx(first.at, abs=1e-5)  # at it, not a step past it
+    others = [t for t in telescopes[first.site] if t != first.telescope]
+    def site_report(available: list[str]) -> SiteReport:
+        msg = SiteReport(site=first.site, plan_id=PLAN_ID, telescopes_available=available)
+        msg.header.stamp = to_time_msg(first.at)
+        return msg
+
+    # a report from before the site reassigned: it still lists the telescope
+    reports[first.site].publish(site_report(telescopes[first.site]))
+    time.sleep(1.0)  # 2000 sim s at 2000x if it did not hold
+    assert now(ticks) == pytest.approx(first.at, abs=1e-5)
+    reports[first.site].publish(site_report(others))
+    graph.ros.wait_for(lambda: now(ticks) > first.at + 1.0, 10.0, "the clock past the fault")

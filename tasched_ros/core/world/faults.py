@@ -14,7 +14,7 @@ site-scheduler node does from the driver's FAULT status (``core/site/site_run.py
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +75,36 @@ def _outages(rng: np.random.Generator, horizon: Horizon, up_s: float,
     return starts[keep], np.minimum(ends[keep], horizon.end)
 
 
+@dataclass(frozen=True)
+class FaultEvent:
+    """A telescope going out of service (``down``) or coming back, at ``at``."""
+
+    at: float
+    site: str
+    telescope: str
+    down: bool
+
+    def taken_in(self, telescopes_available: Collection[str]) -> bool:
+        """Whether a SiteReport listing ``telescopes_available`` shows the site reacted.
+
+        Out: the telescope is no longer listed. Back: it is listed again, or nothing is (the
+        dome is closed or every telescope is out: no other telescope is observing either).
+        """
+        listed = self.telescope in telescopes_available
+        return not listed if self.down else listed or not telescopes_available
+
+
+def fault_events(faults: Sequence[Fault], horizon: Horizon) -> list[FaultEvent]:
+    """Every fault's start and, inside the horizon, its end, in time order.
+
+    A fault clipped at the horizon end has no end event: nothing is left to observe then.
+    """
+    events = [FaultEvent(f.start, f.site, f.telescope, True) for f in faults]
+    events += [FaultEvent(f.end, f.site, f.telescope, False)
+               for f in faults if f.end < horizon.end]
+    return sorted(events, key=lambda e: (e.at, e.down))
+
+
 @dataclass
 class FaultSchedule:
     """One telescope's simulated faults as timed events, each handed out once.
@@ -90,6 +120,10 @@ class FaultSchedule:
     def __post_init__(self) -> None:
         self.events = sorted([(f.start, True) for f in self.faults]
                              + [(f.end, False) for f in self.faults])
+
+    def next_at(self) -> float | None:
+        """The instant of the next event not handed out yet."""
+        return self.events[self.handed][0] if self.handed < len(self.events) else None
 
     def due(self, now: float) -> list[tuple[float, bool]]:
         """The events at or before ``now`` not handed out yet."""
