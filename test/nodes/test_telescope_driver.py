@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from contextlib import contextmanager
 from types import SimpleNamespace
 
@@ -423,3 +424,19 @@ def test_a_revision_heard_late_ends_the_visit_that_left_it_at_the_revisions_stam
     record = record_from_msg(results[-1])
     assert record.outcome == Outcome.ABORTED and "revision 2" in record.reason
     assert record.end == H0 + 1200
+
+
+def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
+    """The sim clock holds 1 us after a modelled fault until the site answered: the driver
+    must fail there, though its periodic tick is not due."""
+    model = [Parameter("faults.mtbf_h", value=0.5), Parameter("faults.mttr_h", value=0.25)]
+    _, status, _ = start_driver(graph, *model)
+    first = simulate_faults({SITE.name: [TEL.name]}, CONFIG.horizon_at(0),
+                            FaultConfig(mtbf_h=0.5, mttr_h=0.25), CONFIG.simulation.seed)[0]
+    graph.run_clock(H0, lambda t: t >= first.start - 100.0, step_s=50.0)
+    for before in (first.start - 20.0, first.start - 5.0):  # small steps: no tick due
+        graph.set_time(before)
+        time.sleep(0.2)
+    graph.set_time(first.start + 1e-6)  # ... and then held there
+    graph.ros.wait_for(lambda: any(s.state == TelescopeStatus.FAULT for s in status), 5.0,
+                       "FAULT at the held instant")
