@@ -2,13 +2,13 @@
 
 It speaks only the standard lifecycle services of each node, ``<node>/get_state`` and
 ``<node>/change_state`` (docs/interfaces.md, "Lifecycle"), so it drives any managed node, ours
-or a real driver's. :meth:`LifecycleManager.bring_up` configures every node in the order
-given (``tasched-night --managed``: the global scheduler, each site scheduler, then the
-drivers), then activates them in the same order; a node already at the goal is left alone, a
-node that fails is logged and returned by name with the state it is left in, and the others
-still come up (one bad site does not keep the array down; the caller decides what a failure
-means). Each service has ``wait_s`` to appear (a process still starting) and each transition
-``transition_timeout_s`` to answer.
+or a real driver's. :meth:`LifecycleManager.bring_up` configures every node, parents before
+children -- by namespace depth (:func:`stages`): the global scheduler, then the site
+schedulers, then the drivers, the nodes of one depth together --, then activates them in the
+same order. A node already at the goal is left alone; a node that fails is logged and returned
+by name with the state it is left in, and the others still come up (one bad site does not keep
+the array down; the caller decides what a failure means). Each service has ``wait_s`` to
+appear (a process still starting) and each transition ``transition_timeout_s`` to answer.
 
 The manager's node must be spun by another thread (a :class:`~tasched_ros.ros.harness.RosHarness`).
 """
@@ -16,16 +16,26 @@ The manager's node must be spun by another thread (a :class:`~tasched_ros.ros.ha
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 
+#: Wall seconds to wait for one answer before asking (get_state) where the node is: under load
+#: a service's response can be sent before the server matched the client's reader, and is lost
+#: (seen: a night's first get_state to the global scheduler unanswered for the whole 60 s).
+ANSWER_S = 2.0
+#: Nodes of one stage taken through a transition at once (each call waits in its own thread).
+PARALLEL = 8
 #: How far up each primary state is.
 _RANK = {State.PRIMARY_STATE_UNCONFIGURED: 0, State.PRIMARY_STATE_INACTIVE: 1,
          State.PRIMARY_STATE_ACTIVE: 2}
+_LABELS = {State.PRIMARY_STATE_UNCONFIGURED: "unconfigured",
+           State.PRIMARY_STATE_INACTIVE: "inactive", State.PRIMARY_STATE_ACTIVE: "active"}
 
 
 @dataclass(frozen=True)
@@ -79,53 +89,87 @@ class LifecycleManager:
         self.transition_timeout_s = transition_timeout_s
         self.wait_s = wait_s
         self._clients: dict[tuple[str, str], object] = {}
+        self._lock = threading.Lock()  # the clients are made from the stage's threads
 
     def _client(self, srv_type, name: str, service: str):
         key = (name, service)
-        if key not in self._clients:
-            self._clients[key] = self.node.create_client(srv_type, f"{name}/{service}")
-        return self._clients[key]
+        with self._lock:
+            if key not in self._clients:
+                self._clients[key] = self.node.create_client(srv_type, f"{name}/{service}")
+            return self._clients[key]
 
-    def _call(self, srv_type, name: str, service: str, request, timeout_s: float):
-        """The response, or a string saying what went wrong (no service, no answer)."""
+    def _ask(self, srv_type, name: str, service: str, request):
+        """One request: its response; None if unanswered within :data:`ANSWER_S`; why if none.
+
+        A string is returned when the service did not appear within ``wait_s``.
+        """
         client = self._client(srv_type, name, service)
         if not client.wait_for_service(timeout_sec=self.wait_s):
             return f"no {service} service after {self.wait_s:g} s (is the process up?)"
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout_s):
+        if not done.wait(ANSWER_S):
             client.remove_pending_request(future)
-            return f"no answer from {service} within {timeout_s:g} s"
+            return None
         return future.result()
 
-    def state(self, name: str) -> tuple[int, str]:
-        """(state id, label) of node ``name``; (0, why) when it does not answer."""
-        got = self._call(GetState, name, "get_state", GetState.Request(),
-                         self.transition_timeout_s)
-        if isinstance(got, str):
-            return State.PRIMARY_STATE_UNKNOWN, got
-        return got.current_state.id, got.current_state.label
+    def state(self, name: str, deadline: float | None = None) -> tuple[int, str]:
+        """(state id, label) of node ``name``; (PRIMARY_STATE_UNKNOWN, why) without an answer.
+
+        Asked again until ``deadline`` (monotonic; default one transition timeout). A node
+        in a transition answers once it is done (its lifecycle services share one callback
+        group), so this also waits for a transition to end.
+        """
+        deadline = time.monotonic() + self.transition_timeout_s if deadline is None else deadline
+        while True:
+            got = self._ask(GetState, name, "get_state", GetState.Request())
+            if isinstance(got, str):
+                return State.PRIMARY_STATE_UNKNOWN, got
+            if got is not None:
+                return got.current_state.id, got.current_state.label
+            if time.monotonic() >= deadline:
+                return (State.PRIMARY_STATE_UNKNOWN,
+                        f"no answer from get_state within {self.transition_timeout_s:g} s")
+            self.node.get_logger().warn(f"{name}: no answer from get_state within "
+                                        f"{ANSWER_S:g} s, asking again")
 
     def change(self, name: str, step: Step) -> Outcome:
         """Take node ``name`` through ``step`` (e.g. :data:`ACTIVATE`); a failure is logged.
 
         A node already at or past the step's goal is left alone: ACTIVATE on an active node
-        (one started with ``autostart``) succeeds without a call, so does CONFIGURE.
+        (one started with ``autostart``) succeeds without a call, so does CONFIGURE. An
+        unanswered request is judged by ``get_state``: at the goal, done (the answer was lost);
+        still at the start, asked again (the request was lost) until the transition timeout.
         """
-        state_id, state = self.state(name)
-        if state_id == State.PRIMARY_STATE_UNKNOWN:
-            return self._failed(name, "unknown", f"{step.label}: {state}")
-        if not step.needed(state_id):
+        deadline = time.monotonic() + self.transition_timeout_s
+        state_id, state = self.state(name, deadline)
+        if not step.needed(state_id) and state_id != State.PRIMARY_STATE_UNKNOWN:
             return Outcome(name, state)
         request = ChangeState.Request(transition=Transition(id=step.transition_id))
-        got = self._call(ChangeState, name, "change_state", request, self.transition_timeout_s)
-        if isinstance(got, str):
-            return self._failed(name, "unknown", f"{step.label}: {got}")
-        _, state = self.state(name)
-        if not got.success:
-            return self._failed(name, state, f"{step.label} failed, the node is {state} "
-                                             "(its log says why)")
+        while True:
+            if state_id == State.PRIMARY_STATE_UNKNOWN:
+                return self._failed(name, "unknown", f"{step.label}: {state}")
+            if state_id == step.goal:
+                break
+            if state_id != step.start:
+                return self._failed(name, state, f"cannot {step.label} a node that is {state}")
+            if time.monotonic() >= deadline:
+                return self._failed(name, state, f"{step.label}: no answer within "
+                                                 f"{self.transition_timeout_s:g} s")
+            got = self._ask(ChangeState, name, "change_state", request)
+            if isinstance(got, str):
+                return self._failed(name, "unknown", f"{step.label}: {got}")
+            if got is not None and not got.success:
+                _, state = self.state(name, deadline)
+                return self._failed(name, state, f"{step.label} failed, the node is {state} "
+                                                 "(its log says why)")
+            if got is not None:
+                break
+            self.node.get_logger().warn(f"{name}: no answer to {step.label} within "
+                                        f"{ANSWER_S:g} s, asking its state")
+            state_id, state = self.state(name, deadline)  # unanswered: where is it now?
+        state = _LABELS[step.goal]
         self.node.get_logger().info(f"{name}: {step.label} -> {state}")
         return Outcome(name, state)
 
@@ -134,15 +178,25 @@ class LifecycleManager:
         return Outcome(name, state, problem)
 
     def bring_up(self, names: Sequence[str]) -> list[Outcome]:
-        """Configure each of ``names`` in order, then activate those that configured; in order.
+        """Configure ``names`` stage by stage (:func:`stages`), then activate those that did.
 
-        Returns one :class:`Outcome` per node (``ok`` when it is active); failures are named in
-        the log as they happen. Nothing is retried: the caller reports and decides.
+        Returns one :class:`Outcome` per node, in the order of ``names`` (``ok`` when it is
+        active); failures are named in the log as they happen. A failed transition is not retried:
+        the caller reports and decides.
         """
-        configured = {name: self.change(name, CONFIGURE) for name in names}
-        activated = {name: self.change(name, ACTIVATE)
-                     for name, got in configured.items() if got.ok}
-        return [activated.get(name, configured[name]) for name in names]
+        outcomes: dict[str, Outcome] = {}
+        for step in (CONFIGURE, ACTIVATE):
+            ready = [name for name in names if name not in outcomes or outcomes[name].ok]
+            for stage in stages(ready):
+                outcomes.update(zip(stage, self.together(stage, step)))
+        return [outcomes[name] for name in names]
+
+    def together(self, names: Sequence[str], step: Step) -> list[Outcome]:
+        """:meth:`change` of every node of ``names`` at once (their own processes work alone)."""
+        if len(names) < 2:
+            return [self.change(name, step) for name in names]
+        with ThreadPoolExecutor(min(PARALLEL, len(names)), thread_name_prefix="lifecycle") as pool:
+            return list(pool.map(lambda name: self.change(name, step), names))
 
     def pause(self, names: Iterable[str]) -> list[Outcome]:
         """Deactivate each of ``names`` (an operator's pause; docs/operations.md)."""
@@ -154,6 +208,13 @@ class LifecycleManager:
         self._clients.clear()
 
 
-def failures(outcomes: Iterable[Outcome]) -> list[Outcome]:
-    """The outcomes of nodes that did not get where they were asked to go."""
-    return [o for o in outcomes if not o.ok]
+def stages(names: Iterable[str]) -> list[list[str]]:
+    """``names`` grouped by namespace depth, shallowest first (order kept within a depth).
+
+    Parents come up before their children: ``/global_scheduler``, then the
+    ``/<site>/site_scheduler`` nodes, then the ``/<site>/<telescope>/telescope_driver`` nodes.
+    """
+    by_depth: dict[int, list[str]] = {}
+    for name in names:
+        by_depth.setdefault(name.count("/"), []).append(name)
+    return [by_depth[depth] for depth in sorted(by_depth)]

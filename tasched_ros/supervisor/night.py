@@ -173,11 +173,6 @@ def managed_nodes(config: RunConfig, external: Sequence[str] = ()) -> dict[str, 
     return nodes
 
 
-def bring_up_order(nodes: Sequence[str]) -> list[str]:
-    """The global scheduler, then every site scheduler, then every driver (by namespace depth)."""
-    return sorted(nodes, key=lambda name: name.count("/"))
-
-
 def write_params(spec: ProcessSpec, folder: Path) -> Path:
     """A params file for one process: one ``/**`` block, so every node in it reads them."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -383,6 +378,7 @@ class Night:
         self.managed = managed_nodes(self.config, args.external) if args.managed else {}
         self.lifecycle: list[dict[str, str]] = []  # every bring-up's outcome, per node
         self.manager = None
+        self.start_failed = False  # --managed: the first bring-up failed, the clock never ran
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.cuts: list[netns.LinkCut] = []
         if (args.netem or args.cut) and args.hosts != "netns":
@@ -480,9 +476,11 @@ class Night:
         return True
 
     def bring_up(self, nodes: Sequence[str]) -> bool:
-        """Configure then activate ``nodes`` in order; every outcome goes into night.json."""
+        """Configure then activate ``nodes`` in stages; every outcome goes into night.json."""
+        from .lifecycle import stages
+
         t0 = time.monotonic()
-        outcomes = self.manager.bring_up(bring_up_order(nodes))
+        outcomes = self.manager.bring_up([n for stage in stages(nodes) for n in stage])
         self.lifecycle += [{**o.as_dict(), "wall_s": round(self.progress.wall(), 2)}
                            for o in outcomes]
         failed = [o for o in outcomes if not o.ok]
@@ -514,6 +512,7 @@ class Night:
             self.manager = LifecycleManager(monitor.ros.node, transition_timeout_s=timeout,
                                             wait_s=timeout)
             if not self.bring_up([n for nodes in self.managed.values() for n in nodes]):
+                self.start_failed = True
                 monitor.close()
                 return None
             monitor.listen_to_clock()  # the last /clock subscriber: the clock starts
@@ -599,7 +598,7 @@ class Night:
                 signal.signal(sig, handler)
         self.record(status)
         not_up = self.lifecycle_failed()
-        if not_up and status is None:
+        if self.start_failed:
             print(f"tasched-night: the night did not start: {', '.join(not_up)} did not come up "
                   f"(night.json 'lifecycle'; logs in {self.folder / 'logs'})", file=sys.stderr)
             return EXIT_NOT_ACTIVATED

@@ -15,7 +15,7 @@ import pytest
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.supervisor.night import bring_up_order
+from tasched_ros.supervisor.lifecycle import stages
 
 pytestmark = pytest.mark.ros
 
@@ -28,7 +28,8 @@ def test_a_managed_night_brings_every_node_up_in_order_and_equals_offline(pair_c
     assert proc.returncode == 0, proc.stdout + proc.stderr
     info = json.loads((out / "night.json").read_text())
     brought = [o["node"] for o in info["lifecycle"]]
-    assert brought == bring_up_order(brought) and brought[0] == "/global_scheduler"
+    assert brought == [n for stage in stages(brought) for n in stage]  # parents first
+    assert brought[0] == "/global_scheduler"
     assert len(brought) == 1 + 2 + 4 and {o["state"] for o in info["lifecycle"]} == {"active"}
     # the clock started after the bring-up: no node missed a moment of the night
     assert info["first_clock_wall_s"] >= max(o["wall_s"] for o in info["lifecycle"])
