@@ -294,6 +294,7 @@ class TelescopeDriver(ManagedNode):
         """
         if not self.config.faults.enabled:
             return
+        until = self.reported_until(until)
         events = self.fault_schedule.due(until)
         horizon = horizon_of(self.config, until)
         # a later horizon draws its own faults (a late report of an earlier one replays none)
@@ -310,6 +311,18 @@ class TelescopeDriver(ManagedNode):
             else:
                 self.repair(at)
         self.wake_at(self.fault_schedule.next_at())
+
+    def reported_until(self, t: float) -> float:
+        """``t``, or less: the end of the last slot whose SiteConditions report came.
+
+        A fault waits for the report of its slot as a visit's judgement does: the visits before
+        it are decided under their own conditions first (the sim clock holds at the fault, so
+        the report comes). Never heard, or silent for ``weather_timeout_s``: ``t``.
+        """
+        if not self.conditions or self.weather_gone():
+            return t
+        last = self.conditions[-1][0]
+        return min(t, last + horizon_of(self.config, last).slot_s - 1e-6)
 
     def wake_at(self, at: float | None) -> None:
         """Tick at ``at`` on the ROS clock (the next modelled instant).
