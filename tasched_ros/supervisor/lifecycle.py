@@ -28,7 +28,7 @@ from rclpy.node import Node
 #: Wall seconds to wait for one answer before asking (get_state) where the node is: under load
 #: a service's response can be sent before the server matched the client's reader, and is lost
 #: (seen: a night's first get_state to the global scheduler unanswered for the whole 60 s).
-ANSWER_S = 2.0
+ANSWER_S = 5.0
 #: Nodes of one stage taken through a transition at once (each call waits in its own thread).
 PARALLEL = 8
 #: How far up each primary state is.
