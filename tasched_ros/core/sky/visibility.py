@@ -48,7 +48,7 @@ NODE_SPACING_S = 86400.0
 FIELD_CHUNK = 512
 #: Multiply-adds per matrix product at most. OpenBLAS hands larger products to its threads,
 #: which on a busy machine wait for each other: 10 sites x 10000 fields with 512-field
-#: products took 4.2x the wall and 2.8x the CPU time of these (2 cores, load ~3).
+#: products took 4.3x the wall and 2.8x the CPU time of these (2 cores, load ~3).
 SINGLE_THREAD_PRODUCT = 500_000
 
 
