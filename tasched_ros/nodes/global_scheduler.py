@@ -46,7 +46,7 @@ from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_i
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import Horizon, ObservationRecord
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.core.survey.summary import write_summary
+from tasched_ros.core.survey.summary import read_summary, write_summary
 from tasched_ros.core.survey.targets import Target
 from tasched_ros.nodes.common import (
     OK,
@@ -138,14 +138,18 @@ class GlobalScheduler(ManagedNode):
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
         self.resources.callback(self.worker.submit, self.ledger.close)  # closed before that
         self.loop = SurveyLoop(cfg, self.ledger, sites=self.sites, fields=self.fields)
-        self.work = HorizonWork(0, cfg.horizon_at(0))
+        # a restart on the same ledger goes on with the first day it has not closed
+        first = self.worker.submit(self.loop.resume, self.days).result()
+        self.work = HorizonWork(first, cfg.horizon_at(min(first, self.days - 1)))
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
         self.pending: Future | None = None
         self.reports: dict[str, SiteReport] = {}
-        self.days_summary: list[dict] = []
-        self.all_stats: list[dict] = []
+        self.days_summary, self.all_stats = self.closed_days(first)
+        if first:
+            self.get_logger().info(f"resuming on day {first + 1}: the ledger closed the "
+                                   f"{first} day(s) before")
         # targets of opportunity: reloaded from the ledger, planned into the running plan
         self.book: TargetBook = self.worker.submit(
             TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up
@@ -220,7 +224,9 @@ class GlobalScheduler(ManagedNode):
         # plan ahead: the history is complete once the last day closed. In simulation not before
         # /clock runs: the clock starts once every node subscribed, so planning no longer
         # competes for the two cores with the start-up of two dozen processes
-        if self.phase == "wait" and now > 0.0:
+        if self.phase == "wait" and work.day >= self.days:  # a restart after the last close
+            self.finish()
+        elif self.phase == "wait" and now > 0.0:
             self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
         elif self.phase == "planning" and self.pending.done():
             self.ready = self.take_pending()
@@ -233,6 +239,7 @@ class GlobalScheduler(ManagedNode):
             self.phase = "closing"
         elif self.phase == "closing" and self.pending.done():
             self.days_summary.append(self.take_pending().summary)
+            self.write_run_files()  # a restarted global scheduler reads them back
             if work.day + 1 < self.days:
                 self.work = HorizonWork(work.day + 1, self.config.horizon_at(work.day + 1))
                 self.phase = "wait"
@@ -362,12 +369,27 @@ class GlobalScheduler(ManagedNode):
             self.get_logger().warn(f"closing {plan_id} without final reports from {missing}")
         return closing is not None
 
-    def finish(self) -> None:
-        self.phase = "done"
+    def closed_days(self, first: int) -> tuple[list[dict], list[dict]]:
+        """The summary entries and plan statistics of the ``first`` days an earlier run closed."""
+        if not first or not self.run_dir:
+            return [], []
+        folder = Path(self.run_dir)
+        closed = {self.loop.plan_id(d) for d in range(first)}
+        stats = folder / "plan_statistics.json"
+        return ([e for e in read_summary(folder) if e["plan_id"] in closed],
+                [e for e in (json.loads(stats.read_text()) if stats.exists() else [])
+                 if e["plan_id"].split("-replan")[0] in closed])
+
+    def write_run_files(self) -> None:
+        """summary.json, summary.md and plan_statistics.json of the days closed so far."""
         if self.run_dir:
             folder = Path(self.run_dir)
-            write_summary(folder, self.days_summary)  # summary.json, summary.md
+            write_summary(folder, self.days_summary)
             (folder / "plan_statistics.json").write_text(json.dumps(self.all_stats, indent=1))
+
+    def finish(self) -> None:
+        self.phase = "done"
+        self.write_run_files()
         self.get_logger().info(f"all {self.days} horizon(s) done")
         if self.exit_when_done:
             self.get_logger().info("exit_when_done: shutting down")

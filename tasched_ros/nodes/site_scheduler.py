@@ -222,10 +222,21 @@ class SiteScheduler(ManagedNode):
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
         started = values.get("started", "")
         if started != self.global_started:  # the first heartbeat, or a restarted global
-            self.resend(f"the global scheduler's run {started or '?'} is new to this site")
+            self.resend_due = f"the global scheduler's run {started or '?'} is new to this site"
         elif silent_s > RESEND_AFTER_S:
-            self.resend(f"the global scheduler is heard again after {silent_s:.0f} s")
+            self.resend_due = f"the global scheduler is heard again after {silent_s:.0f} s"
         self.global_started = started
+        self.resend_when_planned()
+
+    def resend_when_planned(self) -> None:
+        """Send a due re-send once the global's heartbeat names the plan this site holds.
+
+        Before that a restarted global scheduler would refuse results of blocks it has not sent.
+        """
+        held = self.held_plan_id()
+        if self.resend_due and held and self.liveness.beat_plan_id == held:
+            self.resend(self.resend_due)
+            self.resend_due = ""
 
     # -- results: stored at the site, forwarded, re-sent after a silence ----------------------
 
@@ -243,6 +254,7 @@ class SiteScheduler(ManagedNode):
         self.resources.callback(self.results_worker.shutdown)
         self.resources.callback(lambda: self.results_worker.submit(self.results.close).result())
         self.global_started: str | None = None  # the global's run its last heartbeat named
+        self.resend_due = ""  # why the stored results must go out again (once it has the plan)
 
     def in_results_thread(self, work, *args) -> None:
         """Run ``work`` in the thread that owns the site's result store; log what it raises."""
@@ -302,6 +314,7 @@ class SiteScheduler(ManagedNode):
         self.unknown_plan_seen = unknown
         if self.progress is not None and wall - self.report_wall >= self.report_period_s:
             self.publish_report()  # the site's sign of life to the global scheduler
+        self.resend_when_planned()  # the plan may have come after the heartbeat
 
     def check_plan_arrived(self, now: float) -> None:
         """No plan a slot into a planned horizon: pull it (the clock moved, the plan did not)."""

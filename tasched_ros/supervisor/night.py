@@ -455,20 +455,28 @@ class Night:
             self.group.start(spec.name, cmd, append=append)
 
     def restart_requested(self, name: str, status: int) -> bool:
-        """A process that exited EXIT_RESTART gets started again, once; False otherwise.
+        """A process that asked for it (EXIT_RESTART) or was killed by a signal starts again.
 
-        It comes back as a fresh interpreter (this one has rclpy imported by now, so it cannot
-        fork), its log going on in the same file; night.json lists the restart.
+        Once per process, and only the schedulers' (a site process, or the global scheduler
+        after a signal: it resumes the night from its ledger, the sites re-send what they
+        stored); the clock, the weather and the recorder would start their night over. It
+        comes back as a fresh interpreter
+        (this one has rclpy imported by now, so it cannot fork), its log going on in the same
+        file; night.json lists the restart.
         """
         spec = next((s for s in self.specs if s.name == name), None)
-        if (status != EXIT_RESTART or spec is None or name == self.global_name
+        killed = status < 0  # -N: ended by signal N (SIGKILL, SIGSEGV), not by its own choice
+        site = name.startswith("site_")
+        if (spec is None or not (site or name == self.global_name)
+                or not (killed or (status == EXIT_RESTART and site))
                 or any(r["process"] == name for r in self.restarts)):
             return False
         self.group.forget(name)
         self.restarts.append({"process": name, "status": status,
                               "wall_s": round(self.progress.wall(), 2)})
-        print(f"tasched-night: {name} asked for a restart (exit status {status}): "
-              "starting it again", file=sys.stderr, flush=True)
+        why = (f"was killed by signal {-status}" if killed
+               else f"asked for a restart (exit status {status})")
+        print(f"tasched-night: {name} {why}: starting it again", file=sys.stderr, flush=True)
         self.launch(spec, fork=False, append=True)
         if self.manager is not None:  # it starts unconfigured: bring it up again
             threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
@@ -526,10 +534,10 @@ class Night:
         """Poll the children and the clock; show the progress line twice a wall second."""
         last = 0.0
         while self.stop_signal is None:
-            exited = self.group.exited()
+            exited = {n: s for n, s in self.group.exited().items()
+                      if not self.restart_requested(n, s)}
             if self.global_name in exited:
                 return exited[self.global_name]
-            exited = {n: s for n, s in exited.items() if not self.restart_requested(n, s)}
             if exited:
                 name, status = next(iter(exited.items()))
                 print(f"tasched-night: {name} exited early with status {status}:\n"

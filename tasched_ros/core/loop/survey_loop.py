@@ -17,6 +17,7 @@ import numpy as np
 from ..config import RunConfig
 from ..model import FieldCatalog, GlobalPlan, Horizon, SchedulingBlock, Site, Visibility
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
+from ..sky.visibility import compute_visibility
 from ..survey.audit import AuditSky
 from ..survey.feedback import WeightUpdate, update_weights
 from ..survey.ledger import Ledger
@@ -89,14 +90,8 @@ class SurveyLoop:
         first plan is the one its metrics count visibility against.
         """
         cfg, planner = self.config, self.planner
-        day_horizon = cfg.horizon_at(day)
-        horizon = horizon or day_horizon
-        weather, forecast = None, None
-        if cfg.simulation.weather:
-            seed = cfg.simulation.seed + day
-            weather = simulate_weather([s.name for s in self.sites], day_horizon, cfg.weather,
-                                       seed)
-            forecast = forecast_open(weather, cfg.weather, seed)[:, -horizon.n_slots:]
+        horizon = horizon or cfg.horizon_at(day)
+        weather, forecast = self.weather(day, horizon)
         history = self.ledger.history(self.fields.ids, until=horizon.start)
         planned = planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
                                forecast_open=forecast, capacity=capacity)
@@ -109,6 +104,39 @@ class SurveyLoop:
                                            min_task_slots=cfg.dispatch.min_task_slots)
             for s in self.sites}
         return PlannedHorizon(day, planned, reserves, weather, forecast)
+
+    def plan_id(self, day: int) -> str:
+        """The id of ``day``'s first plan (its feedback is filed under it)."""
+        return plan_id_for(self.config.horizon_at(day))
+
+    def weather(self, day: int,
+                horizon: Horizon) -> tuple[WeatherTrace | None, np.ndarray | None]:
+        """The day's simulated weather and its forecast on ``horizon``'s slots (None: clear)."""
+        cfg = self.config
+        if not cfg.simulation.weather:
+            return None, None
+        seed = cfg.simulation.seed + day
+        weather = simulate_weather([s.name for s in self.sites], cfg.horizon_at(day),
+                                   cfg.weather, seed)
+        return weather, forecast_open(weather, cfg.weather, seed)[:, -horizon.n_slots:]
+
+    def resume(self, days: int) -> int:
+        """The first of ``days`` the ledger has not closed: where a restarted run goes on.
+
+        The days before it were closed by an earlier run on this ledger (their feedback is in);
+        their visibility, which the metrics count the telescope time against, is computed again
+        as their first plan saw it. A day that was planned but not closed is planned again from
+        its start -- the same plan, as planning reads only the history before the horizon.
+        """
+        day = 0
+        while day < days and self.ledger.feedback_applied(self.plan_id(day)):
+            day += 1
+        for d in range(len(self.visibilities), day):
+            horizon = self.config.horizon_at(d)
+            self.visibilities.append(compute_visibility(
+                self.sites, self.fields, horizon, self.config.visibility,
+                forecast_open=self.weather(d, horizon)[1]))
+        return day
 
     def close(self, day: int, planned: PlannedHorizon) -> HorizonClose:
         """Close the day once its results are in the ledger.

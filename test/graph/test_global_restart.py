@@ -1,0 +1,81 @@
+"""The global scheduler SIGKILLed mid-night: ``tasched-night`` starts it again and nothing is lost.
+
+The pair night at 500x (the 3 h horizon lasts ~22 s wall); a third of the way into it the test
+kills the global scheduler process with SIGKILL. The supervisor starts it again; it reopens the
+ledger, plans the running horizon again (the same plan: planning reads only the history before
+the horizon) and publishes it, the sites keep their plan (same id and revision), re-send the
+results they stored (its heartbeat names a new run) and send the rest as they come. The ledger
+must equal the offline run's record by record, the summary too, and night.json list the restart.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from tasched_ros.cli import simulate
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.summary import read_summary
+
+pytestmark = pytest.mark.ros
+
+
+def global_scheduler_pid(log: Path) -> int | None:
+    """The process whose stdout is the global scheduler's log (the oldest: a solver it may have
+    started writes there too), from /proc."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            if Path(os.readlink(f"/proc/{entry}/fd/1")) == log:
+                found.append(int(entry))
+        except OSError:
+            continue
+    return min(found, default=None)
+
+
+def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
+        pair_config, tmp_path, night):
+    out = tmp_path / "run"
+    cmd = night(pair_config, out, "--no-report")
+    cmd[cmd.index("--speed") + 1] = "500"
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    horizon = load_run_config(pair_config).horizon_at(0)
+    log = out / "logs" / "global_scheduler.log"
+    killed = None
+    try:
+        deadline = time.monotonic() + 120.0
+        while killed is None and time.monotonic() < deadline and proc.poll() is None:
+            ledger = out / "ledger.sqlite"
+            if ledger.exists():
+                with Ledger(ledger, read_only=True) as led:  # results of the first hour are in
+                    done = len(led.observations(until=horizon.start + 3600.0))
+                if done >= 4 and (pid := global_scheduler_pid(log)) is not None:
+                    os.kill(pid, signal.SIGKILL)
+                    killed = pid
+            time.sleep(0.2)
+        stdout, stderr = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert killed is not None, "the night ended before the test could kill the global scheduler"
+    assert proc.returncode == 0, stdout[-3000:] + stderr[-3000:]
+    assert "global_scheduler was killed by signal 9: starting it again" in stderr
+    restarts = json.loads((out / "night.json").read_text())["restarts"]
+    assert [(r["process"], r["status"]) for r in restarts] == [("global_scheduler", -9)]
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        result = compare(ledger.observations(), offline.table)
+    assert result.identical, result
+    assert simulate.main(["--config", str(pair_config), "--no-report", "--out",
+                          str(tmp_path / "offline")]) == 0
+    night_days, offline_days = read_summary(out), read_summary(tmp_path / "offline")
+    for key in ("plan_id", "results", "blocks", "feedback"):
+        assert [e[key] for e in night_days] == [e[key] for e in offline_days], key
