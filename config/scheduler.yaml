@@ -20,6 +20,10 @@ milp:
   # TAR unchanged (docs/paper-comparison.md).
   w_priority: 0.3
   rho: 0.1
+  # Image quality: mean 1/airmass of a block's visible slots. 0.1 took the median airmass from
+  # 1.39-1.65 to 1.11-1.28 over 10 days with UNO up to 10 % higher; 0.25 goes lower but costs
+  # more uniformity (docs/results.md, "Airmass weight"). 0 = the score without it.
+  w_airmass: 0.1
   # Which path solved each horizon is PlanStatistics.solver (docs/milp.md): the exact min-cost
   # flow ("ortools-mcf ...") without revisit windows; with min_revisit_blocks >= 2 the flow's
   # rounding ("... + rounding") when within mip_gap of the flow bound, else the PuLP MILP below.
