@@ -81,6 +81,25 @@ def test_close_folds_the_last_plan_and_counts_the_first_plans_visibility(ledger)
     assert (ledger.history(seen, until=loop.config.horizon_at(1).start).count > 0).all()
 
 
+def test_a_new_loop_on_the_ledger_resumes_at_the_first_day_not_closed(ledger):
+    """What a restarted global scheduler does: the day closed with its replan counts as closed,
+    its visibility comes back for the metrics, and the next day plans as it would have."""
+    cfg = config("simulation.days=3")
+    loop = SurveyLoop(cfg, ledger)
+    assert loop.resume(3) == 0 and loop.visibilities == []
+    first = loop.plan(0)
+    sub = replan_horizon(first.plan.horizon, first.plan.horizon.start + 6 * 3600.0)
+    loop.close(0, loop.plan(0, horizon=sub, plan_id=f"{first.plan.plan_id}-replan1"))
+    again = SurveyLoop(cfg, ledger)
+    assert again.resume(3) == 1
+    assert len(again.visibilities) == 1
+    np.testing.assert_array_equal(again.visibilities[0].mask, first.planned.visibility.mask)
+    np.testing.assert_array_equal(again.visibilities[0].telescope_time,
+                                  first.planned.visibility.telescope_time)
+    assert again.plan(1).plan.blocks == loop.plan(1).plan.blocks
+    assert not ledger.day_closed(plan_id_for(cfg.horizon_at(1)))
+
+
 def test_reconfigure_plans_with_the_new_settings(ledger):
     loop = SurveyLoop(config(), ledger)
     changed = config("milp.time_limit_s=7.5", "quality.exposure_s=45")

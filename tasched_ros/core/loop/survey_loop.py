@@ -129,7 +129,7 @@ class SurveyLoop:
         its start -- the same plan, as planning reads only the history before the horizon.
         """
         day = 0
-        while day < days and self.ledger.feedback_applied(self.plan_id(day)):
+        while day < days and self.ledger.day_closed(self.plan_id(day)):
             day += 1
         for d in range(len(self.visibilities), day):
             horizon = self.config.horizon_at(d)

@@ -407,6 +407,16 @@ class Ledger:
         row = self._db.execute("SELECT 1 FROM feedback_applied WHERE plan_id = ?", (plan_id,))
         return row.fetchone() is not None
 
+    def day_closed(self, plan_id: str) -> bool:
+        """Feedback was applied for the day whose first plan is ``plan_id``.
+
+        Or for a replan of it (``<plan_id>-replan<n>``): a day closes with its last plan.
+        """
+        row = self._db.execute("SELECT 1 FROM feedback_applied WHERE plan_id = ? OR "
+                               "substr(plan_id, 1, ?) = ?",
+                               (plan_id, len(plan_id) + 7, f"{plan_id}-replan"))
+        return row.fetchone() is not None
+
     # -- targets of opportunity -----------------------------------------------------------
 
     def record_target(self, target: Target) -> None:
