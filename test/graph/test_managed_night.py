@@ -42,3 +42,29 @@ def test_a_managed_night_brings_every_node_up_in_order_and_equals_offline(pair_c
     assert offline.planned_task_ids <= set(graph.task_id.tolist()), "a task without result"
     result = compare(graph, offline.table)
     assert result.identical, result
+
+
+def test_a_node_that_does_not_come_up_is_named_in_night_json(pair_config, tmp_path):
+    """The supervisor's side of a failed bring-up, with a manager that reports one failure."""
+    from tasched_ros.supervisor.lifecycle import Outcome
+    from tasched_ros.supervisor.night import Night, parse_args
+
+    run = Night(parse_args(["--config", str(pair_config), "--out", str(tmp_path / "run"),
+                            "--managed"]))
+    nodes = [n for names in run.managed.values() for n in names]
+    assert nodes[0] == "/global_scheduler" and len(nodes) == 7
+
+    bad = "/alma/t2/telescope_driver"
+
+    class Manager:  # what LifecycleManager.bring_up returns when a driver fails to configure
+        def bring_up(self, names):
+            return [Outcome(n, "unconfigured", "configure failed") if n == bad
+                    else Outcome(n, "active") for n in names]
+
+    run.manager = Manager()
+    assert not run.bring_up(nodes)
+    assert run.lifecycle_failed() == [bad]
+    run.record(None)
+    listed = json.loads((tmp_path / "run" / "night.json").read_text())["lifecycle"]
+    assert [o["node"] for o in listed if o["problem"]] == [bad]
+    assert sorted(o["node"] for o in listed) == sorted(nodes)
