@@ -52,6 +52,7 @@ from ..ros.liveness import EXIT_RESTART
 from . import accounting, netns, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
+from .scenario import Event, load_scenario
 
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
 DEFAULT_DOMAIN_ID = 17
@@ -242,6 +243,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="with --hosts netns: cut a site's link for real (ip link down) AT "
                              "sim seconds after the first horizon start, for FOR sim seconds, "
                              "e.g. --cut subaru=3600,1800")
+    parser.add_argument("--scenario", type=Path, default=None, metavar="FILE",
+                        help="a YAML list of scripted events (fault, repair, target, kill, cut) "
+                             "at sim times; their outcomes go to <run folder>/scenario.json "
+                             "(tasched_ros/supervisor/scenario.py)")
     parser.add_argument("--external", nargs="+", default=[], metavar="SITE/TEL",
                         help="telescopes driven by an external (real) driver node: no mock "
                              "driver is started for them")
@@ -381,10 +386,18 @@ class Night:
         self.start_failed = False  # --managed: the first bring-up failed, the clock never ran
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.cuts: list[netns.LinkCut] = []
-        if (args.netem or args.cut) and args.hosts != "netns":
+        self.events = (load_scenario(args.scenario, processes={s.name for s in self.specs},
+                                     telescopes={s.name: [t.name for t in s.telescopes]
+                                                 for s in self.config.sites()})
+                       if args.scenario else [])
+        scripted_cuts = [e for e in self.events if e.action == "cut"]
+        if (args.netem or args.cut or scripted_cuts) and args.hosts != "netns":
             raise InputError("a site's link exists only between private hosts: add --hosts "
                              "netns", source="--netem" if args.netem else "--cut",
-                             value=(args.netem or args.cut)[0])
+                             value=(args.netem or args.cut or [scripted_cuts[0].subject])[0])
+        self.cuts += [netns.LinkCut(e.subject, e.at_s, e.at_s + float(e.options["for_s"]))
+                      for e in scripted_cuts]
+        self.monitor: Monitor | None = None
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
         self.restarts: list[dict[str, object]] = []  # processes restarted at their request
@@ -510,7 +523,7 @@ class Night:
         if self.hosts is not None:  # the monitor listens from the global host
             self.hosts.enter(GLOBAL_HOST)
             os.environ.update(self.hosts.environment(GLOBAL_HOST, {}))
-        monitor = Monitor(self.domain_id, self.progress, clock=not self.managed)
+        monitor = self.monitor = Monitor(self.domain_id, self.progress, clock=not self.managed)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
         if self.managed:
@@ -547,6 +560,7 @@ class Night:
                 print(f"tasched-night: timed out after {self.timeout_s:.0f} s", file=sys.stderr)
                 return None
             self.apply_cuts()
+            self.fire_due()
             if self.progress.wall() - last >= 0.5:
                 last = self.progress.wall()
                 show(progress_line(self.config, self.progress))
@@ -566,6 +580,59 @@ class Night:
                 cut.up_wall_s = self.progress.wall()
                 print(f"tasched-night: {cut.host}'s link back at sim +{t:.0f} s", flush=True)
 
+    def fire_due(self) -> None:
+        """Fire the --scenario events whose instant the sim clock has passed, in order."""
+        t = self.progress.clock_s - self.config.horizon_at(0).start  # NaN before /clock
+        for event in self.events:
+            if event.fired_wall_s is None and t >= event.at_s:
+                event.fired_wall_s = round(self.progress.wall(), 2)
+                event.outcome = self.fire(event)
+                print(f"tasched-night: scenario +{event.at_s:.0f} s {event.action} "
+                      f"{event.subject}: {event.outcome}", flush=True)
+
+    def fire(self, event: Event) -> str:
+        """Do what ``event`` says through the graph's own interfaces; what came of it."""
+        from tasched_interfaces.msg import TelescopeStatus
+        from tasched_interfaces.srv import SetTelescopeState, SubmitTarget
+
+        from ..ros.harness import RosTimeout
+        from ..ros.timeconv import to_time_msg
+
+        if event.action == "kill":
+            child = next((c for c in self.group.children
+                          if c.name == event.subject and c.proc.poll() is None), None)
+            if child is None:
+                return "not running"
+            os.kill(child.proc.pid, signal.SIGKILL)
+            return f"SIGKILL sent to pid {child.proc.pid}"
+        if event.action == "cut":
+            return f"link down until +{event.at_s + float(event.options['for_s']):.0f} s"
+        ros = self.monitor.ros
+        try:
+            if event.action == "target":
+                now = self.progress.clock_s
+                end = (now + float(event.options["window_s"]) if "window_s" in event.options
+                       else next((h.end for h in map(self.config.horizon_at,
+                                                     range(self.config.simulation.days))
+                                  if h.end > now), now + 3600.0))
+                answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                                  SubmitTarget.Request(**event.options["request"],
+                                                       window_start=to_time_msg(now),
+                                                       window_end=to_time_msg(end)),
+                                  timeout=30.0)
+                return (f"accepted as {answer.target_id}" if answer.accepted
+                        else answer.reason or "refused")
+            site, tel = event.subject.split("/")
+            state = TelescopeStatus.FAULT if event.action == "fault" else TelescopeStatus.IDLE
+            answer = ros.call(SetTelescopeState, names.set_state_service(site, tel),
+                              SetTelescopeState.Request(
+                                  site=site, telescope=tel, state=state,
+                                  reason=str(event.options.get("reason", "scenario"))),
+                              timeout=10.0)
+            return "done" if answer.success else f"refused: {answer.reason}"
+        except RosTimeout as exc:
+            return f"no answer: {exc}"
+
     def record(self, status: int | None) -> None:
         p = self.progress
         night = {
@@ -582,6 +649,9 @@ class Night:
                                    "status": c.proc.returncode} for c in self.group.children},
         }
         (self.folder / "night.json").write_text(json.dumps(night, indent=1))
+        if self.events:
+            (self.folder / "scenario.json").write_text(
+                json.dumps([asdict(e) for e in self.events], indent=1))
 
     def run(self) -> int:
         previous = {sig: signal.signal(sig, self._on_signal)
