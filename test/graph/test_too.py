@@ -13,6 +13,7 @@ targets' states back from the ledger.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import pytest
 from rosgraph_msgs.msg import Clock
@@ -114,10 +115,13 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
                          "the global scheduler to finish the night")
         group.stop(grace_s=3.0)
-        # a new global scheduler on the same ledger knows every target's state
+        # a new global scheduler on the same ledger knows every target's state (the night is
+        # closed: it would exit at once with exit_when_done, so it stays up to answer)
         restart = ProcessGroup(child_environment(ros_domain_id), run / "logs_restart")
         try:
-            start(restart, specs["global_scheduler"], run / "params_restart")
+            spec = specs["global_scheduler"]
+            start(restart, replace(spec, params={**spec.params, "exit_when_done": False}),
+                  run / "params_restart")
             with RosHarness("too_restart") as ros:
                 seen["after_restart"] = {
                     tid: ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
