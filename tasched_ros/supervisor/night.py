@@ -490,6 +490,8 @@ class Night:
         why = (f"was killed by signal {-status}" if killed
                else f"asked for a restart (exit status {status})")
         print(f"tasched-night: {name} {why}: starting it again", file=sys.stderr, flush=True)
+        if killed:  # its shared-memory ports are left behind: the new participant needs them
+            shm.sweep(min_age_s=1.0)
         self.launch(spec, fork=False, append=True)
         if self.manager is not None:  # it starts unconfigured: bring it up again
             threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
