@@ -21,6 +21,7 @@ import pytest
 
 from tasched_ros.cli import simulate
 from tasched_ros.core.config import load_run_config
+from tasched_ros.core.errors import InputError
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.summary import read_summary
@@ -41,6 +42,15 @@ def global_scheduler_pid(log: Path) -> int | None:
     return min(found, default=None)
 
 
+def first_hour_results(path: Path, start: float) -> int:
+    """Results of the night's first hour in the ledger so far (0 while it is being created)."""
+    try:
+        with Ledger(path, read_only=True) as ledger:
+            return len(ledger.observations(until=start + 3600.0))
+    except InputError:  # not there yet, or the global scheduler is creating it right now
+        return 0
+
+
 def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
         pair_config, tmp_path, night):
     out = tmp_path / "run"
@@ -53,11 +63,8 @@ def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
     try:
         deadline = time.monotonic() + 120.0
         while killed is None and time.monotonic() < deadline and proc.poll() is None:
-            ledger = out / "ledger.sqlite"
-            if ledger.exists():
-                with Ledger(ledger, read_only=True) as led:  # results of the first hour are in
-                    done = len(led.observations(until=horizon.start + 3600.0))
-                if done >= 4 and (pid := global_scheduler_pid(log)) is not None:
+            if first_hour_results(out / "ledger.sqlite", horizon.start) >= 4 and (
+                    pid := global_scheduler_pid(log)) is not None:
                     os.kill(pid, signal.SIGKILL)
                     killed = pid
             time.sleep(0.2)
