@@ -93,7 +93,7 @@ def case(n_sites: int, n_fields: int, compare: bool, repeats: int, out) -> None:
     wall, cpu, plan, phases = sorted(runs, key=lambda r: r[1])[len(runs) // 2]
     vis = plan.visibility
     row = {"wall": wall, "cpu": cpu, "phases": phases, "stats": plan.plan.stats,
-           "vis_mb": (vis.mask.nbytes + vis.altitude_deg.nbytes) / 2**20}
+           "vis_mb": (vis.mask.nbytes + vis.inv_airmass.nbytes) / 2**20}
     if compare:
         t0 = time.perf_counter()
         astroplan_masks(sites, fields)

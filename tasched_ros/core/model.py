@@ -113,14 +113,16 @@ class Visibility:
     ``mask[s, f, t]`` is the conjunction of every predictable constraint (sun, altitude/airmass,
     moon, forecast). ``telescope_time[s, t]`` marks the slots in which the site could observe at
     all (dark and not forecast closed) -- TAR's denominator counts those in which at least one
-    field is observable.
+    field is observable. ``inv_airmass[s, f, b]`` is the mean ``sin(altitude)`` (= 1 / airmass)
+    at the middles of block ``b``'s visible slots, 0 where none: the airmass term's input, kept
+    per block rather than as a per-slot altitude (:mod:`.sky.visibility` says why float64).
     """
 
     horizon: Horizon
     site_names: tuple[str, ...]
     field_ids: np.ndarray
     mask: np.ndarray
-    altitude_deg: np.ndarray
+    inv_airmass: np.ndarray
     telescope_time: np.ndarray
 
     def block_lengths(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tasched_ros.core.model import FieldCatalog, FieldHistory, Horizon, Site, Telescope, Visibility
+from tasched_ros.core.sky.visibility import mean_over_visible
 
 HORIZON_START = 1774008000.0  # 2026-03-20T12:00:00Z, the benchmark default
 
@@ -57,9 +58,10 @@ def make_instance(n_sites: int, n_fields: int, *, seed: int = 0, telescopes: int
     mask &= reachable[..., None]
     mask[:, rng.random(n_fields) < never_fraction, :] = False
     # 90 deg at transit, 30 deg where the field leaves its window: the airmass term's input
-    altitude = (90.0 - 60.0 * hours_from(transit) / half_width[..., None]).astype(np.float32)
-    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask, altitude,
-                            dark)
+    altitude = 90.0 - 60.0 * hours_from(transit) / half_width[..., None]
+    inv_airmass = mean_over_visible(np.sin(np.radians(altitude)), mask, horizon.slots_per_block)
+    visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask,
+                            inv_airmass, dark)
 
     observed = rng.random(n_fields) < observed_fraction
     count = np.where(observed, rng.integers(1, 40, n_fields), 0)
@@ -80,7 +82,8 @@ def hand_instance(mask: np.ndarray, *, telescopes: int = 1, priority: np.ndarray
     ids = np.arange(10, 10 + n_fields, dtype=np.int64)
     fields = FieldCatalog(ids, np.linspace(0, 300, n_fields), np.zeros(n_fields),
                           np.ones(n_fields) if priority is None else priority)
-    zenith = np.broadcast_to(np.float32(90.0), mask.shape)  # airmass term: same for everyone
+    # every block at the zenith: the airmass term is the same for everyone
+    zenith = np.broadcast_to(1.0, (n_sites, n_fields, horizon.n_blocks))
     visibility = Visibility(horizon, tuple(s.name for s in sites), ids.copy(), mask, zenith,
                             mask.any(axis=1))
     return Instance(sites, fields, visibility, FieldHistory.empty(ids) if history is None

@@ -59,7 +59,7 @@ def horizon_visibility(horizon: Horizon, fields: FieldCatalog) -> Visibility:
     """A visibility whose mask says *everything* is observable: the audit must not read it."""
     shape = (1, len(fields), horizon.n_slots)
     return Visibility(horizon, (SITE.name,), fields.ids, np.ones(shape, bool),
-                      np.full(shape, 60.0, np.float32), np.ones(shape[::2], bool))
+                      np.full(shape[:2] + (horizon.n_blocks,), 0.5), np.ones(shape[::2], bool))
 
 
 def record(i, field, start, end, tel="t1", site="paranal", outcome=Outcome.COMPLETED):

@@ -195,7 +195,8 @@ def reserve_inputs():
     mask[0, :, 4:30] = True
     mask[0, 5, :] = False  # field 6 never visible
     mask[0, 3, 10:12] = False  # field 4: longest run 12..30
-    vis = Visibility(H, ("obs",), ids, mask, np.zeros(mask.shape), mask.any(axis=1))
+    vis = Visibility(H, ("obs",), ids, mask, np.zeros(mask.shape[:2] + (H.n_blocks,)),
+                     mask.any(axis=1))
     scores = np.array([9.0, 1.0, 5.0, 7.0, 3.0, 99.0])
     return fields, vis, scores
 

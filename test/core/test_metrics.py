@@ -32,7 +32,8 @@ def visibility(start=0.0, n_slots=12, sites=("s1",), fields=(1, 2, 3), mask=None
     shape = (len(sites), len(fields), n_slots)
     mask = np.ones(shape, bool) if mask is None else mask
     open_ = np.ones((len(sites), n_slots), bool) if open_ is None else open_
-    return Visibility(h, tuple(sites), np.array(fields), mask, np.full(shape, 60.0), open_)
+    return Visibility(h, tuple(sites), np.array(fields), mask,
+                      np.full(shape[:2] + (h.n_blocks,), 0.5), open_)
 
 
 def records(rows):

@@ -211,9 +211,9 @@ def test_milp_solver_greedy_plans_through_the_config():
 def test_airmass_term_steers_the_exact_flow_to_the_higher_field():
     mask = np.ones((1, 3, 12), bool)  # one telescope, two blocks, three equal fields
     inst = hand_instance(mask)
-    altitude = np.empty(mask.shape, np.float32)
-    altitude[0] = np.array([35.0, 80.0, 60.0])[:, None]
-    inst.visibility = replace(inst.visibility, altitude_deg=altitude)
+    inv_airmass = np.empty((1, 3, 2))
+    inv_airmass[0] = np.sin(np.radians([35.0, 80.0, 60.0]))[:, None]
+    inst.visibility = replace(inst.visibility, inv_airmass=inv_airmass)
     for w in (0.25, 2.0):
         config = MilpConfig(w_airmass=w)
         model = model_of(inst, config)

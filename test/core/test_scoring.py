@@ -4,6 +4,7 @@ import numpy as np
 
 from tasched_ros.core.model import FieldHistory, Horizon, Visibility
 from tasched_ros.core.planning import scoring
+from tasched_ros.core.sky.visibility import mean_over_visible
 
 
 def test_priority_scaled_by_feedback_weight():
@@ -51,12 +52,14 @@ def test_repeat_penalty_is_concave_and_bounded():
 
 def test_airmass_term_is_mean_inverse_airmass_of_the_visible_slots():
     horizon = Horizon(start=0.0, duration_s=3600.0)  # two blocks of six slots
-    altitude = np.full((1, 2, 12), np.nan, np.float32)  # NaN where not visible: never read
+    altitude = np.full((1, 2, 12), np.nan)  # NaN where not visible: never read
     altitude[0, 0, :6] = [90, 90, 30, 30, 30, 30]
     altitude[0, 1, 6:] = 30.0
     mask = ~np.isnan(altitude)
     mask[0, 0, 5] = False  # a visible altitude outside the mask is not counted either
     altitude[0, 0, 5] = 90.0
-    vis = Visibility(horizon, ("s",), np.array([1, 2]), mask, altitude, mask.any(axis=1))
+    inv_airmass = mean_over_visible(np.sin(np.radians(altitude)), mask, 6)
+    assert inv_airmass.shape == (1, 2, 2) and inv_airmass[0, 0, 1] == inv_airmass[0, 1, 0] == 0
+    vis = Visibility(horizon, ("s",), np.array([1, 2]), mask, inv_airmass, mask.any(axis=1))
     term = scoring.airmass_term(vis, np.array([0, 0]), np.array([0, 1]), np.array([0, 1]))
     np.testing.assert_allclose(term, [(1 + 1 + 0.5 * 3) / 5, 0.5], rtol=1e-6)

@@ -44,7 +44,7 @@ def test_missed_counts_planned_blocks_without_a_completed_observation(tmp_path):
                       PlanStatistics(status=SolveStatus.OPTIMAL, gap=1e-9))
     shape = (1, 2, HORIZON.n_slots)
     vis = Visibility(HORIZON, ("s1",), np.array([1, 2]), np.ones(shape, bool),
-                     np.full(shape, 60.0), np.ones((1, HORIZON.n_slots), bool))
+                     np.full((1, 2, HORIZON.n_blocks), 0.5), np.ones((1, HORIZON.n_slots), bool))
     with Ledger(":memory:") as ledger:
         ledger.record_plan(plan)
         ledger.record_many([

@@ -21,7 +21,7 @@ from tasched_ros.core.inputs.fields import field_set
 from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
 from tasched_ros.core.sky.ephemeris import compute_ephemeris, sample_times
-from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility
+from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility, mean_over_visible
 
 START = 1774008000.0  # 2026-03-20T12:00Z, crossing UTC midnight
 SITES = (Site("west155", "W", -155.48, 19.83, 4139.0, (Telescope("t1"),)),
@@ -73,20 +73,23 @@ def astroplan_mask(site, fields, constraints):
     return whole_slots(mask)
 
 
-def test_altitude_matches_astropy_and_keeps_circumpolar_and_never_rising(fields, ephemeris):
+def test_inverse_airmass_matches_astropy_and_keeps_circumpolar_and_never_rising(fields,
+                                                                               ephemeris):
     vis = compute_visibility(SITES, fields, HORIZON, VisibilityConfig(), ephemeris=ephemeris)
-    assert vis.mask.shape == vis.altitude_deg.shape == (3, len(fields), HORIZON.n_slots)
+    assert vis.mask.shape == (3, len(fields), HORIZON.n_slots)
+    assert vis.inv_airmass.shape == (3, len(fields), HORIZON.n_blocks)
     np.testing.assert_array_equal(vis.field_ids, fields.ids)
-    times = Time(HORIZON.slot_mids()[::4], format="unix")
+    times = Time(HORIZON.slot_mids(), format="unix")
     for s, site in enumerate(SITES):
         frame = AltAz(obstime=times[None, :], location=observer(site).location, pressure=0 * u.hPa)
         ref = SkyCoord(fields.ra_deg[:, None] * u.deg, fields.dec_deg[:, None] * u.deg)
-        alt = ref.transform_to(frame).alt.deg
-        assert np.abs(vis.altitude_deg[s][:, ::4] - alt).max() < 1 / 3600
+        sin_alt = np.sin(ref.transform_to(frame).alt.rad)
+        expected = mean_over_visible(sin_alt, vis.mask[s], HORIZON.slots_per_block)
+        assert np.abs(vis.inv_airmass[s] - expected).max() < 5e-6  # 1 arcsec of altitude
     north = SITES.index(SITES[2])
-    assert (vis.altitude_deg[north, -2] > 30).all()  # circumpolar: up all day
-    assert vis.mask[north, -2].any()
-    assert (vis.altitude_deg[north, -1] < 0).all() and not vis.mask[north, -1].any()
+    up = vis.mask[north, -2].reshape(HORIZON.n_blocks, -1).any(axis=1)
+    assert up.sum() > 0 and (vis.inv_airmass[north, -2][up] > 0.5).all()  # circumpolar
+    assert not vis.mask[north, -1].any() and (vis.inv_airmass[north, -1] == 0).all()
 
 
 CONFIGS = {

@@ -59,16 +59,10 @@ def airmass_term(visibility: Visibility, site: np.ndarray, field: np.ndarray,
 
     A reward in [0, 1] rather than a penalty in X: it has no unbounded tail at low altitude
     limits, and as it is never negative it never makes an observation worth less than an idle
-    telescope, so it trades zenith distance against the other terms without costing TAR. Only
-    the candidates' visible slots are read (``altitude_deg`` is the slot middle's).
+    telescope, so it trades zenith distance against the other terms without costing TAR. The
+    visibility pass takes the mean at the slot middles (``Visibility.inv_airmass``).
     """
-    spb = visibility.horizon.slots_per_block
-    slots = block[:, None] * spb + np.arange(spb)
-    s, f = site[:, None], field[:, None]
-    visible = visibility.mask[s, f, slots]
-    inv_airmass = np.sin(np.radians(visibility.altitude_deg[s, f, slots]))  # float32: memory
-    total = np.where(visible, inv_airmass, 0.0).sum(axis=1, dtype=np.float64)
-    return total / np.maximum(visible.sum(axis=1), 1)
+    return visibility.inv_airmass[site, field, block]
 
 
 def repeat_penalty(n_visits: int, strength: float) -> np.ndarray:

@@ -9,9 +9,14 @@ below ``twilight_deg``, moon phase/position window, forecast. Per (site, field, 
 (and airmass) limit and moon separation, by a vectorised product of each field's apparent
 (CIRS) unit vector with the site's per-sample horizon matrix. Field CIRS vectors are computed at
 nodes at most a day apart and interpolated linearly: precession, nutation and annual aberration
-are that smooth (interpolation error < 0.01 arcsec). ``altitude_deg`` is the slot middle's, for
-every slot; the per-field constraints are evaluated only in the slots the site can use at all
-(dark, forecast open, moon window), the mask being False in the others anyway.
+are that smooth (interpolation error < 0.01 arcsec). Everything is evaluated only in the slots the
+site can use at all (dark, forecast open, moon window), the mask being False in the others
+anyway. The altitude is not kept per slot: its one reader, the planner's airmass term, wants
+the mean sin(altitude) of each block's visible slot middles (:func:`mean_over_visible`), taken
+here (float64 [site, field, block]: 1.8 GiB at 100 sites x 50 000 fields instead of 5.4 GiB of
+float32 slot altitudes). It is the sine of the float32-rounded altitude, bit for bit what the
+planner computed from the per-slot array, so plans do not change: the exact sines differ by
+< 1e-7, enough to flip the solver's choice between equally good plans.
 
 Moon semantics: a slot is usable only if the illuminated fraction is inside
 [``moon_illumination_min``, ``moon_illumination_max``] *and* the moon's position satisfies
@@ -143,7 +148,7 @@ def fold(values: dict[str, Any], limits: dict[str, Any]) -> dict[str, Any] | Non
 def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Horizon,
                        config: VisibilityConfig, *, forecast_open: np.ndarray | None = None,
                        ephemeris: Ephemeris | None = None) -> Visibility:
-    """Mask, altitude [site, field, slot] and telescope time [site, slot] over ``horizon``."""
+    """Mask [site, field, slot], mean 1/airmass [site, field, block], dark+open [site, slot]."""
     names = tuple(s.name for s in sites)
     n_slots = horizon.n_slots
     if ephemeris is None:
@@ -166,22 +171,23 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
     moon = astro.unit_vectors(np.radians(ephemeris.moon_ra_deg),
                               np.radians(ephemeris.moon_dec_deg))  # [site, sample, 3]
     mask = np.zeros((len(sites), len(fields), n_slots), dtype=bool)
-    altitude = np.empty((len(sites), len(fields), n_slots), dtype=np.float32)
+    inv_airmass = np.zeros((len(sites), len(fields), horizon.n_blocks))
     entries = config.resolved.astroplan_constraints
     # Work arrays reused by every chunk: a fresh multi-megabyte array per chunk would cost
     # more in page faults than the arithmetic done in it.
     product_buffer = np.empty(chunk * 3 * n)
     sin_alt_buffer = np.empty(chunk * n)
-    slot_alt, ok_buffer = np.empty((chunk, n_slots)), np.empty(2 * chunk * n, bool)
-    middles = np.arange(1, 2 * n_slots, 2)
+    slot_alt, slot_sin = np.empty((2, chunk, n_slots), np.float32)
+    ok_buffer = np.empty(2 * chunk * n, bool)
     for s in range(len(sites)):
-        # The samples read: every slot middle (the altitude) and the edges of the slots the
-        # site can use at all (the mask; it stays False in the others).
+        # The samples read: the edges and middles of the slots the site can use at all (the
+        # mask stays False in the others, and the airmass mean reads visible slots only).
         slots = np.flatnonzero(usable[s])
-        samples = np.union1d(middles, np.concatenate([2 * slots, 2 * slots + 2]))
+        if slots.size == 0:
+            continue
+        samples = np.unique(np.concatenate([2 * slots, 2 * slots + 1, 2 * slots + 2]))
         m = samples.shape[0]
         edge_0, middle, edge_1 = (np.searchsorted(samples, 2 * slots + i) for i in range(3))
-        at_middles = np.searchsorted(samples, middles)
         # Rows east and up of the horizon matrix and the moon, times the interpolation
         # weights: one (node x 3, 3 x sample) matrix maps the node vectors of a field to its
         # east and up components and the cosine of its moon separation at those samples.
@@ -211,10 +217,25 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
             if extra is not None:
                 ok[:k] &= extra[part]
             mask[s][part, slots] = ok[:k, edge_0] & ok[:k, middle] & ok[:k, edge_1]
-            alt = np.take(here, at_middles, axis=1, out=slot_alt[:k])
-            np.degrees(np.arcsin(np.clip(alt, -1.0, 1.0, out=alt), out=alt),
-                       out=altitude[s, part])
-    return Visibility(horizon, names, fields.ids.copy(), mask, altitude, telescope_time)
+            # sin of the float32 altitude, the planner's input when the altitude was kept per
+            # slot: the same bits, so the same plans (the other slots are not visible: unread)
+            alt = np.degrees(np.arcsin(np.clip(here[:, middle], -1.0, 1.0)),
+                             out=slot_alt[:k, :slots.size])
+            slot_sin[:k, slots] = np.sin(np.radians(alt, out=alt), out=alt)
+            inv_airmass[s, part] = mean_over_visible(slot_sin[:k], mask[s][part],
+                                                     horizon.slots_per_block)
+    return Visibility(horizon, names, fields.ids.copy(), mask, inv_airmass, telescope_time)
+
+
+def mean_over_visible(values: np.ndarray, visible: np.ndarray, slots_per_block: int) -> np.ndarray:
+    """[..., slot] -> [..., block]: mean of ``values`` over each block's visible slots (0 if none).
+
+    A horizon is whole blocks (:class:`.Horizon` checks it), so the slots reshape to blocks.
+    """
+    shape = (*values.shape[:-1], values.shape[-1] // slots_per_block, slots_per_block)
+    seen = visible.reshape(shape)
+    total = np.where(seen, values.reshape(shape), 0.0).sum(axis=-1, dtype=np.float64)
+    return total / np.maximum(seen.sum(axis=-1), 1)
 
 
 def whole_slot(ok: np.ndarray) -> np.ndarray:
