@@ -132,19 +132,20 @@ def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id
 
 
 def test_a_site_cut_off_mid_night_loses_no_result(pair_config, tmp_path, night, ros_domain_id):
-    """Cerro Tololo's link goes down for real for 4000 sim s mid-night (8 s wall at 500x): the
+    """Cerro Tololo's link goes down for real for 5000 sim s mid-night (5 s wall at 1000x): the
     site observes on, hears the global scheduler again, sends its stored results again, and the
     ledger holds each result exactly once -- the night equals the offline run. (Cut off from
     the global host the site also loses /clock, so in simulation it produces little during the
-    cut; that a result DDS never delivered is re-sent is shown by test_site_scheduler.py.)"""
+    cut; that a result DDS never delivered is re-sent is shown by test_site_scheduler.py and
+    test_global_restart.py.)"""
     out = tmp_path / "run"
     cmd = [*night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
-                  "--no-report", "--cut", "cerro_tololo=3600,4000")]
-    cmd[cmd.index("--speed") + 1] = "500"
+                  "--no-report", "--cut", "cerro_tololo=3000,5000")]
+    cmd[cmd.index("--speed") + 1] = "1000"
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     cut = json.loads((out / "night.json").read_text())["cuts"][0]
-    assert cut["down_wall_s"] is not None and cut["up_wall_s"] > cut["down_wall_s"] + 5.0
+    assert cut["down_wall_s"] is not None and cut["up_wall_s"] > cut["down_wall_s"] + 4.0
     site_log = (out / "logs" / "site_cerro_tololo.log").read_text()
     assert "re-sent" in site_log and "heard again" in site_log, site_log[-3000:]
     offline = simulate_offline(load_run_config(pair_config))
