@@ -22,7 +22,10 @@ from pathlib import Path
 
 def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
           settle_s: float) -> list[tuple]:
-    """One night at ``speed``: (target, site/telescope, answer s, queue s) per target.
+    """One night at ``speed``: (target, site/telescope, call time, answer s, queue s) per target.
+
+    The call's wall time (unix s) matches the processes' log stamps, whose lines split the
+    path: the global scheduler's worker wait, plan and send, the site's revise and send.
 
     ``settle_s`` wall seconds pass between the first queues and the first target: the site
     processes' start-up work (their drivers' first visits) is then behind them.
@@ -46,6 +49,7 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
     config = load_run_config(None, overrides)
     horizon = config.horizon_at(0)
     run = Path(tempfile.mkdtemp(prefix=f"bench_too_{speed:g}x_"))
+    print(f"{speed:g}x: the processes' logs in {run / 'logs'}", flush=True)
     group = ProcessGroup(child_environment(domain_id), run / "logs")
     rows = []
     try:
@@ -75,13 +79,14 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                     dec_deg=-30.0 + 12.0 * k, window_start=to_time_msg(now),
                     window_end=to_time_msg(horizon.end), priority=10.0, duration_s=300.0,
                     filter="r", n_telescopes=1)
-                t0 = time.perf_counter()
+                called, t0 = time.time(), time.perf_counter()  # wall: to match the logs
                 future = client.call_async(request)
                 ros.wait_for(future.done, 30.0, "the SubmitTarget answer")
                 answered = time.perf_counter() - t0
                 answer = future.result()
                 if not answer.accepted or not answer.reason.startswith("SCHEDULED"):
-                    rows.append((target_id, answer.reason[:60], answered, float("nan")))
+                    rows.append((target_id, answer.reason[:60], called, answered,
+                                 float("nan")))
                     continue
 
                 def arrived(target_id=target_id, held=held):
@@ -90,7 +95,7 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                             and any(t.mode == SchedulingBlock.MODE_FOLLOW_UP
                                     and f"/{target_id}/" in t.block_id for t in q[-1].tasks)]
                 ros.wait_for(arrived, 30.0, f"a queue with {target_id}")
-                rows.append((target_id, "/".join(arrived()[0]), answered,
+                rows.append((target_id, "/".join(arrived()[0]), called, answered,
                              time.perf_counter() - t0))
                 time.sleep(0.5)
     finally:
@@ -114,10 +119,11 @@ def main() -> None:
         rows = trial(speed, args.targets, args.overrides, args.domain_id, args.settle)
         print(f"\nspeed {speed:g}x ({' '.join(args.overrides) or 'shipped config'}, "
               f"first target {args.settle:g} s after the first queues):")
-        print(f"{'target':<8} {'queue at':<22} {'answer s':>9} {'queue s':>8}")
-        for target_id, where, answered, queued in rows:
-            print(f"{target_id:<8} {where:<22} {answered:9.3f} {queued:8.3f}")
-        times = [r[3] for r in rows if r[3] == r[3]]
+        print(f"{'target':<8} {'queue at':<22} {'called (unix s)':>16} {'answer s':>9} "
+              f"{'queue s':>8}")
+        for target_id, where, called, answered, queued in rows:
+            print(f"{target_id:<8} {where:<22} {called:16.3f} {answered:9.3f} {queued:8.3f}")
+        times = [r[4] for r in rows if r[4] == r[4]]
         if times:
             print(f"median {statistics.median(times):.3f} s, max {max(times):.3f} s "
                   f"(call -> TelescopeQueue revision, wall)")

@@ -467,20 +467,29 @@ class GlobalScheduler(ManagedNode):
             return response
         target_id = request.target_id or f"target-{uuid.uuid4().hex[:8]}"
         target = target_from_request(request, target_id)
+        # the three wall times of the path (docs/performance.md): the wait for the ledger
+        # worker (results queued before the target), the planning, the revisions sent
         t0 = time.perf_counter()
+        times, now, in_service = [t0], now_s(self), self.in_service()
+
+        def plan():
+            times.append(time.perf_counter())
+            return self.book.submit(target, now, in_service)
         try:
-            stored, changed = self.worker.submit(
-                self.book.submit, target, now_s(self), self.in_service()
-            ).result()
+            stored, changed = self.worker.submit(plan).result()
         except Refused as exc:
             response.accepted, response.reason = False, f"refused: {exc}"
             return response
+        times.append(time.perf_counter())
         self.publish_revisions(changed)
+        times.append(time.perf_counter())
         response.accepted, response.target_id = True, stored.target_id
         response.reason = f"{stored.state.name}: {stored.reason}"
+        wait, planned, sent = (b - a for a, b in zip(times, times[1:]))
         self.get_logger().info(
-            f"target {stored.target_id} ({stored.name}): {response.reason} "
-            f"(planned and sent in {time.perf_counter() - t0:.3f} s wall)"
+            f"target {stored.target_id} ({stored.name}): {response.reason} (planned and sent "
+            f"in {times[-1] - t0:.3f} s wall: worker wait {wait:.3f}, plan {planned:.3f}, "
+            f"send {sent:.3f})"
         )
         return response
 

@@ -398,6 +398,7 @@ class SiteScheduler(ManagedNode):
         """A new revision of the held plan: follow-up blocks pre-empt, history stays."""
         progress = self.progress
         assert progress is not None
+        t0 = time.perf_counter()  # the site's share of a target's wall time (performance.md)
         now = max(now_s(self), progress.horizon.start)
         old = progress.plan.revision
         change = revise(progress.state, [block_from_msg(b) for b in msg.blocks], now)
@@ -405,12 +406,12 @@ class SiteScheduler(ManagedNode):
         self.apply(change)
         if not self.dome_open:
             self.apply(close_site(progress.state, now))
+        self.publish_queues()
         self.get_logger().info(
             f"plan {msg.plan_id} revision {old} -> {msg.revision}: "
             f"{len(change.moved)} follow-up task(s) placed, {len(change.missed)} survey task(s) "
-            "displaced and missed"
+            f"displaced and missed (revised and sent in {time.perf_counter() - t0:.3f} s wall)"
         )
-        self.publish_queues()
 
     def in_service(self) -> list[str]:
         return [n for n in self.tel_names if self.tel_state[n] not in OUT_OF_SERVICE]
