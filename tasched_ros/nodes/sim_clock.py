@@ -179,7 +179,10 @@ class SimClock(Node):
                 return
             self.started = True
             self.get_logger().info(f"clock starts at {self.t_ns / NS:.0f} x{self.speed:g}")
-        if self.ended:
+        if self.ended:  # the end time once a second: a process restarted late still hears it
+            if time.monotonic() - self.published_wall >= HELD_REPEAT_S:
+                self.pub.publish(Clock(clock=ns_to_time_msg(self.t_ns)))
+                self.published_wall = time.monotonic()
             return
         target = min(self.t_ns + self.step_ns, self.end_ns)
         blocked = None

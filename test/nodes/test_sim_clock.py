@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SiteReport
 
+from tasched_ros.core.config import parse_utc
 from tasched_ros.core.loop.survey_loop import plan_id_for
 from tasched_ros.core.world.faults import FaultConfig, fault_events, simulate_faults
 from tasched_ros.nodes.sim_clock import SimClock
@@ -101,3 +102,15 @@ def test_with_the_fault_model_the_clock_holds_each_fault_until_its_site_took_it_
     assert now(ticks) == pytest.approx(first.at, abs=1e-5)
     reports[first.site].publish(site_report(others))
     graph.ros.wait_for(lambda: now(ticks) > first.at + 1.0, 10.0, "the clock past the fault")
+
+
+def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
+    """A process restarted after the night's last /clock step still learns the time."""
+    graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("hold_for_plans", value=False),
+        Parameter("start_time", value="2026-03-21T01:59:00Z"),
+        Parameter("end_time", value="2026-03-21T02:00:00Z"), sim_time=False))
+    time.sleep(1.0)  # 60 sim s at 2000x: long over
+    late = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    graph.ros.wait_for(lambda: late, 5.0, "the end time, repeated")
+    assert now(late) == parse_utc("2026-03-21T02:00:00Z", "end_time")
