@@ -61,7 +61,7 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import block_to_msg, record_from_msg, stats_to_msg
 from tasched_ros.ros.managed import ManagedNode
 from tasched_ros.ros.params import declare
-from tasched_ros.ros.runner import run_nodes
+from tasched_ros.ros.runner import request_restart, run_nodes
 from tasched_ros.ros.target_msgs import target_from_request, target_to_msg
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.ros.validate import report_problem, result_problem, target_problem
@@ -202,6 +202,14 @@ class GlobalScheduler(ManagedNode):
             GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, self.get_site_plan
         )
         self.step_timer = steady_timer(self, 0.02, self.step)
+        self.deaf_after_s = declare(
+            self, "deaf_after_s", 0.0,
+            "wall seconds with a /clock publisher in the graph but ROS time still 0 after which "
+            "the process exits 75 for its supervisor to restart it (0 = never; tasched-night "
+            "sets it when it starts a global scheduler again mid-night, the clock running)",
+            float_range=(0.0, 3600.0))
+        self.clock_seen_wall: float | None = None  # discovery first showed a /clock publisher
+        self.deaf_timer = steady_timer(self, 1.0, self.watch_clock)
         # the heartbeat: sites judge from it whether they hear the graph (ros/liveness.py)
         self.diagnostics = Diagnostics(self, self.diagnose, heartbeat=names.HEARTBEAT_TOPIC)
         self.get_logger().info(
@@ -245,6 +253,27 @@ class GlobalScheduler(ManagedNode):
                 self.phase = "wait"
             else:
                 self.finish()
+
+    def watch_clock(self) -> None:
+        """Once a wall second: a participant that never hears the clock asks for a restart.
+
+        A process started again after a crash can lose its shared-memory port to the dead
+        one's and hear nothing while discovery (UDP) shows the clock's publisher; the sites
+        keep their results meanwhile, so a restart loses nothing.
+        """
+        if not self.deaf_after_s or now_s(self) > 0.0 or self.deaf_timer.is_canceled():
+            return
+        if not self.count_publishers(names.CLOCK_TOPIC):
+            self.clock_seen_wall = None
+            return
+        wall = time.monotonic()
+        self.clock_seen_wall = self.clock_seen_wall or wall
+        if wall - self.clock_seen_wall > self.deaf_after_s:
+            self.deaf_timer.cancel()
+            reason = (f"ROS time stuck at 0 for {wall - self.clock_seen_wall:.0f} s while /clock "
+                      "has a publisher: this participant hears nothing")
+            self.get_logger().error(reason)
+            request_restart(self.context, reason)
 
     def take_pending(self):
         future, self.pending = self.pending, None

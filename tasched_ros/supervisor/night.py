@@ -454,10 +454,11 @@ class Night:
             self.launch(spec, fork=not self.args.exec)
         self.global_name = "global_scheduler"
 
-    def launch(self, spec: ProcessSpec, *, fork: bool, append: bool = False) -> None:
+    def launch(self, spec: ProcessSpec, *, fork: bool, append: bool = False,
+               extra: Sequence[str] = ()) -> None:
         """Start one process of the graph with its params file (written by :meth:`start`)."""
         path = self.folder / "params" / f"{spec.name}.yaml"
-        cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path)]
+        cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path), *extra]
         if self.hosts is not None:
             host = host_of(spec)
             self.group.start(spec.name, self.hosts.command(host, cmd),
@@ -470,19 +471,19 @@ class Night:
     def restart_requested(self, name: str, status: int) -> bool:
         """A process that asked for it (EXIT_RESTART) or was killed by a signal starts again.
 
-        Once per process, and only the schedulers' (a site process, or the global scheduler
-        after a signal: it resumes the night from its ledger, the sites re-send what they
-        stored); the clock, the weather and the recorder would start their night over. It
+        Once per process and cause (killed, asked), and only the schedulers' (a site process
+        or the global scheduler: it resumes the night from its ledger, the sites re-send what
+        they stored); the clock, the weather and the recorder would start their night over. It
         comes back as a fresh interpreter
         (this one has rclpy imported by now, so it cannot fork), its log going on in the same
         file; night.json lists the restart.
         """
         spec = next((s for s in self.specs if s.name == name), None)
         killed = status < 0  # -N: ended by signal N (SIGKILL, SIGSEGV), not by its own choice
-        site = name.startswith("site_")
-        if (spec is None or not (site or name == self.global_name)
-                or not (killed or (status == EXIT_RESTART and site))
-                or any(r["process"] == name for r in self.restarts)):
+        if (spec is None or not (name.startswith("site_") or name == self.global_name)
+                or not (killed or status == EXIT_RESTART)
+                or any(r["process"] == name and (r["status"] < 0) == killed
+                       for r in self.restarts)):
             return False
         self.group.forget(name)
         self.restarts.append({"process": name, "status": status,
@@ -492,7 +493,9 @@ class Night:
         print(f"tasched-night: {name} {why}: starting it again", file=sys.stderr, flush=True)
         if killed:  # its shared-memory ports are left behind: the new participant needs them
             shm.sweep(min_age_s=1.0)
-        self.launch(spec, fork=False, append=True)
+        # a global scheduler started again mid-night knows the clock runs: deaf, it asks again
+        deaf = ["-p", f"deaf_after_s:={DEAF_AFTER_S}"] if name == self.global_name else []
+        self.launch(spec, fork=False, append=True, extra=deaf)
         if self.manager is not None:  # it starts unconfigured: bring it up again
             threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
                              daemon=True).start()

@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nodegraph import OVERRIDES, node_params
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SitePlan, SiteReport, TargetState
 from tasched_interfaces.srv import GetTargetState, Replan, SubmitTarget
 
@@ -20,6 +21,8 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.global_scheduler import GlobalScheduler
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.harness import RosHarness, console_script, start_process
+from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
@@ -151,3 +154,20 @@ def test_a_site_that_stops_reporting_is_silent_until_it_reports_again(graph):
     graph.ros.wait_for(lambda: silent_in_diagnostics() == quiet, 10, "the silent site named")
     report(quiet)
     graph.ros.wait_for(lambda: node.in_service() == {quiet: 2, talking: 2}, 10, "it is back")
+
+
+def test_a_global_scheduler_that_never_hears_a_running_clock_asks_for_a_restart(ros_domain_id):
+    """deaf_after_s (tasched-night sets it on a restart): a /clock publisher is in the graph
+    but no time ever arrives -- the process exits 75 for its supervisor."""
+    cmd = [console_script("tasched-global-scheduler"), "--ros-args", "-p", "use_sim_time:=true",
+           "-p", f"overrides:={OVERRIDES!r}".replace("'", '"'), "-p", "deaf_after_s:=2.0"]
+    with RosHarness("silent_clock", domain_id=ros_domain_id) as ros:
+        ros.node.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)  # never publishes
+        proc = start_process(cmd, ros_domain_id)
+        try:
+            out, _ = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == EXIT_RESTART, out[-2000:]
+    assert "ROS time stuck at 0" in out and "/clock has a publisher" in out
