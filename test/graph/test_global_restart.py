@@ -75,8 +75,11 @@ def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
     assert killed is not None, "the night ended before the test could kill the global scheduler"
     assert proc.returncode == 0, stdout[-3000:] + stderr[-3000:]
     assert "global_scheduler was killed by signal 9: starting it again" in stderr
-    restarts = json.loads((out / "night.json").read_text())["restarts"]
-    assert [(r["process"], r["status"]) for r in restarts] == [("global_scheduler", -9)]
+    restarts = [(r["process"], r["status"])
+                for r in json.loads((out / "night.json").read_text())["restarts"]]
+    # and once more if the new one never heard the clock (a lost shared-memory port: it asks)
+    assert restarts in ([("global_scheduler", -9)],
+                        [("global_scheduler", -9), ("global_scheduler", 75)]), restarts
     offline = simulate_offline(load_run_config(pair_config))
     with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
         result = compare(ledger.observations(), offline.table)
