@@ -77,7 +77,7 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PKG_SOURCES)
 interfaces: $(STAMPS)/interfaces
 
 test: setup
-	TASCHED_REQUIRE_ROS=1 $(VPY) -m pytest test
+	TASCHED_REQUIRE_ROS=1 $(VPY) -m pytest test --durations=15
 
 # NIGHT_ARGS passes options on: make night NIGHT_ARGS="--single-process --days 2"
 NIGHT_ARGS ?=
