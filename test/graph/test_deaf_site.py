@@ -38,6 +38,7 @@ from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 DEAF = "cerro_tololo"
 
 
@@ -45,7 +46,8 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
               clock_subscribers: int, until, deaf_params: dict | None = None) -> dict:
     """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
     config = load_run_config(pair_config)
-    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
+                                              clock_rate_hz=CLOCK_RATE_HZ)}
     # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s
     specs["sim_clock"] = replace(specs["sim_clock"], params={
         **specs["sim_clock"].params, "wait_for_subscribers": clock_subscribers,

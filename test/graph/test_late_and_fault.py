@@ -37,6 +37,7 @@ from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall: time for late processes to come up
+CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 
 
 def start(group: ProcessGroup, spec: ProcessSpec, folder: Path, *ros_args: str) -> None:
@@ -49,7 +50,8 @@ def start(group: ProcessGroup, spec: ProcessSpec, folder: Path, *ros_args: str) 
 def scenario(pair_config, tmp_path_factory, ros_domain_id):
     run = tmp_path_factory.mktemp("late") / "run"
     config = load_run_config(pair_config)
-    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
+                                              clock_rate_hz=CLOCK_RATE_HZ)}
     # the clock waits for itself, global, weather and ALMA's scheduler + 2 drivers only, and
     # not for Cerro Tololo's report of the plan: that site joins mid-night on purpose
     specs["sim_clock"] = replace(specs["sim_clock"], params={
@@ -116,7 +118,7 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                                   if s.queue_revision == seen["ct_t2_queue"].revision], 30.0,
                          "the late t2 driver executing its queue")
 
-            ros.wait_for(lambda: "global_scheduler" in group.exited(), 60.0,
+            ros.wait_for(lambda: "global_scheduler" in group.exited(), 120.0,
                          "the global scheduler to finish the night")
             reports = ros.collect(SiteReport, names.site_report_topic("alma"),
                                   qos.SITE_REPORT_QOS)

@@ -32,6 +32,7 @@ from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 SITES = ("alma", "cerro_tololo")
 TELESCOPES = ("t1", "t2")
 
@@ -55,7 +56,8 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
     run = tmp_path_factory.mktemp("too") / "run"
     config = load_run_config(pair_config)
     horizon = config.horizon_at(0)
-    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED)}
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
+                                              clock_rate_hz=CLOCK_RATE_HZ)}
     group = ProcessGroup(child_environment(ros_domain_id), run / "logs")
     seen: dict[str, object] = {"run": run, "horizon": horizon}
     try:

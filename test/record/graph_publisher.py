@@ -85,8 +85,9 @@ def main(folder: Path) -> None:
         # a best-effort publisher joins the latched topic: the recorder must re-subscribe
         mixed_be = node.create_publisher(DiagnosticArray, "/mixed", BEST_EFFORT)
         wait_for(lambda: mixed_be.get_subscription_count() > 0 or tick(), "re-subscription")
-        for _ in range(10):  # the writer sees the match first: give the reader's side 0.5 s,
+        for _ in range(40):  # the writer sees the match first: give the reader's side 2 s,
             tick()           # or the first best-effort samples can land before it matched
+            #                  (0.5 s lost one sample in a CI-like run on a quiet machine)
         for k in range(N_MIXED):
             tick()
             send(mixed_be, "/mixed", DiagnosticArray(status=[DiagnosticStatus(name=f"be_{k}")]))
