@@ -209,7 +209,8 @@ class GlobalScheduler(ManagedNode):
             "sets it when it starts a global scheduler again mid-night, the clock running)",
             float_range=(0.0, 3600.0))
         self.clock_seen_wall: float | None = None  # discovery first showed a /clock publisher
-        self.deaf_timer = steady_timer(self, 1.0, self.watch_clock)
+        if self.deaf_after_s:
+            self.deaf_timer = steady_timer(self, 1.0, self.watch_clock)
         # the heartbeat: sites judge from it whether they hear the graph (ros/liveness.py)
         self.diagnostics = Diagnostics(self, self.diagnose, heartbeat=names.HEARTBEAT_TOPIC)
         self.get_logger().info(
@@ -261,7 +262,8 @@ class GlobalScheduler(ManagedNode):
         one's and hear nothing while discovery (UDP) shows the clock's publisher; the sites
         keep their results meanwhile, so a restart loses nothing.
         """
-        if not self.deaf_after_s or now_s(self) > 0.0 or self.deaf_timer.is_canceled():
+        if now_s(self) > 0.0:  # it hears the clock: no more looks needed
+            self.deaf_timer.cancel()
             return
         if not self.count_publishers(names.CLOCK_TOPIC):
             self.clock_seen_wall = None

@@ -218,7 +218,7 @@ class SiteScheduler(ManagedNode):
         values = {kv.key: kv.value for status in msg.status[:1] for kv in status.values}
         wall = time.monotonic()
         last = self.liveness.beat_wall  # NaN before the first heartbeat
-        silent_s = wall - last if last == last else math.inf
+        silent_s = math.inf if math.isnan(last) else wall - last
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
         started = values.get("started", "")
         if started != self.global_started:  # the first heartbeat, or a restarted global

@@ -179,18 +179,14 @@ class ManagedNode(LifecycleNode):
         def new(entities) -> list:
             return [e for e in entities if id(e) not in made.entities]
 
-        for pub in new(self.publishers):
-            self.destroy_publisher(pub)
-        for sub in new(self.subscriptions):
-            self.destroy_subscription(sub)
-        for client in new(self.clients):
-            self.destroy_client(client)
-        for service in new(self.services):
-            self.destroy_service(service)
-        for timer in new(self.timers):
-            self.destroy_timer(timer)
-        for guard in new(self.guards):
-            self.destroy_guard_condition(guard)
+        for entities, destroy in ((self.publishers, self.destroy_publisher),
+                                  (self.subscriptions, self.destroy_subscription),
+                                  (self.clients, self.destroy_client),
+                                  (self.services, self.destroy_service),
+                                  (self.timers, self.destroy_timer),
+                                  (self.guards, self.destroy_guard_condition)):
+            for entity in new(entities):
+                destroy(entity)
         for waitable in new(self.waitables):  # action servers remove themselves
             waitable.destroy()
             if waitable in list(self.waitables):

@@ -572,9 +572,13 @@ class Night:
             time.sleep(0.1)
         return None
 
+    def night_s(self) -> float:
+        """Sim seconds since the first horizon's start (NaN before the first /clock)."""
+        return self.progress.clock_s - self.config.horizon_at(0).start
+
     def apply_cuts(self) -> None:
         """Cut and restore the --cut links as the sim clock passes their instants."""
-        t = self.progress.clock_s - self.config.horizon_at(0).start  # NaN before /clock
+        t = self.night_s()
         for cut in self.cuts:
             if cut.down_wall_s is None and t >= cut.start_s:
                 self.hosts.set_link(cut.host, False)
@@ -587,7 +591,7 @@ class Night:
 
     def fire_due(self) -> None:
         """Fire the --scenario events whose instant the sim clock has passed, in order."""
-        t = self.progress.clock_s - self.config.horizon_at(0).start  # NaN before /clock
+        t = self.night_s()
         for event in self.events:
             if event.fired_wall_s is None and t >= event.at_s:
                 event.fired_wall_s = round(self.progress.wall(), 2)
