@@ -16,3 +16,7 @@ string[] sites                            # sites whose plan holds its block(s);
 string[] block_ids                        # its SchedulingBlock ids (one per site), in the order of `sites`
 builtin_interfaces/Time start             # planned start of its observation; 0 when not scheduled
 builtin_interfaces/Time updated           # when the state last changed (scheduler time)
+uint16 n_visits                           # visits asked (1 without cadence)
+uint16 visits_done                        # COMPLETED, quality-ok visits so far (cadence)
+float64 covered_probability               # region targets: probability of the observed pointings, [0, 1]; 0 otherwise
+string[] pointing_ids                     # region targets: the ids of its pointings (each a target of its own), best first

@@ -73,6 +73,7 @@ def test_units_in_field_names():
         "gap",
         "airmass",
         "cloud_fraction",
+        "covered_probability",
         "progress",
         "limiting_mag_5sigma",
     }
