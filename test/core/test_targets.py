@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import sqlite3
+from dataclasses import replace
 
 import pytest
 
@@ -10,7 +12,7 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import ObservationRecord, Outcome
 from tasched_ros.core.sky.ephemeris import compute_ephemeris
-from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.ledger import TARGET_COLUMNS, Ledger
 from tasched_ros.core.survey.targets import Target, TargetStatus
 
 CONFIG = load_run_config()
@@ -105,3 +107,31 @@ def test_a_schema_1_ledger_gains_the_targets_table(tmp_path):
         ledger.record_target(target())
         assert [t.target_id for t in ledger.targets()] == ["at1"]
     assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == 2
+
+
+def test_a_ledger_written_before_a_target_field_existed_gains_its_column(tmp_path):
+    """A Target field the file lacks: read-only it reads as its default, a writer adds it."""
+    path = tmp_path / "old.sqlite"
+    scheduled = target().moved(TargetStatus.SCHEDULED, "starts 1 at x", H.start + 5.0,
+                               sites=("alma", "subaru"), block_ids=("too/at1/alma/3",
+                                                                    "too/at1/subaru/3"),
+                               start=H.start + 900.0)
+    with Ledger(path) as ledger:
+        ledger.record_target(scheduled)
+    # the file as code without `updated`, `start` and `block_ids` would have written it
+    db = sqlite3.connect(path)
+    for column in ("updated", "start", "block_ids"):
+        db.execute(f'ALTER TABLE targets DROP COLUMN "{column}"')
+    db.commit()
+    db.close()
+    defaults = dict(updated=0.0, block_ids=())
+    with Ledger(path, read_only=True) as old:
+        (read,) = old.targets()
+    assert read == replace(scheduled, **defaults, start=read.start) and math.isnan(read.start)
+    with Ledger(path) as ledger:
+        (kept,) = ledger.targets()
+        assert kept.block_ids == () and math.isnan(kept.start)
+        ledger.record_target(scheduled)
+        assert ledger.targets() == [scheduled]
+    columns = [r[1] for r in sqlite3.connect(path).execute("PRAGMA table_info(targets)")]
+    assert set(TARGET_COLUMNS) <= set(columns)

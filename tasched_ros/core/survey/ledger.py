@@ -9,7 +9,10 @@ only if it is *more final* -- SKIPPED < FAILED = ABORTED < COMPLETED. A retried 
 completes upgrades its FAILED row; a late duplicate or a weaker report is ignored (record
 returns False). Re-recording a ``plan_id`` replaces that plan (the planner re-published it).
 Targets of opportunity are kept with their latest state (``targets``, schema 2; a schema-1
-file gains the table when it is opened for writing).
+file gains the table when it is opened for writing). The table's columns are
+:class:`~tasched_ros.core.survey.targets.Target`'s fields: a file written before a field existed
+gains its column (holding the field's default) when opened for writing, and reads as that
+default when opened read-only -- so a new Target field needs no schema step of its own.
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ from __future__ import annotations
 import math
 import sqlite3
 import time
+import typing
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
+from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +41,7 @@ from ..model import (
     SchedulingBlock,
     SolveStatus,
 )
-from .targets import Target, TargetStatus
+from .targets import Target
 
 APPLICATION_ID = 0x74617363  # "tasc": marks the file as ours
 SCHEMA_VERSION = 2
@@ -46,6 +51,7 @@ RECORD_COLUMNS = tuple(f.name for f in fields(ObservationRecord))
 BLOCK_COLUMNS = tuple(f.name for f in fields(SchedulingBlock))
 STAT_COLUMNS = tuple(f.name for f in fields(PlanStatistics))
 TARGET_COLUMNS = tuple(f.name for f in fields(Target))
+TARGET_TYPES = typing.get_type_hints(Target)
 
 def lookup(names: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of each key in ``names`` (first occurrence) and whether it is there at all."""
@@ -100,10 +106,61 @@ WHERE excluded.finality > observations.finality
 """
 
 _TARGET_UPSERT = f"""
-INSERT INTO targets VALUES ({", ".join("?" * (len(TARGET_COLUMNS) + 1))})
+INSERT INTO targets ({", ".join(f'"{c}"' for c in (*TARGET_COLUMNS, "recorded_at"))})
+VALUES ({", ".join("?" * (len(TARGET_COLUMNS) + 1))})
 ON CONFLICT (target_id) DO UPDATE SET
     {", ".join(f'"{c}" = excluded."{c}"' for c in (*TARGET_COLUMNS[1:], "recorded_at"))}
 """
+
+
+def target_to_sql(value: object) -> object:
+    """A Target field's value as stored: tuples comma-joined, enums and flags as integers."""
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    if isinstance(value, IntEnum | bool):
+        return int(value)
+    return value
+
+
+def target_from_sql(name: str, value: object) -> object:
+    """The stored value of Target field ``name`` as the field's type (NULL float: NaN)."""
+    kind = TARGET_TYPES[name]
+    if typing.get_origin(kind) is tuple:
+        item = typing.get_args(kind)[0]
+        return tuple(item(v) for v in value.split(",")) if value else ()
+    if value is None and kind is float:
+        return math.nan  # SQLite stores a NaN as NULL
+    if kind is bool or (isinstance(kind, type) and issubclass(kind, IntEnum)):
+        return kind(value)
+    return value
+
+
+def _sql_literal(value: object) -> str:
+    """``value`` (a stored Target value) as an SQL constant, for a column's DEFAULT."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "NULL"
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, int | float) and math.isfinite(value):
+        return repr(value)
+    raise TypeError(f"no SQL constant for a Target default {value!r}")
+
+
+def _add_target_columns(db: sqlite3.Connection, source: str) -> None:
+    """Give the ``targets`` table a column, holding its default, for every Target field it lacks.
+
+    A ledger written before a field existed keeps working, and its targets read back with the
+    default (what the field meant before it was there).
+    """
+    have = {row[1] for row in db.execute("PRAGMA table_info(targets)")}
+    for f in fields(Target):
+        if f.name in have:
+            continue
+        if f.default is MISSING:
+            raise InputError(f"the targets table lacks column {f.name!r}, which has no default",
+                             source=source, value=f.name)
+        db.execute(f'ALTER TABLE targets ADD COLUMN "{f.name}" '
+                   f"DEFAULT {_sql_literal(target_to_sql(f.default))}")
 
 
 @dataclass(eq=False)
@@ -221,6 +278,8 @@ class Ledger:
                 db.executescript(_SCHEMA)
                 db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
                 db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        with db:
+            _add_target_columns(db, self.path)
 
     def close(self) -> None:
         self._db.close()
@@ -421,26 +480,19 @@ class Ledger:
 
     def record_target(self, target: Target) -> None:
         """Store (or replace) a target with its current state."""
-        values = [getattr(target, c) for c in TARGET_COLUMNS]
-        for name in ("sites", "block_ids"):
-            values[TARGET_COLUMNS.index(name)] = ",".join(getattr(target, name))
-        values[TARGET_COLUMNS.index("state")] = int(target.state)
+        values = [target_to_sql(getattr(target, c)) for c in TARGET_COLUMNS]
         with self._db:
             self._db.execute(_TARGET_UPSERT, (*values, time.time()))
 
     def targets(self) -> list[Target]:
-        """Every stored target, in submission order (none in a schema-1 file opened read-only)."""
-        known = self._db.execute(
-            "SELECT count(*) FROM sqlite_master WHERE name = 'targets'").fetchone()[0]
-        if not known:
+        """Every stored target, in submission order (none in a schema-1 file opened read-only).
+
+        A column the file does not have yet (opened read-only) reads as the field's default.
+        """
+        have = {row[1] for row in self._db.execute("PRAGMA table_info(targets)")}
+        columns = [c for c in TARGET_COLUMNS if c in have]
+        if not columns:
             return []
-        names = ", ".join(f'"{c}"' for c in TARGET_COLUMNS)
-        out = []
-        for row in self._db.execute(f"SELECT {names} FROM targets ORDER BY rowid"):
-            values = dict(zip(TARGET_COLUMNS, row, strict=True))
-            for name in ("sites", "block_ids"):
-                values[name] = tuple(values[name].split(",")) if values[name] else ()
-            values["state"] = TargetStatus(values["state"])
-            values["start"] = float("nan") if values["start"] is None else values["start"]
-            out.append(Target(**values))
-        return out
+        names = ", ".join(f'"{c}"' for c in columns)
+        return [Target(**{c: target_from_sql(c, v) for c, v in zip(columns, row, strict=True)})
+                for row in self._db.execute(f"SELECT {names} FROM targets ORDER BY rowid")]
