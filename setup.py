@@ -27,6 +27,7 @@ console_scripts = [
     "tasched-conformance = tasched_ros.conformance.cli:main",
     "tasched-experiment = tasched_ros.experiments.cli:main",
     "tasched-global-scheduler = tasched_ros.nodes.global_scheduler:main",
+    "tasched-lifecycle = tasched_ros.supervisor.lifecycle_cli:main",
     "tasched-monitor = tasched_ros.record.monitor.cli:main",
     "tasched-night = tasched_ros.supervisor.night:main",
     "tasched-plan = tasched_ros.cli.plan:main",

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from action_msgs.msg import GoalStatus
@@ -22,6 +25,7 @@ from tasched_ros.ros.convert import record_from_msg
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.timeconv import to_time_msg
 from tasched_ros.supervisor.lifecycle import ACTIVATE, CLEANUP, DEACTIVATE, LifecycleManager
+from tasched_ros.supervisor.lifecycle_cli import main as lifecycle_main
 
 pytestmark = pytest.mark.ros
 
@@ -142,6 +146,51 @@ def test_a_node_whose_configure_fails_is_named_and_the_others_still_come_up(grap
     assert [o.state for o in manager.bring_up([SITE_NODE])] == ["active"]
 
 
+
+def lifecycle_cli(*args: str) -> subprocess.CompletedProcess:
+    """``tasched-lifecycle`` in its own process, as an operator on another machine runs it."""
+    command = [str(Path(sys.executable).parent / "tasched-lifecycle"), *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=120)
+
+
+def table(stdout: str) -> dict[str, tuple[str, str]]:
+    """The printed table: node -> (state, problem)."""
+    cells = [[c.strip() for c in line.strip("|").split("|")]
+             for line in stdout.splitlines() if line.startswith("| /")]
+    return {node: (state, problem) for node, state, problem in cells}
+
+
+def test_the_standalone_manager_brings_nodes_up_pauses_them_and_names_a_missing_one(graph):
+    add_site(graph, MANAGED)
+    add_driver(graph, TEL.name, MANAGED)
+    nodes = ["--node", SITE_NODE, "--node", driver_node(TEL.name)]
+    manager = LifecycleManager(graph.ros.node, transition_timeout_s=20.0, wait_s=10.0)
+
+    up = lifecycle_cli("up", *nodes)
+    assert up.returncode == 0, up.stderr
+    assert [manager.state(n)[1] for n in (SITE_NODE, driver_node(TEL.name))] == ["active"] * 2
+    assert table(up.stdout) == {SITE_NODE: ("active", "-"), driver_node(TEL.name): ("active", "-")}
+
+    paused = lifecycle_cli("pause", "--node", driver_node(TEL.name))
+    assert paused.returncode == 0, paused.stderr
+    assert manager.state(driver_node(TEL.name))[1] == "inactive"
+    assert manager.state(SITE_NODE)[1] == "active"
+
+    missing = "/nowhere/t1/telescope_driver"
+    status = lifecycle_cli("status", *nodes, "--node", missing, "--wait", "1")
+    assert status.returncode == 1
+    states = table(status.stdout)
+    assert states[driver_node(TEL.name)] == ("inactive", "-")
+    assert states[missing][0] == "unknown" and "no get_state service" in states[missing][1]
+    assert missing in status.stderr
+
+
+def test_the_standalone_manager_refuses_bad_arguments_naming_them(capsys):
+    for args, named in ((["up", "--node", "site_scheduler"], "'site_scheduler'"),
+                        (["status", "--timeout", "nan"], "--timeout"),
+                        (["status", "--site", "atlantis"], "'atlantis'")):
+        assert lifecycle_main(args) == 2
+        assert named in capsys.readouterr().err
 
 def ledger_threads() -> int:
     return sum(t.name.startswith("ledger") for t in threading.enumerate())
