@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from test_dispatch import SPB, H, block
-from test_reassign import assert_valid_after, busy_plan
+from test_dispatch import SPB, H, assert_valid, block, slot
+from test_reassign import assert_valid_after, busy_plan, check_conservation, future_only
 
 from tasched_ros.core.model import Mode
+from tasched_ros.core.site.reassign import close_site, reassign, reopen, restore
 from tasched_ros.core.site.revise import revise
 
 
@@ -87,3 +88,49 @@ def test_a_second_follow_up_takes_the_time_left_free_not_after_the_last_one():
     assert placed[soon.block_id].start < placed[later.block_id].start
     assert placed[soon.block_id].start <= H.start + (2 * SPB + 2) * H.slot_s + 3 * SPB * H.slot_s
     assert_valid_after(r.queues, now)
+
+
+def follow_up_tasks(q):
+    return [t for k in q.queues for t in q.planned(k) if t.mode == Mode.FOLLOW_UP]
+
+
+def test_a_follow_up_placed_during_a_fault_survives_the_repair():
+    """The scenario night's lost target (issue 11): placed on t0 while t1 was in FAULT, after
+    t0's visit in progress, and dropped by the re-dispatch of t1's return before it began."""
+    q, blocks = busy_plan(n_tel=2)
+    fault = H.start + SPB * H.slot_s + 10.0  # in block 1
+    down = reassign(q, "t1", fault).queues
+    now = fault + 2 * H.slot_s
+    too = follow_up(first=SPB + 3, length=12)  # planned in block 1, visible into block 3
+    too = replace(too, end=too.start + 2 * H.slot_s)
+    r = revise(down, [*blocks, too], now)
+    (placed,) = follow_up_tasks(r.queues)
+    assert placed.telescope == "t0"
+    repair = placed.start  # back in service just as the follow-up is due: it has not begun
+    back = restore(r.queues, "t1", repair)
+    (again,) = follow_up_tasks(back)
+    assert again.start >= repair and again.end - again.start == too.end - too.start
+    assert slot(again.end) <= too.visible_slots[-1] + 1
+    assert_valid(future_only(back, repair), repair)
+    # the dome closing and reopening re-dispatches it the same way
+    shut = close_site(back, repair)
+    assert too.block_id in {t.block_id for t in shut.missed}
+    (reopened,) = follow_up_tasks(reopen(shut.queues, repair + H.slot_s))
+    assert reopened.start >= repair + H.slot_s
+
+
+def test_a_follow_up_on_a_failing_telescope_moves_whole_and_pre_empts_the_survey():
+    q, blocks = busy_plan(n_tel=2)
+    now = H.start + 2 * SPB * H.slot_s + 10.0
+    too = follow_up(first=2 * SPB + 1, length=10)
+    too = replace(too, end=too.start + 3 * H.slot_s)
+    r = revise(q, [*blocks, too], now)
+    (placed,) = follow_up_tasks(r.queues)
+    other = "t1" if placed.telescope == "t0" else "t0"
+    fails = reassign(r.queues, placed.telescope, now + 1.0)
+    (moved,) = follow_up_tasks(fails.queues)
+    assert moved.telescope == other and moved in fails.moved
+    assert moved.end - moved.start == 3 * H.slot_s  # whole, never shared with a survey task
+    assert moved.start < H.start + too.visible_slots[-1] * H.slot_s
+    check_conservation(r.queues, placed.telescope, now + 1.0, fails)
+    assert_valid_after(fails.queues, now + 1.0)

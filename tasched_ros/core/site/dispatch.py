@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..inputs.settings import Section, setting
 from ..model import (
     Horizon,
+    Mode,
     ObservationTask,
     SchedulingBlock,
     Site,
@@ -127,10 +128,19 @@ def plan(state: SiteQueues, now: float, *, keep: Mapping[str, Sequence[Observati
 
     unassigned: list[SchedulingBlock] = []
     expired: list[SchedulingBlock] = []
+    for b in sorted((b for b in state.blocks if b.mode == Mode.FOLLOW_UP
+                     and b.n_telescopes > done[b.block_id]), key=lambda b: (-b.score, b.block_id)):
+        placed = place_follow_up(b, b.n_telescopes - done[b.block_id], horizon, free, first,
+                                  config.min_task_slots)
+        for task in placed:
+            queues[task.telescope].append(task)
+            at[task.telescope] = (task.ra_deg, task.dec_deg)
+        if not placed:
+            unassigned.append(b)
     demands: dict[int, list[SlotDemand]] = {}
     for b in state.blocks:
         copies = b.n_telescopes - done[b.block_id]
-        if copies <= 0:
+        if copies <= 0 or b.mode == Mode.FOLLOW_UP:
             continue
         lo, hi = visible_run(horizon, b.visible_slots, 0)
         if hi - lo < config.min_task_slots:
@@ -162,6 +172,46 @@ def plan(state: SiteQueues, now: float, *, keep: Mapping[str, Sequence[Observati
         queues[n].sort(key=lambda t: (t.reserve, t.start))
     _deal_reserves(queues, names, reserve_pool, state, first, config)
     return replace(state, queues=queues, unassigned=unassigned, expired=expired)
+
+
+def place_follow_up(block: SchedulingBlock, copies: int, horizon: Horizon,
+                     free: Mapping[str, np.ndarray], first: int,
+                     min_slots: int) -> list[ObservationTask]:
+    """Tasks of a follow-up ``block`` on ``copies`` telescopes, all at the soonest common start.
+
+    A follow-up block is not bound to the survey block it was planned in: its task starts at
+    the first slot from ``first`` at which ``copies`` telescopes are free together within its
+    visible run, and lasts the block's length (cut at the run's end if ``min_slots`` still
+    fit). Every re-dispatch -- a plan revision, a telescope back in service, the dome
+    reopening -- places it so, before the survey work, which then goes around it. The slots
+    taken are marked busy in ``free``; none placed: the empty list.
+    """
+    lo, hi = visible_run(horizon, block.visible_slots, first)
+    length = round((block.end - block.start) / horizon.slot_s)
+    soonest = {n: _first_free(~up, lo, hi, length, min_slots) for n, up in free.items()}
+    chosen = sorted((n for n in free if soonest[n] is not None),
+                    key=lambda n: (soonest[n], n))[:copies]
+    if len(chosen) < copies:
+        return []
+    s0 = _first_free(np.logical_or.reduce([~free[n] for n in chosen]), lo, hi, length,
+                     min_slots)
+    if s0 is None:
+        return []
+    s1 = min(hi, s0 + length)
+    for n in chosen:
+        free[n][s0:s1] = False
+    return [make_task(block, n, horizon, s0, s1) for n in chosen]
+
+
+def _first_free(busy: np.ndarray, lo: int, hi: int, length: int, min_slots: int) -> int | None:
+    """The first slot from ``lo`` where ``length`` free slots begin, or None.
+
+    The run may be cut at ``hi`` (the end of the visible run) if ``min_slots`` still fit.
+    """
+    for s in range(lo, hi - min_slots + 1):
+        if not busy[s:min(hi, s + length)].any():
+            return s
+    return None
 
 
 @dataclass(eq=False)

@@ -5,7 +5,10 @@ telescope's pending tasks go to the others in one call, best score first, in thr
 free time (no planned task, no reserve window), then time only a reserve would have used
 (that reserve is trimmed or displaced), then a planned task's time shared with it. A task in
 progress at the failure restarts elsewhere from the next slot boundary if enough of its window
-is left. Whatever finds no room is ``missed`` and goes back to the global level.
+is left. A follow-up task (a target of opportunity) goes first, to the telescope that can
+start it soonest within its block's visible run, and pre-empts the survey work there, which
+then moves like the failed telescope's own. Whatever finds no room is ``missed`` and goes back
+to the global level.
 """
 
 from __future__ import annotations
@@ -16,13 +19,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import InputError
-from ..model import Horizon, ObservationTask
+from ..model import Horizon, Mode, ObservationTask
 from ..slots import first_slot, longest_runs, slot_range, slot_time
 from ..telescope.slew import slew_matrix_s
 from .dispatch import (
     DispatchConfig,
     SiteQueues,
     SlotDemand,
+    place_follow_up,
     place_reserve,
     plan,
     split_slots,
@@ -61,8 +65,20 @@ def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
     displaced: list[ObservationTask] = []
 
     up = {n: up_mask(horizon, state.down.get(n, ()), first) for n in others}
+    survey = [t for t in pending if not t.reserve and t.mode != Mode.FOLLOW_UP]
+    for task in sorted((t for t in pending if t.mode == Mode.FOLLOW_UP and not t.reserve),
+                       key=lambda t: (-state.score(t), t.task_id)):
+        placed = _follow_up_elsewhere(state, queues, others, up, task, now)
+        if placed is None:
+            missed.append(task)
+            continue
+        moved.append(placed)
+        hit = [t for t in queues[placed.telescope] if not t.reserve and t.start >= now
+               and t is not placed and _overlaps(horizon, t, *_span(horizon, placed))]
+        queues[placed.telescope] = [t for t in queues[placed.telescope] if t not in hit]
+        survey += hit  # pre-empted: moved like the failed telescope's own work
     todo: list[tuple[ObservationTask, int, int]] = []
-    for task in sorted((t for t in pending if not t.reserve),
+    for task in sorted(survey,
                        key=lambda t: (-state.score(t), t.task_id)):
         window = slot_range(horizon, task)
         lo, hi = max(window.start, first), window.stop
@@ -165,6 +181,40 @@ def reopen(state: SiteQueues, now: float) -> SiteQueues:
     return plan(state, now, keep=keep, pointing=at, reserve_pool=pool)
 
 
+def _follow_up_elsewhere(state: SiteQueues, queues: dict[str, list[ObservationTask]],
+                         others: list[str], up: dict[str, np.ndarray], task: ObservationTask,
+                         now: float) -> ObservationTask | None:
+    """The failed telescope's follow-up ``task`` on another telescope, or None (no room).
+
+    Placed as every re-dispatch places a follow-up block (:func:`.dispatch.place_follow_up`):
+    at the soonest start in the block's visible run where a telescope has no work in progress,
+    no other follow-up and no copy of the block; the survey work it covers is pre-empted.
+    """
+    block = next((b for b in state.blocks if b.block_id == task.block_id), None)
+    if block is None:
+        return None
+    horizon = state.horizon
+    free = {}
+    for n in others:
+        if any(t.block_id == task.block_id for t in queues[n]):
+            continue
+        free[n] = up[n].copy()
+        for t in queues[n]:
+            if not t.reserve and t.end > now and (t.start < now or t.mode == Mode.FOLLOW_UP):
+                free[n][slot_range(horizon, t)] = False
+    placed = place_follow_up(block, 1, horizon, free, first_slot(horizon, now),
+                             state.config.min_task_slots)
+    if not placed:
+        return None
+    queues[placed[0].telescope].append(placed[0])
+    return placed[0]
+
+
+def _span(horizon: Horizon, task: ObservationTask) -> tuple[int, int]:
+    r = slot_range(horizon, task)
+    return r.start, r.stop
+
+
 def _moved(task: ObservationTask, telescope: str, horizon: Horizon, s0: int,
            s1: int) -> ObservationTask:
     return replace(task, telescope=telescope, task_id=f"{task.block_id}/{telescope}",
@@ -225,7 +275,7 @@ def _share(state: SiteQueues, queues: dict[str, list[ObservationTask]], others: 
         for p in queues[n]:
             r = slot_range(horizon, p)
             overlap = min(r.stop, hi) - max(r.start, lo)
-            if not p.reserve and r.start >= first and overlap > 0:
+            if not p.reserve and p.mode != Mode.FOLLOW_UP and r.start >= first and overlap > 0:
                 options.append((-overlap, others.index(n), n, p, r))
     for *_, n, p, r in sorted(options, key=lambda o: o[:2]):
         free = ~busy(n)
