@@ -127,11 +127,12 @@ def test_a_ledger_written_before_a_target_field_existed_gains_its_column(tmp_pat
     defaults = dict(updated=0.0, block_ids=())
     with Ledger(path, read_only=True) as old:
         (read,) = old.targets()
-    assert read == replace(scheduled, **defaults, start=read.start) and math.isnan(read.start)
+    # repr: NaN fields (not scheduled) compare equal there, as they are not with ==
+    assert repr(read) == repr(replace(scheduled, **defaults, start=math.nan))
     with Ledger(path) as ledger:
         (kept,) = ledger.targets()
         assert kept.block_ids == () and math.isnan(kept.start)
         ledger.record_target(scheduled)
-        assert ledger.targets() == [scheduled]
+        assert repr(ledger.targets()) == repr([scheduled])
     columns = [r[1] for r in sqlite3.connect(path).execute("PRAGMA table_info(targets)")]
     assert set(TARGET_COLUMNS) <= set(columns)

@@ -4,12 +4,19 @@
 restarted scheduler reloads them) and the follow-up blocks of the running plan per site. Every
 change that moves a block says which sites' plans changed: the node publishes those sites a new
 SitePlan revision. It runs in the thread that owns the ledger.
+
+A cadence target moves through its visits here: a COMPLETED, quality-ok result of the visit
+planned counts it (``visits_done``) and plans the next from that moment -- in this horizon if
+its interval allows, else with a later plan (:meth:`TargetBook.new_plan`), at whichever site
+can start it soonest. The done visit's blocks stay in the running plan like an OBSERVED
+target's (another copy may still be exposing); a result of an earlier visit's block never
+counts again, as it is not the visit planned.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -45,11 +52,13 @@ class TargetBook:
         self.config = config
         self.targets: dict[str, Target] = {t.target_id: t for t in ledger.targets()}
         self.blocks: dict[str, tuple[SchedulingBlock, ...]] = {}  # target id -> its blocks
+        self.done: dict[str, tuple[SchedulingBlock, ...]] = {}  # ... of its done visits
         self.running: RunningPlan | None = None
 
     def blocks_for(self, site: str) -> list[SchedulingBlock]:
-        """The follow-up blocks the site's plan carries now."""
-        return [b for bs in self.blocks.values() for b in bs if b.site == site]
+        """The follow-up blocks the site's plan carries now (done cadence visits' included)."""
+        return [b for held in (self.done, self.blocks) for bs in held.values() for b in bs
+                if b.site == site]
 
     def submit(self, target: Target, now: float,
                in_service: Mapping[str, int] | None = None) -> tuple[Target, set[str]]:
@@ -72,7 +81,7 @@ class TargetBook:
                  in_service: Mapping[str, int] | None = None) -> set[str]:
         """A new plan runs: re-plan every open target into it; returns the sites touched."""
         self.running = running
-        self.blocks = {}
+        self.blocks, self.done = {}, {}
         changed = self.expire(now)
         for target in [t for t in self.targets.values() if not t.state.final]:
             stored, touched = self._plan(target, now, in_service)
@@ -87,16 +96,17 @@ class TargetBook:
             raise Refused(f"target_id={target_id!r} unknown")
         if target.state.final:
             raise Refused(f"target {target_id!r} is already {target.state.name}")
-        changed = {b.site for b in self.blocks.pop(target_id, ())}
+        changed = self._withdraw(target_id)
         stored = target.moved(TargetStatus.CANCELLED, reason or "cancelled", now)
         self._keep(stored)
         return stored, changed
 
     def on_result(self, record: ObservationRecord, now: float,
                   in_service: Mapping[str, int] | None = None) -> tuple[Target | None, set[str]]:
-        """A result of one of a target's tasks: OBSERVED once one completed with good quality.
+        """A result of one of a target's tasks: a visit done once one completed with good quality.
 
-        Any other outcome plans the target again from ``now`` (a later start, maybe elsewhere).
+        OBSERVED when that was its last visit, else its next visit is planned from ``now``. Any
+        other outcome plans the same visit again from ``now`` (a later start, maybe elsewhere).
         """
         target = next((t for t in self.targets.values() if record.block_id in t.block_ids), None)
         if target is None or target.state != TargetStatus.SCHEDULED:
@@ -105,22 +115,42 @@ class TargetBook:
             stored, changed = self._plan(target, now, in_service)
             self._keep(stored)
             return stored, changed
-        stored = target.moved(TargetStatus.OBSERVED, f"{record.task_id} completed at "
-                              f"{record.end:.0f}", now, sites=target.sites,
-                              block_ids=target.block_ids, start=target.start)
-        # its blocks stay in the plan: another copy may still be exposing (n_telescopes > 1)
-        self._keep(stored)
+        done = replace(target, visits_done=target.visits_done + 1, last_visit_start=record.start)
+        what = f"{record.task_id} completed at {record.end:.0f}"
+        if done.visits_done < done.n_visits:
+            # its blocks stay in the plan: another copy may still be exposing (n_telescopes > 1)
+            self.done[done.target_id] = (*self.done.get(done.target_id, ()),
+                                         *self.blocks.pop(done.target_id, ()))
+            stored, changed = self._plan(done, now, in_service)
+            stored = replace(stored, reason=f"{done.visits_note()} ({what}); {stored.reason}")
+            self._keep(stored)
+            return stored, changed
+        stored = done.moved(TargetStatus.OBSERVED, (f"{done.visits_note()}, last: " if
+                                                    done.cadence else "") + what, now,
+                            sites=target.sites, block_ids=target.block_ids, start=target.start)
+        self._keep(stored)  # its blocks stay in the plan, as above
         return stored, set()
 
     def expire(self, now: float) -> set[str]:
-        """Open targets whose window has ended expire; returns the sites whose plan changed."""
+        """Open targets whose window has ended expire; returns the sites whose plan changed.
+
+        So does a cadence target whose next visit is not planned (PENDING) when the maximum
+        interval after its last visit has passed: no later start could keep it. A planned
+        visit starts by then by construction; its result decides.
+        """
         changed: set[str] = set()
         for target in [t for t in self.targets.values() if not t.state.final]:
-            if now < target.window_end:
+            if now >= target.window_end:
+                why = ("its window ended without a completed, quality-ok observation"
+                       if not target.cadence else f"its window ended with {target.visits_note()}")
+            elif target.state == TargetStatus.PENDING and now > target.next_start_bounds()[1]:
+                why = (f"visit {target.visits_done + 1} did not start within max_interval_s="
+                       f"{target.max_interval_s:g} of visit {target.visits_done} (at "
+                       f"{target.last_visit_start:.0f}; {target.visits_note()})")
+            else:
                 continue
-            changed |= {b.site for b in self.blocks.pop(target.target_id, ())}
-            why = ("its window ended without a completed, quality-ok observation"
-                   + (f" (last: {target.reason})" if target.reason else ""))
+            changed |= self._withdraw(target.target_id)
+            why += f" (last: {target.reason})" if target.reason else ""
             self._keep(target.moved(TargetStatus.EXPIRED, why, now))
         return changed
 
@@ -142,6 +172,11 @@ class TargetBook:
                               block_ids=tuple(b.block_id for b in choice.blocks),
                               start=choice.start)
         return stored, old | set(choice.sites)
+
+    def _withdraw(self, target_id: str) -> set[str]:
+        """Take every block of a target out of the plan; the sites whose plan changed."""
+        held = (*self.done.pop(target_id, ()), *self.blocks.pop(target_id, ()))
+        return {b.site for b in held}
 
     def _keep(self, target: Target) -> None:
         self.targets[target.target_id] = target

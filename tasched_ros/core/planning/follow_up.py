@@ -9,6 +9,11 @@ telescopes can observe it for its whole duration wins: at one site if one site h
 ``n_telescopes`` in service (the soonest such site), else across sites at a common start
 (simultaneous multi-band follow-up). The result is one MODE_FOLLOW_UP block per chosen site,
 with a score above any survey block so the site puts it first.
+
+A cadence target's next visit is planned the same way inside the interval rule's start window
+(:meth:`~tasched_ros.core.survey.targets.Target.next_start_bounds`), never so late that the
+visits still to come cannot fit their minimum intervals into the target's window; its blocks'
+``visible_slots`` stop where a later start would break the maximum interval.
 """
 
 from __future__ import annotations
@@ -85,16 +90,26 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     none is not considered. ``ephemeris`` may be the horizon's, computed once for all targets;
     ``forecast_open[site, slot]`` the weather forecast the plan was made with.
     """
-    lo = max(first_slot(horizon, now), first_slot(horizon, target.window_start))
+    earliest, latest = target.next_start_bounds()
+    visit = f"visit {target.visits_done + 1}/{target.n_visits} " if target.cadence else ""
+    lo = max(first_slot(horizon, now), first_slot(horizon, earliest))
     end = min(target.window_end, horizon.end)
-    if end <= horizon.start or target.window_start >= horizon.end:
-        return FollowUpChoice((), math.nan, "window outside this horizon")
+    if end <= horizon.start or earliest >= horizon.end:
+        return FollowUpChoice((), math.nan, f"{visit}window outside this horizon"
+                              + (f" (not before {earliest:.0f})" if target.visits_done else ""))
     need = needed_slots(target, sites, config.exposure_s, horizon.slot_s)
     hi = int((end - horizon.start) // horizon.slot_s)  # slots ending by the window end
     if hi - lo < need:
         return FollowUpChoice((), math.nan,
-                              f"window left ({max(0, hi - lo)} slots) shorter than the "
+                              f"{visit}window left ({max(0, hi - lo)} slots) shorter than the "
                               f"{need} slots the target needs")
+    # the latest start: the interval rule's, and room for the visits after this one
+    later = (target.n_visits - target.visits_done - 1) * target.min_interval_s
+    latest = min(latest, target.window_end - need * horizon.slot_s - later)
+    last = int(math.floor((latest - horizon.start) / horizon.slot_s + 1e-9))
+    if last < lo:
+        return FollowUpChoice((), math.nan, f"{visit}cannot start by {latest:.0f} (its "
+                              "interval or the later visits' room)")
     field = FieldCatalog(np.array([target.field_id]), np.array([target.ra_deg]),
                          np.array([target.dec_deg]), np.array([target.priority]))
     limits = config.limits(survey)
@@ -105,6 +120,7 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     ok[:, hi:] = False
     # can start at slot i: slots i .. i+need-1 all observable, per site
     runs = np.lib.stride_tricks.sliding_window_view(ok, need, axis=1).all(axis=2)
+    runs[:, last + 1:] = False
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
     n = target.n_telescopes
     one_site = runs & (capacity >= n)[:, None]
@@ -124,12 +140,13 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
             left -= take
             if not left:
                 break
-    run_end = {s: i + int(np.argmin(np.append(ok[s, i:], False))) for s, _ in chosen}
+    run_end = {s: min(last + need, i + int(np.argmin(np.append(ok[s, i:], False))))
+               for s, _ in chosen}
     blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], k, config)
                    for s, k in chosen)
     where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
-    return FollowUpChoice(blocks, slot_time(horizon, i), f"starts {slot_time(horizon, i):.0f} "
-                          f"at {where}")
+    return FollowUpChoice(blocks, slot_time(horizon, i), f"{visit}starts "
+                          f"{slot_time(horizon, i):.0f} at {where}")
 
 
 def _never(target: Target, limits: VisibilityConfig, need: int, runs: np.ndarray,
@@ -147,10 +164,13 @@ def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, 
     """The block of ``target`` at ``site``: its visit planned over [first, first + need).
 
     ``visible_slots`` run on to ``run_end``: a site whose telescopes first finish a visit in
-    progress starts it later within that run.
+    progress starts it later within that run. A cadence visit's id ends ``/v<visit>``: each
+    visit is a block (and task ids) of its own, also when two fall on one slot number of two
+    horizons.
     """
+    visit = f"/v{target.visits_done + 1}" if target.cadence else ""
     return SchedulingBlock(
-        block_id=f"too/{target.target_id}/{site.name}/{first}", field_id=target.field_id,
+        block_id=f"too/{target.target_id}/{site.name}/{first}{visit}", field_id=target.field_id,
         ra_deg=target.ra_deg, dec_deg=target.dec_deg, site=site.name,
         block_index=first // horizon.slots_per_block, start=slot_time(horizon, first),
         end=slot_time(horizon, first + need), visible_slots=tuple(range(first, run_end)),

@@ -5,10 +5,17 @@ state moves PENDING -> SCHEDULED -> OBSERVED, or ends EXPIRED (the window closed
 good observation) or CANCELLED (withdrawn); a SCHEDULED target whose plan is replaced goes
 back through planning. The ledger keeps every target with its state (``targets`` table), so a
 restarted global scheduler knows them all.
+
+A cadence target asks for ``n_visits`` visits, each starting ``min_interval_s`` to
+``max_interval_s`` (0: no limit) after the previous visit's start. Between visits it stays
+SCHEDULED (the next visit is planned) or PENDING (it waits for a plan that can hold it); only
+COMPLETED, quality-ok visits count, as in the survey; it is OBSERVED once all are done and
+EXPIRED when its window or the next visit's latest start passes first.
 """
 
 from __future__ import annotations
 
+import math
 import zlib
 from dataclasses import dataclass, replace
 from enum import IntEnum
@@ -35,7 +42,9 @@ class Target:
 
     ``field_id`` is the negative id its blocks and results carry: never a catalogue field, so
     the survey's history and metrics ignore it. ``sites``/``block_ids`` name where it is
-    planned (one block per site), ``start`` the planned start (NaN when not scheduled).
+    planned (one block per site), ``start`` the planned start (NaN when not scheduled) -- of
+    its next visit for a cadence target, whose ``visits_done`` good visits so far started last
+    at ``last_visit_start`` (the observed start: the interval rule is about what happened).
     """
 
     target_id: str
@@ -54,10 +63,35 @@ class Target:
     block_ids: tuple[str, ...] = ()
     start: float = float("nan")
     updated: float = 0.0
+    n_visits: int = 1
+    min_interval_s: float = 0.0
+    max_interval_s: float = 0.0
+    visits_done: int = 0
+    last_visit_start: float = float("nan")
 
     @property
     def field_id(self) -> int:
         return target_field_id(self.target_id)
+
+    @property
+    def cadence(self) -> bool:
+        """More than one visit asked: its blocks carry the visit number."""
+        return self.n_visits > 1
+
+    def next_start_bounds(self) -> tuple[float, float]:
+        """Earliest and latest start of the next visit from the interval rule alone.
+
+        (window start, inf) before the first visit; the target's own window and the room the
+        later visits need are the follow-up planner's part (``plan_target``).
+        """
+        if self.visits_done == 0:
+            return self.window_start, math.inf
+        latest = self.last_visit_start + self.max_interval_s if self.max_interval_s else math.inf
+        return max(self.window_start, self.last_visit_start + self.min_interval_s), latest
+
+    def visits_note(self) -> str:
+        """``visits_done/n_visits``, the figure a cadence target's reasons carry."""
+        return f"{self.visits_done}/{self.n_visits} visits done"
 
     def moved(self, state: TargetStatus, reason: str, now: float, *, sites: tuple[str, ...] = (),
               block_ids: tuple[str, ...] = (), start: float = float("nan")) -> Target:
