@@ -28,6 +28,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-astropy</exec_depend>
   <exec_depend>python3-astropy-iers-data</exec_depend>
+  <exec_depend>python3-astropy-healpix</exec_depend>
   <exec_depend>python3-pyerfa</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pulp</exec_depend>
