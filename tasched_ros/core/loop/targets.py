@@ -11,17 +11,35 @@ its interval allows, else with a later plan (:meth:`TargetBook.new_plan`), at wh
 can start it soonest. The done visit's blocks stay in the running plan like an OBSERVED
 target's (another copy may still be exposing); a result of an earlier visit's block never
 counts again, as it is not the visit planned.
+
+A region target is tiled into pointings (:mod:`~tasched_ros.core.planning.region`) when it is
+submitted; each pointing is a target of its own (``<id>/p<k>``, best first, priority scaled by
+the probability it adds), so planning, pre-emption, cancel, expiry and restarts are those of
+any target. The region target itself is never planned: its state follows its pointings' --
+SCHEDULED while one is, OBSERVED once all are final and one was observed, EXPIRED if none
+was -- and its ``covered_probability`` is that of the union of the OBSERVED pointings.
+Cancelling it cancels its open pointings.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..model import Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
+from ..errors import InputError
+from ..model import FieldCatalog, Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
 from ..planning.follow_up import FollowUpConfig, plan_target
+from ..planning.region import (
+    RegionSpec,
+    SkyRegion,
+    candidate_pointings,
+    covered_probability,
+    tile,
+    working_level,
+)
 from ..sky.ephemeris import Ephemeris
 from ..sky.visibility import VisibilityConfig
 from ..survey.ledger import Ledger
@@ -45,9 +63,13 @@ class TargetBook:
     """Every target and the follow-up blocks of the running plan (see the module docstring)."""
 
     def __init__(self, ledger: Ledger, sites: Sequence[Site], *, survey: VisibilityConfig,
-                 config: FollowUpConfig):
+                 config: FollowUpConfig, fields: FieldCatalog | None = None):
         self.ledger = ledger
         self.sites = tuple(sites)
+        self.fields = fields  # region pointings may go to their centres
+        # a pointing covers what the narrowest field of view of the array would
+        self.radius_deg = min(t.fov_deg for s in self.sites for t in s.telescopes) / 2.0
+        self.regions: dict[str, SkyRegion | str] = {}  # region id -> its map (or why none)
         self.survey = survey
         self.config = config
         self.targets: dict[str, Target] = {t.target_id: t for t in ledger.targets()}
@@ -70,6 +92,8 @@ class TargetBook:
         if target.target_id in self.targets:
             raise Refused(f"target_id={target.target_id!r} already submitted "
                           f"({self.targets[target.target_id].state.name})")
+        if target.region:
+            return self._submit_region(target, now, in_service)
         stored, changed = self._plan(target, now, in_service)
         if stored.state == TargetStatus.PENDING and self.running is not None \
                 and target.window_end <= self.running.horizon.end:
@@ -83,7 +107,7 @@ class TargetBook:
         self.running = running
         self.blocks, self.done = {}, {}
         changed = self.expire(now)
-        for target in [t for t in self.targets.values() if not t.state.final]:
+        for target in [t for t in self.targets.values() if not t.state.final and not t.region]:
             stored, touched = self._plan(target, now, in_service)
             changed |= touched
             if stored != target:
@@ -99,6 +123,10 @@ class TargetBook:
         changed = self._withdraw(target_id)
         stored = target.moved(TargetStatus.CANCELLED, reason or "cancelled", now)
         self._keep(stored)
+        for pointing in [p for p in self.pointings(target_id) if not p.state.final]:
+            changed |= self._withdraw(pointing.target_id)
+            self._keep(pointing.moved(TargetStatus.CANCELLED, f"region {target_id!r} "
+                                      f"cancelled: {stored.reason}", now))
         return stored, changed
 
     def on_result(self, record: ObservationRecord, now: float,
@@ -139,7 +167,7 @@ class TargetBook:
         visit starts by then by construction; its result decides.
         """
         changed: set[str] = set()
-        for target in [t for t in self.targets.values() if not t.state.final]:
+        for target in [t for t in self.targets.values() if not t.state.final and not t.region]:
             if now >= target.window_end:
                 why = ("its window ended without a completed, quality-ok observation"
                        if not target.cadence else f"its window ended with {target.visits_note()}")
@@ -153,6 +181,106 @@ class TargetBook:
             why += f" (last: {target.reason})" if target.reason else ""
             self._keep(target.moved(TargetStatus.EXPIRED, why, now))
         return changed
+
+    # -- region targets -------------------------------------------------------------------
+
+    def pointings(self, region_id: str) -> list[Target]:
+        """A region target's pointings, best first (none for any other target)."""
+        return [t for t in self.targets.values() if t.parent_id == region_id]
+
+    def coverage(self, region_id: str) -> list[tuple[float, str, float]]:
+        """(time, pointing id, covered probability after it) per OBSERVED pointing, in time order.
+
+        The time is when the scheduler judged the pointing's result (``updated``). Empty when
+        the region's map cannot be read (after a restart).
+        """
+        region = self._region(self.targets[region_id])
+        observed = sorted((t for t in self.pointings(region_id)
+                           if t.state == TargetStatus.OBSERVED), key=lambda t: t.updated)
+        if not isinstance(region, SkyRegion):
+            return []
+        return [(t.updated, t.target_id, covered_probability(
+            region, [p.ra_deg for p in observed[:k + 1]], [p.dec_deg for p in observed[:k + 1]],
+            self.radius_deg)) for k, t in enumerate(observed)]
+
+    def _submit_region(self, target: Target, now: float,
+                       in_service: Mapping[str, int] | None) -> tuple[Target, set[str]]:
+        """Tile a region target, then plan each pointing; refused as a point target would be."""
+        spec = RegionSpec.from_json(target.region)
+        try:
+            region = spec.load(working_level(self.radius_deg))
+        except InputError as exc:
+            raise Refused(str(exc)) from exc
+        fields = self.fields
+        ra, dec = candidate_pointings(region, self.radius_deg, self.config.region_pointings,
+                                      np.zeros(0) if fields is None else fields.ra_deg,
+                                      np.zeros(0) if fields is None else fields.dec_deg)
+        tiling = tile(region, ra, dec, self.radius_deg,
+                      spec.max_pointings or self.config.region_max_pointings)
+        if not len(tiling):
+            raise Refused(f"no pointing ({self.config.region_pointings}) covers any of "
+                          f"{region.source}'s probability")
+        planned, changed = [], set()
+        for k in range(len(tiling)):
+            gain = float(tiling.gain[k])
+            pointing = replace(target, target_id=f"{target.target_id}/p{k + 1}",
+                               name=f"{target.name} p{k + 1}", ra_deg=float(tiling.ra_deg[k]),
+                               dec_deg=float(tiling.dec_deg[k]), region="",
+                               parent_id=target.target_id, probability=gain,
+                               priority=target.priority * gain / float(tiling.gain[0]))
+            stored, touched = self._plan(pointing, now, in_service)
+            planned.append(stored)
+            changed |= touched
+        if all(p.state == TargetStatus.PENDING for p in planned) and self.running is not None \
+                and target.window_end <= self.running.horizon.end:
+            raise Refused(f"no pointing observable in its window: {planned[0].reason}")
+        self.regions[target.target_id] = region
+        self._keep(replace(target, probability=tiling.total, updated=now,
+                           reason=f"{len(tiling)} pointings"))
+        for pointing in planned:
+            self._keep(pointing)  # each settles the region's state
+        return self.targets[target.target_id], changed
+
+    def _region(self, target: Target) -> SkyRegion | str:
+        """A region target's map: read again after a restart (a string says why it cannot be)."""
+        if target.target_id not in self.regions:
+            try:
+                self.regions[target.target_id] = RegionSpec.from_json(target.region).load(
+                    working_level(self.radius_deg))
+            except InputError as exc:
+                self.regions[target.target_id] = str(exc)
+        return self.regions[target.target_id]
+
+    def _settle(self, region_id: str, changed: Target) -> None:
+        """A pointing changed: the region target's state and covered probability follow."""
+        region = self.targets[region_id]
+        if region.state.final:  # cancelled: its pointings are being cancelled
+            return
+        pointings = self.pointings(region_id)
+        observed = [p for p in pointings if p.state == TargetStatus.OBSERVED]
+        scheduled = [p for p in pointings if p.state == TargetStatus.SCHEDULED]
+        covered, frozen = region.covered_probability, ""
+        if changed.state == TargetStatus.OBSERVED:
+            sky = self._region(region)
+            if isinstance(sky, SkyRegion):
+                covered = covered_probability(sky, [p.ra_deg for p in observed],
+                                              [p.dec_deg for p in observed], self.radius_deg)
+            else:
+                frozen = f"; covered probability not updated: {sky}"
+        if all(p.state.final for p in pointings):
+            state = TargetStatus.OBSERVED if observed else TargetStatus.EXPIRED
+            self.regions.pop(region_id, None)
+        else:
+            state = TargetStatus.SCHEDULED if scheduled else TargetStatus.PENDING
+        reason = (f"{len(observed)}/{len(pointings)} pointings observed, {len(scheduled)} "
+                  f"scheduled; covered probability {covered:.3f} of {region.probability:.3f} "
+                  f"tiled{frozen}")
+        start = min((p.start for p in scheduled), default=math.nan)
+        moved = start != region.start and not (math.isnan(start) and math.isnan(region.start))
+        if moved or (state, reason, covered) != (region.state, region.reason,
+                                                 region.covered_probability):
+            self._keep(replace(region, state=state, reason=reason, covered_probability=covered,
+                               start=start, updated=changed.updated))
 
     # -- internals ------------------------------------------------------------------------
 
@@ -181,3 +309,5 @@ class TargetBook:
     def _keep(self, target: Target) -> None:
         self.targets[target.target_id] = target
         self.ledger.record_target(target)
+        if target.parent_id:
+            self._settle(target.parent_id, target)

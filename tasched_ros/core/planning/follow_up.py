@@ -47,6 +47,11 @@ class FollowUpConfig(Section):
                                              "limit", lo=0.0, hi=180.0)
     exposure_s: float = setting(60.0, "longest single exposure of a follow-up visit (s); a "
                                 "shorter target duration is one exposure", lo=1.0, hi=3600.0)
+    region_max_pointings: int = setting(10, "pointings a region target is tiled into at most "
+                                        "when its request asks 0", lo=1, hi=500)
+    region_pointings: str = setting("fields+grid", "where region pointings may go: the survey's "
+                                    "field centres, an ad-hoc grid of field-of-view pointings, "
+                                    "or both", choices=("fields", "grid", "fields+grid"))
 
     def limits(self, survey: VisibilityConfig) -> VisibilityConfig:
         """The survey's constraints with this section's relaxations (any moon phase)."""

@@ -6,6 +6,10 @@ good observation) or CANCELLED (withdrawn); a SCHEDULED target whose plan is rep
 back through planning. The ledger keeps every target with its state (``targets`` table), so a
 restarted global scheduler knows them all.
 
+A region target (``region`` set) is never planned itself: it is tiled into pointings, each a
+target of its own (``<id>/p<k>``, ``parent_id`` its id, best first), and its state follows
+theirs (:class:`~tasched_ros.core.loop.targets.TargetBook`).
+
 A cadence target asks for ``n_visits`` visits, each starting ``min_interval_s`` to
 ``max_interval_s`` (0: no limit) after the previous visit's start. Between visits it stays
 SCHEDULED (the next visit is planned) or PENDING (it waits for a plan that can hold it); only
@@ -68,6 +72,10 @@ class Target:
     max_interval_s: float = 0.0
     visits_done: int = 0
     last_visit_start: float = float("nan")
+    region: str = ""  # a region target: its RegionSpec as JSON (planning/region.py)
+    parent_id: str = ""  # a region's pointing: the region target's id
+    probability: float = 0.0  # pointing: what it adds to the better ones; region: their union
+    covered_probability: float = 0.0  # region: probability of its OBSERVED pointings' union
 
     @property
     def field_id(self) -> int:

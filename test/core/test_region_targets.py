@@ -1,0 +1,127 @@
+"""Region targets in the TargetBook: pointings planned as targets, the region's state follows.
+
+The covered probability is checked against astropy.coordinates ``separation`` of the pixel
+centres (astropy_healpix), not against the tiling's own KD-tree.
+"""
+
+from __future__ import annotations
+
+import astropy.units as u
+import astropy_healpix as ah
+import numpy as np
+import pytest
+from astropy.coordinates import SkyCoord
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
+from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.planning.region import RegionSpec, working_level
+from tasched_ros.core.sky.ephemeris import compute_ephemeris
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.targets import Target, TargetStatus
+
+CONFIG = load_run_config()
+SITES = CONFIG.sites()
+FIELDS = CONFIG.fields()
+H = CONFIG.horizon_at(0)
+RUNNING = RunningPlan(H, compute_ephemeris(SITES, H))
+#: 150/-20 is observable in this horizon (test_targets.py); a 6 x 5 deg box around it
+BOX = RegionSpec(polygon_ra_deg=(147.0, 153.0, 153.0, 147.0),
+                 polygon_dec_deg=(-22.5, -22.5, -17.5, -17.5), max_pointings=4)
+
+
+def region_target(spec: RegionSpec, target_id: str = "gw1", **kw) -> Target:
+    base = dict(target_id=target_id, name="S260320a", ra_deg=0.0, dec_deg=0.0,
+                window_start=H.start, window_end=H.end, priority=5.0, duration_s=300.0,
+                filter="r", region=spec.to_json())
+    return Target(**{**base, **kw})
+
+
+def book(ledger: Ledger) -> TargetBook:
+    return TargetBook(ledger, SITES, survey=CONFIG.visibility, config=CONFIG.follow_up,
+                      fields=FIELDS)
+
+
+def completed(p: Target) -> ObservationRecord:
+    block = p.block_ids[0]
+    return ObservationRecord(f"{block}/t1", block, p.field_id, block.split("/")[3], "t1",
+                             p.start, p.start + 400, Outcome.COMPLETED)
+
+
+def union_by_separation(spec: RegionSpec, pointings: list[Target], radius: float) -> float:
+    """The box's covered share by astropy separation of the level's pixel centres."""
+    region = spec.load(working_level(radius))
+    lon, lat = ah.healpix_to_lonlat(region.pixels, region.nside, order="nested")
+    pix = SkyCoord(lon, lat)
+    hit = np.zeros(region.pixels.size, bool)
+    for p in pointings:
+        hit |= pix.separation(SkyCoord(p.ra_deg * u.deg, p.dec_deg * u.deg)).deg < radius
+    return float(region.prob[hit].sum())
+
+
+def test_a_region_is_tiled_into_pointings_that_live_as_targets(tmp_path):
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start)
+        parent, changed = b.submit(region_target(BOX), H.start)
+        points = b.pointings("gw1")
+        assert [p.target_id for p in points] == ["gw1/p1", "gw1/p2", "gw1/p3", "gw1/p4"]
+        assert parent.state == TargetStatus.SCHEDULED and parent.block_ids == ()
+        assert all(p.state == TargetStatus.SCHEDULED for p in points)
+        assert changed == {s for p in points for s in p.sites}
+        # priority follows the probability each adds; together they tile most of the box
+        assert points[0].priority == 5.0
+        assert [p.priority for p in points] == pytest.approx(
+            [5.0 * p.probability / points[0].probability for p in points])
+        assert parent.probability == pytest.approx(sum(p.probability for p in points))
+        assert parent.probability == pytest.approx(union_by_separation(BOX, points, 1.5),
+                                                   abs=1e-9)
+        assert parent.covered_probability == 0.0 and parent.start == min(p.start
+                                                                          for p in points)
+        # one pointing observed: its share is covered, the region still SCHEDULED
+        done, _ = b.on_result(completed(points[0]), H.start + 7200)
+        assert done.state == TargetStatus.OBSERVED
+        parent = b.targets["gw1"]
+        assert parent.covered_probability == pytest.approx(
+            union_by_separation(BOX, [points[0]], 1.5), abs=1e-9)
+        assert parent.covered_probability == pytest.approx(points[0].probability)
+        assert parent.state == TargetStatus.SCHEDULED and "1/4 pointings observed" in parent.reason
+    # a restart reads the region again and goes on covering
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        assert repr(b.targets["gw1"]) == repr(parent)  # NaN fields: == would not hold
+        b.new_plan(RUNNING, H.start + 7200)
+        second = b.targets["gw1/p2"]
+        b.on_result(completed(second), H.start + 9000)
+        parent = b.targets["gw1"]
+        assert parent.covered_probability == pytest.approx(
+            union_by_separation(BOX, [points[0], second], 1.5), abs=1e-9)
+        assert [c[1] for c in b.coverage("gw1")] == ["gw1/p1", "gw1/p2"]
+        assert b.coverage("gw1")[-1][2] == parent.covered_probability
+        # cancelling the region cancels the pointings still open, and their blocks go
+        cancelled, changed = b.cancel("gw1", "retracted", H.start + 9100)
+        assert cancelled.state == TargetStatus.CANCELLED
+        assert [p.state for p in b.pointings("gw1")] == [
+            TargetStatus.OBSERVED, TargetStatus.OBSERVED, TargetStatus.CANCELLED,
+            TargetStatus.CANCELLED]
+        assert not any(x.block_id.startswith("too/gw1/p3") for s in SITES
+                       for x in b.blocks_for(s.name))
+        assert b.targets["gw1"].covered_probability == parent.covered_probability
+
+
+def test_a_region_expires_with_its_pointings_and_bad_regions_are_refused(tmp_path):
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    b.submit(region_target(BOX, window_end=H.start + 20 * 3600), H.start)
+    b.expire(H.start + 20 * 3600)
+    assert b.targets["gw1"].state == TargetStatus.EXPIRED
+    assert all(p.state == TargetStatus.EXPIRED for p in b.pointings("gw1"))
+    missing = RegionSpec(healpix_path=str(tmp_path / "gone.fits"))
+    with pytest.raises(Refused, match="gone.fits.*No such file"):
+        b.submit(region_target(missing, "gw2"), H.start)
+    with pytest.raises(Refused, match="no pointing observable"):
+        # near the March sun: never dark enough
+        b.submit(region_target(RegionSpec(polygon_ra_deg=(0.0, 4.0, 2.0),
+                                          polygon_dec_deg=(0.0, 0.0, 3.0)), "gw3"), H.start)
+    assert "gw2" not in b.targets and "gw3" not in b.targets and not b.pointings("gw3")
