@@ -23,6 +23,7 @@ from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
 from .planning.follow_up import FollowUpConfig
 from .planning.milp import MilpConfig
+from .planning.replan_config import ReplanConfig
 from .site.dispatch import DispatchConfig
 from .sky.photometry import QualityConfig
 from .sky.visibility import VisibilityConfig
@@ -72,7 +73,7 @@ SECTIONS: dict[str, type] = {
     "inputs": InputsConfig, "horizon": HorizonConfig, "visibility": VisibilityConfig,
     "milp": MilpConfig, "dispatch": DispatchConfig, "quality": QualityConfig,
     "feedback": FeedbackConfig, "weather": WeatherConfig, "simulation": SimulationConfig,
-    "follow_up": FollowUpConfig, "faults": FaultConfig,
+    "follow_up": FollowUpConfig, "faults": FaultConfig, "replan": ReplanConfig,
 }
 
 
@@ -89,6 +90,7 @@ class RunConfig:
     simulation: SimulationConfig = SimulationConfig()
     follow_up: FollowUpConfig = FollowUpConfig()
     faults: FaultConfig = FaultConfig()
+    replan: ReplanConfig = ReplanConfig()
 
     def sky_limits(self, site: Site) -> SkyLimits:
         """What a telescope at ``site`` checks before it exposes (offline and driver alike).

@@ -40,6 +40,7 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.loop.closing import report_is_final
+from tasched_ros.core.loop.replan import superseded
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
@@ -356,6 +357,10 @@ class SiteScheduler(ManagedNode):
 
     def on_plan(self, msg: SitePlan) -> None:
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
+            return
+        if superseded(msg.plan_id, self.held_plan_id()):
+            self.get_logger().warn(f"plan {msg.plan_id} ignored: this site holds the later "
+                                   f"{self.held_plan_id()}")
             return
         if not self.active:  # paused: dispatched on activation
             self.waiting_plan = msg

@@ -1,9 +1,23 @@
 """What a replan covers: the rest of the horizon on its block grid, the telescopes in service."""
 
-import numpy as np
+from dataclasses import replace
 
-from tasched_ros.core.loop.replan import replan_capacity, replan_horizon
+import numpy as np
+import pytest
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.errors import InputError
+from tasched_ros.core.loop.replan import (
+    ReplanWatch,
+    first_plan_id,
+    replan_capacity,
+    replan_horizon,
+    replan_id,
+    replan_number,
+    superseded,
+)
 from tasched_ros.core.model import Horizon, Site, Telescope
+from tasched_ros.core.planning.replan_config import ReplanConfig
 
 H = Horizon(1000.0, 4 * 1800.0, 300.0, 1800.0)
 
@@ -33,3 +47,70 @@ def test_capacity_is_the_telescopes_in_service_every_one_where_unknown():
     capacity = replan_capacity(sites, {"a": 1}, sub)
     assert capacity.dtype == np.int64 and capacity.shape == (2, 3)
     assert capacity.tolist() == [[1, 1, 1], [3, 3, 3]]
+
+
+# -- plan ids ---------------------------------------------------------------------------------
+
+def test_plans_of_a_horizon_are_ordered_by_their_replan_number():
+    assert replan_id("plan-x", 3) == "plan-x-replan3"
+    ids = ("plan-x", "plan-x-replan1", "plan-x-replan12")
+    assert [replan_number(p) for p in ids] == [0, 1, 12]
+    assert first_plan_id("plan-x-replan12") == first_plan_id("plan-x") == "plan-x"
+    assert superseded("plan-x", "plan-x-replan1")
+    assert superseded("plan-x-replan9", "plan-x-replan10")  # by number, not by text
+    assert not superseded("plan-x-replan2", "plan-x-replan1")
+    assert not superseded("plan-y", "plan-x-replan1")  # the next horizon's plan is new
+    assert not superseded("plan-x", "")
+
+
+# -- the triggers -----------------------------------------------------------------------------
+
+SITES = [Site(name, name, 0.0, 0.0, 0.0, tuple(Telescope(f"t{k}") for k in range(2)))
+         for name in ("a", "b", "c")]
+ON = ReplanConfig(enabled=True, closed_after_s=3600.0, out_of_service_after_s=1800.0,
+                  min_interval_s=1200.0)
+
+
+def watching(t0: float = 0.0) -> ReplanWatch:
+    watch = ReplanWatch(SITES)
+    watch.planned({}, t0)  # the horizon's first plan: every telescope
+    for s in SITES:
+        watch.report(s.name, ["t0", "t1"], t0)
+    return watch
+
+
+def test_a_site_closed_longer_than_the_limit_triggers_once_and_its_return_again():
+    watch = watching()
+    watch.report("a", [], 100.0)  # dome shut
+    assert watch.due(100.0 + 3599.0, ON) is None  # all down, not for long: no telescope "out"
+    trigger = watch.due(100.0 + 3600.0, ON)
+    assert trigger.in_service == {"a": 0, "b": 2, "c": 2}
+    assert trigger.reason == "automatic: a closed for 60 min"
+    watch.planned(trigger.in_service, 3700.0)
+    assert watch.due(3700.0 + 5000.0, ON) is None  # nothing changed since that plan
+    watch.report("a", ["t0", "t1"], 9000.0)
+    assert watch.due(3700.0 + 1199.0, ON) is None  # rate limit: min_interval_s after the plan
+    back = watch.due(9000.0, ON)
+    assert back.in_service == {"a": 2, "b": 2, "c": 2} and "a back (2 of 2" in back.reason
+    assert watch.due(9000.0, replace(ON, on_return=False)) is None
+
+
+def test_a_telescope_out_a_silent_site_and_the_switches():
+    watch = watching()
+    watch.report("b", ["t0"], 50.0)  # t1 FAULT/OFFLINE
+    assert watch.due(50.0 + 1799.0, ON) is None
+    trigger = watch.due(50.0 + 1800.0, ON, silent={"c"})
+    assert trigger.in_service == {"a": 2, "b": 1, "c": 0}
+    assert trigger.reasons == ("b/t1 out for 30 min", "c silent")
+    assert watch.due(50.0 + 1800.0, replace(ON, on_silent=False), silent={"c"}).in_service == {
+        "a": 2, "b": 1, "c": 2}
+    assert watch.due(1e6, replace(ON, enabled=False), silent={"c"}) is None
+    watch.report("b", ["t0", "t1"], 60.0)  # back before the limit: nothing to do
+    assert watch.due(1e6, ON) is None
+
+
+def test_the_replan_section_refuses_bad_values_by_name():
+    with pytest.raises(InputError, match="min_interval_s"):
+        load_run_config(None, ["replan.min_interval_s=-1"])
+    assert load_run_config(None, ["replan.enabled=true"]).replan.enabled
+    assert not load_run_config(None).replan.enabled  # off by default: offline == graph

@@ -279,3 +279,40 @@ def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
     time.sleep(3.0)  # the clock stands still: no result, no change
     assert len(reports) - first >= 2  # the watchdog looks once a wall second
     assert {r.plan_id for r in reports} == {"plan-test"}
+
+
+def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored(graph):
+    """Plan, its replan, then the first plan again (latched or pulled late): one plan runs.
+
+    Every queue sent after the replan names it and none of the first plan's blocks, whatever
+    came after it; queue revisions only grow, so a driver drops the first plan's queue.
+    """
+    _, queues = start_site(graph)
+    graph.set_time(HORIZON.start)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    pub = graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS)
+    first = site_plan()
+    pub.publish(first)
+    graph.ros.wait_for(lambda: all(queues[n] for n in TELS), 10, "the first plan's queues")
+    replan = site_plan()
+    replan.plan_id = "plan-test-replan1"
+    replan.horizon_start = to_time_msg(HORIZON.block_start(1))
+    replan.blocks = [b for b in replan.blocks if b.block_index == 2]
+    for b in replan.blocks:
+        b.block_id = b.block_id.replace("plan-test/", "plan-test-replan1/")
+    t = graph.run_clock(HORIZON.start, lambda t: t >= HORIZON.start + 60.0, step_s=30.0)
+    pub.publish(replan)
+    graph.ros.wait_for(lambda: all(queues[n][-1].plan_id == replan.plan_id for n in TELS), 10,
+                       "the replan's queues")
+    sent = {n: len(queues[n]) for n in TELS}
+    pub.publish(first)  # stale: the site holds its replan
+    graph.run_clock(t, lambda t: t >= HORIZON.start + 600.0, step_s=30.0)
+    for n in TELS:
+        later = queues[n][sent[n] - 1:]
+        assert {q.plan_id for q in later} == {replan.plan_id}
+        assert not {task.block_id for q in later for task in q.tasks} & {
+            b.block_id for b in first.blocks}
+        revisions = [q.revision for q in queues[n]]
+        assert revisions == sorted(set(revisions))
+    planned = {task.block_id for n in TELS for task in queues[n][-1].tasks if not task.reserve}
+    assert planned == {b.block_id for b in replan.blocks}

@@ -1,17 +1,50 @@
-"""What a replan covers: the rest of the running horizon with the telescopes still in service.
+"""Re-plans: what one covers, how plans of a horizon are ordered, and when one is due.
 
-The node's Replan service and any offline replanning use these, so a replanned block lines up
-with the blocks it replaces.
+A replan covers the rest of the running horizon with the telescopes still in service; the
+node's Replan service and the automatic re-plans use the same functions, so a replanned block
+lines up with the blocks it replaces. Plans of a horizon are ``<plan>``, ``<plan>-replan1``, ...:
+a site orders them by that number (:func:`replan_number`) and never goes back to an older one.
+:class:`ReplanWatch` turns the sites' reports into automatic re-plans (``replan`` section).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..model import Horizon, Site
+from ..planning.replan_config import ReplanConfig
+
+REPLAN_MARK = "-replan"
+
+
+def replan_id(first_plan_id: str, n: int) -> str:
+    """The id of the horizon's ``n``-th re-plan."""
+    return f"{first_plan_id}{REPLAN_MARK}{n}"
+
+
+def replan_number(plan_id: str) -> int:
+    """0 for a horizon's first plan, ``n`` for ``<plan>-replan<n>``."""
+    _, mark, n = plan_id.rpartition(REPLAN_MARK)
+    return int(n) if mark and n.isdigit() else 0
+
+
+def first_plan_id(plan_id: str) -> str:
+    """The horizon's first plan's id, for any plan of it."""
+    return plan_id.rpartition(REPLAN_MARK)[0] if replan_number(plan_id) else plan_id
+
+
+def superseded(plan_id: str, held: str) -> bool:
+    """``plan_id`` is an older plan of the horizon ``held`` belongs to (a site ignores it).
+
+    A latched or pulled first plan arriving after its re-plan, or a re-plan after a later one:
+    the site keeps what it executes, so it never runs a stale and a new plan at once.
+    """
+    return (bool(held) and first_plan_id(plan_id) == first_plan_id(held)
+            and replan_number(plan_id) < replan_number(held))
 
 
 def replan_horizon(horizon: Horizon, t: float) -> Horizon | None:
@@ -32,3 +65,94 @@ def replan_capacity(sites: Sequence[Site], in_service: Mapping[str, int],
     """int[site, block]: each site's telescopes in service (every one where unknown)."""
     counts = [in_service.get(s.name, s.n_telescopes) for s in sites]
     return np.repeat(np.array(counts, np.int64)[:, None], horizon.n_blocks, axis=1)
+
+
+@dataclass(frozen=True)
+class Trigger:
+    """An automatic re-plan due now: why, and the telescopes per site it may plan on."""
+
+    reasons: tuple[str, ...]
+    in_service: dict[str, int]
+
+    @property
+    def reason(self) -> str:
+        return "automatic: " + "; ".join(self.reasons)
+
+
+@dataclass
+class ReplanWatch:
+    """Which telescopes each site has had out, since when, against what the plan counted on.
+
+    Fed by the sites' reports (sim-time stamps: a report goes out on every change of a
+    telescope or the dome) and the global scheduler's silent sites. A site reporting no
+    telescope at all is *closed* (dome shut, or everything down) once that lasted
+    ``closed_after_s``; otherwise a telescope missing from its reports is *out* after
+    ``out_of_service_after_s``; a silent site has none (``on_silent``). When what that leaves
+    differs from what the running plan was made for and ``min_interval_s`` passed since that
+    plan, :meth:`due` returns a :class:`Trigger`; the re-plan's :meth:`planned` resets both.
+    """
+
+    sites: Sequence[Site]
+    down_since: dict[tuple[str, str], float] = field(default_factory=dict)
+    assumed: dict[str, int] = field(default_factory=dict)  # per site, what the plan counted on
+    planned_at: float = -math.inf
+
+    def report(self, site: str, available: Iterable[str], t: float) -> None:
+        """A site's report at sim time ``t`` naming the telescopes it has in service."""
+        up = set(available)
+        for s in self.sites:
+            if s.name != site:
+                continue
+            for tel in s.telescopes:
+                if tel.name in up:
+                    self.down_since.pop((site, tel.name), None)
+                else:
+                    self.down_since.setdefault((site, tel.name), t)
+
+    def planned(self, in_service: Mapping[str, int], t: float) -> None:
+        """A plan made at sim time ``t`` for ``in_service`` telescopes (missing: all of them)."""
+        self.assumed = {s.name: in_service.get(s.name, s.n_telescopes) for s in self.sites}
+        self.planned_at = t
+
+    def settled(self, t: float, config: ReplanConfig,
+                silent: Iterable[str] = ()) -> dict[str, int]:
+        """Telescopes per site once the rules of the class docstring are applied at ``t``."""
+        silent = set(silent) if config.on_silent else set()
+        out = {}
+        for s in self.sites:
+            down = [t - self.down_since[s.name, tel.name] for tel in s.telescopes
+                    if (s.name, tel.name) in self.down_since]
+            if s.name in silent or (len(down) == s.n_telescopes
+                                    and min(down) >= config.closed_after_s):
+                out[s.name] = 0
+            elif len(down) == s.n_telescopes:  # closed, not for long enough: as planned
+                out[s.name] = self.assumed.get(s.name, s.n_telescopes)
+            else:
+                out[s.name] = s.n_telescopes - sum(d >= config.out_of_service_after_s
+                                                   for d in down)
+        return out
+
+    def due(self, t: float, config: ReplanConfig, silent: Iterable[str] = ()) -> Trigger | None:
+        """The re-plan due at ``t`` (``None``: off, too soon, or nothing changed)."""
+        if not config.enabled or t - self.planned_at < config.min_interval_s:
+            return None
+        silent = set(silent)
+        now = self.settled(t, config, silent)
+        reasons = []
+        for s in self.sites:
+            before, after = self.assumed.get(s.name, s.n_telescopes), now[s.name]
+            if after < before:
+                reasons.append(self.why_down(s, t, config, silent))
+            elif after > before and config.on_return:
+                reasons.append(f"{s.name} back ({after} of {s.n_telescopes} telescope(s))")
+        return Trigger(tuple(reasons), now) if reasons else None
+
+    def why_down(self, site: Site, t: float, config: ReplanConfig, silent: set[str]) -> str:
+        if site.name in silent and config.on_silent:
+            return f"{site.name} silent"
+        down = {tel.name: t - self.down_since[site.name, tel.name] for tel in site.telescopes
+                if (site.name, tel.name) in self.down_since}
+        if len(down) == site.n_telescopes:
+            return f"{site.name} closed for {min(down.values()) / 60:.0f} min"
+        return ", ".join(f"{site.name}/{n} out for {d / 60:.0f} min" for n, d in down.items()
+                         if d >= config.out_of_service_after_s)

@@ -9,6 +9,7 @@ the same feedback, metrics and summary entry.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,6 +25,7 @@ from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
 from ..survey.summary import horizon_summary
 from ..world.weather import WeatherTrace, forecast_open, simulate_weather
+from .replan import replan_number
 
 
 def plan_id_for(horizon: Horizon) -> str:
@@ -82,11 +84,14 @@ class SurveyLoop:
                                       config.quality.filter, config.quality.exposure_s)
 
     def plan(self, day: int, *, horizon: Horizon | None = None, plan_id: str | None = None,
-             capacity: np.ndarray | None = None, reason: str = "") -> PlannedHorizon:
+             capacity: np.ndarray | None = None, reason: str = "",
+             start: Sequence[SchedulingBlock] | None = None,
+             deadline: float | None = None) -> PlannedHorizon:
         """Plan ``horizon`` (default: the whole day) from the history so far, record it.
 
         A replan passes the rest of the day as ``horizon``, the telescopes still in service as
-        ``capacity[site, block]`` and its ``reason`` (prefixed to the plan's detail). The day's
+        ``capacity[site, block]``, its ``reason`` (prefixed to the plan's detail), the plan it
+        replaces as ``start`` (the warm start) and its wall ``deadline`` (monotonic). The day's
         first plan is the one its metrics count visibility against.
         """
         cfg, planner = self.config, self.planner
@@ -94,16 +99,44 @@ class SurveyLoop:
         weather, forecast = self.weather(day, horizon)
         history = self.ledger.history(self.fields.ids, until=horizon.start)
         planned = planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
-                               forecast_open=forecast, capacity=capacity)
+                               forecast_open=forecast, capacity=capacity, start=start,
+                               deadline=deadline)
         if reason:
             planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
         self.ledger.record_plan(planned.plan)
         self._first_visibility.setdefault(day, planned.visibility)
-        reserves = {
-            s.name: planned.reserve_blocks(s, self.fields, n_per_telescope=cfg.dispatch.n_reserve,
-                                           min_task_slots=cfg.dispatch.min_task_slots)
-            for s in self.sites}
-        return PlannedHorizon(day, planned, reserves, weather, forecast)
+        return PlannedHorizon(day, planned, self.reserves(planned), weather, forecast)
+
+    def reload(self, day: int, plan_id: str) -> PlannedHorizon:
+        """``day``'s plan ``plan_id`` as the ledger kept it, ready to send again (a restart).
+
+        Not planned again: a re-plan depended on what the sites reported then. The day's
+        metrics still count visibility against its whole horizon, as its first plan saw it.
+        """
+        plan = self.ledger.plan(plan_id)
+        weather, forecast = self.weather(day, plan.horizon)
+        history = self.ledger.history(self.fields.ids, until=plan.horizon.start)
+        planned = self.planner.replay(plan, history, forecast)
+        if day not in self._first_visibility:
+            whole = self.config.horizon_at(day)
+            self._first_visibility[day] = (
+                planned.visibility if whole == plan.horizon else compute_visibility(
+                    self.sites, self.fields, whole, self.config.visibility,
+                    forecast_open=self.weather(day, whole)[1]))
+        return PlannedHorizon(day, planned, self.reserves(planned), weather, forecast)
+
+    def latest_replan(self, day: int) -> str | None:
+        """The id of ``day``'s last re-plan in the ledger (``None``: it has none)."""
+        first = self.plan_id(day)
+        replans = [p for p in self.ledger.plan_ids() if replan_number(p) and p.startswith(first)]
+        return max(replans, key=replan_number, default=None)
+
+    def reserves(self, planned: HorizonPlan) -> dict[str, list[SchedulingBlock]]:
+        """Each site's spares for ``planned`` (``dispatch.n_reserve`` per telescope)."""
+        cfg = self.config.dispatch
+        return {s.name: planned.reserve_blocks(s, self.fields, n_per_telescope=cfg.n_reserve,
+                                               min_task_slots=cfg.min_task_slots)
+                for s in self.sites}
 
     def plan_id(self, day: int) -> str:
         """The id of ``day``'s first plan (its feedback is filed under it)."""

@@ -14,13 +14,14 @@ from ..model import (
     FieldCatalog,
     FieldHistory,
     GlobalPlan,
+    Horizon,
     Mode,
     PlanStatistics,
     SchedulingBlock,
     Site,
     Visibility,
 )
-from .milp import MilpConfig, build_model
+from .milp import MilpConfig, MilpModel, build_model
 from .pulp_model import export
 from .solvers import solve
 
@@ -28,7 +29,8 @@ from .solvers import solve
 def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibility,
                  history: FieldHistory, config: MilpConfig, *, capacity: np.ndarray | None = None,
                  max_per_block: np.ndarray | None = None, modes: np.ndarray | None = None,
-                 plan_id: str | None = None) -> GlobalPlan:
+                 plan_id: str | None = None, start: Sequence[SchedulingBlock] | None = None,
+                 deadline: float | None = None) -> GlobalPlan:
     """Assign fields to every site's scheduling blocks over ``visibility.horizon``.
 
     ``capacity[s, b]``: telescopes available (default: the site's telescope count; 0 = down or
@@ -37,7 +39,9 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
     ``SchedulingBlock.score`` is the block's objective coefficient (see :mod:`scoring`);
     ``n_telescopes`` how many telescopes of the site observe it. With ``config.export`` the
     horizon's PuLP model is written to ``<export_dir>/<plan_id>.<lp|mps>``, after checking that
-    PuLP values the returned plan as the solver path did.
+    PuLP values the returned plan as the solver path did. A re-plan passes the plan it replaces
+    as ``start`` (its blocks on this horizon's grid are the warm start, :func:`start_vector`)
+    and its wall ``deadline`` (monotonic), which cuts ``config.time_limit_s`` short.
     """
     horizon = visibility.horizon
     plan_id = plan_id or uuid.uuid4().hex[:12]
@@ -48,7 +52,8 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
     model = build_model(visibility, fields.priority, aligned.weight, aligned, capacity,
                         max_per_block, config)
     built = time.perf_counter()
-    result = solve(model, config)
+    warm = None if start is None else start_vector(model, start, horizon)
+    result = solve(model, config, start=warm, deadline=deadline)
     solved = time.perf_counter()
     detail = result.detail
     if config.export != "none":
@@ -78,6 +83,30 @@ def plan_horizon(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibi
         best_bound=result.best_bound, gap=result.gap, build_s=built - started,
         solve_s=solved - built, solver=result.solver, status=result.status, detail=detail)
     return GlobalPlan(plan_id, horizon, blocks, stats)
+
+
+def start_vector(model: MilpModel, blocks: Sequence[SchedulingBlock],
+                 horizon: Horizon) -> np.ndarray:
+    """``y`` of ``blocks`` (a current plan) on ``model``'s candidates; the rest of them 0.
+
+    A block counts by (site, field, start) on this horizon's grid, so a re-plan's model (the
+    rest of the horizon) picks up the blocks still ahead; blocks before it, at a site without
+    capacity or no longer visible are not candidates and drop out.
+    """
+    nb, n_fields = model.capacity.shape[1], model.field_ids.shape[0]
+    site_of = {name: i for i, name in enumerate(model.site_names)}
+    order = np.argsort(model.field_ids, kind="stable")
+    keys = (model.site * n_fields + model.field) * nb + model.block  # ascending: nonzero order
+    y = np.zeros(model.n_y, np.int64)
+    for b in blocks:
+        k = round((b.start - horizon.start) / horizon.block_s)
+        f = order[np.searchsorted(model.field_ids, b.field_id, sorter=order).clip(0, n_fields - 1)]
+        if b.site not in site_of or not 0 <= k < nb or model.field_ids[f] != b.field_id:
+            continue
+        i = int(np.searchsorted(keys, (site_of[b.site] * n_fields + f) * nb + k))
+        if i < model.n_y and keys[i] == (site_of[b.site] * n_fields + f) * nb + k:
+            y[i] += b.n_telescopes
+    return np.minimum(y, model.upper[:model.n_y].astype(np.int64))
 
 
 def check_inputs(sites: Sequence[Site], fields: FieldCatalog, visibility: Visibility,

@@ -7,6 +7,7 @@ identically from the same configuration, history and forecast.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -63,19 +64,39 @@ class HorizonPlanner:
 
     def plan(self, horizon: Horizon, history: FieldHistory, *, plan_id: str,
              forecast_open: np.ndarray | None = None,
-             capacity: np.ndarray | None = None) -> HorizonPlan:
-        """Plan ``horizon``; ``capacity[site, block]`` defaults to every telescope in service."""
+             capacity: np.ndarray | None = None,
+             start: Sequence[SchedulingBlock] | None = None,
+             deadline: float | None = None) -> HorizonPlan:
+        """Plan ``horizon``; ``capacity[site, block]`` defaults to every telescope in service.
+
+        ``start``, ``deadline``: a re-plan's warm start and wall deadline (:func:`plan_horizon`).
+        """
         t0 = time.perf_counter()
-        ephemeris = compute_ephemeris(self.sites, horizon)
-        vis = compute_visibility(self.sites, self.fields, horizon, self.visibility_config,
-                                 forecast_open=forecast_open, ephemeris=ephemeris)
+        ephemeris, vis = self.sky(horizon, forecast_open)
         visibility_s = time.perf_counter() - t0
         plan = plan_horizon(self.sites, self.fields, vis, history, self.milp_config,
-                            capacity=capacity, plan_id=plan_id)
+                            capacity=capacity, plan_id=plan_id, start=start, deadline=deadline)
         plan.stats.visibility_s = visibility_s
         plan.blocks = [replace(b, filter=self.survey_filter, exposure_s=self.exposure_s)
                        if b.mode == Mode.SURVEY else b for b in plan.blocks]
         return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, horizon))
+
+    def replay(self, plan: GlobalPlan, history: FieldHistory,
+               forecast_open: np.ndarray | None = None) -> HorizonPlan:
+        """A plan made earlier (read back from the ledger) with the sky it was planned on.
+
+        A restarted global scheduler sends it again as it was, with the same reserves, instead
+        of planning anew: a re-plan cannot be repeated (it depended on the reports of then).
+        """
+        ephemeris, vis = self.sky(plan.horizon, forecast_open)
+        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, plan.horizon))
+
+    def sky(self, horizon: Horizon,
+            forecast_open: np.ndarray | None) -> tuple[Ephemeris, Visibility]:
+        ephemeris = compute_ephemeris(self.sites, horizon)
+        return ephemeris, compute_visibility(self.sites, self.fields, horizon,
+                                             self.visibility_config, forecast_open=forecast_open,
+                                             ephemeris=ephemeris)
 
     def field_scores(self, history: FieldHistory, horizon: Horizon) -> np.ndarray:
         """Per-field worth at the horizon start: ranks reserve tasks at the sites."""

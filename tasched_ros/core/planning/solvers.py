@@ -21,6 +21,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -56,25 +57,57 @@ def relative_gap(objective: float, bound: float) -> float:
     return max(bound - objective, 0.0) / max(abs(bound), 1e-12) if bound or objective else 0.0
 
 
-def solve(model: MilpModel, config: MilpConfig) -> SolveResult:
-    """Best plan within the deadline, always with a bound and a status saying how good it is."""
-    deadline = time.monotonic() + config.time_limit_s
+def solve(model: MilpModel, config: MilpConfig, *, start: np.ndarray | None = None,
+          deadline: float | None = None) -> SolveResult:
+    """Best plan within the deadline, always with a bound and a status saying how good it is.
+
+    ``start`` (a re-plan's current plan as ``y``, :func:`from_start`) is one more warm start:
+    accepted as it is when within ``mip_gap`` of the flow bound, else the PuLP MILP starts from
+    the better of it and the flow's plan. ``deadline`` (monotonic) cuts ``time_limit_s`` short.
+    """
+    t0 = time.monotonic()
+    deadline = min(t0 + config.time_limit_s, math.inf if deadline is None else deadline)
     if model.n_y == 0:
         return SolveResult(np.zeros(0, np.int64), 0.0, 0.0, SolveStatus.EMPTY, "none",
                            "no candidate (site, field, block)")
     if config.solver == GREEDY:
         return solve_greedy(model)
     flow = network_relaxation(model)
-    if not model.needs_branching or feasible(model, flow.y):
-        if config.lp_fast_path:
-            return flow
-        warm = flow
-    else:
-        warm = round_flow(model, flow, config.mip_gap,
-                          deadline - config.time_limit_s / 4)
-        if config.lp_fast_path and warm.gap <= config.mip_gap:
-            return warm
-    return solve_milp(model, config, deadline, warm)
+    exact = not model.needs_branching or feasible(model, flow.y)
+    if exact and config.lp_fast_path:
+        return flow
+    warms = [flow] if exact else []
+    if start is not None:
+        current = from_start(model, start, flow.best_bound, config.mip_gap)
+        if config.lp_fast_path and current.gap <= config.mip_gap:
+            return current
+        warms.append(current)
+    if not exact:
+        rounded = round_flow(model, flow, config.mip_gap, deadline - (deadline - t0) / 4)
+        if config.lp_fast_path and rounded.gap <= config.mip_gap:
+            return rounded
+        warms.append(rounded)
+    return solve_milp(model, config, deadline, max(warms, key=lambda w: w.objective))
+
+
+def from_start(model: MilpModel, start: np.ndarray, bound: float, mip_gap: float) -> SolveResult:
+    """The current plan ``start`` made feasible for ``model`` and filled up, greedily.
+
+    A re-plan has fewer telescopes than the plan it replaces: of the current plan's units the
+    greedy keeps the most valuable that still fit (``start`` bounds each candidate), then fills
+    the capacity left (a closed site's fields picked up elsewhere) as :func:`greedy.plan` does.
+    """
+    upper = model.upper.copy()
+    upper[:model.n_y] = np.minimum(upper[:model.n_y], start)
+    kept = greedy.plan(replace(model, upper=upper))
+    y = greedy.plan(model, kept)
+    objective = model.objective(y)
+    gap = relative_gap(objective, bound)
+    return SolveResult(y, objective, max(bound, objective),
+                       SolveStatus.OPTIMAL if gap <= mip_gap else SolveStatus.FEASIBLE,
+                       "current plan", f"the current plan: {int(kept.sum())} of its "
+                       f"{int(start.sum())} unit(s) kept, {int((y - kept).sum())} added greedily, "
+                       f"{gap:.1e} below the flow bound")
 
 
 def solve_greedy(model: MilpModel) -> SolveResult:
