@@ -41,7 +41,7 @@ def declare_strings(node: Node, name: str, description: str) -> list[str]:
 
 #: Sections a running node may change (they are read afresh at each plan, dispatch or judgement);
 #: the others shape the run itself (inputs, horizon grid, simulated world) and are read-only.
-RUNTIME_SECTIONS = frozenset({"milp", "dispatch", "quality", "feedback"})
+RUNTIME_SECTIONS = frozenset({"milp", "dispatch", "quality", "feedback", "replan"})
 
 
 def declare_run_config(node: Node, sections: Sequence[str] = tuple(SECTIONS)) -> RunConfig:

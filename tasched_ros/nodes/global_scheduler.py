@@ -26,6 +26,7 @@ import uuid
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 
 import rclpy
@@ -41,7 +42,13 @@ from tasched_interfaces.srv import (
 
 from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.loop.closing import ClosingRule, report_is_final
-from tasched_ros.core.loop.replan import replan_capacity, replan_horizon
+from tasched_ros.core.loop.replan import (
+    ReplanWatch,
+    replan_capacity,
+    replan_horizon,
+    replan_id,
+    replan_number,
+)
 from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import Horizon, ObservationRecord
@@ -141,6 +148,11 @@ class GlobalScheduler(ManagedNode):
         # a restart on the same ledger goes on with the first day it has not closed
         first = self.worker.submit(self.loop.resume, self.days).result()
         self.work = HorizonWork(first, cfg.horizon_at(min(first, self.days - 1)))
+        # ... with that day's last re-plan, if it had one: sent again as it was, not replanned
+        self.resumed_replan = (self.worker.submit(self.loop.latest_replan, first).result()
+                               if first < self.days else None)
+        self.watch = ReplanWatch(self.sites)  # automatic re-plans (the replan section)
+        self.planning_for: dict[str, int] = {}  # telescopes the plan being made counts on
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
@@ -152,7 +164,8 @@ class GlobalScheduler(ManagedNode):
                                    f"{first} day(s) before")
         # targets of opportunity: reloaded from the ledger, planned into the running plan
         self.book: TargetBook = self.worker.submit(
-            TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up
+            TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up,
+            fields=self.fields,
         ).result()
         self.plan_revision: dict[str, int] = {}  # SitePlan.revision sent per site
         self.revising = threading.Lock()  # revisions go out from the services and the worker
@@ -163,7 +176,8 @@ class GlobalScheduler(ManagedNode):
         self.n_results = 0
         self.n_stored = 0
         self.started = str(time.time_ns())  # this run, in the heartbeat: sites see a restart
-        self.n_replans = 0
+        self.n_replans = replan_number(self.resumed_replan or "")
+        self.last_replan_reason = ""
         self.last_input = time.monotonic()
 
         # each keeps its last plan: get_site_plan hands it to a site that did not hear it
@@ -235,7 +249,13 @@ class GlobalScheduler(ManagedNode):
         # competes for the two cores with the start-up of two dozen processes
         if self.phase == "wait" and work.day >= self.days:  # a restart after the last close
             self.finish()
+        elif self.phase == "wait" and now > 0.0 and self.resumed_replan:
+            self.get_logger().info(f"restarted mid-horizon: sending {self.resumed_replan} "
+                                   "again as the ledger kept it")
+            self.pending = self.worker.submit(self.loop.reload, work.day, self.resumed_replan)
+            self.phase, self.replanning, self.resumed_replan = "planning", True, None
         elif self.phase == "wait" and now > 0.0:
+            self.planning_for = {}
             self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
         elif self.phase == "planning" and self.pending.done():
             self.ready = self.take_pending()
@@ -243,7 +263,9 @@ class GlobalScheduler(ManagedNode):
         if self.phase == "ready" and (now >= work.horizon.start or self.replanning):
             self.publish_plan(self.ready)
             self.ready, self.replanning = None, False
-        elif self.phase == "running" and now >= work.horizon.end and self.horizon_closed(now):
+        elif self.phase == "running" and now < work.horizon.end:
+            self.replan_when_due(now)
+        elif self.phase == "running" and self.horizon_closed(now):
             self.pending = self.worker.submit(self.loop.close, work.day, work.plan)
             self.phase = "closing"
         elif self.phase == "closing" and self.pending.done():
@@ -282,8 +304,12 @@ class GlobalScheduler(ManagedNode):
         return future.result()
 
     def start_plan(self, horizon: Horizon, plan_id: str, capacity, reason: str) -> None:
+        """Plan ``horizon`` in the worker; a re-plan (``reason``) warm-started, to a deadline."""
         self.get_logger().info(f"planning {plan_id} ({reason or 'ahead of its horizon'})")
         self.replanning = bool(reason)
+        cfg = self.config.replan
+        current = self.work.plan
+        warm = current is not None and reason and cfg.warm_start
         self.pending = self.worker.submit(
             self.loop.plan,
             self.work.day,
@@ -291,8 +317,35 @@ class GlobalScheduler(ManagedNode):
             plan_id=plan_id,
             capacity=capacity,
             reason=reason,
+            start=current.plan.blocks if warm else None,
+            deadline=time.monotonic() + cfg.deadline_s if reason else None,
         )
         self.phase = "planning"
+
+    def begin_replan(self, t: float, reason: str, in_service: dict[str, int]) -> str:
+        """Re-plan the rest of the running horizon from ``t``: the new plan's id, or ''."""
+        horizon = self.work.horizon
+        sub = replan_horizon(horizon, t)
+        if sub is None:
+            return ""
+        self.n_replans += 1
+        plan_id = replan_id(plan_id_for(horizon), self.n_replans)
+        self.planning_for, self.last_replan_reason = in_service, reason
+        capacity = replan_capacity(self.sites, in_service, sub)
+        self.start_plan(sub, plan_id, capacity, f"replan: {reason}")
+        return plan_id
+
+    def replan_when_due(self, now: float) -> None:
+        """An automatic re-plan once the :class:`ReplanWatch` says one is due."""
+        self.find_silent()
+        trigger = self.watch.due(now, self.config.replan, self.silent)
+        if trigger is None:
+            return
+        plan_id = self.begin_replan(now, trigger.reason, trigger.in_service)
+        if not plan_id:  # the last block runs: nothing to re-plan, ask again no sooner
+            self.watch.planned(trigger.in_service, now)
+            return
+        self.get_logger().warn(f"{plan_id}: {trigger.reason}")
 
     def publish_plan(self, planned: PlannedHorizon) -> None:
         plan, work = planned.plan, self.work
@@ -315,6 +368,7 @@ class GlobalScheduler(ManagedNode):
             f"solve {s.solve_s:.2f} s"
         )
         self.phase = "running"
+        self.watch.planned(self.planning_for, now_s(self))
         self.diagnostics.publish()  # the heartbeat names the new plan at once
 
     def publish_site_plan(self, site: str, stamp) -> None:
@@ -465,6 +519,7 @@ class GlobalScheduler(ManagedNode):
             return
         self.last_input = self.report_wall[msg.site] = time.monotonic()
         self.reports[msg.site] = msg
+        self.watch.report(msg.site, msg.telescopes_available, from_time_msg(msg.header.stamp))
         if msg.site in self.silent:
             self.silent.discard(msg.site)
             self.get_logger().info(f"{msg.site} is heard again")
@@ -505,7 +560,9 @@ class GlobalScheduler(ManagedNode):
 
         def plan():
             times.append(time.perf_counter())
-            return self.book.submit(target, now, in_service)
+            stored = self.book.submit(target, now, in_service)
+            self.write_coverage(stored[0])  # a region's file exists from its submission on
+            return stored
         try:
             stored, changed = self.worker.submit(plan).result()
         except Refused as exc:
@@ -564,18 +621,14 @@ class GlobalScheduler(ManagedNode):
         if self.phase != "running":
             response.reason = f"cannot replan while {self.phase} (no horizon running)"
             return response
-        horizon = self.work.horizon
         t = now_s(self) if request.from_now else from_time_msg(request.start)
-        sub = replan_horizon(horizon, t)
-        if sub is None:
+        plan_id = self.begin_replan(t, request.reason or "requested", self.in_service())
+        if not plan_id:
             response.reason = f"nothing left of the horizon after {t:.0f}"
             return response
-        self.n_replans += 1
-        plan_id = f"{plan_id_for(horizon)}-replan{self.n_replans}"
-        capacity = replan_capacity(self.sites, self.in_service(), sub)
-        self.start_plan(sub, plan_id, capacity, f"replan: {request.reason or 'requested'}")
         response.accepted, response.plan_id = True, plan_id
-        response.reason = f"planning from {sub.start:.0f}; outcome on /plan_statistics"
+        start = replan_horizon(self.work.horizon, t).start
+        response.reason = f"planning from {start:.0f}; outcome on /plan_statistics"
         return response
 
     def get_site_plan(self, request, response):
@@ -595,6 +648,9 @@ class GlobalScheduler(ManagedNode):
             "ledger_rows_written": self.n_stored,
             "targets_stored": len(self.book.targets),
             "started": self.started,
+            "replans": self.n_replans,
+            "auto_replan": self.config.replan.enabled,
+            "last_replan_reason": self.last_replan_reason,
         }
         # a site whose scheduler never matched its plan topic would silently observe nothing
         unmatched = [n for n, pub in self.plan_pubs.items() if pub.get_subscription_count() == 0]

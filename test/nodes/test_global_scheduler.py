@@ -171,3 +171,70 @@ def test_a_global_scheduler_that_never_hears_a_running_clock_asks_for_a_restart(
                 proc.kill()
     assert proc.returncode == EXIT_RESTART, out[-2000:]
     assert "ROS time stuck at 0" in out and "/clock has a publisher" in out
+
+
+def site_report(site: str, available: list[str], t: float) -> SiteReport:
+    msg = SiteReport(site=site, plan_id="p", telescopes_available=available)
+    msg.header.stamp = to_time_msg(t)
+    return msg
+
+
+def test_a_site_closed_longer_than_the_limit_triggers_a_replan_that_reaches_the_others(graph):
+    """replan.enabled: tug reports no telescope for closed_after_s of sim time, the global
+    re-plans the rest of the horizon on its own, and every site gets the new plan (in this
+    3 h horizon only subaru has night: where the fields go is test/core/test_event_replan.py)."""
+    h = load_run_config(None, OVERRIDES).horizon_at(0)
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params(
+        Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=900.0),
+        Parameter("replan.min_interval_s", value=0.0)))
+    assert node.config.replan.enabled and node.config.replan.closed_after_s == 900.0
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    deep = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    plans = {s: graph.ros.collect(SitePlan, names.site_plan_topic(s), deep)
+             for s in ("subaru", "tug")}
+    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+            for s in plans}
+    t = graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    pubs["tug"].publish(site_report("tug", [], h.start + 60.0))  # dome shut
+    pubs["subaru"].publish(site_report("subaru", ["t1", "t2"], h.start + 60.0))
+    graph.ros.wait_for(lambda: len(node.reports) == 2, 10, "both sites' reports")
+    t = graph.run_clock(t, lambda t: t >= h.start + 900.0, step_s=60.0)
+    time.sleep(0.5)
+    assert len(stats) == 1, "closed 14 min of the 15: no re-plan yet"
+    graph.run_clock(t, lambda t: all(len(p) >= 2 for p in plans.values()), step_s=60.0)
+    replan = {s: p[-1] for s, p in plans.items()}
+    assert {p.plan_id for p in replan.values()} == {stats[-1].plan_id}
+    assert stats[-1].plan_id.endswith("-replan1")
+    assert "replan: automatic: tug closed for 1" in stats[-1].detail  # 15 min, or a step more
+    assert not replan["tug"].blocks and replan["subaru"].blocks
+    assert min(from_time_msg(b.start) for b in replan["subaru"].blocks) >= h.start + 960.0
+    assert node.watch.assumed == {"subaru": 2, "tug": 0}
+
+
+def test_a_restart_after_a_replan_sends_the_replan_again(graph, tmp_path):
+    """SIGKILL-like restart on the same ledger after a Replan: the new process sends the
+    horizon's latest plan (the replan, as the ledger kept it), not the day's first one."""
+    h = load_run_config(None, OVERRIDES).horizon_at(0)
+    ledger = Parameter("ledger_path", value=str(tmp_path / "ledger.sqlite"))
+    first = graph.add(GlobalScheduler, parameter_overrides=node_params(ledger))
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    t = graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    t = graph.run_clock(t, lambda t: t >= h.start + 1800.0, step_s=600.0)
+    answer = graph.ros.call(Replan, names.REPLAN_SERVICE,
+                            Replan.Request(reason="before the restart", from_now=True))
+    assert answer.accepted, answer.reason
+    graph.ros.wait_for(lambda: stats[-1].plan_id == answer.plan_id, 30, "the replan")
+    sent = first.plan_pubs["tug"].last
+    graph.ros.executor.remove_node(first)
+    graph.nodes.remove(first)
+    first.destroy_node()
+    again = graph.add(GlobalScheduler, parameter_overrides=node_params(ledger))
+    assert again.n_replans == 1 and again.resumed_replan == answer.plan_id
+    graph.run_clock(t, lambda t: again.phase == "running", step_s=0.0)
+    assert again.work.plan.plan.plan_id == answer.plan_id
+    resent = again.plan_pubs["tug"].last
+    assert resent.plan_id == answer.plan_id and resent.horizon_start == sent.horizon_start
+    assert [b.block_id for b in resent.blocks] == [b.block_id for b in sent.blocks]
+    answer = graph.ros.call(Replan, names.REPLAN_SERVICE, Replan.Request(from_now=True))
+    assert answer.plan_id.endswith("-replan2"), answer.plan_id  # numbering goes on
