@@ -97,8 +97,9 @@ def test_a_region_is_tiled_into_pointings_that_live_as_targets(tmp_path):
         parent = b.targets["gw1"]
         assert parent.covered_probability == pytest.approx(
             union_by_separation(BOX, [points[0], second], 1.5), abs=1e-9)
-        assert [c[1] for c in b.coverage("gw1")] == ["gw1/p1", "gw1/p2"]
-        assert b.coverage("gw1")[-1][2] == parent.covered_probability
+        assert [c[2] for c in b.coverage("gw1")] == ["gw1/p1", "gw1/p2"]
+        assert [c[1] for c in b.coverage("gw1")] == [points[0].start, second.start]
+        assert b.coverage("gw1")[-1][3] == parent.covered_probability
         # cancelling the region cancels the pointings still open, and their blocks go
         cancelled, changed = b.cancel("gw1", "retracted", H.start + 9100)
         assert cancelled.state == TargetStatus.CANCELLED

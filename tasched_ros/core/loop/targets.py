@@ -186,12 +186,13 @@ class TargetBook:
 
     def pointings(self, region_id: str) -> list[Target]:
         """A region target's pointings, best first (none for any other target)."""
-        return [t for t in self.targets.values() if t.parent_id == region_id]
+        region = self.targets.get(region_id)
+        return [self.targets[i] for i in region.pointing_ids] if region is not None else []
 
-    def coverage(self, region_id: str) -> list[tuple[float, str, float]]:
-        """(time, pointing id, covered probability after it) per OBSERVED pointing, in time order.
+    def coverage(self, region_id: str) -> list[tuple[float, float, str, float]]:
+        """The covered probability after each OBSERVED pointing, in the order they were judged.
 
-        The time is when the scheduler judged the pointing's result (``updated``). Empty when
+        Rows (judged at, observation start, pointing id, covered probability). Empty when
         the region's map cannot be read (after a restart).
         """
         region = self._region(self.targets[region_id])
@@ -199,7 +200,7 @@ class TargetBook:
                            if t.state == TargetStatus.OBSERVED), key=lambda t: t.updated)
         if not isinstance(region, SkyRegion):
             return []
-        return [(t.updated, t.target_id, covered_probability(
+        return [(t.updated, t.last_visit_start, t.target_id, covered_probability(
             region, [p.ra_deg for p in observed[:k + 1]], [p.dec_deg for p in observed[:k + 1]],
             self.radius_deg)) for k, t in enumerate(observed)]
 
@@ -235,7 +236,10 @@ class TargetBook:
                 and target.window_end <= self.running.horizon.end:
             raise Refused(f"no pointing observable in its window: {planned[0].reason}")
         self.regions[target.target_id] = region
-        self._keep(replace(target, probability=tiling.total, updated=now,
+        self.targets.update((p.target_id, p) for p in planned)  # known before each settles
+        self._keep(replace(target, ra_deg=float(tiling.ra_deg[0]),  # the best pointing's
+                           dec_deg=float(tiling.dec_deg[0]), probability=tiling.total,
+                           pointing_ids=tuple(p.target_id for p in planned), updated=now,
                            reason=f"{len(tiling)} pointings"))
         for pointing in planned:
             self._keep(pointing)  # each settles the region's state

@@ -76,6 +76,7 @@ class Target:
     parent_id: str = ""  # a region's pointing: the region target's id
     probability: float = 0.0  # pointing: what it adds to the better ones; region: their union
     covered_probability: float = 0.0  # region: probability of its OBSERVED pointings' union
+    pointing_ids: tuple[str, ...] = ()  # region: its pointings' ids, best first
 
     @property
     def field_id(self) -> int:
