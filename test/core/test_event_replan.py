@@ -8,6 +8,8 @@ visible slots), not with the planner's visibility.
 
 from __future__ import annotations
 
+import time
+
 import astropy.units as u
 import numpy as np
 import pytest
@@ -23,6 +25,7 @@ from tasched_ros.core.loop.replan import (
     replan_id,
 )
 from tasched_ros.core.loop.survey_loop import SurveyLoop
+from tasched_ros.core.model import SolveStatus
 from tasched_ros.core.planning import greedy, solvers
 from tasched_ros.core.planning.global_plan import start_vector
 from tasched_ros.core.planning.milp import MilpConfig, build_model
@@ -122,3 +125,23 @@ def test_the_warm_start_is_the_current_plan_made_feasible_and_filled(replanned):
     assert solvers.feasible(model, warm.y)
     assert warm.objective >= current.objective - 1e-9  # never worse than where it started
     assert warm.objective >= cold.objective - config.mip_gap * abs(flow.best_bound)
+
+
+def test_a_replan_past_its_deadline_still_answers_in_time_and_flagged(replanned):
+    """replan.deadline_s: the MILP gets what is left of it; past it the warm start goes out."""
+    loop, first, again, trigger, _ = replanned
+    sub = again.plan.horizon
+    history = loop.ledger.history(loop.fields.ids, until=sub.start)
+    capacity = replan_capacity(loop.sites, trigger.in_service, sub)
+    # a gap no warm start meets: CBC would have to prove it, and has no time to
+    config = MilpConfig(min_revisit_blocks=3, lp_fast_path=False, kill_grace_s=0.2,
+                        mip_gap=1e-7)
+    model = build_model(again.planned.visibility, loop.fields.priority, history.weight, history,
+                        capacity, np.ones(len(loop.fields), np.int64), config)
+    start = start_vector(model, first.plan.blocks, sub)
+    t0 = time.monotonic()
+    result = solvers.solve(model, config, start=start, deadline=t0 + 0.3)
+    wall = time.monotonic() - t0
+    assert wall < 0.3 + config.kill_grace_s + 2.0, wall  # the rounding and greedy: ~0.1 s
+    assert result.status == SolveStatus.GREEDY_FALLBACK and "kept the warm start" in result.detail
+    assert solvers.feasible(model, result.y) and result.gap > config.mip_gap
