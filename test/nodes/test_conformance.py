@@ -23,11 +23,12 @@ ROS_ARGS = ["--ros-args", "-r", f"__ns:=/{SITE}/{TEL}", "-p", f"site:={SITE}",
             "-p", f"overrides:={OVERRIDES!r}"]
 
 
-def verdicts(cmd: list[str], domain_id: int, action: bool) -> dict[str, object]:
+def verdicts(cmd: list[str], domain_id: int, action: bool,
+             timeout_s: float = 30.0) -> dict[str, object]:
     driver = start_process(cmd, domain_id)
     try:
         with RosHarness("conformance_test", domain_id=domain_id) as ros:
-            session = DriverSession(ros, find_scene(CONFIG, SITE, TEL))
+            session = DriverSession(ros, find_scene(CONFIG, SITE, TEL), timeout_s=timeout_s)
             results = run_driver_rules(session, action=action)
         assert driver.poll() is None, "the driver process died"
     finally:
@@ -45,7 +46,9 @@ def test_the_mock_driver_passes_every_rule(ros_domain_id):
 
 def test_a_broken_driver_fails_the_rules_it_breaks(ros_domain_id):
     cmd = [sys.executable, "-m", "tasched_ros.testing.broken_driver", *ROS_ARGS]
-    got = verdicts(cmd, ros_domain_id, False)
+    # Each rule it breaks waits for what never comes: a shorter wait than the kit's default
+    # (the rules it keeps answer within a second or two).
+    got = verdicts(cmd, ros_domain_id, False, timeout_s=10.0)
     failed = {name for name, r in got.items() if not r.passed}
     assert failed == {"new_epoch_taken", "finished_not_repeated"}, [
         r.line() for r in got.values()]
