@@ -199,17 +199,13 @@ class TelescopeDriver(ManagedNode):
                 if start != self.horizon_start:  # a new horizon: the simulator starts afresh
                     self.horizon_start = start
                     session.mount = Mount(free_at=start)
-            session.tasks, self.plan_id = tasks, msg.plan_id
+            self.plan_id = msg.plan_id
             self.epoch, self.revision = msg.epoch, msg.revision
-            step = session.current
-            if step is not None and step.started:
-                if all(t.task_id != step.task.task_id for t in tasks):
-                    # at the instant the revision applies from (its stamp), however late it came
-                    self.abort(f"task {step.task.task_id} not in queue revision {msg.revision}",
-                               at=min(from_time_msg(msg.header.stamp) or now_s(self),
-                                      now_s(self)))
-            elif step is not None:
-                session.current = None  # not begun: choose again from the new queue
+            # at the instant the revision applies from (its stamp), however late it came
+            at = min(from_time_msg(msg.header.stamp) or now_s(self), now_s(self))
+            record = session.take_queue(tasks, at, self.sky_at, f"queue revision {msg.revision}")
+            if record is not None:
+                self.publish_result(record)
             self.tick()
 
     def on_conditions(self, msg: SiteConditions) -> None:

@@ -119,3 +119,28 @@ def test_a_spare_aborted_mid_slew_under_a_closed_dome_leaves_no_record_as_offlin
     session.advance(at, sky)
     assert session.current.started
     assert offline == [] and session.abort(at, "dome closed", sky) is None
+
+
+def test_a_late_queue_undoes_a_visit_begun_after_its_instant_as_offline():
+    """A revision stamped at a fault reaches the driver after it began a visit under the old
+    queue (the scenario night's ToO skipped, issue 11): the visit never ran, and the driver
+    does what the new queue says from the stamp, as the offline run does at that instant."""
+    ra, dec = zenith_radec(T0 + 900.0)
+    k1, k2 = task(1, ra + 5, dec, T0, T0 + 600), task(2, ra, dec, T0 + 600, T0 + 1200)
+    offline = TelescopeSession(SITE, TEL, [k1, k2], Mount())
+    offline.advance(T0 + 600.0, dome, wait=False)  # k1 done; k2 begins at 600: not yet
+    # the site moved k2 later and put k4 first, from T0 + 600
+    k4 = task(4, ra - 3, dec, T0 + 600, T0 + 900)
+    k2_later = task(2, ra, dec, T0 + 900, T0 + 1200)
+    new = [k1, k4, k2_later]
+    assert offline.take_queue(new, T0 + 600.0, dome) is None
+    node = TelescopeSession(SITE, TEL, [k1, k2], Mount())
+    node.advance(T0 + 650.0, dome)  # the clock ran on: k2 began under the old queue
+    assert node.current.task.task_id == "k2" and node.current.started
+    assert node.take_queue(new, T0 + 600.0, dome) is None  # undone, not aborted
+    assert node.done == {"k1"} and node.mount == offline.mount
+    a = offline.records(offline.advance(T0 + 2000.0, dome, wait=False))
+    b = []
+    for now in np.arange(T0 + 650.0, T0 + 2000.0, 7.0):
+        b += node.advance(float(now), dome)
+    assert node.records(b) == a and [r.task_id for r in a] == ["k4", "k2"]

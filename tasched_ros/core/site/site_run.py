@@ -98,17 +98,9 @@ def _new_queue(session: TelescopeSession, state: SiteQueues, name: str, t: float
                conditions_at: Callable[[float], Conditions]) -> ObservationRecord | None:
     """Hand ``name``'s queue to its session if it changed, as a new revision reaches a driver.
 
-    A visit begun stays in hand if its task is still queued, else it is aborted at ``t`` (its
-    record returned); one not begun yet is chosen again from the new queue.
+    :meth:`TelescopeSession.take_queue` decides what the visit in hand does: the driver's rule.
     """
     tasks = tuple(state.queues.get(name, ()))
     if tasks == tuple(session.tasks):
         return None
-    session.tasks = tasks
-    step = session.current
-    if step is None or not step.started:
-        session.current = None
-        return None
-    if any(task.task_id == step.task.task_id for task in tasks):
-        return None
-    return session.abort(t, f"task {step.task.task_id} not in the new queue", conditions_at)
+    return session.take_queue(tasks, t, conditions_at)

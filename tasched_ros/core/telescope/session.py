@@ -12,7 +12,7 @@ only decides when a result becomes known.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -32,6 +32,9 @@ class Step:
     visit: Visit
     started: bool = False
     condition: Conditions | None = None
+    #: the mount as it was before this visit began: a visit undone (it began after the instant
+    #: a new queue applies from) leaves the mount as if it never ran
+    mount_before: Mount | None = None
 
     @property
     def begin(self) -> float:
@@ -89,6 +92,7 @@ class TelescopeSession:
                 if step.begin >= now:
                     return finished
                 step.started = True
+                step.mount_before = replace(self.mount)
                 self.done.add(step.task.task_id)
                 if listener and step.visit.slew_s > 0:
                     listener("slew", step)
@@ -143,11 +147,44 @@ class TelescopeSession:
         if step is None or not step.started:
             return None
         if step.begin >= at:
-            self.done.discard(step.task.task_id)
+            self._undo(step)
             return None
         if step.condition is None and not self.meet(step, conditions_at(step.visit.start)):
             return None
         return self.abort_record(step, at, reason, conditions_at)
+
+    def take_queue(self, tasks: Sequence[ObservationTask], at: float,
+                   conditions_at: Callable[[float], Conditions],
+                   queue: str = "the new queue") -> ObservationRecord | None:
+        """A new queue revision that applies from ``at``; the visit in hand's ABORTED record.
+
+        The site built the revision from what had begun by ``at``. A visit begun before it
+        carries on if its task is still queued, else it is aborted at ``at``; one begun at or
+        after ``at`` (under the old queue, because the revision came late) never ran, as
+        offline, where the queue changes at ``at`` before anything later begins: it is undone
+        and the next visit is chosen from the new queue -- else the telescope would expose a
+        task the site has moved, while the site plans other work into that time. ``queue``
+        names the revision in the abort's reason.
+        """
+        self.tasks = tuple(tasks)
+        step = self.current
+        if step is None:
+            return None
+        if not step.started or step.begin >= at:
+            self.current = None
+            if step.started:
+                self._undo(step)
+            return None
+        if any(task.task_id == step.task.task_id for task in tasks):
+            return None
+        return self.abort(at, f"task {step.task.task_id} not in {queue}", conditions_at)
+
+    def _undo(self, step: Step) -> None:
+        """Take back a visit that never ran: its task is not done, the mount as before it."""
+        self.done.discard(step.task.task_id)
+        if step.mount_before is not None:
+            self.mount.pointing = step.mount_before.pointing
+            self.mount.free_at = step.mount_before.free_at
 
     def abort_record(self, step: Step, at: float, reason: str,
                      conditions_at: Callable[[float], Conditions]) -> ObservationRecord:
