@@ -17,6 +17,12 @@
     report_timeout_s: 1800.0        # sim seconds to wait for final site reports
     report_wall_timeout_s: 120.0    # wall seconds to wait for them (the clock may hold)
     settle_s: 0.5                   # wall seconds without new results before closing a horizon
+    replan:                         # automatic re-plans (docs/operations.md); off: offline == graph
+      enabled: false
+      closed_after_s: 3600.0        # sim s a site reports no telescope before it counts as closed
+      out_of_service_after_s: 1800.0  # sim s a telescope is out before it counts
+      min_interval_s: 1800.0        # sim s from a plan of the horizon to an automatic re-plan
+      deadline_s: 20.0              # wall s of the re-plan's solve; past it the warm start, flagged
 /**/sim_clock:
   ros__parameters:
     use_sim_time: false             # the clock itself runs on wall time

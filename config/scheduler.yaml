@@ -44,6 +44,12 @@ simulation:
 follow_up:                   # targets of opportunity (SubmitTarget): relaxed against visibility
   min_altitude_deg: 20.0
   twilight_deg: -12.0        # never above 0: no follow-up in daylight
+replan:                      # automatic re-plans of the rest of a horizon (docs/operations.md)
+  enabled: false             # graph only: the offline simulator keeps each horizon's first plan
+  closed_after_s: 3600.0     # a site reporting no telescope that long (sim s) counts as closed
+  out_of_service_after_s: 1800.0
+  min_interval_s: 1800.0     # the rate limit, sim s after the last plan of the horizon
+  deadline_s: 20.0           # wall s; past it the warm start (the current plan) goes out, flagged
 faults:                      # random telescope faults, the same offline and in the graph
   mtbf_h: 0.0                # mean hours between failures of each telescope (0: never fails)
   mttr_h: 1.0                # mean hours to repair
