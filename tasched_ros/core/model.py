@@ -23,6 +23,9 @@ class Telescope:
     slew_rate_deg_s: float = 2.0
     readout_s: float = 10.0
     settle_s: float = 5.0
+    #: its own fault model (site table), else None: the run config's ``faults`` section
+    mtbf_h: float | None = None
+    mttr_h: float | None = None
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,12 @@ from tasched_interfaces.msg import PlanStatistics, SiteReport
 from tasched_ros.core.config import parse_utc
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.loop.survey_loop import plan_id_for
-from tasched_ros.core.world.faults import FaultEvent, fault_events, simulate_faults
+from tasched_ros.core.world.faults import (
+    FaultEvent,
+    fault_events,
+    faults_modelled,
+    simulate_faults,
+)
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -96,11 +101,10 @@ class SimClock(Node):
         # modelled fault instants (ns, 1 us after the instant: the drivers' clock is then at or
         # past it) -> the events there that no SiteReport has shown taken in yet
         self.fault_holds: dict[int, set[FaultEvent]] = {}
-        if self.hold and cfg.faults.enabled:
-            telescopes = {s.name: [t.name for t in s.telescopes] for s in cfg.sites()}
+        if self.hold and faults_modelled(cfg.faults, cfg.sites()):
             for day in range(len(starts)):
                 horizon = cfg.horizon_at(day)
-                drawn = simulate_faults(telescopes, horizon, cfg.faults,
+                drawn = simulate_faults(cfg.sites(), horizon, cfg.faults,
                                         cfg.simulation.seed + day)
                 for event in fault_events(drawn, horizon):
                     at = math.ceil(event.at * NS) + 1000

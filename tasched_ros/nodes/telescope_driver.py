@@ -24,6 +24,7 @@ import math
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -36,7 +37,7 @@ from tasched_ros.core.model import ObservationRecord
 from tasched_ros.core.sky.astro import altaz_deg
 from tasched_ros.core.telescope.execution import Conditions, Mount, plan_visit
 from tasched_ros.core.telescope.session import Step, TelescopeSession
-from tasched_ros.core.world.faults import FaultSchedule, simulate_faults
+from tasched_ros.core.world.faults import FaultSchedule, fault_rates, simulate_faults
 from tasched_ros.nodes.common import (
     OK,
     TICK_S,
@@ -288,7 +289,7 @@ class TelescopeDriver(ManagedNode):
         (the visit in hand is aborted there, the status is stamped with it), however late the
         clock callback that notices it runs.
         """
-        if not self.config.faults.enabled:
+        if fault_rates(self.config.faults, self.telescope)[0] <= 0.0:
             return
         until = self.reported_until(until)
         events = self.fault_schedule.due(until)
@@ -297,9 +298,9 @@ class TelescopeDriver(ManagedNode):
         if horizon.start > self.fault_horizon:
             self.fault_horizon = horizon.start
             day, seed = day_of(self.config, until), self.config.simulation.seed
-            mine = {self.site.name: [self.telescope.name]}
+            mine = replace(self.site, telescopes=(self.telescope,))
             self.fault_schedule = FaultSchedule(
-                tuple(simulate_faults(mine, horizon, self.config.faults, seed + day)))
+                tuple(simulate_faults([mine], horizon, self.config.faults, seed + day)))
             events += self.fault_schedule.due(until)
         for at, down in events:
             if down:

@@ -54,8 +54,8 @@ def test_faults_move_work_and_report_misses(tmp_path):
     with Ledger(tmp_path / "f.sqlite") as ledger:
         sim = Simulator(cfg, ledger)
         o = next(sim.run(1))
-        faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in sim.sites},
-                                 o.planned.plan.horizon, cfg.faults, cfg.simulation.seed)
+        faults = simulate_faults(sim.sites, o.planned.plan.horizon, cfg.faults,
+                                 cfg.simulation.seed)
         assert faults
         for r in o.records:  # nothing observed on a telescope while it is down
             for f in faults:

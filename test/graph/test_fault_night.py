@@ -45,8 +45,8 @@ def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_co
 
     # the faults mattered offline: one hit an exposure, and work planned on the failed
     # telescope went elsewhere or was lost
-    faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in config.sites()},
-                             config.horizon_at(0), config.faults, config.simulation.seed)
+    faults = simulate_faults(config.sites(), config.horizon_at(0), config.faults,
+                             config.simulation.seed)
     assert faults, "the seed draws no fault"
     table = offline.table
     assert Outcome.ABORTED in set(table.outcome.tolist())

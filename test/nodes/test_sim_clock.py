@@ -81,7 +81,7 @@ def test_with_the_fault_model_the_clock_holds_each_fault_until_its_site_took_it_
     stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
                                 qos.PLAN_STATISTICS_QOS)
     telescopes = {s.name: [t.name for t in s.telescopes] for s in CONFIG.sites()}
-    first = fault_events(simulate_faults(telescopes, HORIZON, FaultConfig(mtbf_h=1.0),
+    first = fault_events(simulate_faults(CONFIG.sites(), HORIZON, FaultConfig(mtbf_h=1.0),
                                          CONFIG.simulation.seed), HORIZON)[0]
     assert first.down
     graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")

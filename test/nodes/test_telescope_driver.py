@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 from types import SimpleNamespace
 
 import astropy.units as u
@@ -385,7 +386,7 @@ def test_the_fault_model_fails_and_repairs_the_telescope_at_its_own_instants(gra
     conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
                                      qos.SITE_CONDITIONS_QOS)
     horizon = CONFIG.horizon_at(0)
-    faults = simulate_faults({SITE.name: [TEL.name]}, horizon,
+    faults = simulate_faults([replace(SITE, telescopes=(TEL,))], horizon,
                              FaultConfig(mtbf_h=0.5, mttr_h=0.25), CONFIG.simulation.seed)
     first = faults[0]
     assert H0 + 1200 < first.start < first.end < H0 + 3000  # seed 0: 2317 s to 2919 s
@@ -431,7 +432,7 @@ def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
     must fail there, though its periodic tick is not due."""
     model = [Parameter("faults.mtbf_h", value=0.5), Parameter("faults.mttr_h", value=0.25)]
     _, status, _ = start_driver(graph, *model)
-    first = simulate_faults({SITE.name: [TEL.name]}, CONFIG.horizon_at(0),
+    first = simulate_faults([replace(SITE, telescopes=(TEL,))], CONFIG.horizon_at(0),
                             FaultConfig(mtbf_h=0.5, mttr_h=0.25), CONFIG.simulation.seed)[0]
     graph.run_clock(H0, lambda t: t >= first.start - 100.0, step_s=50.0)
     for before in (first.start - 20.0, first.start - 5.0):  # small steps: no tick due

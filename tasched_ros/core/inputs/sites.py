@@ -26,6 +26,11 @@ class TelescopeSpec:
     slew_rate_deg_s: float = setting(2.0, "slew rate (deg/s)", lo=1e-6, hi=100.0)
     readout_s: float = setting(10.0, "readout time per exposure (s)", lo=0.0, hi=3600.0)
     settle_s: float = setting(5.0, "settling time after a slew (s)", lo=0.0, hi=3600.0)
+    mtbf_h: float | None = setting(None, "this telescope's mean time between failures (h); "
+                                   "unset: the run config's faults.mtbf_h; 0: never fails",
+                                   lo=0.0, hi=1e6)
+    mttr_h: float | None = setting(None, "this telescope's mean time to repair (h); unset: "
+                                   "the run config's faults.mttr_h", lo=1e-3, hi=1e4)
 
 
 @dataclass(frozen=True)

@@ -91,8 +91,7 @@ class Simulator:
         clock = time.perf_counter()
         planned = self.loop.plan(day)
         horizon, trace = planned.plan.horizon, planned.weather
-        faults = simulate_faults({s.name: [t.name for t in s.telescopes] for s in self.sites},
-                                 horizon, cfg.faults, cfg.simulation.seed + day)
+        faults = simulate_faults(self.sites, horizon, cfg.faults, cfg.simulation.seed + day)
         t_plan = time.perf_counter()
 
         queues, records, missed = {}, [], []

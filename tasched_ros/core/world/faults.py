@@ -2,7 +2,9 @@
 
 Each telescope alternates between up and down (an alternating renewal process): up-times are
 exponential with mean ``mtbf_h``, repair times exponential with mean ``mttr_h``, starting up at
-the horizon start (the day's maintenance leaves every telescope working). Each telescope draws
+the horizon start (the day's maintenance leaves every telescope working). The means are the
+``faults`` section's, or a telescope's own ``mtbf_h`` / ``mttr_h`` from the site table (an
+older or a better-kept telescope: :func:`fault_rates`). Each telescope draws
 from its own stream (seed, crc32 of ``site/telescope``), so the offline simulator, which draws
 every telescope of the array, and a mock telescope driver, which draws only its own, get the
 same outages; adding a telescope changes no other's.
@@ -14,13 +16,13 @@ site-scheduler node does from the driver's FAULT status (``core/site/site_run.py
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..inputs.settings import Section, setting
-from ..model import Fault, Horizon
+from ..model import Fault, Horizon, Site, Telescope
 from .weather import stream_rng
 
 #: The stream index of faults in :func:`stream_rng` (weather uses 0 and 1).
@@ -30,31 +32,43 @@ FAULT_STREAM = 2
 @dataclass(frozen=True)
 class FaultConfig(Section):
     mtbf_h: float = setting(0.0, "mean time between failures of each telescope, hours of "
-                            "horizon time (exponential up-times; 0: telescopes never fail)",
+                            "horizon time (exponential up-times; 0: telescopes never fail); a "
+                            "telescope's own mtbf_h in the site table overrides it",
                             lo=0.0, hi=1e6)
-    mttr_h: float = setting(1.0, "mean time to repair a failed telescope, hours (exponential)",
+    mttr_h: float = setting(1.0, "mean time to repair a failed telescope, hours (exponential); "
+                            "a telescope's own mttr_h in the site table overrides it",
                             lo=1e-3, hi=1e4)
 
-    @property
-    def enabled(self) -> bool:
-        return self.mtbf_h > 0.0
+
+def fault_rates(config: FaultConfig, telescope: Telescope) -> tuple[float, float]:
+    """(mtbf_h, mttr_h) of ``telescope``: its own from the site table, else the section's."""
+    return (config.mtbf_h if telescope.mtbf_h is None else telescope.mtbf_h,
+            config.mttr_h if telescope.mttr_h is None else telescope.mttr_h)
 
 
-def simulate_faults(site_telescopes: Mapping[str, Sequence[str]], horizon: Horizon,
+def faults_modelled(config: FaultConfig, sites: Sequence[Site]) -> bool:
+    """Whether any telescope of ``sites`` can fail (a positive MTBF of its own or the array's)."""
+    return any(fault_rates(config, t)[0] > 0.0 for s in sites for t in s.telescopes)
+
+
+def simulate_faults(sites: Sequence[Site], horizon: Horizon,
                     config: FaultConfig = FaultConfig(), seed: int = 0) -> list[Fault]:
     """Every telescope's outages over the horizon; the same seed gives the same faults.
 
-    Sorted by (site, telescope, start); the last outage is clipped to the horizon end.
+    The offline simulator passes every site, a mock driver its own site with only itself:
+    one telescope's outages depend on its name, its rates and the seed alone. Sorted by (site,
+    telescope, start); the last outage is clipped to the horizon end.
     """
-    if not config.enabled:
-        return []
     faults: list[Fault] = []
-    for site, telescopes in site_telescopes.items():
-        for tel in telescopes:
-            rng = stream_rng(seed, f"{site}/{tel}", FAULT_STREAM)
-            start, end = _outages(rng, horizon, 3600.0 * config.mtbf_h, 3600.0 * config.mttr_h)
-            faults += [Fault(site, tel, a, b) for a, b in zip(start.tolist(), end.tolist(),
-                                                              strict=True)]
+    for site in sites:
+        for tel in site.telescopes:
+            mtbf_h, mttr_h = fault_rates(config, tel)
+            if mtbf_h <= 0.0:
+                continue
+            rng = stream_rng(seed, f"{site.name}/{tel.name}", FAULT_STREAM)
+            start, end = _outages(rng, horizon, 3600.0 * mtbf_h, 3600.0 * mttr_h)
+            faults += [Fault(site.name, tel.name, a, b)
+                       for a, b in zip(start.tolist(), end.tolist(), strict=True)]
     return faults
 
 

@@ -32,7 +32,7 @@ from ...core.model import (
 )
 from ...core.sky.visibility import compute_visibility
 from ...core.survey.ledger import Ledger, ObservationTable
-from ...core.world.faults import simulate_faults
+from ...core.world.faults import faults_modelled, simulate_faults
 from ...core.world.weather import forecast_open, simulate_weather
 
 
@@ -111,9 +111,7 @@ def make_day(
         trace = simulate_weather(names, horizon, config.weather, seed)
         forecast, dome = forecast_open(trace, config.weather, seed), trace.dome_open
     faults = (
-        simulate_faults(
-            {s.name: [t.name for t in s.telescopes] for s in sites}, horizon, config.faults, seed
-        )
+        simulate_faults(sites, horizon, config.faults, seed)
         if with_faults
         else []
     )
@@ -209,5 +207,6 @@ def from_ledger(folder: Path) -> RunData:
     with Ledger(path, read_only=True) as ledger:
         plan_ids, reasons = _ledger_extras(path)
         return assemble(
-            folder, "ledger", config, ledger, plan_ids, reasons, config.faults.enabled
+            folder, "ledger", config, ledger, plan_ids, reasons,
+            faults_modelled(config.faults, config.sites()),
         )
