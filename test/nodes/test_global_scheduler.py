@@ -14,12 +14,19 @@ from nodegraph import OVERRIDES, node_params
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from tasched_interfaces.msg import PlanStatistics, SitePlan, SiteReport, TargetState
+from tasched_interfaces.msg import (
+    PlanStatistics,
+    SiteConditions,
+    SitePlan,
+    SiteReport,
+    TargetState,
+)
 from tasched_interfaces.srv import GetTargetState, Replan, SubmitTarget
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.global_scheduler import GlobalScheduler
+from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.harness import RosHarness, console_script, start_process
 from tasched_ros.ros.liveness import EXIT_RESTART
@@ -173,42 +180,38 @@ def test_a_global_scheduler_that_never_hears_a_running_clock_asks_for_a_restart(
     assert "ROS time stuck at 0" in out and "/clock has a publisher" in out
 
 
-def site_report(site: str, available: list[str], t: float) -> SiteReport:
-    msg = SiteReport(site=site, plan_id="p", telescopes_available=available)
-    msg.header.stamp = to_time_msg(t)
-    return msg
-
-
-def test_a_site_closed_longer_than_the_limit_triggers_a_replan_that_reaches_the_others(graph):
-    """replan.enabled: tug reports no telescope for closed_after_s of sim time, the global
-    re-plans the rest of the horizon on its own, and every site gets the new plan (in this
+def test_a_dome_closed_longer_than_the_limit_triggers_a_replan_that_reaches_the_sites(graph):
+    """replan.enabled, the global and both site schedulers over DDS: tug's dome shuts (its
+    conditions), so its reports list no telescope; after closed_after_s of sim time the global
+    re-plans the rest of the horizon on its own and every site dispatches the new plan (in this
     3 h horizon only subaru has night: where the fields go is test/core/test_event_replan.py)."""
     h = load_run_config(None, OVERRIDES).horizon_at(0)
     node = graph.add(GlobalScheduler, parameter_overrides=node_params(
         Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=900.0),
         Parameter("replan.min_interval_s", value=0.0)))
     assert node.config.replan.enabled and node.config.replan.closed_after_s == 900.0
-    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
-    deep = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    plans = {s: graph.ros.collect(SitePlan, names.site_plan_topic(s), deep)
+    sites = {s: graph.add(SiteScheduler, namespace=names.site_ns(s),
+                          parameter_overrides=node_params(Parameter("site", value=s)))
              for s in ("subaru", "tug")}
-    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
-            for s in plans}
-    t = graph.run_clock(h.start, lambda t: stats, step_s=0.0)
-    pubs["tug"].publish(site_report("tug", [], h.start + 60.0))  # dome shut
-    pubs["subaru"].publish(site_report("subaru", ["t1", "t2"], h.start + 60.0))
-    graph.ros.wait_for(lambda: len(node.reports) == 2, 10, "both sites' reports")
-    t = graph.run_clock(t, lambda t: t >= h.start + 900.0, step_s=60.0)
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    dome = graph.ros.publisher(SiteConditions, names.site_conditions_topic("tug"),
+                               qos.SITE_CONDITIONS_QOS)
+    t = graph.run_clock(h.start, lambda t: all(s.progress for s in sites.values()), step_s=0.0)
+    shut = SiteConditions(site="tug", dome_open=False, cloud_fraction=1.0, seeing_arcsec=1.0)
+    shut.header.stamp = to_time_msg(t)  # the site reports it at its time: the clock's, t
+    dome.publish(shut)
+    graph.ros.wait_for(lambda: node.reports.get("tug") is not None
+                       and not node.reports["tug"].telescopes_available, 10, "tug closed")
+    t = graph.run_clock(t, lambda t: t >= h.start + 840.0, step_s=60.0)
     time.sleep(0.5)
     assert len(stats) == 1, "closed 14 min of the 15: no re-plan yet"
-    graph.run_clock(t, lambda t: all(len(p) >= 2 for p in plans.values()), step_s=60.0)
-    replan = {s: p[-1] for s, p in plans.items()}
-    assert {p.plan_id for p in replan.values()} == {stats[-1].plan_id}
+    graph.run_clock(t, lambda t: all(s.progress.plan.plan_id == stats[-1].plan_id != stats[0]
+                                     .plan_id for s in sites.values()), step_s=60.0)
     assert stats[-1].plan_id.endswith("-replan1")
     assert "replan: automatic: tug closed for 1" in stats[-1].detail  # 15 min, or a step more
-    assert not replan["tug"].blocks and replan["subaru"].blocks
-    assert min(from_time_msg(b.start) for b in replan["subaru"].blocks) >= h.start + 960.0
+    held = {name: s.progress.plan for name, s in sites.items()}
+    assert not held["tug"].blocks and held["subaru"].blocks
+    assert min(from_time_msg(b.start) for b in held["subaru"].blocks) >= h.start + 900.0
     assert node.watch.assumed == {"subaru": 2, "tug": 0}
 
 
