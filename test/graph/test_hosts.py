@@ -56,7 +56,8 @@ def descendants(pid: int) -> list[int]:
 def test_a_night_on_private_hosts_equals_the_offline_run(pair_config, tmp_path, night,
                                                          ros_domain_id):
     out = tmp_path / "run"
-    cmd = night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id))
+    cmd = night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
+                "--no-report")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     seen: dict[int, tuple[str, bool]] = {}
     try:
