@@ -337,6 +337,8 @@ class GlobalScheduler(ManagedNode):
 
     def replan_when_due(self, now: float) -> None:
         """An automatic re-plan once the :class:`ReplanWatch` says one is due."""
+        if not self.config.replan.enabled:
+            return
         self.find_silent()
         trigger = self.watch.due(now, self.config.replan, self.silent)
         if trigger is None:
