@@ -513,7 +513,9 @@ class GlobalScheduler(ManagedNode):
     def target_judged(self, judged: Future) -> None:
         target, changed = judged.result()
         if target is not None:
-            self.get_logger().info(f"target {target.target_id}: {target.state.name}")
+            # a cadence target's reason counts its visits and names the next one's start
+            self.get_logger().info(f"target {target.target_id}: {target.state.name} "
+                                   f"({target.reason})")
         self.publish_revisions(changed)
 
     def on_report(self, msg: SiteReport) -> None:

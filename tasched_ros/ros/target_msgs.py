@@ -24,6 +24,9 @@ def target_from_request(req: SubmitTarget.Request, target_id: str) -> Target:
         duration_s=float(req.duration_s),
         filter=req.filter,
         n_telescopes=int(req.n_telescopes),
+        n_visits=max(1, int(req.n_visits)),
+        min_interval_s=float(req.min_interval_s),
+        max_interval_s=float(req.max_interval_s),
     )
 
 
@@ -37,4 +40,6 @@ def target_to_msg(target: Target) -> TargetState:
         block_ids=list(target.block_ids),
         start=to_time_msg(0.0 if math.isnan(target.start) else target.start),
         updated=to_time_msg(target.updated),
+        n_visits=target.n_visits,
+        visits_done=target.visits_done,
     )

@@ -36,6 +36,7 @@ TARGET_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,63}$")
 MAX_NAME_CHARS = 200
 MAX_TARGET_PRIORITY = 1000.0
 MAX_DAYS_AHEAD = 30.0
+MAX_VISITS = 100
 
 
 def first_problem(checks: Iterable[Check]) -> str:
@@ -303,5 +304,33 @@ def target_problem(
         )
         known = ", ".join(sorted(filters))
         yield req.filter in filters, f"filter={req.filter!r} unknown (known: {known})"
+        yield from cadence_checks(req, end - start)
 
     return first_problem(checks())
+
+
+def cadence_checks(req: SubmitTarget.Request, window_s: float) -> Iterable[Check]:
+    """The repeat fields: n visits whose starts keep [min, max] apart must fit the window.
+
+    A visit is planned once the previous one's result is in, so a maximum interval shorter
+    than a visit could never be kept; intervals without repeats are a caller's mistake.
+    """
+    n, lo, hi = req.n_visits, req.min_interval_s, req.max_interval_s
+    yield n <= MAX_VISITS, f"n_visits={n} not in [0, {MAX_VISITS}] (0 or 1: one visit)"
+    yield math.isfinite(lo) and lo >= 0.0, f"min_interval_s={lo} not finite and >= 0"
+    yield math.isfinite(hi) and hi >= 0.0, f"max_interval_s={hi} not finite and >= 0 (0: no limit)"
+    if n <= 1:
+        yield lo == 0.0 and hi == 0.0, (
+            f"min_interval_s={lo}, max_interval_s={hi} given for one visit (n_visits={n}): "
+            "intervals need n_visits >= 2"
+        )
+        return
+    yield hi == 0.0 or hi >= lo, f"max_interval_s={hi} < min_interval_s={lo}"
+    yield hi == 0.0 or hi >= req.duration_s, (
+        f"max_interval_s={hi} shorter than one visit (duration_s={req.duration_s})"
+    )
+    need = (n - 1) * lo + req.duration_s
+    yield need <= window_s, (
+        f"window of {window_s:.0f} s too short for n_visits={n} at min_interval_s={lo} "
+        f"(needs {need:.0f} s)"
+    )

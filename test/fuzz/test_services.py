@@ -84,18 +84,33 @@ def plausible_target(r: SubmitTarget.Request) -> bool:
     return (0.0 <= r.ra_deg < 360.0 and -90.0 <= r.dec_deg <= 90.0 and end > start
             and math.isfinite(r.priority) and r.priority > 0 and math.isfinite(r.duration_s)
             and r.duration_s > 0 and r.n_telescopes >= 1 and r.window_start.nanosec < 10**9
-            and r.window_end.nanosec < 10**9)
+            and r.window_end.nanosec < 10**9 and plausible_cadence(r, end - start))
+
+
+def plausible_cadence(r: SubmitTarget.Request, window_s: float) -> bool:
+    """The repeat fields' comments: intervals >= 0 (max 0 = none), n visits fit the window."""
+    lo, hi = r.min_interval_s, r.max_interval_s
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo >= 0 and hi >= 0):
+        return False
+    if r.n_visits <= 1:
+        return lo == 0 and hi == 0
+    return (hi == 0 or hi >= lo) and (r.n_visits - 1) * lo + r.duration_s <= window_s
 
 
 @FUZZ
 @given(target_id=texts, name=texts, ra=numbers, dec=numbers, start=times, end=times,
-       priority=numbers, duration=numbers, filter_=texts, n=st.integers(0, 255))
+       priority=numbers, duration=numbers, filter_=texts, n=st.integers(0, 255),
+       visits=st.one_of(st.just(0), st.integers(0, 2**16 - 1)),
+       min_interval=st.one_of(st.just(0.0), numbers),
+       max_interval=st.one_of(st.just(0.0), numbers))
 def test_submit_target_always_answers(graph, target_id, name, ra, dec, start, end, priority,
-                                      duration, filter_, n):
+                                      duration, filter_, n, visits, min_interval, max_interval):
     ros = graph[0]
     request = SubmitTarget.Request(target_id=target_id, name=name, ra_deg=ra, dec_deg=dec,
                                    window_start=start, window_end=end, priority=priority,
-                                   duration_s=duration, filter=filter_, n_telescopes=n)
+                                   duration_s=duration, filter=filter_, n_telescopes=n,
+                                   n_visits=visits, min_interval_s=min_interval,
+                                   max_interval_s=max_interval)
     answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, request, timeout=20.0)
     assert_answered(answer, "accepted")
     if answer.accepted:

@@ -5,9 +5,11 @@ global scheduler plans it, sends the chosen site a new SitePlan revision, the si
 follow-up task at the front of a telescope's queue (a new TelescopeQueue revision) and the
 driver observes it -- a COMPLETED result with its task id in the ledger, the target OBSERVED.
 A second target is cancelled and leaves the queues; a third wants two telescopes and gets
-both of one site at one start, both COMPLETED; a duplicate id and a target that never rises
-are refused with the reason. After the night a restarted global scheduler reads the
-targets' states back from the ledger.
+both of one site at one start, both COMPLETED; a fourth asks for three visits 20 to 40 min
+apart (cadence) and gets them, each planned when the last one's result came in; a duplicate id
+and a target that never rises are refused with the reason. After the night a restarted global
+scheduler reads the targets' states back from the ledger (the cadence target OBSERVED, 3 of 3
+visits done).
 """
 
 from __future__ import annotations
@@ -37,12 +39,16 @@ SITES = ("alma", "cerro_tololo")
 TELESCOPES = ("t1", "t2")
 
 
+CADENCE = dict(n_visits=3, min_interval_s=1200.0, max_interval_s=2400.0)
+
+
 def request(target_id: str, start: float, end: float, *, dec: float = -26.0,
-            duration_s: float = 300.0, n_telescopes: int = 1) -> SubmitTarget.Request:
+            duration_s: float = 300.0, n_telescopes: int = 1,
+            **repeats: float) -> SubmitTarget.Request:
     return SubmitTarget.Request(
         target_id=target_id, name=f"AT {target_id}", ra_deg=150.0, dec_deg=dec,
         window_start=to_time_msg(start), window_end=to_time_msg(end), priority=10.0,
-        duration_s=duration_s, filter="r", n_telescopes=n_telescopes)
+        duration_s=duration_s, filter="r", n_telescopes=n_telescopes, **repeats)
 
 
 def front(queue: TelescopeQueue, now: float):
@@ -113,6 +119,12 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: len(holding("too3")) == 2, 10.0, "two queues holding too3")
             seen["too3_tasks"] = [t for k in holding("too3") for t in queues[k][-1].tasks
                                   if "/too3/" in t.block_id]
+            # three visits, each planned from the result of the one before (from an hour in:
+            # the planner does not count other targets' blocks, and too1/too3 fill alma then)
+            seen["cadence"] = answer = ros.call(
+                SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                request("cad", horizon.start + 3600.0, horizon.end, **CADENCE))
+            assert answer.accepted, answer.reason
 
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
                          "the global scheduler to finish the night")
@@ -128,7 +140,7 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                 seen["after_restart"] = {
                     tid: ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
                                   GetTargetState.Request(target_id=tid), timeout=30.0)
-                    for tid in ("too1", "too2", "north")}
+                    for tid in ("too1", "too2", "north", "cad")}
         finally:
             restart.stop(grace_s=3.0)
     finally:
@@ -178,3 +190,19 @@ def test_two_telescopes_observe_a_target_at_once(scenario):
     for t in tasks:
         mine = table.task_id == t.task_id
         assert mine.any() and (table.outcome[mine] == Outcome.COMPLETED).all(), t.task_id
+
+
+def test_a_cadence_target_is_observed_three_times_at_its_intervals(scenario):
+    after = scenario["after_restart"]["cad"]
+    assert after.found and after.state.state == TargetState.OBSERVED, after.state.reason
+    assert (after.state.n_visits, after.state.visits_done) == (3, 3)
+    with Ledger(scenario["run"] / "ledger.sqlite", read_only=True) as ledger:
+        table = ledger.observations()
+    good = ((table.outcome == Outcome.COMPLETED) & table.quality_ok
+            & [b.startswith("too/cad/") for b in table.block_id])
+    blocks = table.block_id[good]
+    assert sorted(b.rsplit("/", 1)[1] for b in blocks) == ["v1", "v2", "v3"], list(blocks)
+    starts = sorted(table.start[good])
+    gaps = [b - a for a, b in zip(starts, starts[1:])]
+    print(f"cadence visits at {[round(s - starts[0]) for s in starts]} s, gaps {gaps}")
+    assert all(CADENCE["min_interval_s"] <= g <= CADENCE["max_interval_s"] for g in gaps), gaps

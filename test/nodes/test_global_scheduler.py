@@ -66,6 +66,16 @@ BAD = [
     ({"window_start": to_time_msg(NOW + 300 * DAY), "window_end": to_time_msg(NOW + 301 * DAY)},
      "more than 30 days ahead"),
     ({"target_id": "a/../b"}, "target_id='a/../b' must match"),
+    # cadence: each bad value named; the GOOD window (3600 s) holds 3 visits 1200 s apart
+    ({"n_visits": 101}, "n_visits=101 not in [0, 100]"),
+    ({"n_visits": 3, "min_interval_s": math.nan}, "min_interval_s=nan"),
+    ({"n_visits": 3, "min_interval_s": -1.0}, "min_interval_s=-1.0"),
+    ({"n_visits": 3, "max_interval_s": math.inf}, "max_interval_s=inf"),
+    ({"n_visits": 3, "min_interval_s": 600.0, "max_interval_s": 300.0},
+     "max_interval_s=300.0 < min_interval_s=600.0"),
+    ({"n_visits": 3, "max_interval_s": 60.0}, "max_interval_s=60.0 shorter than one visit"),
+    ({"n_visits": 4, "min_interval_s": 1200.0}, "too short for n_visits=4 at min_interval_s"),
+    ({"n_visits": 1, "min_interval_s": 600.0}, "intervals need n_visits >= 2"),
 ]
 
 
@@ -89,9 +99,17 @@ def test_submit_target_and_replan_answers(graph):
     assert known.found and known.state.target_id == "t-1" and known.state.name == GOOD["name"]
     assert known.state.state == TargetState.PENDING and not known.state.sites
     assert from_time_msg(known.state.updated) == pytest.approx(now_s(node), abs=120.0)
+    assert known.state.n_visits == 1 and known.state.visits_done == 0
     unknown = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
                              GetTargetState.Request(target_id="t-2"))
     assert not unknown.found
+    repeats = dict(n_visits=3, min_interval_s=1200.0, max_interval_s=1800.0)
+    ok = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                        SubmitTarget.Request(target_id="t-3", **GOOD, **repeats))
+    assert ok.accepted, ok.reason
+    cadence = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                             GetTargetState.Request(target_id="t-3"))
+    assert (cadence.state.n_visits, cadence.state.visits_done) == (3, 0)
     again = graph.ros.call(
         SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(target_id="t-1", **GOOD)
     )
