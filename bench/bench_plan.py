@@ -10,7 +10,8 @@ site, default configs, a seeded survey history (so eq. 3 scores differ between f
 Per case: CPU seconds of each phase (ephemeris, visibility after it, model build, solve, the
 rest of ``plan``: decoding blocks, field scores), the whole plan's CPU and wall seconds (CPU =
 user + system of the child, all threads; on a shared machine the wall time also counts the
-waits for a core), peak RSS and the Visibility arrays' size. Beyond the shipped 10000 fields
+waits for a core), peak RSS, the Visibility arrays' size and a digest of the plan's blocks
+(the same digest before and after a change: the same plan). Beyond the shipped 10000 fields
 the catalog is the shipped 10000 plus a seeded Fibonacci lattice; beyond 20 sites, Table-1
 sites jittered by +-2 deg.
 Prints a markdown table.
@@ -21,6 +22,7 @@ astroplan)
 from __future__ import annotations
 
 import argparse
+import hashlib
 import multiprocessing as mp
 import resource
 import time
@@ -93,13 +95,21 @@ def case(n_sites: int, n_fields: int, compare: bool, repeats: int, out) -> None:
     wall, cpu, plan, phases = sorted(runs, key=lambda r: r[1])[len(runs) // 2]
     vis = plan.visibility
     row = {"wall": wall, "cpu": cpu, "phases": phases, "stats": plan.plan.stats,
-           "vis_mb": (vis.mask.nbytes + vis.inv_airmass.nbytes) / 2**20}
+           "vis_mb": (vis.mask.nbytes + vis.inv_airmass.nbytes) / 2**20,
+           "digest": digest(plan.plan.blocks)}
     if compare:
         t0 = time.perf_counter()
         astroplan_masks(sites, fields)
         row["astroplan"] = time.perf_counter() - t0
     row["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out.send(row)
+
+
+def digest(blocks) -> str:
+    """12 hex digits of the plan's blocks (site, block, field, telescopes, score): equal plans."""
+    rows = sorted((b.site, b.block_index, b.field_id, b.n_telescopes, b.score.hex())
+                  for b in blocks)
+    return hashlib.sha256(repr(rows).encode()).hexdigest()[:12]
 
 
 def parse_case(text: str) -> tuple[int, int, bool]:
@@ -123,8 +133,8 @@ def main() -> None:
     ctx = mp.get_context("spawn")
     print("| sites | fields | candidates | astroplan vis s | ephemeris s | visibility s "
           "| speed-up | build s | solve s | rest s | total CPU s | total wall s | status | gap "
-          "| visibility MiB | peak RSS MiB |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")
+          "| visibility MiB | peak RSS MiB | plan digest |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---|")
     for n_sites, n_fields, compare in cases:
         recv, send = ctx.Pipe(duplex=False)
         reps = args.repeats if n_sites * n_fields <= 20 * 1000 else 1
@@ -142,7 +152,7 @@ def main() -> None:
               + (f"{ap / preprocessing:.0f}x | " if ap else "- | ")
               + f"{cpu['build_model']:.3f} | {cpu['solve']:.3f} | {rest:.3f} | {row['cpu']:.2f} "
               f"| {row['wall']:.2f} | {s.status.name} | {s.gap:.1e} | {row['vis_mb']:.0f} "
-              f"| {row['rss_mb']:.0f} |", flush=True)
+              f"| {row['rss_mb']:.0f} | {row['digest']} |", flush=True)
     print(f"(CPU seconds per phase; the median plan by CPU of {args.repeats} up to 20x1000, one "
           "above; astroplan once, wall)")
 

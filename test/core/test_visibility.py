@@ -20,8 +20,16 @@ from tasched_ros.core.errors import InputError
 from tasched_ros.core.inputs.fields import field_set
 from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
+from tasched_ros.core.sky.constraints import Limits
 from tasched_ros.core.sky.ephemeris import compute_ephemeris, sample_times
-from tasched_ros.core.sky.visibility import VisibilityConfig, compute_visibility, mean_over_visible
+from tasched_ros.core.sky.visibility import (
+    VisibilityConfig,
+    compute_visibility,
+    field_nodes,
+    mean_over_visible,
+    reachable,
+    slot_runs,
+)
 
 START = 1774008000.0  # 2026-03-20T12:00Z, crossing UTC midnight
 SITES = (Site("west155", "W", -155.48, 19.83, 4139.0, (Telescope("t1"),)),
@@ -125,6 +133,31 @@ def test_mask_agrees_with_astroplan(fields, ephemeris, name):
         agree += int((ref == vis.mask[s]).sum())
     assert agree / cells >= 0.9999, (name, cells - agree)
     assert 0 < vis.mask.sum() < vis.mask.size  # the test exercises both outcomes
+
+
+def test_reachable_never_drops_a_field_that_passes_some_sample(ephemeris):
+    """The cheap bound against every sample's sin(altitude) by brute force, 800 fields."""
+    k = np.arange(800) + 0.5
+    lattice = FieldCatalog(np.arange(800), np.degrees(k * np.pi * (3 - np.sqrt(5))) % 360,
+                           np.degrees(np.arcsin(k / 400 - 1)), np.ones(800))
+    weights, at_nodes = field_nodes(lattice, ephemeris.t_unix)
+    slots = np.r_[10:100, 103:104, 150:288]  # three runs, one of a single slot
+    samples = np.unique(np.concatenate([2 * slots, 2 * slots + 1, 2 * slots + 2]))
+    runs = slot_runs(slots)
+    assert [r[:2] for r in runs] == [(10, 90), (103, 1), (150, 138)]
+    for s in range(len(SITES)):
+        frame = ephemeris.horizon_matrix[s][samples]
+        v = np.einsum("tn,fnj->ftj", weights[samples], at_nodes.reshape(800, -1, 3))
+        h = np.einsum("tij,ftj->fti", frame, v, optimize=True)
+        h[..., 1] += ephemeris.diurab[s]
+        best = (h[..., 2] / np.linalg.norm(h, axis=-1)).max(axis=1)
+        for limit_deg in (0.0, 30.0, 60.0):
+            sin_min = Limits.of(VisibilityConfig(min_altitude_deg=limit_deg), 150.0).sin_alt_min
+            reach = reachable(at_nodes, frame[:, 2], weights[samples], runs, 8,
+                              sin_min - abs(ephemeris.diurab[s]), 150.0)
+            passes = best >= sin_min
+            assert reach[passes].all(), (s, limit_deg)
+            assert (~passes).sum() > 20 and (reach & ~passes).mean() < 0.03  # and it prunes
 
 
 def test_no_visible_cell_in_daylight_and_no_warnings(fields):

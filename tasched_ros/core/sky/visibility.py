@@ -11,10 +11,12 @@ below ``twilight_deg``, moon phase/position window, forecast. Per (site, field, 
 nodes at most a day apart and interpolated linearly: precession, nutation and annual aberration
 are that smooth (interpolation error < 0.01 arcsec). Everything is evaluated only in the slots the
 site can use at all (dark, forecast open, moon window), the mask being False in the others
-anyway. The altitude is not kept per slot: its one reader, the planner's airmass term, wants
-the mean sin(altitude) of each block's visible slot middles (:func:`mean_over_visible`), taken
-here (float64 [site, field, block]: 1.8 GiB at 100 sites x 50 000 fields instead of 5.4 GiB of
-float32 slot altitudes). It is the sine of the float32-rounded altitude, bit for bit what the
+anyway, and only for the fields a cheap hourly bound cannot rule out there (:func:`reachable`:
+about half of them at the defaults). The altitude is not kept per slot: its one reader, the
+planner's airmass term, wants the mean sin(altitude) of each block's visible slot middles
+(:func:`mean_over_visible`), taken here (:func:`block_mean_sin`, visible slots only; float64
+[site, field, block]: 1.8 GiB at 100 sites x 50 000 fields instead of 5.4 GiB of float32 slot
+altitudes). It is the sine of the float32-rounded altitude, bit for bit what the
 planner computed from the per-slot array, so plans do not change: the exact sines differ by
 < 1e-7, enough to flip the solver's choice between equally good plans.
 
@@ -45,7 +47,7 @@ from ..inputs.settings import Section, setting
 from ..model import FieldCatalog, Horizon, Site, Visibility
 from . import astro
 from .astroplan_constraints import ConstraintEntry, astroplan_mask
-from .constraints import Limits
+from .constraints import Limits, margin
 from .ephemeris import Ephemeris, compute_ephemeris
 
 NODE_SPACING_S = 86400.0
@@ -55,6 +57,9 @@ FIELD_CHUNK = 512
 #: which on a busy machine wait for each other: 10 sites x 10000 fields with 512-field
 #: products took 4.3x the wall and 2.8x the CPU time of these (2 cores, load ~3).
 SINGLE_THREAD_PRODUCT = 500_000
+#: Samples between the instants at which :func:`reachable` bounds a field's altitude: an hour
+#: at 5-minute slots, a margin of 0.011 in sine (0.6 deg at 30 deg).
+REACH_STRIDE = 24
 
 
 @dataclass(frozen=True)
@@ -177,8 +182,8 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
     # more in page faults than the arithmetic done in it.
     product_buffer = np.empty(chunk * 3 * n)
     sin_alt_buffer = np.empty(chunk * n)
-    slot_alt, slot_sin = np.empty((2, chunk, n_slots), np.float32)
     ok_buffer = np.empty(2 * chunk * n, bool)
+    picked = np.empty_like(at_nodes)
     for s in range(len(sites)):
         # The samples read: the edges and middles of the slots the site can use at all (the
         # mask stays False in the others, and the airmass mean reads visible slots only).
@@ -187,7 +192,16 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
             continue
         samples = np.unique(np.concatenate([2 * slots, 2 * slots + 1, 2 * slots + 2]))
         m = samples.shape[0]
-        edge_0, middle, edge_1 = (np.searchsorted(samples, 2 * slots + i) for i in range(3))
+        runs = slot_runs(slots)
+        # Only the fields that can rise above the altitude limit at some sample (about half
+        # of them at the defaults) are evaluated; the others' rows stay False and 0.
+        kept = np.flatnonzero(reachable(
+            at_nodes, ephemeris.horizon_matrix[s][samples, 2], weights[samples], runs, rows,
+            limits.sin_alt_min - abs(ephemeris.diurab[s]), 0.5 * horizon.slot_s)[:len(fields)])
+        if kept.size == 0:
+            continue
+        np.take(at_nodes, kept, axis=0, out=picked[:kept.size])
+        picked[kept.size:] = 0.0
         # Rows east and up of the horizon matrix and the moon, times the interpolation
         # weights: one (node x 3, 3 x sample) matrix maps the node vectors of a field to its
         # east and up components and the cosine of its moon separation at those samples.
@@ -199,11 +213,15 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
         product = product_buffer[:chunk * 3 * m].reshape(chunk, 3 * m)
         sin_alt = sin_alt_buffer[:chunk * m].reshape(chunk, m)
         ok, sep_ok = ok_buffer[:2 * chunk * m].reshape(2, chunk, m)
-        for lo in range(0, len(fields), chunk):
-            part = slice(lo, lo + chunk)
-            k = min(chunk, len(fields) - lo)
-            np.matmul(at_nodes[part].reshape(-1, rows, n_coeff), basis,
-                      out=product.reshape(-1, rows, 3 * m))
+        visible = np.empty((chunk, slots.size), bool)
+        middle = np.searchsorted(samples, 2 * slots + 1)
+        slot_block = slots // horizon.slots_per_block
+        for lo in range(0, kept.size, chunk):
+            these = kept[lo:lo + chunk]
+            k = these.shape[0]
+            whole = -(-k // rows) * rows
+            np.matmul(picked[lo:lo + whole].reshape(-1, rows, n_coeff), basis,
+                      out=product[:whole].reshape(-1, rows, 3 * m))
             east, up, cos_sep = product[:k, :m], product[:k, m:2 * m], product[:k, 2 * m:]
             # The frame is a rotation, so with the diurnal aberration d (< 1.6e-6) added to
             # east, |h| = sqrt(1 + 2 d east + d^2) = 1 + d east to 1e-12, and
@@ -215,16 +233,74 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
             limits.altitude(here, out=ok[:k])
             ok[:k] &= limits.separation(cos_sep, out=sep_ok[:k])
             if extra is not None:
-                ok[:k] &= extra[part]
-            mask[s][part, slots] = ok[:k, edge_0] & ok[:k, middle] & ok[:k, edge_1]
-            # sin of the float32 altitude, the planner's input when the altitude was kept per
-            # slot: the same bits, so the same plans (the other slots are not visible: unread)
-            alt = np.degrees(np.arcsin(np.clip(here[:, middle], -1.0, 1.0)),
-                             out=slot_alt[:k, :slots.size])
-            slot_sin[:k, slots] = np.sin(np.radians(alt, out=alt), out=alt)
-            inv_airmass[s, part] = mean_over_visible(slot_sin[:k], mask[s][part],
-                                                     horizon.slots_per_block)
+                ok[:k] &= extra[these]
+            seen = visible[:k]
+            for first, length, position, column in runs:  # a slot passes at 3 samples
+                edges = ok[:k, position:position + 2 * length + 1]
+                run = seen[:, column:column + length]
+                np.logical_and(edges[:, 0:-1:2], edges[:, 1::2], out=run)
+                run &= edges[:, 2::2]
+                mask[s, these, first:first + length] = run
+            inv_airmass[s, these] = block_mean_sin(here, seen, middle, slot_block,
+                                                   horizon.n_blocks)
     return Visibility(horizon, names, fields.ids.copy(), mask, inv_airmass, telescope_time)
+
+
+def slot_runs(slots: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Runs of consecutive ``slots`` (sorted): (first slot, length, sample position, column).
+
+    A run of slots has consecutive samples: its slot ``j`` reads sample positions ``p + 2j``
+    (edge), ``p + 2j + 1`` (middle) and ``p + 2j + 2`` (edge) of the site's sorted samples,
+    where ``p`` = 2 x the slots before the run + the runs before it (each run adds one edge
+    sample of its own). ``column`` is the run's first index in ``slots``.
+    """
+    starts = np.flatnonzero(np.diff(slots, prepend=-2) != 1)
+    lengths = np.diff(starts, append=slots.shape[0])
+    return [(int(slots[j]), int(n), 2 * int(j) + r, int(j))
+            for r, (j, n) in enumerate(zip(starts, lengths, strict=True))]
+
+
+def reachable(at_nodes: np.ndarray, up: np.ndarray, weights: np.ndarray,
+              runs: list[tuple[int, int, int, int]], rows: int, sin_alt_min: float,
+              sample_s: float) -> np.ndarray:
+    """Per field (of ``at_nodes``): may it pass the altitude limit at some of a site's samples.
+
+    ``up[t]``, ``weights[t]``: the horizon matrix's up row and the node weights at the site's
+    samples, whose runs are ``runs`` (:func:`slot_runs`), ``sample_s`` apart. sin(altitude)
+    is evaluated only every :data:`REACH_STRIDE` samples of each run and at its end; between
+    them it cannot exceed the larger neighbour by more than :func:`.constraints.margin` of
+    their spacing. So a field whose bound stays below ``sin_alt_min`` (the limit less the
+    diurnal aberration term the exact pass adds) fails at every sample: its mask row is all
+    False, and skipping it changes nothing. A bound, not a verdict: False only when certain.
+    """
+    positions = np.unique(np.concatenate(
+        [np.append(np.arange(p, p + 2 * n, REACH_STRIDE), p + 2 * n) for _, n, p, _ in runs]))
+    basis = np.einsum("ti,tn->nit", up[positions], weights[positions]).reshape(-1, positions.size)
+    best = np.matmul(at_nodes.reshape(-1, rows, basis.shape[0]), basis).max(axis=2).ravel()
+    return best + margin(REACH_STRIDE * sample_s) >= sin_alt_min
+
+
+def block_mean_sin(sin_alt: np.ndarray, visible: np.ndarray, middle: np.ndarray,
+                   slot_block: np.ndarray, n_blocks: int) -> np.ndarray:
+    """[field, block] mean sine of the float32 altitude at the visible slot middles, 0 if none.
+
+    ``sin_alt[field, position]`` at the site's samples, ``visible[field, column]`` per usable
+    slot, ``middle[column]`` its middle's sample position, ``slot_block[column]`` its block.
+    Only visible slots are evaluated (~a fifth of the usable ones at the defaults). The sine
+    of the float32 altitude is what the planner read when the altitude was kept per slot, and
+    the sums run in slot order from 0, as numpy's sum over a block's slots does, skipping only
+    the zeros of invisible slots: bit for bit :func:`mean_over_visible` of those sines, so
+    plans do not change (see the module's docstring).
+    """
+    n_fields = visible.shape[0]
+    field, column = np.nonzero(visible)
+    alt = np.degrees(np.arcsin(np.clip(sin_alt[field, middle[column]], -1.0, 1.0)),
+                     out=np.empty(field.shape[0], np.float32))
+    sines = np.sin(np.radians(alt, out=alt), out=alt)
+    cell = field * n_blocks + slot_block[column]
+    total = np.bincount(cell, weights=sines, minlength=n_fields * n_blocks)
+    count = np.bincount(cell, minlength=n_fields * n_blocks)
+    return (total / np.maximum(count, 1)).reshape(n_fields, n_blocks)
 
 
 def mean_over_visible(values: np.ndarray, visible: np.ndarray, slots_per_block: int) -> np.ndarray:
