@@ -208,3 +208,25 @@ def test_no_visit_is_planned_so_late_that_the_later_visits_cannot_fit():
         # the site may start it later in its visible run, never past that room
         latest = H.start + (block.visible_slots[-1] + 1) * H.slot_s - (block.end - block.start)
         assert block.start <= latest <= room
+
+
+def test_a_visit_replanned_while_under_way_counts_once_from_its_earlier_block():
+    b = book()
+    b.new_plan(RUNS[0], H.start)
+    b.submit(cadence(n_visits=3, min_interval_s=2 * HOUR, max_interval_s=6 * HOUR), H.start)
+    first = result(b.blocks["c1"][0])
+    b.on_result(first, first.end)
+    under_way = b.blocks["c1"][0]
+    # a new plan (a re-plan) while visit 2 is exposing: it is planned again, later
+    b.new_plan(RUNS[0], under_way.start + 60.0)
+    newer = b.blocks["c1"][0]
+    assert newer.block_id != under_way.block_id and newer.block_id.endswith("/v2")
+    assert b.on_result(result(under_way, quality_ok=False), under_way.start + 700.0) == (
+        None, set())  # a poor copy of the old block: the newer attempt stands
+    done = result(under_way)
+    t, changed = b.on_result(done, done.end)
+    assert t.visits_done == 2 and t.block_ids[0].endswith("/v3")
+    assert newer.site in changed and newer.block_id not in {
+        x.block_id for s in SITES for x in b.blocks_for(s.name)}
+    assert b.on_result(done, done.end + 5.0) == (None, set())  # never counted twice
+    assert b.targets["c1"].visits_done == 2

@@ -135,29 +135,54 @@ class TargetBook:
 
         OBSERVED when that was its last visit, else its next visit is planned from ``now``. Any
         other outcome plans the same visit again from ``now`` (a later start, maybe elsewhere).
+        A good result of a cadence visit's block from an earlier plan counts too (a new plan
+        re-planned the visit while it was under way); the visit's newer blocks then leave.
         """
+        good = record.outcome == Outcome.COMPLETED and record.quality_ok
         target = next((t for t in self.targets.values() if record.block_id in t.block_ids), None)
-        if target is None or target.state != TargetStatus.SCHEDULED:
+        earlier = target is None and good and self._replanned_visit(record.block_id)
+        if earlier:
+            target = earlier
+        elif target is None or target.state != TargetStatus.SCHEDULED:
             return None, set()
-        if record.outcome != Outcome.COMPLETED or not record.quality_ok:
+        if not good:
             stored, changed = self._plan(target, now, in_service)
             self._keep(stored)
             return stored, changed
         done = replace(target, visits_done=target.visits_done + 1, last_visit_start=record.start)
         what = f"{record.task_id} completed at {record.end:.0f}"
+        withdrawn = self._withdraw_planned(done.target_id) if earlier else set()
         if done.visits_done < done.n_visits:
             # its blocks stay in the plan: another copy may still be exposing (n_telescopes > 1)
             self.done[done.target_id] = (*self.done.get(done.target_id, ()),
                                          *self.blocks.pop(done.target_id, ()))
             stored, changed = self._plan(done, now, in_service)
+            changed |= withdrawn
             stored = replace(stored, reason=f"{done.visits_note()} ({what}); {stored.reason}")
             self._keep(stored)
             return stored, changed
+        where = ((record.site,), (record.block_id,), record.start) if earlier else (
+            target.sites, target.block_ids, target.start)
         stored = done.moved(TargetStatus.OBSERVED, (f"{done.visits_note()}, last: " if
                                                     done.cadence else "") + what, now,
-                            sites=target.sites, block_ids=target.block_ids, start=target.start)
+                            sites=where[0], block_ids=where[1], start=where[2])
         self._keep(stored)  # its blocks stay in the plan, as above
-        return stored, set()
+        return stored, withdrawn
+
+    def _replanned_visit(self, block_id: str) -> Target | None:
+        """The open cadence target whose next visit ``block_id`` was planned as by an earlier plan.
+
+        Its id is ``too/<target id>/.../v<visit>``: only the visit not yet done matches, so a
+        late copy of a counted visit never counts again.
+        """
+        return next((t for t in self.targets.values()
+                     if t.cadence and not t.state.final and block_id not in t.block_ids
+                     and block_id.startswith(f"too/{t.target_id}/")
+                     and block_id.endswith(f"/v{t.visits_done + 1}")), None)
+
+    def _withdraw_planned(self, target_id: str) -> set[str]:
+        """Take a target's planned (not done) blocks out of the plan; the sites changed."""
+        return {b.site for b in self.blocks.pop(target_id, ())}
 
     def expire(self, now: float) -> set[str]:
         """Open targets whose window has ended expire; returns the sites whose plan changed.
