@@ -11,6 +11,7 @@ import subprocess
 
 import pytest
 import yaml
+from tasched_interfaces.srv import SubmitTarget
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
@@ -80,6 +81,7 @@ def test_a_scripted_night_fires_every_event_and_loses_nothing(pair_config, tmp_p
     ([{"at_s": -1, "repair": "alma/t1"}], "at_s=-1"),
     ([{"at_s": 10, "fault": "alma/t1", "kill": "site_alma"}], "one action"),
     ([{"at_s": 10, "target": {"name": "x", "ra": 1.0}}], "unknown field(s) ['ra']"),
+    ([{"at_s": 10, "target": {"name": "x", "n_visits": "three"}}], "'three'"),
     ([{"at_s": 10, "cut": "alma", "for_s": 0}], "for_s=0"),
     ([{"at_s": 10, "repair": "alma/t1", "when": 3}], "unknown key(s) ['when']"),
 ])
@@ -90,6 +92,20 @@ def test_a_bad_scenario_is_refused_naming_the_event_and_value(tmp_path, events, 
         load_scenario(path, processes={"site_alma", "global_scheduler"},
                       telescopes={"alma": ["t1", "t2"]})
     assert named in str(refused.value) and "event 1" in str(refused.value)
+
+
+def test_a_cadence_target_event_carries_its_repeat_fields(tmp_path):
+    """The repeat fields reach SubmitTarget as its types (the global scheduler judges them)."""
+    path = tmp_path / "cadence.yaml"
+    path.write_text(yaml.safe_dump({"events": [{"at_s": 600, "window_s": 20000, "target": {
+        "name": "SN cad", "ra_deg": 150.0, "dec_deg": -26.0, "duration_s": 300,
+        "n_visits": 3, "min_interval_s": 3600, "max_interval_s": 7200}}]}))
+    (event,) = load_scenario(path, processes={"global_scheduler"},
+                             telescopes={"alma": ["t1"]})
+    request = SubmitTarget.Request(**event.options["request"])
+    assert (request.n_visits, request.min_interval_s, request.max_interval_s) == (
+        3, 3600.0, 7200.0)
+    assert event.options["window_s"] == 20000
 
 
 def test_a_scripted_cut_needs_private_hosts(pair_config, tmp_path):
