@@ -27,13 +27,15 @@ from ..core.survey.summary import markdown_table, no_nan
 from . import baselines, timing
 from .catalog import BUILDERS, Experiment, experiment
 from .environment import environment, environment_markdown
+from .graph_runner import GraphRunFailed, run_on_graph
 from .runner import RunResult, run_offline
 from .tables import comparison_markdown, paper_tables, results_json
 
 NAMES = (*BUILDERS, "timing", "baselines")
-ROS_NOT_YET = ("--ros is not implemented yet: the experiments run on the offline simulator, "
-               "which for the same config and seed records the same observations as the node "
-               "graph (tasched-night; test/graph/). Run without --ros.")
+#: Experiments that are not a set of simulated nights: what they measure has no graph run.
+OFFLINE_ONLY = {"timing": "it times the planner itself, not a night",
+                "baselines": "astroplan's schedulers and the greedy baseline are offline only",
+                "year": "it samples one horizon a week; the node graph runs consecutive ones"}
 
 
 def figures(folder: Path) -> str:
@@ -50,8 +52,13 @@ def run_experiment(exp: Experiment, out: Path, args: argparse.Namespace,
     results: list[RunResult] = []
     reports = {}
     for spec in exp.runs:
-        result = run_offline(spec, out / "runs" / spec.key, base=args.config,
-                             extra=args.overrides, on_horizon=tick)
+        folder = out / "runs" / spec.key
+        if args.ros:
+            result = run_on_graph(spec, folder, base=args.config, extra=args.overrides,
+                                  on_horizon=tick, speed=args.speed)
+        else:
+            result = run_offline(spec, folder, base=args.config, extra=args.overrides,
+                                 on_horizon=tick)
         results.append(result)
         reports[spec.key] = "figures skipped (--no-figures)" if args.no_figures else figures(
             result.folder)
@@ -137,7 +144,7 @@ def run(name: str, out: Path, args: argparse.Namespace) -> Path:
 
 @guarded
 def main(argv: list[str] | None = None) -> int:
-    """Rerun one of the paper's experiments offline; write its table beside the paper's."""
+    """Rerun one of the paper's experiments, offline or (--ros) through the node graph."""
     parser = argparse.ArgumentParser(
         prog="tasched-experiment", description=main.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=(
@@ -153,22 +160,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default runs/experiments/<NAME>-<UTC stamp>)")
     parser.add_argument("--ros", action="store_true",
-                        help="NOT YET: through the ROS node graph; refused for now -- use the "
-                             "offline simulator (the default), which records the same "
-                             "observations for the same config and seed")
+                        help="run every configuration through the ROS node graph "
+                             "(tasched-night, its run folder under runs/) instead of the "
+                             "offline simulator; not for " + ", ".join(OFFLINE_ONLY))
+    parser.add_argument("--speed", type=float, default=2000.0,
+                        help="with --ros: sim seconds per wall second (default 2000)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     parser.add_argument("--no-figures", action="store_true",
                         help="skip tasched-report's figures of each run")
     config_arguments(parser)
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    names = NAMES if args.name == "all" else (args.name,)
     if args.ros:
-        raise InputError(ROS_NOT_YET, source="--ros", value=True)
+        offline = [name for name in names if name in OFFLINE_ONLY]
+        if offline:
+            raise InputError("runs offline only: " + "; ".join(
+                f"{name!r}: {OFFLINE_ONLY[name]}" for name in offline), source="--ros",
+                value=offline[0])
+        if not args.speed > 0:  # also NaN
+            raise InputError(f"{args.speed!r}: must be > 0", source="--speed", value=args.speed)
     stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
     out = args.out or Path("runs") / "experiments" / f"{args.name}-{stamp}"
-    names = NAMES if args.name == "all" else (args.name,)
     for name in names:
-        folder = run(name, out / name if args.name == "all" else out, args)
+        try:
+            folder = run(name, out / name if args.name == "all" else out, args)
+        except GraphRunFailed as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 1
         if args.quiet:
             print(folder)
     return 0

@@ -87,9 +87,14 @@ def test_quick_year_samples_one_horizon_a_week(tmp_path: Path) -> None:
     assert "day of run" in (out / "table.md").read_text()
 
 
-def test_ros_mode_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["table2", "--quick", "--ros"]) == 2
-    assert "--ros is not implemented yet" in capsys.readouterr().err
+def test_ros_mode_refuses_what_has_no_graph_run_by_name(capsys: pytest.CaptureFixture[str],
+                                                        tmp_path: Path) -> None:
+    for args, named in ((["year", "--quick", "--ros"], "'year'"),
+                        (["all", "--quick", "--ros"], "'timing'"),
+                        (["table2", "--quick", "--ros", "--speed", "nan"], "--speed")):
+        assert main([*args, "--out", str(tmp_path / "x")]) == 2
+        assert named in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_bad_override_is_refused_before_any_run(tmp_path: Path,
