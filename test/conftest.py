@@ -1,9 +1,10 @@
 """Session-wide test setup: network isolation for DDS, a private ROS domain, ROS fixtures.
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` always (no DDS traffic leaves the machine).
-* ``ROS_DOMAIN_ID``: each pytest process (each xdist worker too) takes a domain in 1..101 that
-  no other process on this machine holds, by locking ``$TMPDIR/tasched_ros_domain_<id>.lock``;
-  the lock is held until the process exits, so two test runs never see each other.
+* ``ROS_DOMAIN_ID``: each pytest process (each xdist worker too) takes a domain in 1..101 (or in
+  ``TASCHED_TEST_DOMAINS=LO-HI``) that no other process on this machine holds, by locking
+  ``$TMPDIR/tasched_ros_domain_<id>.lock``; the lock is held until the process exits, so two
+  test runs never see each other.
 * ``AMENT_PREFIX_PATH`` gains the venv prefix (``tasched_ros.ros.env``).
 """
 
@@ -26,11 +27,28 @@ _ros_env.apply_defaults()
 _DOMAIN_LOCK = None
 
 
+def _domain_range() -> range:
+    """1..101, or the ids ``TASCHED_TEST_DOMAINS=LO-HI`` gives (an engineer's own range)."""
+    given = os.environ.get("TASCHED_TEST_DOMAINS", "")
+    if not given:
+        return range(1, 102)
+    lo, _, hi = given.partition("-")
+    try:
+        ids = range(int(lo), int(hi or lo) + 1)
+    except ValueError:
+        raise RuntimeError(f"TASCHED_TEST_DOMAINS={given!r}: expected LO-HI, e.g. 180-189") \
+            from None
+    if not ids or ids.start < 0 or ids.stop > 233:
+        raise RuntimeError(f"TASCHED_TEST_DOMAINS={given!r}: ROS domain ids are 0..232")
+    return ids
+
+
 def _claim_domain_id() -> int:
     global _DOMAIN_LOCK
-    first = os.getpid() % 101
-    for k in range(101):
-        domain = 1 + (first + k) % 101
+    ids = _domain_range()
+    first = os.getpid() % len(ids)
+    for k in range(len(ids)):
+        domain = ids[(first + k) % len(ids)]
         path = Path(tempfile.gettempdir()) / f"tasched_ros_domain_{domain}.lock"
         handle = open(path, "a+")  # noqa: SIM115  (held open for the whole session)
         try:
@@ -40,7 +58,7 @@ def _claim_domain_id() -> int:
             continue
         _DOMAIN_LOCK = handle
         return domain
-    raise RuntimeError("no free ROS domain id in 1..101 on this machine")
+    raise RuntimeError(f"no free ROS domain id in {ids.start}..{ids.stop - 1} on this machine")
 
 
 os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
