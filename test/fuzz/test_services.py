@@ -21,7 +21,14 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from tasched_interfaces.srv import GetSitePlan, Replan, SetTelescopeState, SubmitTarget
+from tasched_interfaces.srv import (
+    CancelTarget,
+    GetSitePlan,
+    GetTargetState,
+    Replan,
+    SetTelescopeState,
+    SubmitTarget,
+)
 
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.ros import names, qos
@@ -57,7 +64,8 @@ def graph(tmp_path_factory, ros_domain_id):
     diagnostics = ros.collect(DiagnosticArray, names.DIAGNOSTICS_TOPIC, qos.DIAGNOSTICS_QOS)
     try:
         for service in (names.SUBMIT_TARGET_SERVICE, names.REPLAN_SERVICE,
-                        names.get_site_plan_service(SITE),
+                        names.CANCEL_TARGET_SERVICE, names.GET_TARGET_STATE_SERVICE,
+                        names.GLOBAL_GET_SITE_PLAN_SERVICE, names.get_site_plan_service(SITE),
                         *(names.set_state_service(SITE, t) for t in TELESCOPES)):
             ros.wait_for(lambda s=service: service_up(ros, s), 60.0, service)
         yield ros, procs, ledger, diagnostics
@@ -142,6 +150,31 @@ def test_set_state_always_answers(graph, site, telescope, state, reason, target)
 @given(site=texts)
 def test_get_site_plan_always_answers(graph, site):
     answer = graph[0].call(GetSitePlan, names.get_site_plan_service(SITE),
+                           GetSitePlan.Request(site=site), timeout=20.0)
+    assert answer is not None
+    assert not answer.found  # no plan yet: the clock never ran
+
+
+@FUZZ
+@given(target_id=texts, reason=texts)
+def test_cancel_and_target_state_always_answer(graph, target_id, reason):
+    ros = graph[0]
+    state = ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                     GetTargetState.Request(target_id=target_id), timeout=20.0)
+    assert state is not None
+    cancel = ros.call(CancelTarget, names.CANCEL_TARGET_SERVICE,
+                      CancelTarget.Request(target_id=target_id, reason=reason), timeout=20.0)
+    assert_answered(cancel, "accepted")
+    if not state.found:  # an id never accepted: nothing to cancel, and still nothing after
+        assert not cancel.accepted
+        assert not ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                            GetTargetState.Request(target_id=target_id), timeout=20.0).found
+
+
+@FUZZ
+@given(site=texts)
+def test_the_global_get_site_plan_always_answers(graph, site):
+    answer = graph[0].call(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE,
                            GetSitePlan.Request(site=site), timeout=20.0)
     assert answer is not None
     assert not answer.found  # no plan yet: the clock never ran
