@@ -14,6 +14,7 @@ Usage: ``.venv/bin/python bench/bench_night.py [--single-process] [--speed X] [-
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
@@ -21,12 +22,19 @@ import tempfile
 import time
 from pathlib import Path
 
-from tasched_ros.core.config import load_run_config
-from tasched_ros.core.sim.verify import compare, early_starts, simulate_offline
+from tasched_ros.core.config import RunConfig, load_run_config
+from tasched_ros.core.sim.verify import OfflineNight, compare, early_starts, simulate_offline
 from tasched_ros.core.survey.audit import AuditSky, count_violations
 from tasched_ros.core.survey.ledger import Ledger
 
 NIGHT = str(Path(sys.executable).parent / "tasched-night")
+
+
+@functools.cache
+def offline_night(overrides: tuple[str, ...]) -> tuple[RunConfig, OfflineNight]:
+    """The config and its offline run: deterministic, so a soak computes it once."""
+    config = load_run_config(None, list(overrides))
+    return config, simulate_offline(config)
 
 
 def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
@@ -42,9 +50,8 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
         print(f"tasched-night failed with status {status} (logs: {out / 'logs'})")
         return None
     night = json.loads((out / "night.json").read_text())
-    config = load_run_config(None, overrides)
     t1 = time.perf_counter()
-    offline = simulate_offline(config)
+    config, offline = offline_night(tuple(overrides))
     offline_s = time.perf_counter() - t1
     with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
         graph = ledger.observations()

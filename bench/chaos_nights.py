@@ -24,10 +24,10 @@ import tempfile
 from pathlib import Path
 
 import yaml
-from bench_night import measure
+from bench_night import measure, offline_night
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.sim.verify import compare
 from tasched_ros.core.survey.ledger import Ledger
 
 GLOBAL = "global_scheduler"
@@ -54,7 +54,7 @@ def check(run: Path, victim: str, overrides: list[str]) -> dict[str, str]:
         graph = ledger.observations()
     ledger_ids = set(graph.task_id.tolist())
     stored = stored_task_ids(run)
-    offline = simulate_offline(load_run_config(None, overrides)).table
+    offline = offline_night(tuple(overrides))[1].table
     diff = compare(graph, offline)
     site_of = dict(zip(offline.task_id.tolist(), offline.site.tolist()))
     site_of.update(zip(graph.task_id.tolist(), graph.site.tolist()))
