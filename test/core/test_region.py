@@ -46,8 +46,8 @@ def blob_map(level: int) -> np.ndarray:
 def write_map(path, prob: np.ndarray, ordering: str = "NESTED", **header) -> str:
     nside = int(round(np.sqrt(prob.size / 12)))
     hdu = fits.BinTableHDU.from_columns([fits.Column("PROB", "D", array=prob)])
-    hdu.header.update(PIXTYPE="HEALPIX", ORDERING=ordering, NSIDE=nside, INDXSCHM="IMPLICIT",
-                      **header)
+    hdu.header.update({"PIXTYPE": "HEALPIX", "ORDERING": ordering, "NSIDE": nside,
+                       "INDXSCHM": "IMPLICIT", **header})
     hdu.writeto(path)
     return str(path)
 
@@ -104,6 +104,7 @@ def test_nested_ring_multi_order_and_finer_maps_read_alike(tmp_path, flat):
     (lambda p: write_map(p, -np.ones(12 * 4**3)), "negative probability -1"),
     (lambda p: write_map(p, np.ones(12 * 4**3), "SPIRAL"), "ORDERING='SPIRAL'"),
     (lambda p: write_map(p, np.ones(12 * 4**3 - 1)), "767 values for NSIDE=8"),
+    (lambda p: write_map(p, np.ones(12 * 4**3), NSIDE=4096), "NSIDE=4096 above 2048"),
 ])
 def test_a_bad_map_is_refused_naming_the_path_and_why(tmp_path, make, why):
     path = tmp_path / "bad.fits"

@@ -43,6 +43,10 @@ MIN_LEVEL, MAX_LEVEL = 3, 9
 UNSEEN = -1.6375e30
 #: A polygon must fit in a cap smaller than a hemisphere (its inside is then unambiguous).
 MAX_POLYGON_RADIUS_DEG = 89.0
+#: Finest flat map read (a 50 M-pixel file); finer alerts come as multi-order maps.
+MAX_NSIDE = 2048
+#: Pixel-vertex pairs the polygon test holds in memory at once (~ 100 MB of float64).
+CHUNK = 4_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,7 +67,7 @@ class SkyRegion:
 
     def xyz(self) -> np.ndarray:
         """Unit vectors of the pixel centres, shape (n, 3)."""
-        return np.stack(ah.healpix_to_xyz(self.pixels, self.nside, order="nested"), axis=1)
+        return _xyz(self.pixels, self.level)
 
 
 @dataclass(frozen=True)
@@ -139,15 +143,19 @@ def read_healpix(path: str | Path, level: int) -> SkyRegion:
             table = next((h for h in hdus if isinstance(h, fits.BinTableHDU)), None)
             if table is None:
                 raise InputError("no binary table HDU (not a HEALPix map)", source=source)
-            header, data = table.header, table.data
-            names = [n.upper() for n in data.columns.names]
+            header = table.header
+            names = [n.upper() for n in table.columns.names]
             ordering = str(header.get("ORDERING", "")).strip().upper()
             if ordering == "NUNIQ" or "UNIQ" in names:
-                return _multi_order(data, names, level, source)
+                return _multi_order(table.data, names, level, source)
+            nside = int(header.get("NSIDE", 0))
+            if nside > MAX_NSIDE:  # before its data is read: 2048 is 50 M pixels already
+                raise InputError(f"NSIDE={nside} above {MAX_NSIDE}: send the multi-order "
+                                 "(NUNIQ) map instead", source=source, value=nside)
+            data = table.data
             column = next((n for n in ("PROB", "PROBDENSITY") if n in names),
                           names[0] if names[0] != "PIXEL" else names[-1])
             values = np.asarray(data[column], np.float64).ravel()
-            nside = int(header.get("NSIDE", 0))
             pixels = (np.asarray(data["PIXEL"], np.int64).ravel() if "PIXEL" in names
                       else None)
     except InputError:
@@ -201,13 +209,10 @@ def polygon_region(ra_deg: Sequence[float], dec_deg: Sequence[float], level: int
         raise InputError(f"a vertex is {radius:.1f} deg from the centre (> "
                          f"{MAX_POLYGON_RADIUS_DEG:g}: wider than a hemisphere)", source=source)
     nside = 1 << level
-    lon, lat = math.atan2(centre[1], centre[0]), math.asin(centre[2])
-    grid = ah.HEALPix(nside, order="nested")
-    pad = ah.nside_to_pixel_resolution(nside).to_value("deg")
-    pixels = grid.cone_search_lonlat(lon * _RAD, lat * _RAD, (radius + pad) * _DEG)
-    points = np.stack(ah.healpix_to_xyz(pixels, nside, order="nested"), axis=1)
+    pixels, points = _cap(centre, radius, level)
     inside = pixels[inside_polygon(points, vertices)]
     if inside.size == 0:
+        lon, lat = math.atan2(centre[1], centre[0]), math.asin(centre[2])
         inside = np.atleast_1d(ah.lonlat_to_healpix(lon * _RAD, lat * _RAD, nside,
                                                     order="nested")).astype(np.int64)
     prob = np.full(inside.size, 1.0 / inside.size)
@@ -217,9 +222,15 @@ def polygon_region(ra_deg: Sequence[float], dec_deg: Sequence[float], level: int
 def inside_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Whether each unit vector of ``points`` (n, 3) is wound around by the polygon (v, 3)."""
     a, b = vertices, np.roll(vertices, -1, axis=0)
-    num = points @ np.cross(a, b).T                                   # p . (a x b)
-    den = (a * b).sum(axis=1) - (points @ a.T) * (points @ b.T)       # a.b - (p.a)(p.b)
-    return np.abs(np.arctan2(num, den).sum(axis=1)) > math.pi
+    normal, ab = np.cross(a, b).T, (a * b).sum(axis=1)
+    step = max(1, CHUNK // len(vertices))
+    out = np.zeros(len(points), bool)
+    for lo in range(0, len(points), step):
+        p = points[lo:lo + step]
+        num = p @ normal                                   # p . (a x b)
+        den = ab - (p @ a.T) * (p @ b.T)                   # a.b - (p.a)(p.b)
+        out[lo:lo + step] = np.abs(np.arctan2(num, den).sum(axis=1)) > math.pi
+    return out
 
 
 def candidate_pointings(region: SkyRegion, radius_deg: float, mode: str,
@@ -278,7 +289,30 @@ def covered_probability(region: SkyRegion, ra_deg, dec_deg, radius_deg: float) -
 
 # -- internals ----------------------------------------------------------------------------
 
-_DEG, _RAD = u.deg, u.rad
+_RAD = u.rad
+
+
+def _cap(centre: np.ndarray, radius_deg: float, level: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of ``level`` (and their centres' unit vectors) within a cap, coarse to fine.
+
+    Level-3 cells whose centres are within the radius plus two cell sizes (a cell's corners
+    are closer than that to its centre) hold every such pixel; only their children are tested.
+    (astropy_healpix's cone search grows with the square of the pixel count: a minute for a
+    40 deg cap at NSIDE 256.)
+    """
+    coarse = min(MIN_LEVEL, level)
+    pad = 2.0 * ah.nside_to_pixel_resolution(1 << coarse).to_value("deg")
+    cells = np.arange(12 * 4**coarse)
+    near = _xyz(cells, coarse) @ centre >= math.cos(math.radians(min(180.0, radius_deg + pad)))
+    k = 4 ** (level - coarse)
+    pixels = (cells[near][:, None] * k + np.arange(k)).ravel()
+    points = _xyz(pixels, level)
+    keep = points @ centre >= math.cos(math.radians(radius_deg))
+    return pixels[keep], points[keep]
+
+
+def _xyz(pixels: np.ndarray, level: int) -> np.ndarray:
+    return np.stack(ah.healpix_to_xyz(pixels, 1 << level, order="nested"), axis=1)
 
 
 def _unit(ra_deg: np.ndarray, dec_deg: np.ndarray) -> np.ndarray:
