@@ -508,7 +508,28 @@ class GlobalScheduler(ManagedNode):
         self.n_stored += 1
         if record.field_id >= 0:
             return None, set()
-        return self.book.on_result(record, now, in_service)  # observed, or planned again
+        judged = self.book.on_result(record, now, in_service)  # observed, or planned again
+        self.write_coverage(judged[0])
+        return judged
+
+    def write_coverage(self, target: Target | None) -> None:
+        """``<run_dir>/targets/<region>.coverage.csv`` of a region's pointing (in the worker).
+
+        Covered probability after each OBSERVED pointing, rewritten whole from the book each
+        time, so a restarted scheduler writes the same file on.
+        """
+        region = target and (target.parent_id or (target.target_id if target.region else ""))
+        if not region or not self.run_dir:
+            return
+        def utc(t: float) -> str:
+            return "" if math.isnan(t) else datetime.fromtimestamp(t, timezone.utc).isoformat()
+        rows = [f"{t:.3f},{utc(t)},{utc(start)},{pid},{k + 1},{covered:.6f}"
+                for k, (t, start, pid, covered) in enumerate(self.book.coverage(region))]
+        folder = Path(self.run_dir) / "targets"
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{region}.coverage.csv").write_text("\n".join([
+            "time_s,time_utc,observation_start_utc,pointing_id,pointings_observed,"
+            "covered_probability", *rows]) + "\n")
 
     def target_judged(self, judged: Future) -> None:
         target, changed = judged.result()
@@ -516,6 +537,10 @@ class GlobalScheduler(ManagedNode):
             # a cadence target's reason counts its visits and names the next one's start
             self.get_logger().info(f"target {target.target_id}: {target.state.name} "
                                    f"({target.reason})")
+        region = target and self.book.targets.get(target.parent_id)
+        if region:
+            self.get_logger().info(f"region {region.target_id}: {region.state.name} "
+                                   f"({region.reason})")
         self.publish_revisions(changed)
 
     def on_report(self, msg: SiteReport) -> None:

@@ -7,6 +7,7 @@ import math
 from tasched_interfaces.msg import TargetState
 from tasched_interfaces.srv import SubmitTarget
 
+from tasched_ros.core.planning.region import RegionSpec
 from tasched_ros.core.survey.targets import Target
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
@@ -27,7 +28,18 @@ def target_from_request(req: SubmitTarget.Request, target_id: str) -> Target:
         n_visits=max(1, int(req.n_visits)),
         min_interval_s=float(req.min_interval_s),
         max_interval_s=float(req.max_interval_s),
+        region=region_from_request(req),
     )
+
+
+def region_from_request(req: SubmitTarget.Request) -> str:
+    """The request's region as the Target keeps it ('' for a point target)."""
+    if not (req.region_healpix_path or len(req.region_polygon_ra_deg)):
+        return ""
+    return RegionSpec(healpix_path=req.region_healpix_path,
+                      polygon_ra_deg=tuple(map(float, req.region_polygon_ra_deg)),
+                      polygon_dec_deg=tuple(map(float, req.region_polygon_dec_deg)),
+                      max_pointings=int(req.max_pointings)).to_json()
 
 
 def target_to_msg(target: Target) -> TargetState:
@@ -42,4 +54,6 @@ def target_to_msg(target: Target) -> TargetState:
         updated=to_time_msg(target.updated),
         n_visits=target.n_visits,
         visits_done=target.visits_done,
+        covered_probability=target.covered_probability,
+        pointing_ids=list(target.pointing_ids),
     )

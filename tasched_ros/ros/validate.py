@@ -11,6 +11,7 @@ message: a malformed message from another process must never be stored nor end a
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Collection, Iterable, Mapping
 
@@ -37,6 +38,9 @@ MAX_NAME_CHARS = 200
 MAX_TARGET_PRIORITY = 1000.0
 MAX_DAYS_AHEAD = 30.0
 MAX_VISITS = 100
+MAX_POINTINGS = 500  # follow_up.region_max_pointings' upper limit
+MAX_VERTICES = 100  # a polygon up to a hemisphere: ~400 k pixel centres x vertices to test
+MAX_PATH_CHARS = 4096
 
 
 def first_problem(checks: Iterable[Check]) -> str:
@@ -283,7 +287,8 @@ def target_problem(
         yield len(req.name) <= MAX_NAME_CHARS, (
             f"name has {len(req.name)} characters (> {MAX_NAME_CHARS})"
         )
-        yield from sky("", req.ra_deg, req.dec_deg)
+        if not is_region(req):  # a region's ra/dec are ignored
+            yield from sky("", req.ra_deg, req.dec_deg)
         yield now > 0.0, "the scheduler does not know the time yet (no /clock): retry"
         yield end > start, f"window_end={end} not after window_start={start}"
         yield end > now, f"window_end={end} is in the past (now {now:.0f})"
@@ -305,6 +310,7 @@ def target_problem(
         known = ", ".join(sorted(filters))
         yield req.filter in filters, f"filter={req.filter!r} unknown (known: {known})"
         yield from cadence_checks(req, end - start)
+        yield from region_checks(req)
 
     return first_problem(checks())
 
@@ -334,3 +340,41 @@ def cadence_checks(req: SubmitTarget.Request, window_s: float) -> Iterable[Check
         f"window of {window_s:.0f} s too short for n_visits={n} at min_interval_s={lo} "
         f"(needs {need:.0f} s)"
     )
+
+
+def is_region(req: SubmitTarget.Request) -> bool:
+    return bool(req.region_healpix_path or len(req.region_polygon_ra_deg)
+                or len(req.region_polygon_dec_deg))
+
+
+def region_checks(req: SubmitTarget.Request) -> Iterable[Check]:
+    """A map or a polygon, not both; vertices paired, >= 3 and on the sky; a readable file.
+
+    The map's content is the global scheduler's to judge when it reads it (the refusal then
+    names the path and why).
+    """
+    path, ra, dec = req.region_healpix_path, req.region_polygon_ra_deg, req.region_polygon_dec_deg
+    yield req.max_pointings <= MAX_POINTINGS, (
+        f"max_pointings={req.max_pointings} not in [0, {MAX_POINTINGS}] (0: the default)"
+    )
+    if not is_region(req):
+        yield req.max_pointings == 0, f"max_pointings={req.max_pointings} without a region"
+        return
+    yield not (path and (len(ra) or len(dec))), (
+        f"region_healpix_path={path[:120]!r} and a polygon of {len(ra)} vertices: give one"
+    )
+    if path:
+        yield len(path) <= MAX_PATH_CHARS, f"region_healpix_path has {len(path)} characters"
+        yield os.path.isfile(path) and os.access(path, os.R_OK), (
+            f"region_healpix_path={path[:120]!r} is not a readable file on the global "
+            "scheduler's host"
+        )
+        return
+    yield len(ra) == len(dec), (
+        f"region_polygon_ra_deg has {len(ra)} vertices, region_polygon_dec_deg {len(dec)}"
+    )
+    yield 3 <= len(ra) <= MAX_VERTICES, (
+        f"region polygon has {len(ra)} vertices, not in [3, {MAX_VERTICES}]"
+    )
+    for i, (r, d) in enumerate(zip(ra, dec, strict=True)):
+        yield from sky(f"region_polygon vertex {i}: ", r, d)

@@ -6,18 +6,25 @@ follow-up task at the front of a telescope's queue (a new TelescopeQueue revisio
 driver observes it -- a COMPLETED result with its task id in the ledger, the target OBSERVED.
 A second target is cancelled and leaves the queues; a third wants two telescopes and gets
 both of one site at one start, both COMPLETED; a fourth asks for three visits 20 to 40 min
-apart (cadence) and gets them, each planned when the last one's result came in; a duplicate id
-and a target that never rises are refused with the reason. After the night a restarted global
-scheduler reads the targets' states back from the ledger (the cadence target OBSERVED, 3 of 3
-visits done).
+apart (cadence) and gets them, each planned when the last one's result came in; a region (a
+HEALPix map the test writes) is tiled into two pointings that are observed, its covered
+probability growing in the run folder; a duplicate id and a target that never rises are
+refused with the reason. After the night a restarted global scheduler reads the targets'
+states back from the ledger (the cadence target OBSERVED, 3 of 3 visits done).
 """
 
 from __future__ import annotations
 
+import csv
 import time
 from dataclasses import replace
 
+import astropy.units as u
+import astropy_healpix as ah
+import numpy as np
 import pytest
+from astropy.coordinates import SkyCoord
+from astropy.io import fits
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import SchedulingBlock, TargetState, TelescopeQueue
 from tasched_interfaces.srv import CancelTarget, GetTargetState, SubmitTarget
@@ -49,6 +56,18 @@ def request(target_id: str, start: float, end: float, *, dec: float = -26.0,
         target_id=target_id, name=f"AT {target_id}", ra_deg=150.0, dec_deg=dec,
         window_start=to_time_msg(start), window_end=to_time_msg(end), priority=10.0,
         duration_s=duration_s, filter="r", n_telescopes=n_telescopes, **repeats)
+
+
+def alert_map(path) -> str:
+    """A GW-like HEALPix map (NESTED, NSIDE 64): a 1.5 deg Gaussian at 150/-26 (the zenith)."""
+    nside = 64
+    lon, lat = ah.healpix_to_lonlat(np.arange(12 * nside**2), nside, order="nested")
+    sep = SkyCoord(lon, lat).separation(SkyCoord(150.0 * u.deg, -26.0 * u.deg)).deg
+    prob = np.exp(-0.5 * (sep / 1.5) ** 2)
+    hdu = fits.BinTableHDU.from_columns([fits.Column("PROB", "E", array=prob / prob.sum())])
+    hdu.header.update(PIXTYPE="HEALPIX", ORDERING="NESTED", NSIDE=nside, INDXSCHM="IMPLICIT")
+    hdu.writeto(path)
+    return str(path)
 
 
 def front(queue: TelescopeQueue, now: float):
@@ -125,6 +144,14 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                 SubmitTarget, names.SUBMIT_TARGET_SERVICE,
                 request("cad", horizon.start + 3600.0, horizon.end, **CADENCE))
             assert answer.accepted, answer.reason
+            # a region: two pointings of the map, each a follow-up task of a queue
+            region = request("gw1", from_time_msg(clock[-1].clock), horizon.end)
+            region.region_healpix_path = alert_map(run.parent / "gw1.fits")
+            region.max_pointings = 2
+            seen["gw1"] = answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, region)
+            assert answer.accepted, answer.reason
+            ros.wait_for(lambda: holding("gw1/p1") and holding("gw1/p2"), 10.0,
+                         "queues holding both pointings of gw1")
 
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
                          "the global scheduler to finish the night")
@@ -140,7 +167,7 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
                 seen["after_restart"] = {
                     tid: ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
                                   GetTargetState.Request(target_id=tid), timeout=30.0)
-                    for tid in ("too1", "too2", "north", "cad")}
+                    for tid in ("too1", "too2", "north", "cad", "gw1")}
         finally:
             restart.stop(grace_s=3.0)
     finally:
@@ -206,3 +233,27 @@ def test_a_cadence_target_is_observed_three_times_at_its_intervals(scenario):
     gaps = [b - a for a, b in zip(starts, starts[1:])]
     print(f"cadence visits at {[round(s - starts[0]) for s in starts]} s, gaps {gaps}")
     assert all(CADENCE["min_interval_s"] <= g <= CADENCE["max_interval_s"] for g in gaps), gaps
+
+
+def test_a_region_is_covered_pointing_by_pointing(scenario):
+    with Ledger(scenario["run"] / "ledger.sqlite", read_only=True) as ledger:
+        targets = {t.target_id: t for t in ledger.targets()}
+    region = scenario["after_restart"]["gw1"]
+    assert region.found and list(region.state.pointing_ids) == ["gw1/p1", "gw1/p2"]
+    pointings = [targets[p] for p in region.state.pointing_ids]
+    assert all(p.state.name == "OBSERVED" for p in pointings), [p.reason for p in pointings]
+    assert region.state.state == TargetState.OBSERVED, region.state.reason
+    # both observed: covered is all the tiling holds, each pointing what it adds
+    assert region.state.covered_probability == pytest.approx(targets["gw1"].probability)
+    assert region.state.covered_probability == pytest.approx(sum(p.probability
+                                                                 for p in pointings))
+    assert 0.3 < region.state.covered_probability < 1.0
+    with open(scenario["run"] / "targets" / "gw1.coverage.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["pointing_id"] for r in rows) == ["gw1/p1", "gw1/p2"]
+    covered = [float(r["covered_probability"]) for r in rows]
+    assert covered == sorted(covered) and covered[-1] == pytest.approx(
+        region.state.covered_probability, abs=1e-6)
+    assert [float(r["time_s"]) for r in rows] == sorted(float(r["time_s"]) for r in rows)
+    print(f"region gw1: covered {covered} at {[r['time_utc'] for r in rows]}")
+

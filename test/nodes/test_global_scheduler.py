@@ -76,10 +76,29 @@ BAD = [
     ({"n_visits": 3, "max_interval_s": 60.0}, "max_interval_s=60.0 shorter than one visit"),
     ({"n_visits": 4, "min_interval_s": 1200.0}, "too short for n_visits=4 at min_interval_s"),
     ({"n_visits": 1, "min_interval_s": 600.0}, "intervals need n_visits >= 2"),
+    # regions: a map or a polygon, each value named
+    ({"region_healpix_path": "/no/such/map.fits"},
+     "region_healpix_path='/no/such/map.fits' is not a readable file"),
+    ({"region_healpix_path": "/no/such/map.fits", "region_polygon_ra_deg": [1.0, 2.0, 3.0],
+      "region_polygon_dec_deg": [0.0, 0.0, 1.0]}, "and a polygon of 3 vertices: give one"),
+    ({"region_polygon_ra_deg": [1.0, 2.0, 3.0], "region_polygon_dec_deg": [0.0, 1.0]},
+     "region_polygon_ra_deg has 3 vertices, region_polygon_dec_deg 2"),
+    ({"region_polygon_ra_deg": [1.0, 2.0], "region_polygon_dec_deg": [0.0, 1.0]},
+     "region polygon has 2 vertices"),
+    ({"region_polygon_ra_deg": [1.0, math.nan, 3.0], "region_polygon_dec_deg": [0.0, 0.0, 1.0]},
+     "region_polygon vertex 1: ra_deg=nan"),
+    ({"region_polygon_ra_deg": [1.0, 2.0, 3.0], "region_polygon_dec_deg": [0.0, 0.0, 95.0]},
+     "region_polygon vertex 2: dec_deg=95.0"),
+    ({"max_pointings": 5}, "max_pointings=5 without a region"),
+    ({"region_polygon_ra_deg": [1.0, 2.0, 3.0], "region_polygon_dec_deg": [0.0, 0.0, 1.0],
+      "max_pointings": 501}, "max_pointings=501 not in [0, 500]"),
 ]
+#: a 4 x 4 deg box at the GOOD position (ra/dec of a region request are ignored)
+BOX = dict(ra_deg=math.nan, region_polygon_ra_deg=[148.0, 152.0, 152.0, 148.0],
+           region_polygon_dec_deg=[-22.0, -22.0, -18.0, -18.0], max_pointings=3)
 
 
-def test_submit_target_and_replan_answers(graph):
+def test_submit_target_and_replan_answers(graph, tmp_path):
     node = graph.add(GlobalScheduler, parameter_overrides=node_params())
     early = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(**GOOD))
     assert not early.accepted and "does not know the time" in early.reason
@@ -116,6 +135,23 @@ def test_submit_target_and_replan_answers(graph):
     assert not again.accepted and "target_id='t-1' already submitted" in again.reason
     replan = graph.ros.call(Replan, names.REPLAN_SERVICE, Replan.Request(from_now=True))
     assert not replan.accepted and "no horizon running" in replan.reason
+    # a region is tiled at once: its pointings are targets, waiting for the plan like t-1
+    box = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
+                         SubmitTarget.Request(target_id="r-1", **{**GOOD, **BOX}))
+    assert box.accepted, box.reason
+    region = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                            GetTargetState.Request(target_id="r-1")).state
+    assert list(region.pointing_ids) == ["r-1/p1", "r-1/p2", "r-1/p3"]
+    assert region.state == TargetState.PENDING and region.covered_probability == 0.0
+    first = graph.ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
+                           GetTargetState.Request(target_id="r-1/p1"))
+    assert first.found and first.state.state == TargetState.PENDING
+    # a file that is not a HEALPix map: refused by the scheduler that reads it, naming it
+    junk = tmp_path / "alert.fits"
+    junk.write_bytes(b"not a FITS file at all" * 200)
+    bad = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(
+        target_id="r-2", **{**GOOD, "region_healpix_path": str(junk)}))
+    assert not bad.accepted and f"{junk}: cannot read a HEALPix map" in bad.reason, bad.reason
 
 
 def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
