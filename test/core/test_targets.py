@@ -136,3 +136,21 @@ def test_a_ledger_written_before_a_target_field_existed_gains_its_column(tmp_pat
         assert repr(ledger.targets()) == repr([scheduled])
     columns = [r[1] for r in sqlite3.connect(path).execute("PRAGMA table_info(targets)")]
     assert set(TARGET_COLUMNS) <= set(columns)
+
+
+def test_targets_spread_over_free_telescopes_instead_of_stacking_on_one_site():
+    """Eight alike targets at once: no site is given more visits at a time than it has
+    telescopes (checked slot by slot from the blocks), so none waits behind another."""
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    stored = [b.submit(target(f"t{k}"), H.start)[0] for k in range(8)]
+    assert all(t.state == TargetStatus.SCHEDULED for t in stored)
+    size = {s.name: s.n_telescopes for s in SITES}
+    load: dict[tuple[str, int], int] = {}
+    for site in size:
+        for blk in b.blocks_for(site):
+            for slot in range(round((blk.start - H.start) / H.slot_s),
+                              round((blk.end - H.start) / H.slot_s)):
+                load[site, slot] = load.get((site, slot), 0) + blk.n_telescopes
+    assert all(load[k] <= size[k[0]] for k in load), load
+    assert len({t.sites for t in stored}) > 1  # the first site could not take them all at once

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import FieldCatalog, Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
-from ..planning.follow_up import FollowUpConfig, plan_target
+from ..planning.follow_up import FollowUpConfig, held_telescopes, plan_target
 from ..planning.region import (
     RegionSpec,
     SkyRegion,
@@ -318,9 +318,12 @@ class TargetBook:
         running = self.running
         if running is None:
             return target.moved(TargetStatus.PENDING, "waiting for the first plan", now), set()
+        others = [b for kept in (self.done, self.blocks) for tid, bs in kept.items()
+                  if tid != target.target_id for b in bs]
         choice = plan_target(target, self.sites, running.horizon, now, survey=self.survey,
                              config=self.config, in_service=in_service,
-                             ephemeris=running.ephemeris, forecast_open=running.forecast_open)
+                             ephemeris=running.ephemeris, forecast_open=running.forecast_open,
+                             held=held_telescopes(others, self.sites, running.horizon))
         old = {b.site for b in self.blocks.pop(target.target_id, ())}
         if not choice.blocks:
             return target.moved(TargetStatus.PENDING, choice.reason, now), old

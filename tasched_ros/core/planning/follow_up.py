@@ -7,7 +7,10 @@ follow-up limits -- the survey's, relaxed by the ``follow_up`` section (lower al
 twilight, closer moon) but never into daylight -- and the earliest slot at which enough
 telescopes can observe it for its whole duration wins: at one site if one site has
 ``n_telescopes`` in service (the soonest such site), else across sites at a common start
-(simultaneous multi-band follow-up). The result is one MODE_FOLLOW_UP block per chosen site,
+(simultaneous multi-band follow-up). Telescopes that other targets' blocks of the running
+plan hold are not counted free, so targets spread over the sites rather than queue at the
+first one; only when no start has enough free telescopes is the target planned over them
+(the site shares them out). The result is one MODE_FOLLOW_UP block per chosen site,
 with a score above any survey block so the site puts it first.
 
 A cadence target's next visit is planned the same way inside the interval rule's start window
@@ -19,7 +22,7 @@ visits still to come cannot fit their minimum intervals into the target's window
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -84,16 +87,31 @@ def needed_slots(target: Target, sites: Sequence[Site], exposure_s: float,
     return max(1, math.ceil((target.duration_s + n_exposures * readout + slew) / slot_s))
 
 
+def held_telescopes(blocks: Iterable[SchedulingBlock], sites: Sequence[Site],
+                    horizon: Horizon) -> np.ndarray:
+    """Telescopes ``blocks`` (other targets' visits in this plan) hold, per [site, slot]."""
+    at = {s.name: k for k, s in enumerate(sites)}
+    held = np.zeros((len(sites), horizon.n_slots), np.int64)
+    for b in blocks:
+        if b.site in at:
+            first, end = (max(0, round((t - horizon.start) / horizon.slot_s))
+                          for t in (b.start, b.end))
+            held[at[b.site], first:end] += b.n_telescopes
+    return held
+
+
 def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: float, *,
                 survey: VisibilityConfig, config: FollowUpConfig,
                 in_service: Mapping[str, int] | None = None,
                 ephemeris: Ephemeris | None = None,
-                forecast_open: np.ndarray | None = None) -> FollowUpChoice:
+                forecast_open: np.ndarray | None = None,
+                held: np.ndarray | None = None) -> FollowUpChoice:
     """The soonest start of ``target`` in ``horizon`` from ``now`` (see the module docstring).
 
     ``in_service[site]``: telescopes the site can use now (default: all of them); a site with
     none is not considered. ``ephemeris`` may be the horizon's, computed once for all targets;
-    ``forecast_open[site, slot]`` the weather forecast the plan was made with.
+    ``forecast_open[site, slot]`` the weather forecast the plan was made with; ``held[site,
+    slot]`` the telescopes other targets' blocks hold (:func:`held_telescopes`).
     """
     earliest, latest = target.next_start_bounds()
     visit = f"visit {target.visits_done + 1}/{target.n_visits} " if target.cadence else ""
@@ -128,23 +146,15 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     runs[:, last + 1:] = False
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
     n = target.n_telescopes
-    one_site = runs & (capacity >= n)[:, None]
-    if one_site.any():
-        i = int(np.flatnonzero(one_site.any(axis=0))[0])
-        s = int(np.flatnonzero(one_site[:, i])[0])
-        chosen = [(s, n)]
-    else:
-        together = (runs * capacity[:, None]).sum(axis=0) >= n
-        if not together.any():
-            return FollowUpChoice((), math.nan, _never(target, limits, need, runs, capacity))
-        i = int(np.flatnonzero(together)[0])
-        chosen, left = [], n
-        for s in sorted(np.flatnonzero(runs[:, i]).tolist(), key=lambda s: -capacity[s]):
-            take = min(left, int(capacity[s]))
-            chosen.append((s, take))
-            left -= take
-            if not left:
-                break
+    everyone = np.broadcast_to(capacity[:, None], runs.shape)
+    pick = None
+    if held is not None:  # free: in service and not held over the whole visit
+        taken = np.lib.stride_tricks.sliding_window_view(held, need, axis=1).max(axis=2)
+        pick = _choose(runs, np.maximum(everyone - taken, 0), n)
+    pick = pick or _choose(runs, everyone, n)
+    if pick is None:
+        return FollowUpChoice((), math.nan, _never(target, limits, need, runs, capacity))
+    i, chosen = pick
     run_end = {s: min(last + need, i + int(np.argmin(np.append(ok[s, i:], False))))
                for s, _ in chosen}
     blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], k, config)
@@ -152,6 +162,32 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
     return FollowUpChoice(blocks, slot_time(horizon, i), f"{visit}starts "
                           f"{slot_time(horizon, i):.0f} at {where}")
+
+
+def _choose(runs: np.ndarray, free: np.ndarray,
+            n: int) -> tuple[int, list[tuple[int, int]]] | None:
+    """The soonest start slot with ``n`` telescopes and (site, telescopes) there, or None.
+
+    ``runs[site, i]``: observable from slot i for the whole visit; ``free[site, i]`` the
+    telescopes usable then. One site holding all ``n`` wins over an earlier start shared
+    across sites; a shared start takes the sites with the most telescopes first.
+    """
+    one_site = runs & (free >= n)
+    if one_site.any():
+        i = int(np.flatnonzero(one_site.any(axis=0))[0])
+        return i, [(int(np.flatnonzero(one_site[:, i])[0]), n)]
+    together = (runs * free).sum(axis=0) >= n
+    if not together.any():
+        return None
+    i = int(np.flatnonzero(together)[0])
+    chosen, left = [], n
+    for s in sorted(np.flatnonzero(runs[:, i]).tolist(), key=lambda s: -free[s, i]):
+        take = min(left, int(free[s, i]))
+        chosen.append((s, take))
+        left -= take
+        if not left:
+            break
+    return i, chosen
 
 
 def _never(target: Target, limits: VisibilityConfig, need: int, runs: np.ndarray,
