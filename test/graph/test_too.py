@@ -138,8 +138,8 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: len(holding("too3")) == 2, 10.0, "two queues holding too3")
             seen["too3_tasks"] = [t for k in holding("too3") for t in queues[k][-1].tasks
                                   if "/too3/" in t.block_id]
-            # three visits, each planned from the result of the one before (from an hour in:
-            # the planner does not count other targets' blocks, and too1/too3 fill alma then)
+            # three visits, each planned from the result of the one before (from an hour in,
+            # clear of the other targets' visits)
             seen["cadence"] = answer = ros.call(
                 SubmitTarget, names.SUBMIT_TARGET_SERVICE,
                 request("cad", horizon.start + 3600.0, horizon.end, **CADENCE))
