@@ -148,6 +148,9 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             region = request("gw1", from_time_msg(clock[-1].clock), horizon.end)
             region.region_healpix_path = alert_map(run.parent / "gw1.fits")
             region.max_pointings = 2
+            # below too1's 10: a tie of scores would let the site re-place too1 behind p1
+            # on another telescope (test_a_target_reaches_a_queue... follows its first task)
+            region.priority = 5.0
             seen["gw1"] = answer = ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, region)
             assert answer.accepted, answer.reason
             ros.wait_for(lambda: holding("gw1/p1") and holding("gw1/p2"), 10.0,
