@@ -502,14 +502,22 @@ class SiteScheduler(ManagedNode):
         self.publish_queues(at=t)
 
     def on_result(self, name: str, msg: ObservationResult) -> None:
+        """A driver's result: stored, forwarded and counted once, however often it comes.
+
+        A result of a task of the held plan is known even if this run never queued it: a driver
+        re-sends what it did before this process (or itself) started again.
+        """
+        progress = self.progress
+        planned = progress is not None and self.task_of_plan(progress, msg)
         problem = result_problem(
-            msg, {self.site.name: (name,)}, known_tasks=self.queued_ids
+            msg, {self.site.name: (name,)}, known_tasks=None if planned else self.queued_ids
         )
         if not self.diagnostics.accept(f"{name}/result", problem):
             return
+        if progress is not None and msg.task_id in progress.reported:
+            return  # a repeat: the store, the ledger and the report have it
         self.in_results_thread(self.store_and_forward, msg)
         self.n_forwarded += 1
-        progress = self.progress
         if progress is None:
             return
         progress.outcomes[Outcome(msg.outcome)] += 1
@@ -517,6 +525,20 @@ class SiteScheduler(ManagedNode):
         if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:  # see SiteReport.msg
             progress.completed.add(msg.block_id)
         self.publish_report()
+
+    @staticmethod
+    def task_of_plan(progress: PlanProgress, msg: ObservationResult) -> bool:
+        """Whether ``msg`` names a task a dispatch of the held plan makes (whatever run).
+
+        A block's task on a telescope is ``<block>/<tel>``, a reserve's
+        ``<site>/reserve/<field>/<tel>/<k>`` (:mod:`tasched_ros.core.site.dispatch`).
+        """
+        plan = progress.plan
+        if any(b.block_id == msg.block_id for b in plan.blocks):
+            return msg.task_id == f"{msg.block_id}/{msg.telescope}"
+        reserve = f"{msg.site}/reserve/{msg.field_id}/{msg.telescope}/"
+        return (msg.task_id.startswith(reserve)
+                and any(b.block_id == msg.block_id for b in plan.reserve_blocks))
 
     def tick(self) -> None:
         if not self.active:

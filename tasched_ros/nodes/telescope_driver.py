@@ -12,6 +12,12 @@ the telescope is busy (a queue visit or another goal running, or not IDLE); one 
 goal's state changes with ``set_state`` and the dome, so a FAULT, OFFLINE or dome closing
 during a goal ends it ABORTED and the state it set stands; a cancel ends it CANCELED.
 
+With ``journal_dir`` set the driver keeps a journal there (``<site>_<telescope>.json``)
+(:mod:`tasched_ros.core.telescope.journal`): started again after a kill, it reports the
+exposure the kill cut as ABORTED (once), does not repeat a task it has a result for, and sends
+its results of the horizon again to a site-scheduler run it has not served yet (a queue of a
+new epoch: the site itself restarted, or the driver did) -- nothing it did is lost.
+
 A managed node (:mod:`tasched_ros.ros.managed`): configure connects the mock hardware and
 creates the endpoints; deactivating it is an operator's pause -- the visit or goal in hand ends
 ABORTED, the telescope reports OFFLINE (its site moves the work to the others), goals and
@@ -25,6 +31,7 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -33,9 +40,11 @@ from tasched_interfaces.msg import ObservationResult, SiteConditions, TelescopeQ
 from tasched_interfaces.msg import TelescopeStatus as Status
 from tasched_interfaces.srv import SetTelescopeState
 
+from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import ObservationRecord
 from tasched_ros.core.sky.astro import altaz_deg
 from tasched_ros.core.telescope.execution import Conditions, Mount, plan_visit
+from tasched_ros.core.telescope.journal import VisitJournal
 from tasched_ros.core.telescope.session import Step, TelescopeSession
 from tasched_ros.core.world.faults import FaultSchedule, fault_rates, simulate_faults
 from tasched_ros.nodes.common import (
@@ -95,6 +104,7 @@ class TelescopeDriver(ManagedNode):
         self.session = TelescopeSession(
             self.site, self.telescope, limits=self.limits, quality=self.config.quality
         )
+        self.open_journal()
         self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
         self.sequence = 0  # status messages published
@@ -161,6 +171,29 @@ class TelescopeDriver(ManagedNode):
         self.diagnostics = Diagnostics(self, self.diagnose)
         self.get_logger().info(f"driver of {site}/{tel} ready")
 
+    def open_journal(self) -> None:
+        """Reopen the journal a previous run of this driver left: what a kill cut, what is done."""
+        folder = declare(
+            self, "journal_dir", "",
+            "folder of the drivers' journals (<site>_<telescope>.json: the exposure in hand and "
+            "the results of the horizon; '' = none): a driver started again reports a cut "
+            "exposure ABORTED, repeats no task done and re-sends its results to a restarted "
+            "site scheduler")
+        path = (Path(folder) / f"{self.site.name}_{self.telescope.name}.json") if folder else None
+        try:
+            self.journal = VisitJournal.open(path)
+        except InputError as exc:
+            raise ParameterError(self.get_name(), "journal_dir", str(exc)) from exc
+        self.alive_wall = -math.inf  # when the journal last heard the driver was alive
+        self.resend_from: float | None = None  # re-send the results since then, when heard
+        cut = self.journal.cut()
+        if cut is not None:
+            self.get_logger().warn(f"{cut.task_id}: {cut.reason}; reported ABORTED")
+        self.session.done.update(self.journal.done)  # never run again
+        if self.journal.done:
+            self.get_logger().info(f"journal {path}: {len(self.journal.done)} result(s) kept, "
+                                   "sent again with the first queue")
+
     def activate(self) -> None:
         """Say the state; after a pause, back in service as ``set_state(IDLE)`` brings it."""
         with self.lock:
@@ -190,6 +223,7 @@ class TelescopeDriver(ManagedNode):
         if not self.diagnostics.accept("queue", problem):
             return
         tasks = [task_from_msg(t) for t in msg.tasks]
+        new_run = msg.epoch != self.epoch  # a site-scheduler run this driver has not served
         with self.lock:
             # the held queue runs up to now first, as offline before a new queue (and the faults
             # that came first act first)
@@ -200,6 +234,7 @@ class TelescopeDriver(ManagedNode):
                 if start != self.horizon_start:  # a new horizon: the simulator starts afresh
                     self.horizon_start = start
                     session.mount = Mount(free_at=start)
+                    self.journal.forget_before(start - horizon_of(self.config, start).duration_s)
             self.plan_id = msg.plan_id
             self.epoch, self.revision = msg.epoch, msg.revision
             # at the instant the revision applies from (its stamp), however late it came
@@ -207,7 +242,31 @@ class TelescopeDriver(ManagedNode):
             record = session.take_queue(tasks, at, self.sky_at, f"queue revision {msg.revision}")
             if record is not None:
                 self.publish_result(record)
+            self.journal.undone(session.done)
+            if new_run and not math.isnan(self.horizon_start):
+                self.resend_from = self.horizon_start
             self.tick()
+
+    def resend_due(self) -> None:
+        """Send the journal's results of the horizon again to a new site-scheduler run.
+
+        Once the node that sent the queue subscribes to the results: a result published
+        before it matched would be lost to it (the topic is not latched).
+        """
+        if self.resend_from is None:
+            return
+        site, tel = self.site.name, self.telescope.name
+        senders = {(i.node_namespace, i.node_name)
+                   for i in self.get_publishers_info_by_topic(names.queue_topic(site, tel))}
+        readers = {(i.node_namespace, i.node_name)
+                   for i in self.get_subscriptions_info_by_topic(names.result_topic(site, tel))}
+        if not senders & readers or not self.result_pub.get_subscription_count():
+            return
+        records, self.resend_from = self.journal.results(self.resend_from), None
+        for record in records:
+            self.send(record)
+        if records:
+            self.get_logger().info(f"a new site-scheduler run: re-sent {len(records)} result(s)")
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
@@ -268,11 +327,15 @@ class TelescopeDriver(ManagedNode):
         """Advance the queue's session to the current ROS time; publish what finished."""
         with self.lock:
             self.run_fault_model(now_s(self))
+            self.resend_due()
             if (not self.active or self.goal is not None
                     or self.state in (*OUT_OF_SERVICE, Status.CLOSED)):
                 return
             session = self.session
             session.advance(now_s(self), self.condition_at, listener=self.on_phase)
+            if self.journal.path is not None and time.monotonic() - self.alive_wall >= 1.0:
+                self.alive_wall = time.monotonic()
+                self.journal.alive(now_s(self))
             step = session.current
             if step is None:
                 self.set_state(Status.IDLE, "queue done" if session.tasks else "no queue")
@@ -363,6 +426,7 @@ class TelescopeDriver(ManagedNode):
         if phase == "slew":  # announced even when the clock jumped past the slew
             self.set_state(Status.SLEWING, f"slewing to field {step.task.field_id}")
         elif phase == "expose":
+            self.journal.begin(self.session.records([step])[0], now_s(self))
             self.set_state(Status.EXPOSING, f"exposing field {step.task.field_id}")
         else:
             self.publish_result(self.session.records([step])[0])
@@ -373,8 +437,14 @@ class TelescopeDriver(ManagedNode):
         record = self.session.abort(at, reason, self.sky_at)
         if record is not None:
             self.publish_result(record)
+        self.journal.undone(self.session.done)
 
     def publish_result(self, record: ObservationRecord) -> ObservationResult:
+        """Journal the result (the task is done), then send it."""
+        self.journal.finished(record)
+        return self.send(record)
+
+    def send(self, record: ObservationRecord) -> ObservationResult:
         msg = record_to_msg(record)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.site.name

@@ -156,7 +156,8 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                                  {**common, "sites": [s.name for s in sites]}))
     for s in sites:
         params = {**common, **lifecycle, "site": s.name, "deaf_after_s": DEAF_AFTER_S,
-                  "results_path": str(run_dir / "site_results" / f"{s.name}.sqlite")}
+                  "results_path": str(run_dir / "site_results" / f"{s.name}.sqlite"),
+                  "journal_dir": str(run_dir / "site_results")}
         if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
             params["external_drivers"] = outside[s.name]
         specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))

@@ -1,23 +1,29 @@
 """``tasched-night --scenario``: scripted disturbances fire at their sim times, outcomes kept.
 
-One pair night at 500x with a fault and its repair, a target of opportunity and a site process
-killed mid-night; and the refusals of bad scenario files, before any process starts.
+One pair night at 500x with a fault and its repair, a target of opportunity placed while that
+telescope is in FAULT, and a site process killed mid-visit; and the refusals of bad scenario
+files, before any process starts.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
+from pathlib import Path
 
 import pytest
 import yaml
+from tasched_interfaces.msg import TelescopeStatus
 from tasched_interfaces.srv import SubmitTarget
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
+from tasched_ros.core.model import Outcome
 from tasched_ros.core.sim.verify import simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.targets import TargetStatus
+from tasched_ros.record.bag_reader import read_messages
 from tasched_ros.supervisor.night import Night, parse_args
 from tasched_ros.supervisor.scenario import load_scenario
 
@@ -29,14 +35,35 @@ EVENTS = [
                               "dec_deg": -26.0, "duration_s": 300, "priority": 10,
                               "filter": "r"}},
     {"at_s": 3600, "repair": "alma/t1"},
-    {"at_s": 5400, "kill": "site_cerro_tololo"},
+    # mid-visit (Cerro Tololo's b002 runs 3600-5400): at 5400 the kill raced the results of
+    # visits ending in the clock's last 50 s step before it
+    {"at_s": 4500, "kill": "site_cerro_tololo"},
 ]
+KILL_S = 4500.0
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known defect (issue 11): in about 1 run of 5 the target, placed at ALMA while its t1 is "
-    "in FAULT, expires unobserved, or a ToO pre-empts survey work the offline run finished; "
-    "not found yet"))
+def resumed_at(bag: Path, site: str) -> float:
+    """Sim time of the first queue the restarted site process sent (a new queue epoch)."""
+    first_epoch, resumed = None, math.inf
+    for m in read_messages(bag, topics={f"/{site}/t1/queue"}):
+        first_epoch = m.msg.epoch if first_epoch is None else first_epoch
+        if m.msg.epoch != first_epoch:
+            resumed = min(resumed, m.msg.header.stamp.sec + m.msg.header.stamp.nanosec * 1e-9)
+    return resumed
+
+
+def fault_span(bag: Path, site: str, tel: str) -> tuple[float, float]:
+    """Stamps of the telescope's first FAULT status and of the next one in service."""
+    out = back = math.inf
+    for m in read_messages(bag, topics={f"/{site}/{tel}/status"}):
+        stamp = m.msg.header.stamp.sec + m.msg.header.stamp.nanosec * 1e-9
+        if m.msg.state == TelescopeStatus.FAULT:
+            out = min(out, stamp)
+        elif m.msg.state != TelescopeStatus.OFFLINE and out < stamp:
+            back = min(back, stamp)
+    return out, back
+
+
 def test_a_scripted_night_fires_every_event_and_loses_nothing(pair_config, tmp_path, night):
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(yaml.safe_dump({"events": EVENTS}))
@@ -52,27 +79,41 @@ def test_a_scripted_night_fires_every_event_and_loses_nothing(pair_config, tmp_p
     assert all(e["fired_wall_s"] is not None for e in fired.values())
     restarts = json.loads((out / "night.json").read_text())["restarts"]
     assert [(r["process"], r["status"]) for r in restarts] == [("site_cerro_tololo", -9)]
-    # the visits running when Cerro Tololo's process died have no result (missed, planned
-    # again next horizon); everything it had finished before is in the ledger. (ALMA's fault
-    # may leave some of t1's work without room on t2: missed too, by design.)
-    losses = {s["site"]: s for s in json.loads((out / "losses.json").read_text())}
-    assert losses["cerro_tololo"]["without_result"] <= 2, losses
     start = load_run_config(pair_config).horizon_at(0).start
     offline = simulate_offline(load_run_config(pair_config)).table
     with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
         grb = next(t for t in ledger.targets() if t.target_id == "grb")
         table = ledger.observations()
+        planned = [b for p in ledger.plan_ids() for b in ledger.planned_blocks(p)
+                   if b.site == "cerro_tololo"]
     assert grb.state == TargetStatus.OBSERVED, grb
-
+    # Cerro Tololo: everything it had finished before the kill is in the ledger, and every
+    # planned block has a result but those running or due while its process was dead (the
+    # restart takes a few wall seconds: thousands of sim seconds at 500x). (ALMA's fault may
+    # leave some of t1's work without room on t2: missed there, by design.)
     def before_kill(t) -> set[str]:
         return {i for i, site, end in zip(t.task_id, t.site, t.end, strict=True)
-                if site == "cerro_tololo" and end <= start + 5400.0}
+                if site == "cerro_tololo" and end <= start + KILL_S}
     assert before_kill(offline) <= before_kill(table)
+    # the visits running at the kill (the offline run's) were cut: ABORTED, once each
+    running = {i for i, site, a, b in zip(offline.task_id, offline.site, offline.start,
+                                          offline.end, strict=True)
+               if site == "cerro_tololo" and a < start + KILL_S < b}
+    outcome = dict(zip(table.task_id, table.outcome, strict=True))
+    assert running and {outcome.get(i) for i in running} == {Outcome.ABORTED}, (running, outcome)
+    back = resumed_at(out / "bag", "cerro_tololo")
+    down = [b.block_id for b in planned if b.end > start + KILL_S and b.start < back]
+    lost = {b.block_id for b in planned} - set(table.block_id.tolist()) - set(down)
+    assert not lost, (lost, back - start)
+    # alma/t1 observed nothing while it was in FAULT: from the status saying so (the driver
+    # takes the injected fault at its own clock, a step or two after 1800 under load) to the
+    # status saying it is back
+    down_at, back_in = fault_span(out / "bag", "alma", "t1")
+    assert start + 1800.0 <= down_at < back_in and start + 3600.0 <= back_in
     on_t1 = [(s, e) for s, e, site, tel in zip(table.start, table.end, table.site,
                                                 table.telescope, strict=True)
              if (site, tel) == ("alma", "t1")]
-    assert not any(s < start + 3600.0 and e > start + 1860.0 for s, e in on_t1), \
-        "alma/t1 exposed while it was in FAULT"
+    assert not [r for r in on_t1 if r[0] < back_in and r[1] > down_at], (down_at, back_in, on_t1)
 
 
 @pytest.mark.parametrize(("events", "named"), [

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -248,8 +249,9 @@ def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, 
         task.task_id, task.block_id, task.field_id, task.site, task.telescope, task.start,
         task.end, Outcome.ABORTED, reason="test: the dome closed"))
     result.header.stamp = to_time_msg(task.end)
-    graph.ros.publisher(ObservationResult, names.result_topic(SITE.name, TELS[0]),
-                        qos.TELESCOPE_RESULT_QOS).publish(result)
+    from_driver = graph.ros.publisher(ObservationResult, names.result_topic(SITE.name, TELS[0]),
+                                      qos.TELESCOPE_RESULT_QOS)
+    from_driver.publish(result)
     graph.ros.wait_for(lambda: len(forwarded) == 1, 10, "the forwarded result")
     beat.publish(heartbeat("run-2", plan.plan_id))  # the global scheduler restarted
     graph.ros.wait_for(lambda: len(forwarded) == 2, 10, "the result sent again")
@@ -263,6 +265,17 @@ def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, 
     again = [record_from_msg(m) for m in forwarded]
     assert {r.task_id for r in again} == {task.task_id}
     assert {(r.outcome, r.reason) for r in again} == {(Outcome.ABORTED, "test: the dome closed")}
+    # its driver re-sends its journal to the new site run (twice here): counted, stored and
+    # forwarded once; a made-up task id of a planned block is still refused
+    restarted = graph.nodes[-1]
+    graph.set_time(HORIZON.start + 1.0)
+    graph.ros.wait_for(lambda: restarted.progress is not None, 10, "the plan, again")
+    made_up = record_to_msg(replace(record_from_msg(result), task_id="never-queued"))
+    for msg in (result, result, made_up):
+        from_driver.publish(msg)
+    graph.ros.wait_for(lambda: len(forwarded) == 4, 10, "the re-sent result")
+    time.sleep(1.0)
+    assert len(forwarded) == 4 and restarted.progress.outcomes[Outcome.ABORTED] == 1
 
 
 def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):

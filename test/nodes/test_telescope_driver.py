@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+import signal
 import time
 from contextlib import contextmanager
 from dataclasses import replace
@@ -35,7 +37,7 @@ from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_from_msg, task_to_msg
-from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
@@ -441,3 +443,54 @@ def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
     graph.set_time(first.start + 1e-6)  # ... and then held there
     graph.ros.wait_for(lambda: any(s.state == TelescopeStatus.FAULT for s in status), 5.0,
                        "FAULT at the held instant")
+
+
+def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph, tmp_path,
+                                                                           ros_domain_id):
+    """SIGKILL of a real driver process mid-exposure (issue 11): started again on its journal it
+    reports the exposure ABORTED exactly once, does not run that task again, and goes on with
+    the queue's latest revision, published while it was dead."""
+    cmd = [console_script("tasched-telescope-driver"), "--ros-args", "-r",
+           f"__ns:={names.telescope_ns(SITE.name, TEL.name)}", "-p", f"site:={SITE.name}",
+           "-p", f"telescope:={TEL.name}", "-p", "use_sim_time:=true",
+           "-p", f"overrides:={OVERRIDES!r}", "-p", f"journal_dir:={tmp_path}"]
+    results = graph.ros.collect(ObservationResult, names.result_topic(SITE.name, TEL.name),
+                                qos.TELESCOPE_RESULT_QOS)
+    status = graph.ros.collect(TelescopeStatus, names.status_topic(SITE.name, TEL.name),
+                               qos.TELESCOPE_STATUS_QOS)
+    queue_pub = graph.ros.node.create_publisher(
+        TelescopeQueue, names.queue_topic(SITE.name, TEL.name), qos.TELESCOPE_QUEUE_QOS)
+    long, after = task(0, 600, 1800, 150.0, 20.0), task(1, 1800, 2400, 170.0, -10.0)
+    journal = tmp_path / f"{SITE.name}_{TEL.name}.json"
+    driver = start_process(cmd, ros_domain_id)
+    try:
+        graph.ros.wait_for(lambda: queue_pub.get_subscription_count() > 0, 30, "the driver")
+        graph.set_time(H0)
+        send(queue_pub, [long], epoch=7)
+        graph.run_clock(H0, lambda t: t >= H0 + 900.0, step_s=30.0)
+        graph.ros.wait_for(lambda: status and status[-1].state == TelescopeStatus.EXPOSING,
+                           10, "task0 exposing")
+        graph.ros.wait_for(lambda: journal.exists()
+                           and json.loads(journal.read_text())["alive_at"] >= H0 + 900.0,
+                           10, "the journal to note the driver alive mid-exposure")
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(10)
+        assert not results  # nothing finished before the kill
+        send(queue_pub, [long, after], revision=2, epoch=7)  # latched: the latest revision
+        driver = start_process(cmd, ros_domain_id)
+        graph.run_clock(H0 + 900.0, lambda t: len(results) >= 2, step_s=30.0, timeout=60.0)
+        time.sleep(1.0)  # a repeat would come now
+        got = [record_from_msg(r) for r in results]
+        # the site scheduler restarts (a new epoch): it gets the driver's results again
+        send(queue_pub, [long, after], revision=1, epoch=8)
+        graph.ros.wait_for(lambda: len(results) >= 4, 10, "the results sent again")
+    finally:
+        log = stop_process(driver)
+    assert [(r.task_id, r.outcome) for r in got] == [
+        ("task0", Outcome.ABORTED), ("task1", Outcome.COMPLETED)], (got, log)
+    def key(r):
+        return r.task_id, r.outcome, r.start, r.end
+    assert [key(record_from_msg(r)) for r in results[2:]] == [key(r) for r in got]
+    cut = got[0]
+    assert cut.start < H0 + 900.0 <= cut.end < H0 + 1800.0 and "cut" in cut.reason
+    assert "Traceback" not in log, log
