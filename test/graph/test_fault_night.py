@@ -35,8 +35,8 @@ def fault_config(pair_config):
 
 def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_config, tmp_path,
                                                            night):
-    proc = subprocess.run(night(fault_config, tmp_path / "run", "--no-report"), capture_output=True,
-                          text=True, timeout=400)
+    proc = subprocess.run(night(fault_config, tmp_path / "run", "--no-report"),
+                          capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     config = load_run_config(fault_config)
     offline = simulate_offline(config)

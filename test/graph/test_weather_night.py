@@ -37,8 +37,8 @@ def weather_config(pair_config):
 
 def test_weather_night_with_a_non_default_dispatch_equals_the_offline_run(weather_config,
                                                                           tmp_path, night):
-    proc = subprocess.run(night(weather_config, tmp_path / "run", "--no-report"), capture_output=True,
-                          text=True, timeout=400)
+    proc = subprocess.run(night(weather_config, tmp_path / "run", "--no-report"),
+                          capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     offline = simulate_offline(load_run_config(weather_config))
     with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
