@@ -15,7 +15,9 @@ A killed site process or global scheduler is started again by the supervisor, on
 (docs/operations.md, "A process dies"); a ``target`` takes SubmitTarget's fields (its window
 runs from the event for ``window_s``, default to the end of the horizon; one telescope unless
 ``n_telescopes`` says more; repeats with ``n_visits``, ``min_interval_s``, ``max_interval_s``,
-the window then usually set with ``window_s``). The supervisor fires
+the window then usually set with ``window_s``; a region with ``region_healpix_path`` -- a path
+the global scheduler's process can open -- or ``region_polygon_ra_deg``/``_dec_deg`` lists,
+and ``max_pointings``). The supervisor fires
 each event when its clock passes ``at_s`` and writes every outcome -- the service's answer, the
 signal sent -- to ``scenario.json`` in the run folder. A bad file is refused before the night
 starts, naming the event and the value.
@@ -35,7 +37,10 @@ from ..core.errors import InputError
 ACTIONS = ("kill", "fault", "repair", "target", "cut")
 TARGET_FIELDS = {"name": str, "target_id": str, "ra_deg": float, "dec_deg": float,
                  "duration_s": float, "priority": float, "filter": str, "n_telescopes": int,
-                 "n_visits": int, "min_interval_s": float, "max_interval_s": float}
+                 "n_visits": int, "min_interval_s": float, "max_interval_s": float,
+                 "region_healpix_path": str, "max_pointings": int,
+                 "region_polygon_ra_deg": lambda v: [float(x) for x in v],
+                 "region_polygon_dec_deg": lambda v: [float(x) for x in v]}
 EXTRA = {"fault": {"reason"}, "target": {"window_s"}, "cut": {"for_s"}}
 
 

@@ -124,6 +124,7 @@ def test_a_scripted_night_fires_every_event_and_loses_nothing(pair_config, tmp_p
     ([{"at_s": 10, "target": {"name": "x", "ra": 1.0}}], "unknown field(s) ['ra']"),
     ([{"at_s": 10, "target": {"name": "x", "n_visits": "three"}}], "'three'"),
     ([{"at_s": 10, "cut": "alma", "for_s": 0}], "for_s=0"),
+    ([{"at_s": 10, "target": {"name": "x", "region_polygon_ra_deg": 5.0}}], "not iterable"),
     ([{"at_s": 10, "repair": "alma/t1", "when": 3}], "unknown key(s) ['when']"),
 ])
 def test_a_bad_scenario_is_refused_naming_the_event_and_value(tmp_path, events, named):
@@ -147,6 +148,19 @@ def test_a_cadence_target_event_carries_its_repeat_fields(tmp_path):
     assert (request.n_visits, request.min_interval_s, request.max_interval_s) == (
         3, 3600.0, 7200.0)
     assert event.options["window_s"] == 20000
+
+
+def test_a_region_target_event_carries_its_polygon(tmp_path):
+    path = tmp_path / "region.yaml"
+    path.write_text(yaml.safe_dump({"events": [{"at_s": 600, "target": {
+        "name": "box", "region_polygon_ra_deg": [148, 152, 152, 148],
+        "region_polygon_dec_deg": [-28, -28, -24, -24], "max_pointings": 3}}]}))
+    (event,) = load_scenario(path, processes={"global_scheduler"},
+                             telescopes={"alma": ["t1"]})
+    request = SubmitTarget.Request(**event.options["request"])
+    assert list(request.region_polygon_ra_deg) == [148.0, 152.0, 152.0, 148.0]
+    assert list(request.region_polygon_dec_deg) == [-28.0, -28.0, -24.0, -24.0]
+    assert request.max_pointings == 3 and request.region_healpix_path == ""
 
 
 def test_a_scripted_cut_needs_private_hosts(pair_config, tmp_path):
