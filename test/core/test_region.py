@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from astropy.coordinates import SkyCoord
 from astropy.io import fits
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from matplotlib.path import Path as PlanarPath
 
 from tasched_ros.core.errors import InputError
@@ -200,3 +202,20 @@ def test_bad_polygons_are_refused():
         polygon_region([0, 1, float("nan")], [0, 1, 2], LEVEL)
     tiny = polygon_region([10.0, 10.01, 10.0], [5.0, 5.0, 5.01], LEVEL)  # inside one pixel
     assert tiny.pixels.size == 1 and tiny.prob.tolist() == [1.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 359.999), st.floats(-90.0, 90.0)), min_size=3,
+                max_size=8))
+def test_any_polygon_on_the_sky_is_rasterised_or_refused_with_the_reason(vertices):
+    """Whatever a request's vertices are (self-crossing, repeated, polar): a region or a no."""
+    ra, dec = zip(*vertices, strict=True)
+    try:
+        region = polygon_region(ra, dec, LEVEL)
+    except InputError as refused:
+        assert "hemisphere" in str(refused) or "balance" in str(refused)
+        return
+    assert region.pixels.size == np.unique(region.pixels).size >= 1
+    assert region.prob.sum() == pytest.approx(1.0)
+    assert region.pixels.min() >= 0 and region.pixels.max() < 12 * 4**LEVEL
+

@@ -11,6 +11,7 @@ import astropy_healpix as ah
 import numpy as np
 import pytest
 from astropy.coordinates import SkyCoord
+from astropy.io import fits
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
@@ -126,3 +127,37 @@ def test_a_region_expires_with_its_pointings_and_bad_regions_are_refused(tmp_pat
         b.submit(region_target(RegionSpec(polygon_ra_deg=(0.0, 4.0, 2.0),
                                           polygon_dec_deg=(0.0, 0.0, 3.0)), "gw3"), H.start)
     assert "gw2" not in b.targets and "gw3" not in b.targets and not b.pointings("gw3")
+
+
+def test_a_map_gone_after_a_restart_freezes_the_covered_probability_and_says_so(tmp_path):
+    nside = 64
+    lon, lat = ah.healpix_to_lonlat(np.arange(12 * nside**2), nside, order="nested")
+    sep = SkyCoord(lon, lat).separation(SkyCoord(150.0 * u.deg, -20.0 * u.deg)).deg
+    prob = np.exp(-0.5 * (sep / 2.0) ** 2)
+    alert = tmp_path / "alert.fits"
+    hdu = fits.BinTableHDU.from_columns([fits.Column("PROB", "E", array=prob)])
+    hdu.header.update(ORDERING="NESTED", NSIDE=nside)
+    hdu.writeto(alert)
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start)
+        spec = RegionSpec(healpix_path=str(alert), max_pointings=3)
+        b.submit(region_target(spec), H.start)
+        first = b.targets["gw1/p1"]
+        b.on_result(completed(first), H.start + 7200)
+        covered = b.targets["gw1"].covered_probability
+        assert covered == pytest.approx(union_by_separation(spec, [first], 1.5), abs=1e-9)
+        # one pointing withdrawn alone: the region goes on with the others
+        b.cancel("gw1/p3", "clouded out", H.start + 7300)
+        assert b.targets["gw1"].state == TargetStatus.SCHEDULED
+    alert.unlink()
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start + 7400)
+        b.on_result(completed(b.targets["gw1/p2"]), H.start + 9000)
+        region = b.targets["gw1"]
+    assert region.state == TargetStatus.OBSERVED  # p1, p2 observed, p3 cancelled
+    assert region.covered_probability == covered
+    assert "covered probability not updated" in region.reason and "alert.fits" in region.reason
+
