@@ -32,6 +32,20 @@ def test_uniformity_follows_eq3_in_hours():
     np.testing.assert_allclose(scoring.uniformity_term(h, t_c, rho=3.0)[0], [0.75, 6 / 7])
 
 
+def test_median_scale_centres_the_squash_on_the_observed_fields():
+    # eq. 3 at the first block (t = 10 h): s = rho * 10 / (f T) = 10, 2.5, 0.625 (rho = 1)
+    h = history([0, 1, 2, 4], [0.0, 3600.0, 7200.0, 14400.0], [np.nan, 0.0, 0.0, 0.0])
+    t_c = np.array([36000.0, 72000.0])
+    u = scoring.uniformity_term(h, t_c, rho=1.0, scale="median")
+    assert u[0, 0] == 1.0 and u[0, 1] == 1.0  # never observed: still first
+    np.testing.assert_allclose(u[1:, 0], [10 / 12.5, 0.5, 0.625 / 3.125])  # median 2.5 -> 0.5
+    np.testing.assert_allclose(u[2, 1], 5.0 / 7.5)  # the centre stays that of the first block
+    # rho cancels: the same order and values at any rho, where the fixed centre saturates
+    np.testing.assert_allclose(scoring.uniformity_term(h, t_c, rho=100.0, scale="median"), u)
+    fixed = scoring.uniformity_term(h, t_c, rho=100.0)
+    assert fixed[1:, 0].min() > 0.98  # fixed centre: every observed field near 1
+
+
 def test_never_observed_beats_every_observed_field():
     h = history([0, 1, 5], [0.0, 30.0, 150.0], [np.nan, -1e9, 0.0])  # one field long forgotten
     u = scoring.uniformity_term(h, np.array([100.0]), rho=1.0)

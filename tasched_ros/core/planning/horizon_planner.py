@@ -101,6 +101,7 @@ class HorizonPlanner:
     def field_scores(self, history: FieldHistory, horizon: Horizon) -> np.ndarray:
         """Per-field worth at the horizon start: ranks reserve tasks at the sites."""
         c = self.milp_config
-        uniform = uniformity_term(history, np.array([horizon.start]), c.rho)[:, 0]
+        uniform = uniformity_term(history, np.array([horizon.start]), c.rho,
+                                  c.uniformity_scale)[:, 0]
         return (c.w_priority * priority_term(self.fields.priority, history.weight)
                 + c.w_uniformity * uniform)

@@ -50,6 +50,9 @@ class MilpConfig(Section):
                                    "(sin altitude) of the block's visible slots, 1 at the "
                                    "zenith; 0 = off (docs/milp.md)", lo=0.0, hi=100.0)
     rho: float = setting(1.0, "eq. (3) constant (T in hours); a score of 1 maps to 0.5", lo=0.0)
+    uniformity_scale: str = setting("fixed", "centre of eq. (3)'s squash: fixed = s/(1+s); "
+                                    "median = s/(s+median s of the observed fields), rho "
+                                    "cancels (docs/milp.md)", choices=("fixed", "median"))
     w_repeat: float = setting(1.0, "the k-th visit of a field in the horizon loses "
                                    "w_repeat * (1 - 1/k); 0 = off", lo=0.0)
     min_block_slots: int = setting(1, "visible slots a block needs to be a candidate", lo=1)
@@ -158,7 +161,8 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
     c_y = (config.w_priority * scoring.priority_term(priority, weight)[field]
            + config.w_length * scoring.length_term(length, horizon.slots_per_block)
            + config.w_uniformity
-           * scoring.uniformity_term(history, block_starts, config.rho)[field, block])
+           * scoring.uniformity_term(history, block_starts, config.rho,
+                                     config.uniformity_scale)[field, block])
     if config.w_airmass > 0:
         c_y += config.w_airmass * scoring.airmass_term(visibility, site, field, block)
 

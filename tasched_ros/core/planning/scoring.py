@@ -12,6 +12,8 @@ to [0, 1] before weighting; with that, weights 1/1/1 mean "equally important":
   flatten every other field to ~0) and keeps ``rho`` meaningful: ``s = 1`` scores 0.5.
   A field never observed (f = 0, T = 0 or t_l unknown) scores 1, the supremum of any observed
   field, so a new field is preferred to every observed one. ``t_c < t_l`` counts as 0.
+  With ``uniformity_scale: median`` the squash is centred on the observed fields' median
+  score instead of ``s = 1`` (:func:`uniformity_term` says why).
 
 A fourth term is ours, for image quality (the paper prioritises fields near the zenith, its
 figure 9, without saying how): :func:`airmass_term`, the mean ``1 / airmass`` of the block's
@@ -42,14 +44,28 @@ def length_term(length: np.ndarray, slots_per_block: int) -> np.ndarray:
     return np.asarray(length, np.float64) / float(slots_per_block)
 
 
-def uniformity_term(history: FieldHistory, block_start: np.ndarray, rho: float) -> np.ndarray:
-    """Eq. (3) per (field, block), squashed to [0, 1]; never-observed fields score 1."""
+def uniformity_term(history: FieldHistory, block_start: np.ndarray, rho: float,
+                    scale: str = "fixed") -> np.ndarray:
+    """Eq. (3) per (field, block), squashed to [0, 1]; never-observed fields score 1.
+
+    ``scale`` says where the squash is steepest. ``fixed``: ``s / (1 + s)``, steepest at
+    ``s = 1`` (set by ``rho``). ``median``: ``s / (s + s_med)`` with ``s_med`` the median
+    eq. (3) score of the observed fields at the first block, so the field of median score gets
+    0.5 on every day and at every size (``rho`` cancels). eq. (3) falls as ``1 / (f T)``, about
+    the square of a field's count, so a fixed centre sits in the flat tail of the squash once
+    the counts grow (every field near 0 or near 1) and its pull towards less-observed fields
+    depends on the day and on the survey's size; the median centre keeps it where the fields are.
+    """
     exposure_h = history.count * (history.total_s / HOUR_S)
     observed = (history.count > 0) & (exposure_h > 0) & np.isfinite(history.last_end)
     since_h = (np.asarray(block_start)[None, :] - history.last_end[:, None]) / HOUR_S
     with np.errstate(invalid="ignore", divide="ignore"):
         s = rho * np.clip(since_h, 0.0, None) / exposure_h[:, None]
-        squashed = s / (1.0 + s)
+        centre = 1.0
+        if scale == "median" and observed.any() and s.shape[1]:
+            first = np.median(np.nan_to_num(s[observed, 0], nan=0.0))
+            centre = first if first > 0 else 1.0
+        squashed = s / (centre + s)
     return np.where(observed[:, None], np.nan_to_num(squashed, nan=0.0), 1.0)
 
 
