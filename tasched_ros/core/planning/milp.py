@@ -24,12 +24,15 @@ Rows (``A_ub x <= b_ub``, ``A_eq x = b_eq``):
 Rows that cannot bind (the sum of their variables' upper bounds is within the right-hand side)
 are dropped. Without row family 4 the matrix is a network matrix (two laminar families: (s, b)
 and (f, b) ⊂ f), so every LP vertex is integral and the LP *is* the MILP; the sliding windows
-break that. Objective (maximised): ``sum c y + sum d z`` with ``c`` from :mod:`scoring`.
+break that. The matrices are built on first use: the exact flow reads only the arrays, so on
+its path they cost nothing (they were 0.4 of the 1.3 s of building 50 sites x 10000 fields).
+Objective (maximised): ``sum c y + sum d z`` with ``c`` from :mod:`scoring`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import sparse
@@ -93,15 +96,12 @@ class MilpModel:
     Row ``r`` of ``a_ub`` belongs to family ``row_family[r]`` (:data:`CAPACITY`,
     :data:`PER_BLOCK`, :data:`WINDOW`) with key ``row_key[r]`` (``site * n_blocks + block``,
     ``field * n_blocks + block``, ``field * n_windows + window start``); ``a_eq`` has one row per
-    linked field, in field order. Both only name the rows of an exported model.
+    linked field, in field order. Both only name the rows of an exported model. The rows are
+    derived from the arrays (:meth:`row_families`) when first read.
     """
 
     c: np.ndarray
     upper: np.ndarray
-    a_ub: sparse.csr_matrix
-    b_ub: np.ndarray
-    a_eq: sparse.csr_matrix
-    b_eq: np.ndarray
     site: np.ndarray
     field: np.ndarray
     block: np.ndarray
@@ -114,8 +114,6 @@ class MilpModel:
     revisit_blocks: int
     site_names: tuple[str, ...]
     field_ids: np.ndarray
-    row_family: np.ndarray
-    row_key: np.ndarray
 
     @property
     def n_y(self) -> int:
@@ -127,7 +125,96 @@ class MilpModel:
 
     @property
     def n_constraints(self) -> int:
-        return int(self.a_ub.shape[0] + self.a_eq.shape[0])
+        """Rows of ``a_ub`` and ``a_eq``, counted without building them."""
+        return (sum(int(self.binding(*family[1:]).sum()) for family in self.row_families())
+                + self.linked_fields.shape[0])
+
+    def row_families(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        """Per family of ``<=`` rows: (family, key of each member, its column, limit per key).
+
+        Keys are ``site * n_blocks + block``, ``field * n_blocks + block`` or ``field *
+        n_windows + window start`` (every possible key has a limit; the rows of keys without
+        members never bind).
+        """
+        nb = self.capacity.shape[1]
+        all_y = np.arange(self.n_y)
+        families = [(CAPACITY, self.site * nb + self.block, all_y,
+                     self.capacity.ravel().astype(np.float64))]
+        g = self.revisit_blocks
+        if g >= 2:
+            n_windows = max(nb - g + 1, 1)
+            starts = self.block[:, None] - np.arange(g)[None, :]
+            valid = (starts >= 0) & (starts < n_windows)
+            member = np.broadcast_to(all_y[:, None], starts.shape)[valid]
+            families.append((WINDOW, self.field[member] * n_windows + starts[valid], member,
+                             np.repeat(self.max_per_block.astype(np.float64), n_windows)))
+        else:
+            families.append((PER_BLOCK, self.field * nb + self.block, all_y,
+                             np.repeat(self.max_per_block.astype(np.float64), nb)))
+        return families
+
+    def binding(self, key: np.ndarray, members: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """Per key: whether its members' upper bounds can exceed its limit (else no row)."""
+        return np.bincount(key, weights=self.upper[members], minlength=limit.shape[0]) > limit
+
+    @cached_property
+    def inequalities(self) -> tuple[sparse.csr_matrix, np.ndarray, np.ndarray, np.ndarray]:
+        """``(a_ub, b_ub, row_family, row_key)``: the binding rows of every family, by key."""
+        rows, cols, rhs, families, keys = [], [], [], [], []
+        n_rows = 0
+        for family, key, members, limit in self.row_families():
+            binding = self.binding(key, members, limit)
+            keep = binding[key]
+            rows.append((np.cumsum(binding) - 1 + n_rows)[key[keep]])
+            cols.append(members[keep])
+            rhs.append(limit[binding])
+            keys.append(np.flatnonzero(binding))
+            families.append(np.full(keys[-1].shape[0], family))
+            n_rows += keys[-1].shape[0]
+        a_ub = sparse.csr_matrix(
+            (np.ones(sum(r.shape[0] for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(n_rows, self.n_variables))
+        return a_ub, np.concatenate(rhs), np.concatenate(families), np.concatenate(keys)
+
+    @property
+    def a_ub(self) -> sparse.csr_matrix:
+        return self.inequalities[0]
+
+    @property
+    def b_ub(self) -> np.ndarray:
+        return self.inequalities[1]
+
+    @property
+    def row_family(self) -> np.ndarray:
+        return self.inequalities[2]
+
+    @property
+    def row_key(self) -> np.ndarray:
+        return self.inequalities[3]
+
+    @property
+    def linked_fields(self) -> np.ndarray:
+        """Fields with visit-rank columns: one visit-link row each, in field order."""
+        return np.flatnonzero(np.bincount(self.z_field, minlength=self.visit_cap.shape[0]))
+
+    @cached_property
+    def a_eq(self) -> sparse.csr_matrix:
+        """The visit links ``sum y[., f, .] - sum_k z[f, k] = 0`` (rows 3)."""
+        n_y, n_z = self.n_y, self.z_field.shape[0]
+        if n_z == 0:
+            return sparse.csr_matrix((0, n_y))
+        linked = self.linked_fields
+        row_of = np.full(self.visit_cap.shape[0], -1)
+        row_of[linked] = np.arange(linked.shape[0])
+        return sparse.csr_matrix(
+            (np.concatenate([np.ones(n_y), -np.ones(n_z)]),
+             (np.concatenate([row_of[self.field], row_of[self.z_field]]),
+              np.concatenate([np.arange(n_y), n_y + np.arange(n_z)]))),
+            shape=(linked.shape[0], n_y + n_z))
+
+    @property
+    def b_eq(self) -> np.ndarray:
+        return np.zeros(self.a_eq.shape[0])
 
     @property
     def needs_branching(self) -> bool:
@@ -147,7 +234,7 @@ class MilpModel:
 def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray,
                 history: FieldHistory, capacity: np.ndarray, max_per_block: np.ndarray,
                 config: MilpConfig) -> MilpModel:
-    """Candidates, coefficients and rows, vectorized; inputs already aligned and validated."""
+    """Candidates, coefficients and bounds, vectorized; inputs already aligned and validated."""
     horizon = visibility.horizon
     nb = horizon.n_blocks
     n_fields = visibility.field_ids.shape[0]
@@ -180,69 +267,10 @@ def build_model(visibility: Visibility, priority: np.ndarray, weight: np.ndarray
     upper_z = np.where(last, visit_cap[z_field] - z_rank, 1.0)
     c_z = scoring.repeat_penalty(int(z_count.max(initial=0)), config.w_repeat)[z_rank]
 
-    rows, cols, rhs, families, row_keys = [], [], [], [], []
-    n_rows = 0
-
-    def add_family(family: int, key: np.ndarray, members: np.ndarray, limit_of_key) -> None:
-        """One row per distinct ``key`` whose members' upper bounds can exceed its limit."""
-        nonlocal n_rows
-        keys, inverse = unique_keys(key)
-        limits = limit_of_key(keys)
-        binding = np.bincount(inverse, weights=upper_y[members]) > limits
-        new_id = np.cumsum(binding) - 1 + n_rows
-        keep = binding[inverse]
-        rows.append(new_id[inverse[keep]])
-        cols.append(members[keep])
-        rhs.append(limits[binding])
-        families.append(np.full(int(binding.sum()), family))
-        row_keys.append(keys[binding])
-        n_rows += int(binding.sum())
-
-    all_y = np.arange(site.shape[0])
-    add_family(CAPACITY, site * nb + block, all_y,
-               lambda k: capacity.ravel()[k].astype(np.float64))
-    g = config.min_revisit_blocks
-    if g >= 2:
-        n_windows = max(nb - g + 1, 1)
-        offsets = np.arange(g)
-        starts = block[:, None] - offsets[None, :]
-        valid = (starts >= 0) & (starts < n_windows)
-        member = np.broadcast_to(all_y[:, None], starts.shape)[valid]
-        add_family(WINDOW, field[member] * n_windows + starts[valid], member,
-                   lambda k: max_per_block[k // n_windows].astype(np.float64))
-    else:
-        add_family(PER_BLOCK, fb, all_y, lambda k: max_per_block[k // nb].astype(np.float64))
-
-    n_y = site.shape[0]
-    a_ub = sparse.csr_matrix(
-        (np.ones(sum(r.shape[0] for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(n_rows, n_y + z_field.shape[0]))
-    if with_z:
-        linked = np.flatnonzero(z_count > 0)
-        row_of = np.full(n_fields, -1)
-        row_of[linked] = np.arange(linked.shape[0])
-        a_eq = sparse.csr_matrix(
-            (np.concatenate([np.ones(n_y), -np.ones(z_field.shape[0])]),
-             (np.concatenate([row_of[field], row_of[z_field]]),
-              np.concatenate([all_y, n_y + np.arange(z_field.shape[0])]))),
-            shape=(linked.shape[0], n_y + z_field.shape[0]))
-    else:
-        a_eq = sparse.csr_matrix((0, n_y))
     return MilpModel(
-        c=np.concatenate([c_y, c_z]), upper=np.concatenate([upper_y, upper_z]),
-        a_ub=a_ub, b_ub=np.concatenate(rhs), a_eq=a_eq, b_eq=np.zeros(a_eq.shape[0]),
-        site=site, field=field, block=block, length=length, z_field=z_field, z_rank=z_rank,
-        capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap, revisit_blocks=g,
-        site_names=tuple(visibility.site_names), field_ids=visibility.field_ids,
-        row_family=np.concatenate(families), row_key=np.concatenate(row_keys))
+        c=np.concatenate([c_y, c_z]), upper=np.concatenate([upper_y, upper_z]), site=site,
+        field=field, block=block, length=length, z_field=z_field, z_rank=z_rank,
+        capacity=capacity, max_per_block=max_per_block, visit_cap=visit_cap,
+        revisit_blocks=config.min_revisit_blocks, site_names=tuple(visibility.site_names),
+        field_ids=visibility.field_ids)
 
-
-def unique_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``np.unique(key, return_inverse=True)`` of non-negative integer keys, without a sort.
-
-    The keys index (site or field) x block cells, so a table of that size replaces the sort:
-    0.6 of the 2.7 s of building 50 sites x 10000 fields went to ``np.unique``.
-    """
-    seen = np.zeros(int(key.max(initial=-1)) + 1, bool)
-    seen[key] = True
-    return np.flatnonzero(seen), (np.cumsum(seen) - 1)[key]

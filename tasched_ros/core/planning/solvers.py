@@ -247,8 +247,8 @@ def network_relaxation(model: MilpModel) -> SolveResult:
     """Min-cost flow optimum of the model without revisit windows (exact for integer costs)."""
     n_fields = model.visit_cap.shape[0]
     nb = model.capacity.shape[1]
-    fb, fb_node = np.unique(model.field * nb + model.block, return_inverse=True)
-    sb, sb_node = np.unique(model.site * nb + model.block, return_inverse=True)
+    fb, fb_node = unique_keys(model.field * nb + model.block)
+    sb, sb_node = unique_keys(model.site * nb + model.block)
     source, sink = 0, 1
     field0, fb0 = 2, 2 + n_fields
     sb0 = fb0 + fb.shape[0]
@@ -283,3 +283,14 @@ def network_relaxation(model: MilpModel) -> SolveResult:
     slack = 2.0 * supply / scale
     return SolveResult(y, objective, objective + slack, SolveStatus.OPTIMAL, FLOW_SOLVER,
                        "exact min-cost flow")
+
+
+def unique_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, return_inverse=True)`` of non-negative integer keys, without a sort.
+
+    The keys index (site or field) x block cells, so a table of that size replaces the sort
+    (0.23 of the 2.7 s of the flow at 50 sites x 10000 fields went to ``np.unique``).
+    """
+    seen = np.zeros(int(key.max(initial=-1)) + 1, bool)
+    seen[key] = True
+    return np.flatnonzero(seen), (np.cumsum(seen) - 1)[key]
