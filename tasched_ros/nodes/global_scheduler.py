@@ -371,6 +371,7 @@ class GlobalScheduler(ManagedNode):
         )
         self.phase = "running"
         self.watch.planned(self.planning_for, now_s(self))
+        self.watch.forecast(work.horizon, self.loop.weather(work.day, work.horizon)[1])
         self.diagnostics.publish()  # the heartbeat names the new plan at once
 
     def publish_site_plan(self, site: str, stamp) -> None:

@@ -85,7 +85,7 @@ def test_a_site_closed_longer_than_the_limit_triggers_once_and_its_return_again(
     assert watch.due(100.0 + 3599.0, ON) is None  # all down, not for long: no telescope "out"
     trigger = watch.due(100.0 + 3600.0, ON)
     assert trigger.in_service == {"a": 0, "b": 2, "c": 2}
-    assert trigger.reason == "automatic: a closed for 60 min"
+    assert trigger.reason == "automatic: a closed for 60 min (forecast open)"
     watch.planned(trigger.in_service, 3700.0)
     assert watch.due(3700.0 + 5000.0, ON) is None  # nothing changed since that plan
     watch.report("a", ["t0", "t1"], 9000.0)
@@ -114,3 +114,18 @@ def test_the_replan_section_refuses_bad_values_by_name():
         load_run_config(None, ["replan.min_interval_s=-1"])
     assert load_run_config(None, ["replan.enabled=true"]).replan.enabled
     assert not load_run_config(None).replan.enabled  # off by default: offline == graph
+
+
+def test_a_closure_the_forecast_foresaw_does_not_count():
+    """The plan was made with the forecast: only the closed time it had open counts."""
+    day = Horizon(0.0, 6 * 3600.0, 300.0, 1800.0)
+    open_slots = np.ones((len(SITES), day.n_slots), bool)
+    open_slots[0, :24] = False  # site a forecast closed for the first 2 h
+    watch = watching()
+    watch.forecast(day, open_slots)
+    watch.report("a", [], 0.0)
+    assert watch.unforeseen_s(0, 0.0, 2.5 * 3600.0) == 1800.0
+    assert watch.due(2.5 * 3600.0, ON) is None  # 30 min of it unforeseen
+    trigger = watch.due(3 * 3600.0 + 300.0, ON)
+    assert trigger.reasons == ("a closed for 65 min (forecast open)",)
+    assert watch.unforeseen_s(1, 0.0, 7 * 3600.0) == 7 * 3600.0  # past the day: all counts

@@ -86,16 +86,34 @@ class ReplanWatch:
     Fed by the sites' reports (sim-time stamps: a report goes out on every change of a
     telescope or the dome) and the global scheduler's silent sites. A site reporting no
     telescope at all is *closed* (dome shut, or everything down) once that lasted
-    ``closed_after_s``; otherwise a telescope missing from its reports is *out* after
-    ``out_of_service_after_s``; a silent site has none (``on_silent``). When what that leaves
-    differs from what the running plan was made for and ``min_interval_s`` passed since that
-    plan, :meth:`due` returns a :class:`Trigger`; the re-plan's :meth:`planned` resets both.
+    ``closed_after_s`` of the time the day's forecast (:meth:`forecast`) had it open -- a
+    closure the forecast foresaw is already in the plan's visibility --; otherwise a telescope
+    missing from its reports is *out* after ``out_of_service_after_s``; a silent site has none
+    (``on_silent``). When what that leaves differs from what the running plan was made for and
+    ``min_interval_s`` passed since that plan, :meth:`due` returns a :class:`Trigger`; the
+    re-plan's :meth:`planned` resets both.
     """
 
     sites: Sequence[Site]
     down_since: dict[tuple[str, str], float] = field(default_factory=dict)
     assumed: dict[str, int] = field(default_factory=dict)  # per site, what the plan counted on
     planned_at: float = -math.inf
+    day: Horizon | None = None  # the horizon of ``open_slots``
+    open_slots: np.ndarray | None = None  # bool[site, slot] forecast open (None: all open)
+
+    def forecast(self, day: Horizon, open_slots: np.ndarray | None) -> None:
+        """The forecast the day's plans were made with (``None``: clear, no weather model)."""
+        self.day, self.open_slots = day, open_slots
+
+    def unforeseen_s(self, site: int, since: float, t: float) -> float:
+        """Seconds of ``[since, t]`` the forecast had ``site`` open (outside the day: all)."""
+        if self.open_slots is None or self.day is None:
+            return t - since
+        h = self.day
+        edges = h.start + h.slot_s * np.arange(h.n_slots + 1)
+        inside = np.clip(np.minimum(edges[1:], t) - np.maximum(edges[:-1], since), 0.0, None)
+        outside = max(t - since, 0.0) - float(inside.sum())
+        return float(inside[self.open_slots[site]].sum()) + outside
 
     def report(self, site: str, available: Iterable[str], t: float) -> None:
         """A site's report at sim time ``t`` naming the telescopes it has in service."""
@@ -119,11 +137,11 @@ class ReplanWatch:
         """Telescopes per site once the rules of the class docstring are applied at ``t``."""
         silent = set(silent) if config.on_silent else set()
         out = {}
-        for s in self.sites:
+        for i, s in enumerate(self.sites):
             down = [t - self.down_since[s.name, tel.name] for tel in s.telescopes
                     if (s.name, tel.name) in self.down_since]
             if s.name in silent or (len(down) == s.n_telescopes
-                                    and min(down) >= config.closed_after_s):
+                                    and self.closed_s(i, t) >= config.closed_after_s):
                 out[s.name] = 0
             elif len(down) == s.n_telescopes:  # closed, not for long enough: as planned
                 out[s.name] = self.assumed.get(s.name, s.n_telescopes)
@@ -153,6 +171,13 @@ class ReplanWatch:
         down = {tel.name: t - self.down_since[site.name, tel.name] for tel in site.telescopes
                 if (site.name, tel.name) in self.down_since}
         if len(down) == site.n_telescopes:
-            return f"{site.name} closed for {min(down.values()) / 60:.0f} min"
+            closed = self.closed_s(list(self.sites).index(site), t)
+            return f"{site.name} closed for {closed / 60:.0f} min (forecast open)"
         return ", ".join(f"{site.name}/{n} out for {d / 60:.0f} min" for n, d in down.items()
                          if d >= config.out_of_service_after_s)
+
+    def closed_s(self, site: int, t: float) -> float:
+        """How long of the site's present closure (all telescopes down) the forecast had open."""
+        s = self.sites[site]
+        since = max(self.down_since[s.name, tel.name] for tel in s.telescopes)
+        return self.unforeseen_s(site, since, t)
