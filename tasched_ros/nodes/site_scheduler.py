@@ -470,20 +470,23 @@ class SiteScheduler(ManagedNode):
             return
         # a driver stamps 0 before it heard /clock: then the change happened now
         t = from_time_msg(msg.header.stamp) or now_s(self)
+        t0 = time.perf_counter()  # the site's share of fault -> new queue (performance.md)
         if msg.state in OUT_OF_SERVICE and name in progress.state.available:
-            self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigning")
             self.apply(reassign(progress.state, name, t))
             self.publish_queues(at=t)
+            self.get_logger().warn(f"{name} out of service ({msg.reason}): reassigned and sent "
+                                   f"in {time.perf_counter() - t0:.3f} s wall")
         elif msg.state not in OUT_OF_SERVICE and name not in progress.state.available:
             # any state in service brings it back (CLOSED too: a fault cleared while the dome
             # is shut); work the closed dome cannot do stays missed until it reopens
-            self.get_logger().info(
-                f"{name} back in service ({msg.reason or msg.state}): re-dispatching"
-            )
             progress.state = restore(progress.state, name, t)
             if not self.dome_open:
                 self.apply(close_site(progress.state, t))
             self.publish_queues(at=t)
+            self.get_logger().info(
+                f"{name} back in service ({msg.reason or msg.state}): re-dispatched and sent "
+                f"in {time.perf_counter() - t0:.3f} s wall"
+            )
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):

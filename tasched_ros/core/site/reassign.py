@@ -87,19 +87,33 @@ def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
         else:
             missed.append(task)
 
+    # the masks of a telescope's queue, kept until a placement changes that queue (``changed``):
+    # the passes ask for them once per task and telescope (the fault -> queue time, #11)
+    masks: dict[tuple[str, str, int], np.ndarray] = {}
+    version = dict.fromkeys(others, 0)
+
+    def changed(n: str) -> None:
+        version[n] += 1
+
     def busy(n: str) -> np.ndarray:
-        mask = ~up[n].copy()
-        for t in queues[n]:
-            if not t.reserve:
-                mask[slot_range(horizon, t)] = True
-        return mask
+        key = ("busy", n, version[n])
+        if key not in masks:
+            mask = ~up[n]
+            for t in queues[n]:
+                if not t.reserve:
+                    mask[slot_range(horizon, t)] = True
+            masks[key] = mask
+        return masks[key]
 
     def reserved(n: str) -> np.ndarray:
-        mask = np.zeros(horizon.n_slots, dtype=bool)
-        for t in queues[n]:
-            if t.reserve and t.end > now:
-                mask[slot_range(horizon, t)] = True
-        return mask
+        key = ("reserved", n, version[n])
+        if key not in masks:
+            mask = np.zeros(horizon.n_slots, dtype=bool)
+            for t in queues[n]:
+                if t.reserve and t.end > now:
+                    mask[slot_range(horizon, t)] = True
+            masks[key] = mask
+        return masks[key]
 
     def into(blocked: Callable[[str], np.ndarray]) -> None:
         """One pass: place each remaining task in the longest run ``blocked`` leaves open."""
@@ -124,6 +138,7 @@ def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
             placed = _moved(task, n, horizon, s0, s1)
             displaced.extend(_trim_reserves(queues, n, state, s0, s1, now, config))
             queues[n].append(placed)
+            changed(n)
             moved.append(placed)
         todo[:] = rest
 
@@ -134,6 +149,7 @@ def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
         if placed is None:
             missed.append(task)
         else:
+            changed(placed.telescope)
             moved.append(placed)
 
     for task in [t for t in pending if t.reserve]:
