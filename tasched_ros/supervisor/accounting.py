@@ -9,10 +9,12 @@ table and exits non-zero when a site was silent, so a lost night is never mistak
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..core.loop.replan import first_plan_id, replan_number
 from ..core.survey.ledger import Ledger
 
 
@@ -35,10 +37,24 @@ class SiteAccount:
 
 
 def account(ledger_path: Path) -> list[SiteAccount]:
-    """Per site (sorted), its planned blocks of every stored plan and those with a result."""
+    """Per site (sorted), its planned blocks of every stored plan and those with a result.
+
+    A plan's blocks count up to the start of the next re-plan of its horizon: from there on
+    the re-plan's blocks were the site's work (docs/operations.md, "Automatic re-plans").
+    """
     with Ledger(ledger_path, read_only=True) as ledger:
-        blocks = [b for plan_id in ledger.plan_ids() for b in ledger.planned_blocks(plan_id)]
+        plans = [ledger.plan(plan_id) for plan_id in ledger.plan_ids()]
         reported = set(ledger.observations().block_id.tolist())
+    superseded_at: dict[str, float] = {}  # plan id -> start of the next re-plan of its horizon
+    by_horizon: dict[str, list] = {}
+    for plan in plans:
+        by_horizon.setdefault(first_plan_id(plan.plan_id), []).append(plan)
+    for same in by_horizon.values():
+        same.sort(key=lambda p: replan_number(p.plan_id))
+        for plan, after in zip(same, same[1:]):
+            superseded_at[plan.plan_id] = after.horizon.start
+    blocks = [b for plan in plans for b in plan.blocks
+              if b.start < superseded_at.get(plan.plan_id, math.inf)]
     planned = Counter(b.site for b in blocks)
     answered = Counter(b.site for b in blocks if b.block_id in reported)
     return [SiteAccount(site, planned[site], answered[site]) for site in sorted(planned)]
