@@ -636,12 +636,16 @@ class GlobalScheduler(ManagedNode):
         return response
 
     def expire_targets(self) -> None:
-        """Once a wall second: targets whose window ended are EXPIRED, their blocks withdrawn."""
+        """Once a wall second, the book's clock (:meth:`TargetBook.tick`).
+
+        Targets whose window ended are EXPIRED, their blocks withdrawn; a visit with no result
+        past its planned end and grace is planned again.
+        """
         now = now_s(self)
         busy = self.expiring is not None and not self.expiring.done()
         if now <= 0.0 or busy or not self.active:
             return
-        self.expiring = self.worker.submit(self.book.expire, now)
+        self.expiring = self.worker.submit(self.book.tick, now, self.in_service())
         self.expiring.add_done_callback(lambda done: self.publish_revisions(done.result()))
 
     def replan(self, request, response):

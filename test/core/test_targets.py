@@ -10,7 +10,7 @@ import pytest
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
-from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.model import ObservationRecord, Outcome, SchedulingBlock
 from tasched_ros.core.sky.ephemeris import compute_ephemeris
 from tasched_ros.core.survey.ledger import TARGET_COLUMNS, Ledger
 from tasched_ros.core.survey.targets import Target, TargetStatus
@@ -136,6 +136,97 @@ def test_a_ledger_written_before_a_target_field_existed_gains_its_column(tmp_pat
         assert repr(ledger.targets()) == repr([scheduled])
     columns = [r[1] for r in sqlite3.connect(path).execute("PRAGMA table_info(targets)")]
     assert set(TARGET_COLUMNS) <= set(columns)
+
+
+def completed(block: SchedulingBlock, quality_ok: bool = True) -> ObservationRecord:
+    """The block's visit as its telescope reports it: from the planned start, 700 s long."""
+    return ObservationRecord(f"{block.block_id}/t1", block.block_id, block.field_id, block.site,
+                             "t1", block.start, block.start + 700.0, Outcome.COMPLETED,
+                             quality_ok=quality_ok)
+
+
+def test_a_single_targets_attempts_keep_their_own_ids_across_horizons():
+    """Poor visits all the first night, a good one the next: every attempt is a task of its
+    own in the ledger, so the good one is stored and counts (a slot-number id came back the
+    next night at the same site and slot, and the ledger dropped it as a repeat)."""
+    day2 = CONFIG.horizon_at(1)
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    b.submit(target(window_end=day2.end), H.start)
+    attempts = []
+    while b.targets["at1"].state == TargetStatus.SCHEDULED:  # the first night, every one poor
+        rec = completed(b.blocks["at1"][0], quality_ok=False)
+        assert b.ledger.record(rec)
+        attempts.append(rec)
+        b.on_result(rec, rec.end)
+    assert len(attempts) > 1 and b.targets["at1"].state == TargetStatus.PENDING
+    b.new_plan(RunningPlan(day2, compute_ephemeris(SITES, day2)), day2.start)
+    block = b.blocks["at1"][0]
+    first = attempts[0].block_id
+    # the case that collided: the next night's first attempt at the same site and slot number
+    assert (block.site, round((block.start - day2.start) / day2.slot_s)) == (
+        first.split("/")[2], round((attempts[0].start - H.start) / H.slot_s))
+    good = completed(block)
+    assert b.ledger.record(good)
+    done, _ = b.on_result(good, good.end)
+    assert done.state == TargetStatus.OBSERVED and done.visits_done == 1
+    ids = [r.block_id for r in (*attempts, good)]
+    assert len(set(ids)) == len(ids) and all(i.endswith("/v1") for i in ids)
+    assert len(b.ledger.records()) == len(ids)
+
+
+def test_a_single_targets_visit_moved_while_exposing_counts_from_its_earlier_block():
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    b.submit(target(), H.start)
+    under_way = b.blocks["at1"][0]
+    b.new_plan(RUNNING, under_way.start + 60.0)  # a re-plan moves the visit while it exposes
+    newer = b.blocks["at1"][0]
+    assert newer.block_id != under_way.block_id
+    assert b.on_result(completed(under_way, quality_ok=False), under_way.start + 700.0) == (
+        None, set())  # a poor copy: the newer block stands
+    done, changed = b.on_result(completed(under_way), under_way.start + 700.0)
+    assert done.state == TargetStatus.OBSERVED and done.block_ids == (under_way.block_id,)
+    assert newer.site in changed and newer.block_id not in {
+        x.block_id for s in SITES for x in b.blocks_for(s.name)}
+    assert b.on_result(completed(newer), newer.start + 700.0) == (None, set())  # once only
+
+
+def test_a_block_of_a_ledger_written_before_visit_ids_still_counts(tmp_path):
+    """A single target SCHEDULED by the code before ``/v<k>`` ids: after a restart its visit
+    is planned anew, and the old block's late good result still counts as visit 1."""
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start)
+        stored, _ = b.submit(target(), H.start)
+        old_id = stored.block_ids[0].rsplit("/", 2)[0] + "/3"  # too/at1/<site>/<slot>
+        ledger.record_target(replace(stored, block_ids=(old_id,)))
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start + 600.0)
+        assert b.targets["at1"].block_ids[0] != old_id
+        late = replace(completed(b.blocks["at1"][0]), task_id=f"{old_id}/t1", block_id=old_id)
+        done, _ = b.on_result(late, late.end)
+    assert done.state == TargetStatus.OBSERVED and done.block_ids == (old_id,)
+
+
+def test_a_visit_without_a_result_past_its_end_and_grace_is_planned_again_at_once():
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    stored, _ = b.submit(target(), H.start)
+    (silent,) = b.blocks["at1"]
+    due = silent.end + CONFIG.follow_up.result_grace_s
+    assert b.tick(due - 1.0) == set() and b.targets["at1"] == stored
+    changed = b.tick(due)
+    again = b.targets["at1"]
+    assert again.state == TargetStatus.SCHEDULED and again.start >= due
+    assert silent.site in changed and "no result of" in again.reason
+    assert silent.block_id not in {x.block_id for s in SITES for x in b.blocks_for(s.name)}
+    assert b.tick(due + 1.0) == set()  # the new visit has its own time
+    # the silent block's result was only late (a cut link): good, it still counts
+    done, changed = b.on_result(completed(silent), due + 5.0)
+    assert done.state == TargetStatus.OBSERVED and set(again.sites) <= changed
 
 
 def test_targets_spread_over_free_telescopes_instead_of_stacking_on_one_site():

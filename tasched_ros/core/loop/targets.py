@@ -5,12 +5,16 @@ restarted scheduler reloads them) and the follow-up blocks of the running plan p
 change that moves a block says which sites' plans changed: the node publishes those sites a new
 SitePlan revision. It runs in the thread that owns the ledger.
 
-A cadence target moves through its visits here: a COMPLETED, quality-ok result of the visit
-planned counts it (``visits_done``) and plans the next from that moment -- in this horizon if
-its interval allows, else with a later plan (:meth:`TargetBook.new_plan`), at whichever site
-can start it soonest. The done visit's blocks stay in the running plan like an OBSERVED
-target's (another copy may still be exposing); a result of an earlier visit's block never
-counts again, as it is not the visit planned.
+A target moves through its visits here (a single target is the one-visit case: one code path):
+a COMPLETED, quality-ok result of the visit planned counts it (``visits_done``) and plans the
+next from that moment -- in this horizon if its interval allows, else with a later plan
+(:meth:`TargetBook.new_plan`), at whichever site can start it soonest. The done visit's blocks
+stay in the running plan like an OBSERVED target's (another copy may still be exposing); a
+result of an earlier visit's block never counts again, as it is not the visit planned. Any
+other result -- failed, aborted, skipped or poor -- plans the same visit again at once, and so
+does silence: a visit with no result ``follow_up.result_grace_s`` after its blocks' planned
+end (:meth:`TargetBook.tick`; a site dropped it, or its result is stuck behind a cut link --
+should it arrive later and be good, it still counts, as any moved block's does).
 
 A region target is tiled into pointings (:mod:`~tasched_ros.core.planning.region`) when it is
 submitted; each pointing is a target of its own (``<id>/p<k>``, best first, priority scaled by
@@ -135,12 +139,12 @@ class TargetBook:
 
         OBSERVED when that was its last visit, else its next visit is planned from ``now``. Any
         other outcome plans the same visit again from ``now`` (a later start, maybe elsewhere).
-        A good result of a cadence visit's block from an earlier plan counts too (a new plan
-        re-planned the visit while it was under way); the visit's newer blocks then leave.
+        A good result of the visit's block from an earlier plan counts too (a re-plan, or
+        :meth:`tick`, moved the visit while it was under way); its newer blocks then leave.
         """
         good = record.outcome == Outcome.COMPLETED and record.quality_ok
         target = next((t for t in self.targets.values() if record.block_id in t.block_ids), None)
-        earlier = target is None and good and self._replanned_visit(record.block_id)
+        earlier = target is None and good and self._replanned_visit(record)
         if earlier:
             target = earlier
         elif target is None or target.state != TargetStatus.SCHEDULED:
@@ -169,16 +173,21 @@ class TargetBook:
         self._keep(stored)  # its blocks stay in the plan, as above
         return stored, withdrawn
 
-    def _replanned_visit(self, block_id: str) -> Target | None:
-        """The open cadence target whose next visit ``block_id`` was planned as by an earlier plan.
+    def _replanned_visit(self, record: ObservationRecord) -> Target | None:
+        """The open target whose next visit ``record``'s block was, as an earlier plan had it.
 
-        Its id is ``too/<target id>/.../v<visit>``: only the visit not yet done matches, so a
-        late copy of a counted visit never counts again.
+        The block is ``too/<target id>/<site>/<start>/v<visit>`` with the target's field id:
+        only the visit not yet done matches, so a late copy of a counted visit never counts
+        again. A block id without ``/v<visit>`` (a single target's, in a ledger written
+        before every target had visits) is visit 1.
         """
+        block_id = record.block_id
+        head, _, tail = block_id.rpartition("/v")
+        visit = int(tail) if head and tail.isdigit() else 1
         return next((t for t in self.targets.values()
-                     if t.cadence and not t.state.final and block_id not in t.block_ids
-                     and block_id.startswith(f"too/{t.target_id}/")
-                     and block_id.endswith(f"/v{t.visits_done + 1}")), None)
+                     if not t.state.final and not t.region and t.field_id == record.field_id
+                     and block_id not in t.block_ids and block_id.startswith(f"too/{t.target_id}/")
+                     and visit == t.visits_done + 1), None)
 
     def _withdraw_planned(self, target_id: str) -> set[str]:
         """Take a target's planned (not done) blocks out of the plan; the sites changed."""
@@ -205,6 +214,29 @@ class TargetBook:
             changed |= self._withdraw(target.target_id)
             why += f" (last: {target.reason})" if target.reason else ""
             self._keep(target.moved(TargetStatus.EXPIRED, why, now))
+        return changed
+
+    def tick(self, now: float, in_service: Mapping[str, int] | None = None) -> set[str]:
+        """The book's clock (the node: each wall second): expiry, then the silent visits.
+
+        A SCHEDULED visit none of whose blocks sent any result by ``follow_up.result_grace_s``
+        after the latest planned end is planned again from ``now`` -- a later start, maybe
+        elsewhere, or PENDING for the next plan -- rather than held until a new plan: the site
+        may have dropped it, or lost the link. Returns the sites whose plan changed.
+        """
+        changed = self.expire(now)
+        grace = self.config.result_grace_s
+        for target_id, blocks in list(self.blocks.items()):
+            target = self.targets[target_id]
+            due = max(b.end for b in blocks) + grace
+            if target.state != TargetStatus.SCHEDULED or now < due:
+                continue  # an OBSERVED target's blocks stay in the plan
+            stored, touched = self._plan(target, now, in_service)
+            stored = replace(stored, reason=f"no result of {', '.join(target.block_ids)} by "
+                             f"{due:.0f} (planned end + result_grace_s={grace:g}); "
+                             f"{stored.reason}")
+            self._keep(stored)
+            changed |= touched
         return changed
 
     # -- region targets -------------------------------------------------------------------

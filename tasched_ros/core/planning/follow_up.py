@@ -50,6 +50,10 @@ class FollowUpConfig(Section):
                                              "limit", lo=0.0, hi=180.0)
     exposure_s: float = setting(60.0, "longest single exposure of a follow-up visit (s); a "
                                 "shorter target duration is one exposure", lo=1.0, hi=3600.0)
+    result_grace_s: float = setting(600.0, "a planned visit with no result this long after its "
+                                    "blocks' planned end is planned again at once (s): it "
+                                    "covers a late start behind the exposure in progress and "
+                                    "the result's way back", lo=0.0, hi=86400.0)
     region_max_pointings: int = setting(10, "pointings a region target is tiled into at most "
                                         "when its request asks 0", lo=1, hi=500)
     region_pointings: str = setting("fields+grid", "where region pointings may go: the survey's "
@@ -205,15 +209,17 @@ def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, 
     """The block of ``target`` at ``site``: its visit planned over [first, first + need).
 
     ``visible_slots`` run on to ``run_end``: a site whose telescopes first finish a visit in
-    progress starts it later within that run. A cadence visit's id ends ``/v<visit>``: each
-    visit is a block (and task ids) of its own, also when two fall on one slot number of two
-    horizons.
+    progress starts it later within that run. Its id is ``too/<target>/<site>/<start>/v<visit>``
+    (``start`` in UTC POSIX seconds, not the slot number, which restarts with each horizon and
+    re-plan): each visit of a target, single or cadence, is a block (and task ids) of its own in
+    every horizon, so no result of an earlier attempt shadows a later one's in the ledger.
     """
-    visit = f"/v{target.visits_done + 1}" if target.cadence else ""
+    start = slot_time(horizon, first)
     return SchedulingBlock(
-        block_id=f"too/{target.target_id}/{site.name}/{first}{visit}", field_id=target.field_id,
+        block_id=f"too/{target.target_id}/{site.name}/{start:.0f}/v{target.visits_done + 1}",
+        field_id=target.field_id,
         ra_deg=target.ra_deg, dec_deg=target.dec_deg, site=site.name,
-        block_index=first // horizon.slots_per_block, start=slot_time(horizon, first),
+        block_index=first // horizon.slots_per_block, start=start,
         end=slot_time(horizon, first + need), visible_slots=tuple(range(first, run_end)),
         priority=target.priority, score=FOLLOW_UP_SCORE * target.priority, mode=Mode.FOLLOW_UP,
         filter=target.filter, exposure_s=min(config.exposure_s, target.duration_s),

@@ -10,11 +10,12 @@ A region target (``region`` set) is never planned itself: it is tiled into point
 target of its own (``<id>/p<k>``, ``parent_id`` its id, best first), and its state follows
 theirs (:class:`~tasched_ros.core.loop.targets.TargetBook`).
 
-A cadence target asks for ``n_visits`` visits, each starting ``min_interval_s`` to
-``max_interval_s`` (0: no limit) after the previous visit's start. Between visits it stays
-SCHEDULED (the next visit is planned) or PENDING (it waits for a plan that can hold it); only
-COMPLETED, quality-ok visits count, as in the survey; it is OBSERVED once all are done and
-EXPIRED when its window or the next visit's latest start passes first.
+Every target asks for ``n_visits`` visits (1 unless it is a cadence target), each starting
+``min_interval_s`` to ``max_interval_s`` (0: no limit) after the previous visit's start: a
+single target is the one-visit case, planned, counted and re-planned by the same code. Between
+visits it stays SCHEDULED (the next visit is planned) or PENDING (it waits for a plan that can
+hold it); only COMPLETED, quality-ok visits count, as in the survey; it is OBSERVED once all
+are done and EXPIRED when its window or the next visit's latest start passes first.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ class Target:
 
     @property
     def cadence(self) -> bool:
-        """More than one visit asked: its blocks carry the visit number."""
+        """More than one visit asked: its reasons count the visits (its planning is the same)."""
         return self.n_visits > 1
 
     def next_start_bounds(self) -> tuple[float, float]:
