@@ -151,6 +151,28 @@ def test_the_tiling_is_the_max_coverage_greedy_checked_by_brute_force(tmp_path, 
     assert cover[naive].any(axis=0) @ flat < tiling.total - 0.05
 
 
+def test_usable_candidates_come_first_and_are_asked_lazily(tmp_path, flat):
+    region = read_healpix(write_map(tmp_path / "n.fits", flat), LEVEL)
+    rng = np.random.default_rng(4)
+    ra, dec = 150.0 + rng.uniform(-12, 12, 400), -22.0 + rng.uniform(-10, 10, 400)
+    up = rng.random(400) < 0.3  # "observable"
+    asked: list[int] = []
+
+    def usable(at):
+        asked.extend(at.tolist())
+        return up[at]
+    only = tile(region, ra, dec, RADIUS, 5, usable=usable, only_usable=True)
+    # the same pointings as the greedy (checked by brute force above) over the usable alone
+    eager = tile(region, ra[up], dec[up], RADIUS, 5)
+    assert only.ra_deg.tolist() == eager.ra_deg.tolist()
+    assert only.gain.tolist() == eager.gain.tolist()
+    assert len(set(asked)) == len(asked) <= 3 * 64 < 400  # a few batches, each asked once
+    both = tile(region, ra, dec, RADIUS, 8, usable=lambda at: up[at])
+    firsts = [bool(up[np.flatnonzero((ra == r) & (dec == d))[0]])
+              for r, d in zip(both.ra_deg, both.dec_deg, strict=True)]
+    assert firsts[:5] == [True] * 5 and firsts == sorted(firsts, reverse=True)
+
+
 def test_grid_and_field_candidates():
     region = polygon_region([140, 160, 160, 140], [-30, -30, -15, -15], LEVEL)
     fields_ra, fields_dec = np.array([150.0, 10.0]), np.array([-22.0, 60.0])

@@ -6,6 +6,8 @@ centres (astropy_healpix), not against the tiling's own KD-tree.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import astropy.units as u
 import astropy_healpix as ah
 import numpy as np
@@ -16,6 +18,7 @@ from astropy.io import fits
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.planning.follow_up import observable, plan_target
 from tasched_ros.core.planning.region import RegionSpec, working_level
 from tasched_ros.core.sky.ephemeris import compute_ephemeris
 from tasched_ros.core.survey.ledger import Ledger
@@ -72,9 +75,9 @@ def test_a_region_is_tiled_into_pointings_that_live_as_targets(tmp_path):
         assert all(p.state == TargetStatus.SCHEDULED for p in points)
         assert changed == {s for p in points for s in p.sites}
         # priority follows the probability each adds; together they tile most of the box
-        assert points[0].priority == 5.0
+        assert max(p.priority for p in points) == 5.0
         assert [p.priority for p in points] == pytest.approx(
-            [5.0 * p.probability / points[0].probability for p in points])
+            [5.0 * p.probability / max(q.probability for q in points) for p in points])
         assert parent.probability == pytest.approx(sum(p.probability for p in points))
         assert parent.probability == pytest.approx(union_by_separation(BOX, points, 1.5),
                                                    abs=1e-9)
@@ -122,7 +125,7 @@ def test_a_region_expires_with_its_pointings_and_bad_regions_are_refused(tmp_pat
     missing = RegionSpec(healpix_path=str(tmp_path / "gone.fits"))
     with pytest.raises(Refused, match="gone.fits.*No such file"):
         b.submit(region_target(missing, "gw2"), H.start)
-    with pytest.raises(Refused, match="no pointing observable"):
+    with pytest.raises(Refused, match="not observable in its window: no pointing"):
         # near the March sun: never dark enough
         b.submit(region_target(RegionSpec(polygon_ra_deg=(0.0, 4.0, 2.0),
                                           polygon_dec_deg=(0.0, 0.0, 3.0)), "gw3"), H.start)
@@ -160,4 +163,55 @@ def test_a_map_gone_after_a_restart_freezes_the_covered_probability_and_says_so(
     assert region.state == TargetStatus.OBSERVED  # p1, p2 observed, p3 cancelled
     assert region.covered_probability == covered
     assert "covered probability not updated" in region.reason and "alert.fits" in region.reason
+
+
+def two_blob_map(path) -> str:
+    """0.7 of the probability 3 deg from the March sun (never dark), 0.3 at 150/-20 (compact)."""
+    nside = 64
+    lon, lat = ah.healpix_to_lonlat(np.arange(12 * nside**2), nside, order="nested")
+    sky = SkyCoord(lon, lat)
+    prob = sum(w / s**2 * np.exp(-0.5 * (sky.separation(SkyCoord(ra * u.deg, dec * u.deg)).deg
+                                         / s) ** 2)
+               for ra, dec, s, w in ((3.0, 0.0, 2.0, 0.7), (150.0, -20.0, 0.4, 0.3)))
+    hdu = fits.BinTableHDU.from_columns([fits.Column("PROB", "D", array=prob)])
+    hdu.header.update(ORDERING="NESTED", NSIDE=nside)
+    hdu.writeto(path)
+    return str(path)
+
+
+def test_observable_is_plan_targets_test_for_many_positions():
+    rng = np.random.default_rng(5)
+    ra, dec = rng.uniform(0, 360, 12), rng.uniform(-80, 60, 12)
+    t = region_target(BOX, window_end=H.start + 10 * 3600)
+    can = observable(t, ra, dec, SITES, H, H.start, survey=CONFIG.visibility,
+                     config=CONFIG.follow_up, ephemeris=RUNNING.ephemeris)
+    one_by_one = [bool(plan_target(replace(t, ra_deg=r, dec_deg=d, region=""), SITES, H,
+                                   H.start, survey=CONFIG.visibility, config=CONFIG.follow_up,
+                                   ephemeris=RUNNING.ephemeris).blocks)
+                  for r, d in zip(ra, dec, strict=True)]
+    assert can.tolist() == one_by_one and 0 < sum(one_by_one) < 12
+
+
+def test_pointings_go_where_the_window_can_be_observed_first(tmp_path):
+    spec = RegionSpec(healpix_path=two_blob_map(tmp_path / "two.fits"), max_pointings=8)
+    observable_blob = SkyCoord(150.0 * u.deg, -20.0 * u.deg)
+
+    def near_the_observable_blob(p: Target) -> bool:
+        return SkyCoord(p.ra_deg * u.deg, p.dec_deg * u.deg).separation(
+            observable_blob).deg < 10.0
+    b = book(Ledger(":memory:"))
+    b.new_plan(RUNNING, H.start)
+    # the window ends in this horizon: only pointings it can observe, though the sun's blob
+    # holds more
+    b.submit(region_target(spec, "here"), H.start)
+    assert all(near_the_observable_blob(p) and p.state == TargetStatus.SCHEDULED
+               for p in b.pointings("here"))
+    # a window beyond it: those first, then the rest of the map for a later horizon
+    b.submit(region_target(spec, "later", window_end=H.end + 86400.0), H.start)
+    near = [near_the_observable_blob(p) for p in b.pointings("later")]
+    assert near == sorted(near, reverse=True) and any(near) and not all(near)
+    assert all(p.state == TargetStatus.PENDING for p in b.pointings("later")
+               if not near_the_observable_blob(p))
+    # a pointing adds more than the map's dropped 0.1 % tail, or is not taken
+    assert min(p.probability for p in b.pointings("later")) > 0.001
 

@@ -17,9 +17,10 @@ end (:meth:`TargetBook.tick`; a site dropped it, or its result is stuck behind a
 should it arrive later and be good, it still counts, as any moved block's does).
 
 A region target is tiled into pointings (:mod:`~tasched_ros.core.planning.region`) when it is
-submitted; each pointing is a target of its own (``<id>/p<k>``, best first, priority scaled by
-the probability it adds), so planning, pre-emption, cancel, expiry and restarts are those of
-any target. The region target itself is never planned: its state follows its pointings' --
+submitted -- those observable in the running horizon first (only those if its window ends in
+it) --; each pointing is a target of its own (``<id>/p<k>``, in the greedy's order, priority
+scaled by the probability it adds), so planning, pre-emption, cancel, expiry and restarts are
+those of any target. The region target itself is never planned: its state follows its pointings' --
 SCHEDULED while one is, OBSERVED once all are final and one was observed, EXPIRED if none
 was -- and its ``covered_probability`` is that of the union of the OBSERVED pointings.
 Cancelling it cancels its open pointings.
@@ -35,7 +36,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import FieldCatalog, Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
-from ..planning.follow_up import FollowUpConfig, held_telescopes, plan_target
+from ..planning.follow_up import FollowUpConfig, held_telescopes, observable, plan_target
 from ..planning.region import (
     RegionSpec,
     SkyRegion,
@@ -273,11 +274,24 @@ class TargetBook:
         ra, dec = candidate_pointings(region, self.radius_deg, self.config.region_pointings,
                                       np.zeros(0) if fields is None else fields.ra_deg,
                                       np.zeros(0) if fields is None else fields.dec_deg)
+        running, usable = self.running, None
+        ends_here = running is not None and target.window_end <= running.horizon.end
+        if running is not None:
+            def usable(at: np.ndarray) -> np.ndarray:
+                return observable(target, ra[at], dec[at], self.sites, running.horizon, now,
+                                  survey=self.survey, config=self.config, in_service=in_service,
+                                  ephemeris=running.ephemeris,
+                                  forecast_open=running.forecast_open)
         tiling = tile(region, ra, dec, self.radius_deg,
-                      spec.max_pointings or self.config.region_max_pointings)
+                      spec.max_pointings or self.config.region_max_pointings, usable=usable,
+                      only_usable=ends_here)
+        mode = self.config.region_pointings
+        if not len(tiling) and ends_here:
+            raise Refused(f"not observable in its window: no pointing ({mode}) holding any of "
+                          f"{region.source}'s probability has a whole visit at a site in "
+                          "service under the follow_up limits")
         if not len(tiling):
-            raise Refused(f"no pointing ({self.config.region_pointings}) covers any of "
-                          f"{region.source}'s probability")
+            raise Refused(f"no pointing ({mode}) covers any of {region.source}'s probability")
         planned, changed = [], set()
         for k in range(len(tiling)):
             gain = float(tiling.gain[k])
@@ -285,7 +299,7 @@ class TargetBook:
                                name=f"{target.name} p{k + 1}", ra_deg=float(tiling.ra_deg[k]),
                                dec_deg=float(tiling.dec_deg[k]), region="",
                                parent_id=target.target_id, probability=gain,
-                               priority=target.priority * gain / float(tiling.gain[0]))
+                               priority=target.priority * gain / float(tiling.gain.max()))
             stored, touched = self._plan(pointing, now, in_service)
             planned.append(stored)
             changed |= touched

@@ -117,37 +117,16 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     ``forecast_open[site, slot]`` the weather forecast the plan was made with; ``held[site,
     slot]`` the telescopes other targets' blocks hold (:func:`held_telescopes`).
     """
-    earliest, latest = target.next_start_bounds()
-    visit = f"visit {target.visits_done + 1}/{target.n_visits} " if target.cadence else ""
-    lo = max(first_slot(horizon, now), first_slot(horizon, earliest))
-    end = min(target.window_end, horizon.end)
-    if end <= horizon.start or earliest >= horizon.end:
-        return FollowUpChoice((), math.nan, f"{visit}window outside this horizon"
-                              + (f" (not before {earliest:.0f})" if target.visits_done else ""))
-    need = needed_slots(target, sites, config.exposure_s, horizon.slot_s)
-    hi = int((end - horizon.start) // horizon.slot_s)  # slots ending by the window end
-    if hi - lo < need:
-        return FollowUpChoice((), math.nan,
-                              f"{visit}window left ({max(0, hi - lo)} slots) shorter than the "
-                              f"{need} slots the target needs")
-    # the latest start: the interval rule's, and room for the visits after this one
-    later = (target.n_visits - target.visits_done - 1) * target.min_interval_s
-    latest = min(latest, target.window_end - need * horizon.slot_s - later)
-    last = int(math.floor((latest - horizon.start) / horizon.slot_s + 1e-9))
-    if last < lo:
-        return FollowUpChoice((), math.nan, f"{visit}cannot start by {latest:.0f} (its "
-                              "interval or the later visits' room)")
+    window = _window(target, sites, horizon, now, config)
+    if isinstance(window, str):
+        return FollowUpChoice((), math.nan, window)
+    lo, hi, last, need = window
     field = FieldCatalog(np.array([target.field_id]), np.array([target.ra_deg]),
                          np.array([target.dec_deg]), np.array([target.priority]))
     limits = config.limits(survey)
     vis = compute_visibility(sites, field, horizon, limits, ephemeris=ephemeris,
                              forecast_open=forecast_open)
-    ok = vis.mask[:, 0, :].copy()
-    ok[:, :lo] = False
-    ok[:, hi:] = False
-    # can start at slot i: slots i .. i+need-1 all observable, per site
-    runs = np.lib.stride_tricks.sliding_window_view(ok, need, axis=1).all(axis=2)
-    runs[:, last + 1:] = False
+    ok, runs = _runs(vis.mask[:, 0, :], lo, hi, last, need)
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
     n = target.n_telescopes
     everyone = np.broadcast_to(capacity[:, None], runs.shape)
@@ -164,8 +143,80 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], k, config)
                    for s, k in chosen)
     where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
-    return FollowUpChoice(blocks, slot_time(horizon, i), f"{visit}starts "
+    return FollowUpChoice(blocks, slot_time(horizon, i), f"{_visit(target)}starts "
                           f"{slot_time(horizon, i):.0f} at {where}")
+
+
+def observable(target: Target, ra_deg: np.ndarray, dec_deg: np.ndarray,
+               sites: Sequence[Site], horizon: Horizon, now: float, *,
+               survey: VisibilityConfig, config: FollowUpConfig,
+               in_service: Mapping[str, int] | None = None,
+               ephemeris: Ephemeris | None = None,
+               forecast_open: np.ndarray | None = None) -> np.ndarray:
+    """Which positions ``target`` could be observed at in ``horizon`` (a region's candidates).
+
+    A whole visit in its window at some site in service: :func:`plan_target`'s test, for many
+    positions at once. Whether enough telescopes are free is left to it.
+    """
+    window = _window(target, sites, horizon, now, config)
+    n = len(ra_deg)
+    if isinstance(window, str) or n == 0:
+        return np.zeros(n, bool)
+    lo, hi, last, need = window
+    fields = FieldCatalog(np.arange(n), np.asarray(ra_deg, np.float64),
+                          np.asarray(dec_deg, np.float64), np.ones(n))
+    vis = compute_visibility(sites, fields, horizon, config.limits(survey),
+                             ephemeris=ephemeris, forecast_open=forecast_open)
+    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    _, runs = _runs(vis.mask[capacity > 0], lo, hi, last, need)
+    return runs.any(axis=(0, -1))
+
+
+def _visit(target: Target) -> str:
+    return f"visit {target.visits_done + 1}/{target.n_visits} " if target.cadence else ""
+
+
+def _window(target: Target, sites: Sequence[Site], horizon: Horizon, now: float,
+            config: FollowUpConfig) -> tuple[int, int, int, int] | str:
+    """The slots the target's next visit may use in ``horizon``, or why there are none.
+
+    (first start, end of the window, last start, slots a visit needs).
+    """
+    earliest, latest = target.next_start_bounds()
+    visit = _visit(target)
+    lo = max(first_slot(horizon, now), first_slot(horizon, earliest))
+    end = min(target.window_end, horizon.end)
+    if end <= horizon.start or earliest >= horizon.end:
+        return (f"{visit}window outside this horizon"
+                + (f" (not before {earliest:.0f})" if target.visits_done else ""))
+    need = needed_slots(target, sites, config.exposure_s, horizon.slot_s)
+    hi = int((end - horizon.start) // horizon.slot_s)  # slots ending by the window end
+    if hi - lo < need:
+        return (f"{visit}window left ({max(0, hi - lo)} slots) shorter than the {need} slots "
+                "the target needs")
+    # the latest start: the interval rule's, and room for the visits after this one
+    later = (target.n_visits - target.visits_done - 1) * target.min_interval_s
+    latest = min(latest, target.window_end - need * horizon.slot_s - later)
+    last = int(math.floor((latest - horizon.start) / horizon.slot_s + 1e-9))
+    if last < lo:
+        return f"{visit}cannot start by {latest:.0f} (its interval or the later visits' room)"
+    return lo, hi, last, need
+
+
+def _runs(mask: np.ndarray, lo: int, hi: int, last: int,
+          need: int) -> tuple[np.ndarray, np.ndarray]:
+    """``mask[..., slot]`` cut to the window, and whether a visit can start at each slot.
+
+    Start i: slots i .. i+need-1 all observable, and i <= last.
+    """
+    ok = mask.copy()
+    ok[..., :lo] = False
+    ok[..., hi:] = False
+    count = np.concatenate([np.zeros((*ok.shape[:-1], 1), np.int32),
+                            np.cumsum(ok, axis=-1, dtype=np.int32)], axis=-1)
+    runs = count[..., need:] - count[..., :-need] == need  # observable slots in i .. i+need-1
+    runs[..., last + 1:] = False
+    return ok, runs
 
 
 def _choose(runs: np.ndarray, free: np.ndarray,

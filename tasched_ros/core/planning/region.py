@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +37,10 @@ from ..errors import InputError
 #: whole sky, and its last 0.1 % would make every pixel (and every field) a candidate. Covered
 #: probabilities are therefore those of the retained pixels: at most 0.001 below the map's.
 CREDIBLE = 0.999
+#: A pointing must add more than that dropped share: less is below what the region resolves.
+MIN_GAIN = 1.0 - CREDIBLE
+#: Candidates whose observability is asked at once (one visibility computation each batch).
+USABLE_BATCH = 64
 #: Working levels (nside 2**level): 3 = 7.3 deg pixels, 9 = 6.9 arcmin (3.1 M pixels).
 MIN_LEVEL, MAX_LEVEL = 3, 9
 #: healpy's UNSEEN marker of a pixel without data.
@@ -105,7 +109,7 @@ class RegionSpec:
 
 @dataclass(frozen=True, eq=False)
 class Tiling:
-    """Pointings of a region, best first: ``gain[k]`` is what pointing k adds to 0..k-1."""
+    """Pointings of a region, in the greedy's order: ``gain[k]`` is what k adds to 0..k-1."""
 
     ra_deg: np.ndarray
     dec_deg: np.ndarray
@@ -259,26 +263,53 @@ def candidate_pointings(region: SkyRegion, radius_deg: float, mode: str,
 
 
 def tile(region: SkyRegion, ra_deg: np.ndarray, dec_deg: np.ndarray, radius_deg: float,
-         max_pointings: int) -> Tiling:
+         max_pointings: int, usable: Callable[[np.ndarray], np.ndarray] | None = None,
+         only_usable: bool = False) -> Tiling:
     """Up to ``max_pointings`` of the candidates by the union-aware greedy (module docstring).
 
-    Stops early once no candidate adds probability. Ties go to the earlier candidate.
+    ``usable(indices)`` says which candidates can be observed: the greedy takes those first
+    and, unless ``only_usable``, goes on with the rest. It is asked lazily, for batches of
+    the candidates the greedy would take next (the best usable one is the first usable in
+    the order of gain). Stops early once no candidate adds more than :data:`MIN_GAIN`; ties
+    go to the earlier candidate.
     """
     cover = _coverage(region, ra_deg, dec_deg, radius_deg)
     left = region.prob.copy()
     enclosed = cover @ region.prob
-    chosen, gains = [], []
-    for _ in range(max_pointings):
-        gain = cover @ left
-        best = int(np.argmax(gain))
-        if gain[best] <= 0.0:
-            break
-        chosen.append(best)
-        gains.append(float(gain[best]))
-        left[cover.indices[cover.indptr[best]:cover.indptr[best + 1]]] = 0.0
+    known = np.zeros(enclosed.size, bool)  # usable asked
+    ok = np.zeros(enclosed.size, bool)  # ... and the answer
+    chosen: list[int] = []
+    gains: list[float] = []
+    stages = [True] if usable is None else [False] if only_usable else [False, True]
+    for anything in stages:
+        while len(chosen) < max_pointings:
+            gain = cover @ left
+            best = int(np.argmax(gain)) if anything else _best_usable(gain, known, ok, usable)
+            if best < 0 or gain[best] <= MIN_GAIN:
+                break
+            chosen.append(best)
+            gains.append(float(gain[best]))
+            left[cover.indices[cover.indptr[best]:cover.indptr[best + 1]]] = 0.0
     at = np.asarray(chosen, np.intp)
     return Tiling(np.asarray(ra_deg, np.float64)[at], np.asarray(dec_deg, np.float64)[at],
                   np.asarray(gains), enclosed[at])
+
+
+def _best_usable(gain: np.ndarray, known: np.ndarray, ok: np.ndarray,
+                 usable: Callable[[np.ndarray], np.ndarray]) -> int:
+    """The candidate of most gain (> MIN_GAIN) that ``usable`` accepts, or -1; asks in batches."""
+    order = np.argsort(-gain, kind="stable")
+    order = order[gain[order] > MIN_GAIN]
+    while True:
+        hit = np.flatnonzero(known[order] & ok[order])
+        unknown = np.flatnonzero(~known[order])
+        if hit.size and (not unknown.size or hit[0] < unknown[0]):
+            return int(order[hit[0]])
+        if not unknown.size:
+            return -1
+        batch = order[unknown[:USABLE_BATCH]]
+        known[batch] = True
+        ok[batch] = usable(batch)
 
 
 def covered_probability(region: SkyRegion, ra_deg, dec_deg, radius_deg: float) -> float:
