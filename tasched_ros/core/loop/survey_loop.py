@@ -25,7 +25,7 @@ from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
 from ..survey.summary import horizon_summary
 from ..world.weather import WeatherTrace, forecast_open, simulate_weather
-from .replan import replan_number
+from .replan import first_plan_id, replan_number
 
 
 def plan_id_for(horizon: Horizon) -> str:
@@ -174,11 +174,15 @@ class SurveyLoop:
     def close(self, day: int, planned: PlannedHorizon) -> HorizonClose:
         """Close the day once its results are in the ledger.
 
-        ``planned`` (the day's last plan) goes into the feedback weights, then come the
-        survey's metrics over every day so far and the day's summary entry.
+        ``planned`` (the day's last plan) goes into the feedback weights with the day's earlier
+        plans, each up to the re-plan that took over, then come the survey's metrics over
+        every day so far and the day's summary entry.
         """
         cfg = self.config
-        feedback = update_weights(self.ledger, planned.plan.plan_id, config=cfg.feedback)
+        last = planned.plan.plan_id
+        earlier = sorted((p for p in self.ledger.plan_ids() if first_plan_id(p) == first_plan_id(
+            last) and replan_number(p) < replan_number(last)), key=replan_number)
+        feedback = update_weights(self.ledger, last, config=cfg.feedback, replaced=earlier)
         self.visibilities.append(self._first_visibility.pop(day, planned.planned.visibility))
         horizon = cfg.horizon_at(day)
         table = self.ledger.observations(until=horizon.end)
