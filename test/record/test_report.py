@@ -13,6 +13,7 @@ import contextlib
 import io
 import json
 import math
+import shutil
 import sqlite3
 import struct
 from html.parser import HTMLParser
@@ -23,7 +24,9 @@ import pytest
 from matplotlib.image import imread
 
 from tasched_ros.cli import simulate
-from tasched_ros.core.model import Outcome
+from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.targets import target_field_id
 from tasched_ros.record.report.cli import main as report_main
 from tasched_ros.record.report.cli import write_report
 from tasched_ros.record.report.rundata import load_config
@@ -284,3 +287,27 @@ def test_report_can_go_elsewhere(run, tmp_path):
     index = write_report(run, tmp_path / "elsewhere", source="ledger")
     assert index == tmp_path / "elsewhere" / "index.html"
     assert {p.name for p in index.parent.glob("*.png")} == EXPECTED_FIGURES
+
+
+def test_a_targets_observation_is_no_survey_coverage(run, page, tmp_path):
+    """A night with targets of opportunity: their results (field id < 0) reach the report's
+    outcome counts, never its survey metrics (as the survey loop's summary has it).
+    """
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy, ignore=shutil.ignore_patterns("report", "bag"))
+    with Ledger(copy / "ledger.sqlite") as ledger:
+        first = ledger.observations()
+        start = float(first.start[0])
+        ledger.record(ObservationRecord(
+            "too/gw1/p1/subaru/1/v1/t1", "too/gw1/p1/subaru/1/v1", target_field_id("gw1/p1"),
+            str(first.site[0]), str(first.telescope[0]), start, start + 300.0,
+            Outcome.COMPLETED))
+    mine = Page()
+    mine.feed(write_report(copy, None, source="ledger").read_text())
+    before, after = page.records("metrics"), mine.records("metrics")
+    for old, new in zip(before, after, strict=True):
+        for column in ("UNO", "UCOT (min)", "UC (min)", "TAR", "good observations"):
+            assert value(new[column]) == value(old[column]), column
+    assert sum(value(r["completed"]) for r in after) == 1 + sum(value(r["completed"])
+                                                                for r in before)
+

@@ -33,7 +33,8 @@ def day_rows(run: RunData) -> list[DayRow]:
     table = run.table
     sky = AuditSky(run.sites, run.fields, run.config.visibility)
     for k, day in enumerate(run.days):
-        done_by = table.select(table.start < day.horizon.end)
+        # the survey's metrics: a target's observations (field id < 0) are no survey coverage
+        done_by = table.select((table.start < day.horizon.end) & (table.field_id >= 0))
         metrics = survey_metrics(
             done_by,
             run.fields.ids,

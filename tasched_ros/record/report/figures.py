@@ -129,7 +129,8 @@ def marker_size(n_fields: int) -> float:
 
 
 def sky_maps(run: RunData, folder: Path) -> list[FigureFile]:
-    counts, seconds = per_field_totals(good_observations(run.table), run.fields.ids)
+    survey = run.table.select(run.table.field_id >= 0)  # a target's field (< 0) is no field
+    counts, seconds = per_field_totals(good_observations(survey), run.fields.ids)
     x, y = sky_x(run.fields.ra_deg), np.radians(run.fields.dec_deg)
     size = marker_size(len(run.fields))
     never = counts == 0
