@@ -13,6 +13,8 @@ from dataclasses import replace
 
 import pytest
 import rclpy
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -24,12 +26,16 @@ from tasched_interfaces.msg import (
     TelescopeQueue,
     TelescopeStatus,
 )
+from tasched_interfaces.srv import SubmitTarget
 
+from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import ObservationRecord, ObservationTask, Outcome
+from tasched_ros.core.planning.region import RegionSpec
 from tasched_ros.nodes.common import OK, Diagnostics
 from tasched_ros.ros import runner, validate
 from tasched_ros.ros.convert import record_to_msg, sky_field, task_to_msg
 from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.target_msgs import region_from_request
 from tasched_ros.ros.timeconv import to_time_msg
 
 T0 = 1.8e9
@@ -173,3 +179,43 @@ def test_a_flood_is_counted_in_full_and_logged_once_a_second():
     finally:
         node.destroy_node()
         context.try_shutdown()
+
+
+coordinates = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                        st.floats(-10.0, 370.0), st.sampled_from([0.0, 360.0, 90.0, -90.5]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(path=st.sampled_from(["", "/no/such.fits", "MAP", "/"]),
+       ra=st.lists(coordinates, max_size=6), dec=st.lists(coordinates, max_size=6),
+       max_pointings=st.sampled_from([0, 3, 500, 501, 65535]))
+def test_region_fields_are_refused_by_name_or_usable(tmp_path_factory, path, ra, dec,
+                                                     max_pointings):
+    """A request's region passes only as a readable file or a paired, finite, >= 3 polygon."""
+    if path == "MAP":
+        path = str(tmp_path_factory.getbasetemp() / "map.fits")
+        open(path, "w").close()  # readable: its content is the scheduler's to judge
+    req = SubmitTarget.Request(
+        name="gw", ra_deg=10.0, dec_deg=0.0, window_start=to_time_msg(T0),
+        window_end=to_time_msg(T0 + 3600), priority=1.0, duration_s=60.0, filter="r",
+        n_telescopes=1, region_healpix_path=path, region_polygon_ra_deg=ra,
+        region_polygon_dec_deg=dec, max_pointings=max_pointings)
+    problem = validate.target_problem(req, filters=FILTERS, max_telescopes=2, now=T0 - 60,
+                                      taken_ids=())
+    on_sky = all(math.isfinite(r) and 0 <= r < 360 and math.isfinite(d) and -90 <= d <= 90
+                 for r, d in zip(ra, dec))
+    polygon = bool(ra or dec)
+    usable = max_pointings <= 500 and (
+        (path.endswith("map.fits") and not polygon)
+        or (not path and len(ra) == len(dec) >= 3 and on_sky)
+        or (not path and not polygon and max_pointings == 0))
+    assert (problem == "") == usable, (problem, path, ra, dec, max_pointings)
+    if problem or not polygon:
+        return
+    spec = RegionSpec.from_json(region_from_request(req))
+    assert spec.polygon_ra_deg == tuple(ra) and spec.max_pointings == max_pointings
+    try:  # what the scheduler then does with it: a region, or a refusal naming why
+        spec.load(4)
+    except InputError as refused:
+        assert "hemisphere" in str(refused) or "balance" in str(refused)
+
