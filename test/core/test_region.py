@@ -93,6 +93,14 @@ def test_nested_ring_multi_order_and_finer_maps_read_alike(tmp_path, flat):
     expect = fine.reshape(-1, 4).sum(axis=1)
     expect[np.repeat(half, 4)] = np.repeat(coarse[half] / 4, 4)
     assert np.allclose(moc.prob, expect[moc.pixels] / expect.sum())
+    # cells all coarser than the working level: each split evenly
+    fits.BinTableHDU.from_columns([fits.Column("UNIQ", "K", array=np.arange(4, 16)),
+                                   fits.Column("PROB", "D", array=np.arange(1.0, 13.0))],
+                                  header=fits.Header({"ORDERING": "NUNIQ"})).writeto(
+        tmp_path / "coarse.fits")
+    coarse_only = read_healpix(tmp_path / "coarse.fits", LEVEL)
+    base = coarse_only.pixels >> (2 * LEVEL)  # the level-0 cell of each pixel
+    assert np.allclose(coarse_only.prob, (base + 1.0) / 78.0 / 4**LEVEL)
     # a finer flat map summed onto the working level
     finer = read_healpix(write_map(tmp_path / "f.fits", fine), LEVEL)
     assert np.allclose(finer.prob, fine.reshape(-1, 4).sum(axis=1)[finer.pixels])

@@ -398,7 +398,8 @@ def _multi_order(data, names: list[str], level: int, source: str) -> SkyRegion:
                          source=source)
     npix = 12 * 4 ** level
     fine = levels >= level
-    full = np.bincount(ipix[fine] >> (2 * (levels[fine] - level)), prob[fine], minlength=npix)
+    full = np.zeros(npix)  # (a bincount of no cells would be integers)
+    full += np.bincount(ipix[fine] >> (2 * (levels[fine] - level)), prob[fine], minlength=npix)
     for lv in np.unique(levels[~fine]).tolist():
         at = levels == lv
         k = 4 ** (level - lv)
