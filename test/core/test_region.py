@@ -20,6 +20,7 @@ from matplotlib.path import Path as PlanarPath
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.planning.region import (
     candidate_pointings,
+    covered_curve,
     covered_probability,
     polygon_region,
     read_healpix,
@@ -152,6 +153,8 @@ def test_the_tiling_is_the_max_coverage_greedy_checked_by_brute_force(tmp_path, 
         covered |= cover[c]
         assert covered_probability(region, tiling.ra_deg[:k + 1], tiling.dec_deg[:k + 1],
                                    RADIUS) == pytest.approx(flat[covered].sum(), abs=1e-3)
+        assert covered_curve(region, tiling.ra_deg, tiling.dec_deg, RADIUS)[k] == \
+            pytest.approx(flat[covered].sum(), abs=1e-3)
     assert tiling.total == pytest.approx(flat[covered].sum(), abs=1e-3)
     assert np.all(np.diff(tiling.gain) <= 1e-12)  # best first
     # why greedy: the six best pointings by their own probability overlap and cover less

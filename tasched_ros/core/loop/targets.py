@@ -41,6 +41,7 @@ from ..planning.region import (
     RegionSpec,
     SkyRegion,
     candidate_pointings,
+    covered_curve,
     covered_probability,
     tile,
     working_level,
@@ -220,22 +221,28 @@ class TargetBook:
     def tick(self, now: float, in_service: Mapping[str, int] | None = None) -> set[str]:
         """The book's clock (the node: each wall second): expiry, then the silent visits.
 
-        A SCHEDULED visit none of whose blocks sent any result by ``follow_up.result_grace_s``
-        after the latest planned end is planned again from ``now`` -- a later start, maybe
-        elsewhere, or PENDING for the next plan -- rather than held until a new plan: the site
-        may have dropped it, or lost the link. Returns the sites whose plan changed.
+        A SCHEDULED visit none of whose blocks sent any result by the latest planned end, plus
+        one scheduling block, plus ``follow_up.result_grace_s`` is planned again from ``now``
+        -- a later start, maybe elsewhere, or PENDING for the next plan -- rather than held
+        until a new plan: the site may have dropped it, or lost the link. The block: a site
+        starts the visit when a telescope is free, which a survey visit in progress (at most
+        a block long) may delay -- withdrawing the block before then would abort the visit
+        while it exposes (a pair night's GRB, placed while one of ALMA's two telescopes was
+        in FAULT, did just that behind the other's 30-min visit with 600 s alone); the grace
+        is the result's way back. Returns the sites whose plan changed.
         """
         changed = self.expire(now)
         grace = self.config.result_grace_s
+        wait = self.running.horizon.block_s if self.running is not None else 0.0
         for target_id, blocks in list(self.blocks.items()):
             target = self.targets[target_id]
-            due = max(b.end for b in blocks) + grace
+            due = max(b.end for b in blocks) + wait + grace
             if target.state != TargetStatus.SCHEDULED or now < due:
                 continue  # an OBSERVED target's blocks stay in the plan
             stored, touched = self._plan(target, now, in_service)
             stored = replace(stored, reason=f"no result of {', '.join(target.block_ids)} by "
-                             f"{due:.0f} (planned end + result_grace_s={grace:g}); "
-                             f"{stored.reason}")
+                             f"{due:.0f} (planned end + block_s={wait:g} + result_grace_s="
+                             f"{grace:g}); {stored.reason}")
             self._keep(stored)
             changed |= touched
         return changed
@@ -256,11 +263,12 @@ class TargetBook:
         region = self._region(self.targets[region_id])
         observed = sorted((t for t in self.pointings(region_id)
                            if t.state == TargetStatus.OBSERVED), key=lambda t: t.updated)
-        if not isinstance(region, SkyRegion):
+        if not isinstance(region, SkyRegion) or not observed:
             return []
-        return [(t.updated, t.last_visit_start, t.target_id, covered_probability(
-            region, [p.ra_deg for p in observed[:k + 1]], [p.dec_deg for p in observed[:k + 1]],
-            self.radius_deg)) for k, t in enumerate(observed)]
+        curve = covered_curve(region, [p.ra_deg for p in observed],
+                              [p.dec_deg for p in observed], self.radius_deg)
+        return [(t.updated, t.last_visit_start, t.target_id, float(c))
+                for t, c in zip(observed, curve, strict=True)]
 
     def _submit_region(self, target: Target, now: float,
                        in_service: Mapping[str, int] | None) -> tuple[Target, set[str]]:

@@ -22,6 +22,7 @@ import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import astropy.units as u
@@ -72,6 +73,11 @@ class SkyRegion:
     def xyz(self) -> np.ndarray:
         """Unit vectors of the pixel centres, shape (n, 3)."""
         return _xyz(self.pixels, self.level)
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        """The pixel centres' KD-tree, built once: each result of a pointing asks it again."""
+        return cKDTree(self.xyz())
 
 
 @dataclass(frozen=True)
@@ -318,6 +324,17 @@ def covered_probability(region: SkyRegion, ra_deg, dec_deg, radius_deg: float) -
     return float(region.prob[np.unique(cover.indices)].sum())
 
 
+def covered_curve(region: SkyRegion, ra_deg, dec_deg, radius_deg: float) -> np.ndarray:
+    """The covered probability after each pointing in turn (of the union so far)."""
+    cover = _coverage(region, np.atleast_1d(ra_deg), np.atleast_1d(dec_deg), radius_deg)
+    hit = np.zeros(region.pixels.size, bool)
+    out = np.zeros(cover.shape[0])
+    for k in range(cover.shape[0]):
+        hit[cover.indices[cover.indptr[k]:cover.indptr[k + 1]]] = True
+        out[k] = region.prob[hit].sum()
+    return out
+
+
 # -- internals ----------------------------------------------------------------------------
 
 _RAD = u.rad
@@ -356,7 +373,7 @@ def _coverage(region: SkyRegion, ra_deg: np.ndarray, dec_deg: np.ndarray,
     """(candidates x retained pixels) 1 where the pixel centre is within the radius."""
     centres = _unit(np.asarray(ra_deg, np.float64), np.asarray(dec_deg, np.float64))
     chord = 2.0 * math.sin(math.radians(radius_deg) / 2.0)
-    hits = cKDTree(region.xyz()).query_ball_point(centres, chord)
+    hits = region.tree.query_ball_point(centres, chord)
     counts = np.fromiter((len(h) for h in hits), np.intp, len(hits))
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = (np.concatenate([np.asarray(h, np.intp) for h in hits]) if counts.sum()
