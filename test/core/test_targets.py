@@ -216,7 +216,8 @@ def test_a_visit_without_a_result_past_its_end_and_grace_is_planned_again_at_onc
     b.new_plan(RUNNING, H.start)
     stored, _ = b.submit(target(), H.start)
     (silent,) = b.blocks["at1"]
-    due = silent.end + CONFIG.follow_up.result_grace_s
+    # the site may start it up to a block late (behind a survey visit in progress)
+    due = silent.end + H.block_s + CONFIG.follow_up.result_grace_s
     assert b.tick(due - 1.0) == set() and b.targets["at1"] == stored
     changed = b.tick(due)
     again = b.targets["at1"]
