@@ -9,12 +9,11 @@ table and exits non-zero when a site was silent, so a lost night is never mistak
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..core.loop.replan import first_plan_id, replan_number
+from ..core.loop.replan import in_force_until
 from ..core.survey.ledger import Ledger
 
 
@@ -45,16 +44,8 @@ def account(ledger_path: Path) -> list[SiteAccount]:
     with Ledger(ledger_path, read_only=True) as ledger:
         plans = [ledger.plan(plan_id) for plan_id in ledger.plan_ids()]
         reported = set(ledger.observations().block_id.tolist())
-    superseded_at: dict[str, float] = {}  # plan id -> start of the next re-plan of its horizon
-    by_horizon: dict[str, list] = {}
-    for plan in plans:
-        by_horizon.setdefault(first_plan_id(plan.plan_id), []).append(plan)
-    for same in by_horizon.values():
-        same.sort(key=lambda p: replan_number(p.plan_id))
-        for plan, after in zip(same, same[1:]):
-            superseded_at[plan.plan_id] = after.horizon.start
-    blocks = [b for plan in plans for b in plan.blocks
-              if b.start < superseded_at.get(plan.plan_id, math.inf)]
+    until = in_force_until({plan.plan_id: plan.horizon.start for plan in plans})
+    blocks = [b for plan in plans for b in plan.blocks if b.start < until[plan.plan_id]]
     planned = Counter(b.site for b in blocks)
     answered = Counter(b.site for b in blocks if b.block_id in reported)
     return [SiteAccount(site, planned[site], answered[site]) for site in sorted(planned)]

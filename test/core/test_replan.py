@@ -10,6 +10,7 @@ from tasched_ros.core.errors import InputError
 from tasched_ros.core.loop.replan import (
     ReplanWatch,
     first_plan_id,
+    in_force_until,
     replan_capacity,
     replan_horizon,
     replan_id,
@@ -129,3 +130,11 @@ def test_a_closure_the_forecast_foresaw_does_not_count():
     trigger = watch.due(3 * 3600.0 + 300.0, ON)
     assert trigger.reasons == ("a closed for 65 min (forecast open)",)
     assert watch.unforeseen_s(1, 0.0, 7 * 3600.0) == 7 * 3600.0  # past the day: all counts
+
+
+def test_a_plan_is_in_force_until_the_next_replan_of_its_horizon():
+    """Each plan until the next re-plan of the same horizon (by number), the last for good."""
+    a, b = "plan-20260101T0000Z", "plan-20260102T0000Z"
+    starts = {replan_id(a, 2): 300.0, a: 0.0, replan_id(a, 1): 100.0, b: 50.0}
+    assert in_force_until(starts) == {a: 100.0, replan_id(a, 1): 300.0,
+                                      replan_id(a, 2): np.inf, b: np.inf}

@@ -47,6 +47,24 @@ def superseded(plan_id: str, held: str) -> bool:
             and replan_number(plan_id) < replan_number(held))
 
 
+def in_force_until(starts: Mapping[str, float]) -> dict[str, float]:
+    """Per plan id, the instant the next re-plan of its horizon took over (``inf``: none did).
+
+    ``starts``: plan id -> its horizon's start. A plan's blocks before that instant are what
+    ran under it; from there on the re-plan's blocks were the sites' work. The feedback weights
+    and the night's accounting both count a plan's blocks only up to it.
+    """
+    by_horizon: dict[str, list[str]] = {}
+    for plan_id in starts:
+        by_horizon.setdefault(first_plan_id(plan_id), []).append(plan_id)
+    until = dict.fromkeys(starts, math.inf)
+    for same in by_horizon.values():
+        same.sort(key=replan_number)
+        for plan_id, after in zip(same, same[1:]):
+            until[plan_id] = starts[after]
+    return until
+
+
 def replan_horizon(horizon: Horizon, t: float) -> Horizon | None:
     """The part of ``horizon`` from the first block boundary at or after ``t``.
 

@@ -25,7 +25,7 @@ from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
 from ..survey.summary import horizon_summary
 from ..world.weather import WeatherTrace, forecast_open, simulate_weather
-from .replan import first_plan_id, replan_number
+from .replan import first_plan_id, in_force_until, replan_number
 
 
 def plan_id_for(horizon: Horizon) -> str:
@@ -182,7 +182,9 @@ class SurveyLoop:
         last = planned.plan.plan_id
         earlier = sorted((p for p in self.ledger.plan_ids() if first_plan_id(p) == first_plan_id(
             last) and replan_number(p) < replan_number(last)), key=replan_number)
-        feedback = update_weights(self.ledger, last, config=cfg.feedback, replaced=earlier)
+        until = in_force_until({p: self.ledger.plan(p).horizon.start for p in [*earlier, last]})
+        feedback = update_weights(self.ledger, last, config=cfg.feedback,
+                                  replaced={p: until[p] for p in earlier})
         self.visibilities.append(self._first_visibility.pop(day, planned.planned.visibility))
         horizon = cfg.horizon_at(day)
         table = self.ledger.observations(until=horizon.end)

@@ -8,7 +8,7 @@ global MILP multiplies a field's priority by this weight (``FieldHistory.weight`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,31 +62,27 @@ def fold_weights(old: np.ndarray, index: np.ndarray, time: np.ndarray, good: np.
 
 def update_weights(ledger: Ledger, source: str | Sequence[ObservationRecord], *,
                    config: FeedbackConfig = DEFAULT_FEEDBACK,
-                   replaced: Sequence[str] = ()) -> WeightUpdate:
+                   replaced: Mapping[str, float] | None = None) -> WeightUpdate:
     """Fold results into the ledger's weights.
 
     ``source`` is either a ``plan_id`` -- each planned block counts once: good if an
     observation of it completed with ``quality_ok``, poor if one completed otherwise, missed if
     none completed; applied at most once per plan -- or records, each counting as good, poor
     (COMPLETED, not ``quality_ok``) or missed (any other outcome), applied as given.
-    ``replaced``: the plans of the horizon that the plan ``source`` took over from (re-plans,
-    oldest first); each one's blocks count up to the start of the next one, what ran under it
-    -- a poor or missed field of the night's first hours gains weight though a re-plan
-    followed.
+    ``replaced``: the plans of the horizon that the plan ``source`` took over from, each with
+    the instant the next one took over (:func:`~..loop.replan.in_force_until`); each one's
+    blocks count up to it, what ran under it -- a poor or missed field of the night's first
+    hours gains weight though a re-plan followed.
     """
     plan_id = source if isinstance(source, str) else None
     if plan_id is not None:
         if ledger.feedback_applied(plan_id):
             empty = np.zeros(0)
             return WeightUpdate(empty.astype(np.int64), empty, 0, 0, 0, applied=False)
-        chain = [*replaced, plan_id]
         parts = []
-        for pid, after in zip(chain, chain[1:] + [None], strict=True):
+        for pid, until in [*(replaced or {}).items(), (plan_id, np.inf)]:
             rows = ledger.block_results(pid)
-            if after is not None:
-                ran = rows[1] < ledger.plan(after).horizon.start
-                rows = tuple(c[ran] for c in rows)
-            parts.append(rows)
+            parts.append(tuple(c[rows[1] < until] for c in rows))
         fid, time, good, done = (np.concatenate(c) for c in zip(*parts, strict=True))
         poor = done & ~good
     else:
