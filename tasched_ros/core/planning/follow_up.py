@@ -51,9 +51,10 @@ class FollowUpConfig(Section):
     exposure_s: float = setting(60.0, "longest single exposure of a follow-up visit (s); a "
                                 "shorter target duration is one exposure", lo=1.0, hi=3600.0)
     result_grace_s: float = setting(600.0, "a planned visit with no result this long after its "
-                                    "blocks' planned end is planned again at once (s): it "
-                                    "covers a late start behind the exposure in progress and "
-                                    "the result's way back", lo=0.0, hi=86400.0)
+                                    "blocks' planned end plus one scheduling block (a survey "
+                                    "visit in progress may delay its start that long) is "
+                                    "planned again at once (s): the result's way back",
+                                    lo=0.0, hi=86400.0)
     region_max_pointings: int = setting(10, "pointings a region target is tiled into at most "
                                         "when its request asks 0", lo=1, hi=500)
     region_pointings: str = setting("fields+grid", "where region pointings may go: the survey's "
