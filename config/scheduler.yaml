@@ -19,11 +19,16 @@ milp:
   # 10 days fell from 4.41 to 3.73 (20 sites x 1000 fields) and 15.23 to 12.15 (10 x 200) with
   # TAR unchanged (docs/paper-comparison.md).
   w_priority: 0.3
-  rho: 0.1
-  # Image quality: mean 1/airmass of a block's visible slots. 0.1 took the median airmass from
-  # 1.39-1.65 to 1.11-1.28 over 10 days with UNO up to 10 % higher; 0.25 goes lower but costs
-  # more uniformity (docs/results.md, "Airmass weight"). 0 = the score without it.
-  w_airmass: 0.1
+  rho: 0.1                   # cancels with uniformity_scale: median
+  # eq. 3 squashed as s/(s + median s of the observed fields) rather than s/(1+s): with the
+  # fixed centre the observed fields drift into the squash's flat tail as counts grow. With it
+  # and w_airmass 0.25, day-10 UNO fell at every Table-2 size (2 x 50: 18.56 -> 15.9) at
+  # median airmass within 0.09 of w_airmass 0.1 with the fixed centre (docs/results.md,
+  # "Cross-day uniformity"). fixed = the previous score.
+  uniformity_scale: median
+  # Image quality: mean 1/airmass of a block's visible slots, 1 at the zenith. 0 = off;
+  # larger weights concentrate visits on fields passing near the zenith (docs/results.md).
+  w_airmass: 0.25
   # Which path solved each horizon is PlanStatistics.solver (docs/milp.md): the exact min-cost
   # flow ("ortools-mcf ...") without revisit windows; with min_revisit_blocks >= 2 the flow's
   # rounding ("... + rounding") when within mip_gap of the flow bound, else the PuLP MILP below.
