@@ -16,7 +16,7 @@ import pytest
 from action_msgs.msg import GoalStatus
 from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_body, get_sun
 from astropy.time import Time
-from nodegraph import OVERRIDES, Graph, node_params
+from nodegraph import OVERRIDES, Graph, node_params, site_plan
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
@@ -24,6 +24,7 @@ from tasched_interfaces.action import ExecuteObservation
 from tasched_interfaces.msg import (
     ObservationResult,
     SiteConditions,
+    SitePlan,
     TelescopeQueue,
     TelescopeStatus,
 )
@@ -493,4 +494,44 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
     assert [key(record_from_msg(r)) for r in results[2:]] == [key(r) for r in got]
     cut = got[0]
     assert cut.start < H0 + 900.0 <= cut.end < H0 + 1800.0 and "cut" in cut.reason
+    assert "Traceback" not in log, log
+
+
+def test_a_site_scheduler_killed_while_its_driver_exposes_gets_the_result_on_its_return(
+        graph, tmp_path, ros_domain_id):
+    """SIGKILL of a real site-scheduler process while its driver exposes (issue 11): the driver
+    completes the visit, nobody forwards its result; the site process started again sends a
+    queue of a new epoch, the driver sends its results again and the site forwards the visit's
+    result -- once, though its new run never queued that task (the block had passed)."""
+    results, status, _ = start_driver(graph)
+    forwarded = graph.ros.collect(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
+                                  qos.OBSERVATION_RESULTS_QOS)
+    cmd = [console_script("tasched-site-scheduler"), "--ros-args", "-r",
+           f"__ns:={names.site_ns(SITE.name)}", "-p", f"site:={SITE.name}",
+           "-p", "use_sim_time:=true", "-p", f"overrides:={OVERRIDES!r}",
+           "-p", f"results_path:={tmp_path / 'site.sqlite'}"]
+    plan_pub = graph.ros.node.create_publisher(SitePlan, names.site_plan_topic(SITE.name),
+                                               qos.SITE_PLAN_QOS)
+    site = start_process(cmd, ros_domain_id)
+    try:
+        graph.ros.wait_for(lambda: plan_pub.get_subscription_count() > 0, 30, "the site")
+        plan_pub.publish(site_plan())
+        # small steps until the site, which needs the clock to dispatch, sent the queue
+        t = graph.run_clock(H0, lambda t: any(s.queue_revision for s in status), step_s=1.0)
+        graph.run_clock(t, lambda t: t >= H0 + 2400.0, step_s=30.0)
+        graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 10, "exposing")
+        task_id = status[-1].current_task_id
+        site.send_signal(signal.SIGKILL)
+        site.wait(10)
+        t = graph.run_clock(H0 + 2400.0, lambda t: any(r.task_id == task_id for r in results),
+                            step_s=30.0)
+        assert not [m for m in forwarded if m.task_id == task_id]  # nobody heard it
+        site = start_process(cmd, ros_domain_id)
+        graph.run_clock(t, lambda t: [m for m in forwarded if m.task_id == task_id], step_s=1.0,
+                        timeout=60.0)
+        time.sleep(1.0)  # a repeat would come now
+    finally:
+        log = stop_process(site)
+    got = [record_from_msg(m) for m in forwarded if m.task_id == task_id]
+    assert [r.outcome for r in got] == [Outcome.COMPLETED], (got, log)
     assert "Traceback" not in log, log
