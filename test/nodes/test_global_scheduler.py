@@ -157,7 +157,7 @@ def test_submit_target_and_replan_answers(graph, tmp_path):
 def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
     config = load_run_config(None, OVERRIDES)
     h = config.horizon_at(0)
-    graph.add(GlobalScheduler, parameter_overrides=node_params())
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params())
     stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
     deep = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -176,6 +176,25 @@ def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
     new = plans[-1]
     assert new.plan_id == answer.plan_id and "replan: test" in stats[-1].detail
     assert all(from_time_msg(b.start) >= h.start + 3600 for b in new.blocks)
+    # a target where a planned field is up: no site runs here, so its visit never reports;
+    # the node's once-a-second tick plans it again once the planned end + a block + grace pass
+    up = new.blocks[0].field
+    ok = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE, SubmitTarget.Request(
+        target_id="quiet", **{**GOOD, "ra_deg": up.ra_deg, "dec_deg": up.dec_deg,
+                              "window_start": to_time_msg(h.start),
+                              "window_end": to_time_msg(h.end)}))
+    assert ok.accepted and ok.reason.startswith("SCHEDULED"), ok.reason
+    (silent,) = node.book.blocks["quiet"]
+    due = silent.end + h.block_s + config.follow_up.result_grace_s
+    graph.run_clock(h.start + 3600, lambda t: t >= due, step_s=300.0)
+    graph.ros.wait_for(lambda: "no result of" in node.book.targets["quiet"].reason, 10,
+                       "the silent visit planned again")
+    again = node.book.targets["quiet"]
+    assert silent.block_id not in again.block_ids and again.reason.startswith(
+        f"no result of {silent.block_id} by {due:.0f}"), again.reason
+    there = graph.ros.collect(SitePlan, names.site_plan_topic(silent.site), deep)
+    graph.ros.wait_for(lambda: there and silent.block_id not in {
+        b.block_id for b in there[-1].blocks}, 10, "its site's revision without the old block")
 
 
 def test_a_site_that_stops_reporting_is_silent_until_it_reports_again(graph):
