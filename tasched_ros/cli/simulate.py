@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..core.config import with_run_folder
@@ -48,10 +47,6 @@ def main(argv: list[str] | None = None) -> int:
         raise InputError("holds the ledger of an earlier run; choose another --out",
                          source=str(folder), value=str(folder / "ledger.sqlite"))
     config = with_run_folder(config, folder)  # milp.export on: models go to <run>/models
-    if config.replan.enabled:  # said, not refused: the same file configures a graph night
-        print("tasched-simulate: replan.enabled has no effect offline: each horizon runs on its "
-              "first plan (automatic re-plans are the global scheduler's, docs/operations.md)",
-              file=sys.stderr)
     (folder / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
     entries, rows, stats = [], [], []
     with Ledger(folder / "ledger.sqlite") as ledger:

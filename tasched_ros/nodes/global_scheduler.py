@@ -44,9 +44,7 @@ from tasched_ros.core.inputs.plan_io import stats_dict
 from tasched_ros.core.loop.closing import ClosingRule, report_is_final
 from tasched_ros.core.loop.replan import (
     ReplanWatch,
-    replan_capacity,
     replan_horizon,
-    replan_id,
     replan_number,
 )
 from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
@@ -153,6 +151,7 @@ class GlobalScheduler(ManagedNode):
                                if first < self.days else None)
         self.watch = ReplanWatch(self.sites)  # automatic re-plans (the replan section)
         self.planning_for: dict[str, int] = {}  # telescopes the plan being made counts on
+        self.planning_at = self.work.horizon.start  # ... and the sim instant it was decided
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
@@ -254,9 +253,9 @@ class GlobalScheduler(ManagedNode):
                                    "again as the ledger kept it")
             self.pending = self.worker.submit(self.loop.reload, work.day, self.resumed_replan)
             self.phase, self.replanning, self.resumed_replan = "planning", True, None
+            self.planning_at = now  # rate-limited from the restart on
         elif self.phase == "wait" and now > 0.0:
-            self.planning_for = {}
-            self.start_plan(work.horizon, plan_id_for(work.horizon), None, "")
+            self.start_plan(work.horizon, plan_id_for(work.horizon))
         elif self.phase == "planning" and self.pending.done():
             self.ready = self.take_pending()
             self.phase = "ready"
@@ -273,7 +272,7 @@ class GlobalScheduler(ManagedNode):
             self.write_run_files()  # a restarted global scheduler reads them back
             if work.day + 1 < self.days:
                 self.work = HorizonWork(work.day + 1, self.config.horizon_at(work.day + 1))
-                self.phase = "wait"
+                self.phase, self.n_replans = "wait", 0  # re-plans are numbered per horizon
             else:
                 self.finish()
 
@@ -303,37 +302,37 @@ class GlobalScheduler(ManagedNode):
         future, self.pending = self.pending, None
         return future.result()
 
-    def start_plan(self, horizon: Horizon, plan_id: str, capacity, reason: str) -> None:
-        """Plan ``horizon`` in the worker; a re-plan (``reason``) warm-started, to a deadline."""
-        self.get_logger().info(f"planning {plan_id} ({reason or 'ahead of its horizon'})")
-        self.replanning = bool(reason)
-        cfg = self.config.replan
-        current = self.work.plan
-        warm = current is not None and reason and cfg.warm_start
-        self.pending = self.worker.submit(
-            self.loop.plan,
-            self.work.day,
-            horizon=horizon,
-            plan_id=plan_id,
-            capacity=capacity,
-            reason=reason,
-            start=current.plan.blocks if warm else None,
-            deadline=time.monotonic() + cfg.deadline_s if reason else None,
-        )
+    def start_plan(self, horizon: Horizon, plan_id: str) -> None:
+        """Plan the day's ``horizon`` in the worker, ahead of its start."""
+        self.get_logger().info(f"planning {plan_id} (ahead of its horizon)")
+        self.replanning = False
+        self.planning_for, self.planning_at = {}, horizon.start
+        self.pending = self.worker.submit(self.loop.plan, self.work.day, horizon=horizon,
+                                          plan_id=plan_id)
         self.phase = "planning"
 
     def begin_replan(self, t: float, reason: str, in_service: dict[str, int]) -> str:
-        """Re-plan the rest of the running horizon from ``t``: the new plan's id, or ''."""
-        horizon = self.work.horizon
-        sub = replan_horizon(horizon, t)
-        if sub is None:
+        """Re-plan the rest of the running horizon from ``t``: the new plan's id, or ''.
+
+        The same request and planning as the offline run's re-plans (:meth:`SurveyLoop.replan`,
+        warm-started from the running plan, ``replan.deadline_s`` from now). The next automatic
+        re-plan counts ``replan.min_interval_s`` from the sim instant ``t`` it was decided at,
+        not from when its solve ended: both runs re-plan at the same instants.
+        """
+        request = self.loop.replan_request(self.work.day, t, self.n_replans + 1, reason,
+                                           in_service)
+        if request is None:
             return ""
         self.n_replans += 1
-        plan_id = replan_id(plan_id_for(horizon), self.n_replans)
-        self.planning_for, self.last_replan_reason = in_service, reason
-        capacity = replan_capacity(self.sites, in_service, sub)
-        self.start_plan(sub, plan_id, capacity, f"replan: {reason}")
-        return plan_id
+        self.planning_for, self.planning_at = in_service, t
+        self.last_replan_reason = reason
+        self.get_logger().info(f"planning {request.plan_id} (replan: {reason})")
+        self.replanning = True
+        self.pending = self.worker.submit(self.loop.replan, self.work.day, request,
+                                          self.work.plan,
+                                          time.monotonic() + self.config.replan.deadline_s)
+        self.phase = "planning"
+        return request.plan_id
 
     def replan_when_due(self, now: float) -> None:
         """An automatic re-plan once the :class:`ReplanWatch` says one is due."""
@@ -370,7 +369,7 @@ class GlobalScheduler(ManagedNode):
             f"solve {s.solve_s:.2f} s"
         )
         self.phase = "running"
-        self.watch.planned(self.planning_for, now_s(self))
+        self.watch.planned(self.planning_for, self.planning_at)
         self.watch.forecast(work.horizon, self.loop.weather(work.day, work.horizon)[1])
         self.diagnostics.publish()  # the heartbeat names the new plan at once
 

@@ -86,6 +86,16 @@ def replan_capacity(sites: Sequence[Site], in_service: Mapping[str, int],
 
 
 @dataclass(frozen=True)
+class ReplanRequest:
+    """One re-plan of a running horizon: the rest it covers, its id, the telescopes, why."""
+
+    horizon: Horizon  # from the block boundary at or after the instant it was decided
+    plan_id: str
+    capacity: np.ndarray  # int[site, block] of ``horizon``
+    reason: str
+
+
+@dataclass(frozen=True)
 class Trigger:
     """An automatic re-plan due now: why, and the telescopes per site it may plan on."""
 
@@ -156,21 +166,21 @@ class ReplanWatch:
         silent = set(silent) if config.on_silent else set()
         out = {}
         for i, s in enumerate(self.sites):
-            down = [t - self.down_since[s.name, tel.name] for tel in s.telescopes
-                    if (s.name, tel.name) in self.down_since]
-            if s.name in silent or (len(down) == s.n_telescopes
-                                    and self.closed_s(i, t) >= config.closed_after_s):
+            since = [self.down_since[s.name, tel.name] for tel in s.telescopes
+                     if (s.name, tel.name) in self.down_since]
+            if s.name in silent or (len(since) == s.n_telescopes
+                                    and t >= self.closes_at(i, config.closed_after_s)):
                 out[s.name] = 0
-            elif len(down) == s.n_telescopes:  # closed, not for long enough: as planned
+            elif len(since) == s.n_telescopes:  # closed, not for long enough: as planned
                 out[s.name] = self.assumed.get(s.name, s.n_telescopes)
-            else:
-                out[s.name] = s.n_telescopes - sum(d >= config.out_of_service_after_s
-                                                   for d in down)
+            else:  # instants compared, not durations: the same float rule as next_due's
+                out[s.name] = s.n_telescopes - sum(t >= d + config.out_of_service_after_s
+                                                   for d in since)
         return out
 
     def due(self, t: float, config: ReplanConfig, silent: Iterable[str] = ()) -> Trigger | None:
         """The re-plan due at ``t`` (``None``: off, too soon, or nothing changed)."""
-        if not config.enabled or t - self.planned_at < config.min_interval_s:
+        if not config.enabled or t < self.planned_at + config.min_interval_s:
             return None
         silent = set(silent)
         now = self.settled(t, config, silent)
@@ -193,6 +203,49 @@ class ReplanWatch:
             return f"{site.name} closed for {closed / 60:.0f} min (forecast open)"
         return ", ".join(f"{site.name}/{n} out for {d / 60:.0f} min" for n, d in down.items()
                          if d >= config.out_of_service_after_s)
+
+    def next_due(self, t0: float, t1: float, config: ReplanConfig) -> float | None:
+        """The first instant of ``[t0, t1)`` at which :meth:`due` fires if no report comes.
+
+        Between reports :meth:`due` changes only where a rule's time runs out (the interval
+        since the plan, a telescope's ``out_of_service_after_s``, a closure's
+        ``closed_after_s`` of forecast-open time): those instants are tried in order. The
+        offline run stops every site there to re-plan, where the node's clock finds it due.
+        Silent sites are the node's alone (wall time): none here.
+        """
+        if not config.enabled:
+            return None
+        gate = self.planned_at + config.min_interval_s
+        tries = {t0, gate}
+        for i, s in enumerate(self.sites):
+            down = [self.down_since[s.name, tel.name] for tel in s.telescopes
+                    if (s.name, tel.name) in self.down_since]
+            tries.update(d + config.out_of_service_after_s for d in down)
+            if len(down) == s.n_telescopes:
+                tries.add(self.closes_at(i, config.closed_after_s))
+        return next((t for t in sorted(tries) if t0 <= t < t1 and t >= gate
+                     and self.due(t, config) is not None), None)
+
+    def closes_at(self, site: int, need_s: float) -> float:
+        """When the site's present closure will have lasted ``need_s`` of forecast-open time.
+
+        The inverse of :meth:`closed_s`: the open slots of the day's forecast count, and all
+        the time outside the day.
+        """
+        s = self.sites[site]
+        since = max(self.down_since[s.name, tel.name] for tel in s.telescopes)
+        if self.open_slots is None or self.day is None:
+            return since + need_s
+        h = self.day
+        edges = h.start + h.slot_s * np.arange(h.n_slots + 1)
+        is_open = self.open_slots[site]
+        lo = np.concatenate([[-math.inf], edges[:-1][is_open], [h.end]])
+        hi = np.concatenate([[h.start], edges[1:][is_open], [math.inf]])
+        begin = np.maximum(lo, since)
+        length = np.clip(hi - begin, 0.0, None)
+        before = np.concatenate([[0.0], np.cumsum(length)[:-1]])
+        k = int(np.searchsorted(before + length, need_s))  # the interval where it is reached
+        return float(begin[k] + need_s - before[k])
 
     def closed_s(self, site: int, t: float) -> float:
         """How long of the site's present closure (all telescopes down) the forecast had open."""

@@ -9,7 +9,7 @@ the same feedback, metrics and summary entry.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +25,15 @@ from ..survey.ledger import Ledger
 from ..survey.metrics import SurveyMetrics, survey_metrics
 from ..survey.summary import horizon_summary
 from ..world.weather import WeatherTrace, forecast_open, simulate_weather
-from .replan import first_plan_id, in_force_until, replan_number
+from .replan import (
+    ReplanRequest,
+    first_plan_id,
+    in_force_until,
+    replan_capacity,
+    replan_horizon,
+    replan_id,
+    replan_number,
+)
 
 
 def plan_id_for(horizon: Horizon) -> str:
@@ -106,6 +114,32 @@ class SurveyLoop:
         self.ledger.record_plan(planned.plan)
         self._first_visibility.setdefault(day, planned.visibility)
         return PlannedHorizon(day, planned, self.reserves(planned), weather, forecast)
+
+    def replan_request(self, day: int, t: float, n: int, reason: str,
+                       in_service: Mapping[str, int]) -> ReplanRequest | None:
+        """The day's ``n``-th re-plan, decided at sim time ``t`` (``None``: no block left).
+
+        The rest of the horizon from the next block boundary, on the telescopes ``in_service``
+        (a site missing: all of them); the node's Replan service and automatic re-plans and
+        the offline run's re-plans all come through here.
+        """
+        horizon = self.config.horizon_at(day)
+        sub = replan_horizon(horizon, t)
+        if sub is None:
+            return None
+        return ReplanRequest(sub, replan_id(plan_id_for(horizon), n),
+                             replan_capacity(self.sites, in_service, sub), reason)
+
+    def replan(self, day: int, request: ReplanRequest, current: PlannedHorizon | None,
+               deadline: float) -> PlannedHorizon:
+        """Plan ``request``, warm-started from ``current`` (``replan.warm_start``) by ``deadline``.
+
+        ``deadline`` is monotonic wall time (``replan.deadline_s`` after the decision).
+        """
+        warm = current is not None and self.config.replan.warm_start
+        return self.plan(day, horizon=request.horizon, plan_id=request.plan_id,
+                         capacity=request.capacity, reason=f"replan: {request.reason}",
+                         start=current.plan.blocks if warm else None, deadline=deadline)
 
     def reload(self, day: int, plan_id: str) -> PlannedHorizon:
         """``day``'s plan ``plan_id`` as the ledger kept it, ready to send again (a restart).

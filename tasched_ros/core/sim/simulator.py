@@ -7,19 +7,21 @@ No ROS: the global level (:class:`SurveyLoop`), the site level (:func:`dispatch_
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..config import RunConfig
-from ..loop.survey_loop import SurveyLoop
+from ..loop.replan import ReplanWatch
+from ..loop.survey_loop import PlannedHorizon, SurveyLoop
 from ..model import FieldCatalog, Horizon, ObservationRecord, ObservationTask, Site, Visibility
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
 from ..site.dispatch import SiteQueues, dispatch_site
-from ..site.site_run import run_site
+from ..site.site_run import SiteRunner
 from ..survey.audit import AuditSky
 from ..survey.feedback import WeightUpdate
 from ..survey.ledger import Ledger
@@ -94,24 +96,88 @@ class Simulator:
         faults = simulate_faults(self.sites, horizon, cfg.faults, cfg.simulation.seed + day)
         t_plan = time.perf_counter()
 
-        queues, records, missed = {}, [], []
-        for i, site in enumerate(self.sites):
-            state = dispatch_site(
-                site, planned.plan.for_site(site.name), horizon,
-                available=[t.name for t in site.telescopes], now=horizon.start,
-                reserve_blocks=planned.reserves[site.name], config=cfg.dispatch)
-            run = run_site(state,
-                           conditions_lookup(trace, i, horizon, cfg.weather.seeing_median_arcsec),
-                           faults=faults, dome_open=None if trace is None else trace.dome_open[i],
-                           limits=cfg.sky_limits(site), quality=cfg.quality)
-            queues[site.name] = run.state
-            records += run.records
-            missed += run.missed
+        runners = [
+            SiteRunner.start(self.dispatch(site, planned, horizon.start,
+                                           [t.name for t in site.telescopes]),
+                             conditions_lookup(trace, i, horizon,
+                                               cfg.weather.seeing_median_arcsec),
+                             faults=faults,
+                             dome_open=None if trace is None else trace.dome_open[i],
+                             limits=cfg.sky_limits(site), quality=cfg.quality)
+            for i, site in enumerate(self.sites)]
+        stored = [0] * len(runners)
+        if cfg.replan.enabled:
+            planned = self.replan_on_events(day, planned, runners, stored)
+        for runner in runners:
+            runner.advance(math.inf)
         t_run = time.perf_counter()
 
-        self.ledger.record_many(records)
+        self.store(runners, stored)
         closed = self.loop.close(day, planned)
         timings = {"plan": t_plan - clock, "execute": t_run - t_plan,
                    "ledger+metrics": time.perf_counter() - t_run}
-        return HorizonOutcome(day, planned.planned, queues, records, missed, closed.metrics,
+        return HorizonOutcome(day, planned.planned, {r.run.state.site.name: r.run.state
+                                                     for r in runners},
+                              [rec for r in runners for rec in r.run.records],
+                              [m for r in runners for m in r.run.missed], closed.metrics,
                               closed.feedback, closed.summary, timings)
+
+    def dispatch(self, site: Site, planned: PlannedHorizon, now: float,
+                 available: Sequence[str]) -> SiteQueues:
+        """``site``'s queues of ``planned`` from ``now``, as the site-scheduler node's."""
+        return dispatch_site(site, planned.plan.for_site(site.name), planned.plan.horizon,
+                             available=available, now=now,
+                             reserve_blocks=planned.reserves[site.name],
+                             config=self.config.dispatch)
+
+    def replan_on_events(self, day: int, planned: PlannedHorizon, runners: list[SiteRunner],
+                         stored: list[int]) -> PlannedHorizon:
+        """The horizon's automatic re-plans (``replan.enabled``), as the global scheduler's.
+
+        A :class:`ReplanWatch` hears what each site would report (its telescopes in service
+        at every fault, repair and dome change of the world model, in time order); at each
+        instant it finds a re-plan due, every site is run up to it, its results go to the
+        ledger (the history the re-plan reads) and the rest of the horizon is planned by
+        :meth:`SurveyLoop.replan`, warm-started from the running plan; every site goes on with
+        its share from that instant. Returns the day's last plan.
+        """
+        cfg = self.config.replan
+        horizon = planned.plan.horizon
+        watch = ReplanWatch(self.sites)
+        watch.planned({}, horizon.start)
+        watch.forecast(horizon, planned.forecast_open)
+        reports = sorted((t, i, up) for i, r in enumerate(runners) for t, up in r.reported())
+        n, t0 = 0, horizon.start
+        for t, i, up in [*reports, (horizon.end, -1, ())]:
+            while (at := watch.next_due(t0, t, cfg)) is not None:
+                trigger = watch.due(at, cfg)
+                assert trigger is not None  # next_due asked it
+                request = self.loop.replan_request(day, at, n + 1, trigger.reason,
+                                                   trigger.in_service)
+                if request is None:  # the last block runs: nothing to re-plan, as the node
+                    watch.planned(trigger.in_service, at)
+                    break
+                n += 1
+                for runner in runners:
+                    runner.advance(at)
+                self.store(runners, stored)
+                planned = self.loop.replan(day, request, planned,
+                                           time.monotonic() + cfg.deadline_s)
+                watch.planned(trigger.in_service, at)
+                for runner in runners:
+                    state = runner.run.state
+                    runner.take_plan(self.dispatch(state.site, planned, request.horizon.start,
+                                                   sorted(state.available)), at)
+                t0 = at
+            if i < 0:
+                break
+            watch.report(self.sites[i].name, up, t)
+            t0 = t
+        return planned
+
+    def store(self, runners: Sequence[SiteRunner], stored: list[int]) -> None:
+        """The records each site produced since the last call, into the ledger."""
+        fresh = [rec for k, r in enumerate(runners) for rec in r.run.records[stored[k]:]]
+        for k, r in enumerate(runners):
+            stored[k] = len(r.run.records)
+        self.ledger.record_many(fresh)
