@@ -468,18 +468,23 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
         graph.ros.wait_for(lambda: queue_pub.get_subscription_count() > 0, 30, "the driver")
         graph.set_time(H0)
         send(queue_pub, [long], epoch=7)
-        graph.run_clock(H0, lambda t: t >= H0 + 900.0, step_s=30.0)
+        graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 20, "revision 1")
+        t = graph.run_clock(H0, lambda t: t >= H0 + 900.0, step_s=30.0)
         graph.ros.wait_for(lambda: status and status[-1].state == TelescopeStatus.EXPOSING,
                            10, "task0 exposing")
-        graph.ros.wait_for(lambda: journal.exists()
-                           and json.loads(journal.read_text())["alive_at"] >= H0 + 900.0,
-                           10, "the journal to note the driver alive mid-exposure")
+        # on: the driver notes itself alive once a wall second (on its sim-time tick)
+        t = graph.run_clock(t, lambda t: journal.exists() and json.loads(
+            journal.read_text())["alive_at"] >= H0 + 900.0, step_s=1.0)
+        assert t < H0 + 1500.0
         driver.send_signal(signal.SIGKILL)
         driver.wait(10)
         assert not results  # nothing finished before the kill
         send(queue_pub, [long, after], revision=2, epoch=7)  # latched: the latest revision
+        heard = len(status)
         driver = start_process(cmd, ros_domain_id)
-        graph.run_clock(H0 + 900.0, lambda t: len(results) >= 2, step_s=30.0, timeout=60.0)
+        graph.ros.wait_for(lambda: any(s.queue_revision == 2 for s in status[heard:]), 30,
+                           "the driver started again holding revision 2")
+        graph.run_clock(t, lambda t: len(results) >= 2, step_s=30.0, timeout=60.0)
         time.sleep(1.0)  # a repeat would come now
         got = [record_from_msg(r) for r in results]
         # the site scheduler restarts (a new epoch): it gets the driver's results again
