@@ -58,7 +58,7 @@ FIELD_CHUNK = 512
 #: products took 4.3x the wall and 2.8x the CPU time of these (2 cores, load ~3).
 SINGLE_THREAD_PRODUCT = 500_000
 #: Samples between the instants at which :func:`reachable` bounds a field's altitude: an hour
-#: at 5-minute slots, a margin of 0.011 in sine (0.6 deg at 30 deg).
+#: at 5-minute slots, a margin of 0.011 in sine (0.7 deg at 30 deg).
 REACH_STRIDE = 24
 
 
