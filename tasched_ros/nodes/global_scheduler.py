@@ -152,6 +152,8 @@ class GlobalScheduler(ManagedNode):
         self.watch = ReplanWatch(self.sites)  # automatic re-plans (the replan section)
         self.planning_for: dict[str, int] = {}  # telescopes the plan being made counts on
         self.planning_at = self.work.horizon.start  # ... and the sim instant it was decided
+        self.checked_at = -math.inf  # the watch's last look (sim time)
+        self.last_result = -math.inf  # wall time of the last result heard
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
@@ -338,13 +340,23 @@ class GlobalScheduler(ManagedNode):
         """An automatic re-plan once the :class:`ReplanWatch` says one is due."""
         if not self.config.replan.enabled:
             return
+        cfg = self.config.replan
         self.find_silent()
-        trigger = self.watch.due(now, self.config.replan, self.silent)
+        checked, self.checked_at = self.checked_at, now
+        trigger = self.watch.due(now, cfg, self.silent)
         if trigger is None:
             return
-        plan_id = self.begin_replan(now, trigger.reason, trigger.in_service)
+        if time.monotonic() - self.last_result < self.closing.settle_s:
+            self.checked_at = checked  # results still coming in: the re-plan reads them
+            return
+        # the instant it fell due, as the offline run finds it (the sim clock holds just past)
+        at = self.watch.next_due(checked, math.nextafter(now, math.inf), cfg)
+        if at is not None:  # else a silent site's (wall time): due now
+            trigger = self.watch.due(at, cfg, self.silent) or trigger
+        at = now if at is None else at
+        plan_id = self.begin_replan(at, trigger.reason, trigger.in_service)
         if not plan_id:  # the last block runs: nothing to re-plan, ask again no sooner
-            self.watch.planned(trigger.in_service, now)
+            self.watch.planned(trigger.in_service, at)
             return
         self.get_logger().warn(f"{plan_id}: {trigger.reason}")
 
@@ -490,7 +502,7 @@ class GlobalScheduler(ManagedNode):
         )
         if not self.diagnostics.accept("observation_results", problem):
             return
-        self.last_input = time.monotonic()
+        self.last_input = self.last_result = time.monotonic()
         self.n_results += 1
         judged = self.worker.submit(self.ingest, record_from_msg(msg), now_s(self),
                                     self.in_service())

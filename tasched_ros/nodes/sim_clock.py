@@ -14,6 +14,13 @@ start and end (core/world/faults.py, the draw of every telescope of the run) unt
 SiteReport shows the telescope out (or back): no sim time passes between the driver's FAULT
 (or IDLE) and the queues the site sends in answer, as none passes offline, so no other
 telescope begins a visit the new queues would not hold.
+
+With automatic re-plans on (``replan.enabled``) it also feeds a
+:class:`~tasched_ros.core.loop.replan.ReplanWatch` from the SiteReports, as the global
+scheduler does, and holds just past each instant the watch finds a re-plan due
+(:meth:`ReplanWatch.next_due`, the offline run's instants) until that re-plan's
+PlanStatistics came and every site reported holding it: no sim time passes while the global
+level re-plans and the sites take the new plan, as none passes offline.
 """
 
 from __future__ import annotations
@@ -30,7 +37,8 @@ from tasched_interfaces.msg import PlanStatistics, SiteReport
 
 from tasched_ros.core.config import parse_utc
 from tasched_ros.core.errors import InputError
-from tasched_ros.core.loop.survey_loop import plan_id_for
+from tasched_ros.core.loop.replan import ReplanWatch, replan_horizon, replan_id
+from tasched_ros.core.loop.survey_loop import day_weather, plan_id_for
 from tasched_ros.core.world.faults import (
     FaultEvent,
     fault_events,
@@ -61,7 +69,8 @@ class SimClock(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_clock", **kwargs)
-        cfg = declare_run_config(self, ("inputs", "horizon", "simulation", "faults"))
+        cfg = declare_run_config(self, ("inputs", "horizon", "simulation", "faults", "weather",
+                                        "replan"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
         self.speed = declare(
             self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)
@@ -109,6 +118,14 @@ class SimClock(Node):
                 for event in fault_events(drawn, horizon):
                     at = math.ceil(event.at * NS) + 1000
                     self.fault_holds.setdefault(at, set()).add(event)
+        self.config = cfg
+        # automatic re-plans: the watch, the running day, the re-plan held for (docstring)
+        self.watch = ReplanWatch(cfg.sites()) if self.hold and cfg.replan.enabled else None
+        self.day = -1
+        self.replans = 0  # of the running day
+        self.replan_wait: tuple[int, str, float, dict[str, int]] | None = None  # ns, id, at, tel
+        self.holding_plan: dict[str, set[str]] = {}  # plan id -> sites that reported it
+        self.stats_heard: set[str] = set()  # plan ids of the PlanStatistics heard
         self.planned_ns = -1
         self.held_since: float | None = None
         self.hold_log: list[float] = []
@@ -118,8 +135,9 @@ class SimClock(Node):
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
         )
-        fault_sites = {e.site for events in self.fault_holds.values() for e in events}
-        for site in sorted(self.sites | fault_sites):
+        heard = {e.site for events in self.fault_holds.values() for e in events}
+        heard |= {s.name for s in cfg.sites()} if self.watch is not None else set()  # re-plans
+        for site in sorted(self.sites | heard):
             self.create_subscription(SiteReport, names.site_report_topic(site),
                                      partial(self.on_report, site), qos.SITE_REPORT_QOS)
         self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
@@ -135,6 +153,7 @@ class SimClock(Node):
         if not self.diagnostics.accept("plan_statistics", stats_problem(msg)):
             return
         self.planned_ns = max(self.planned_ns, time_msg_to_ns(msg.header.stamp))
+        self.stats_heard.add(msg.plan_id)
 
     def on_report(self, site: str, msg: SiteReport) -> None:
         if not self.diagnostics.accept(f"{site}/site_report", report_problem(msg, (site,))):
@@ -142,6 +161,10 @@ class SimClock(Node):
         hold = self.hold_of_plan.get(msg.plan_id)
         if hold is not None:
             self.reported[hold].add(site)
+        if self.watch is not None:
+            self.watch.report(site, msg.telescopes_available,
+                              time_msg_to_ns(msg.header.stamp) / NS)
+            self.holding_plan.setdefault(msg.plan_id, set()).add(site)
         available = set(msg.telescopes_available)
         for at, waiting in self.fault_holds.items():
             if at <= self.t_ns:  # only reports heard once the clock is at the fault count
@@ -177,6 +200,44 @@ class SimClock(Node):
         waiting.clear()
         return True
 
+    def replan_hold(self, target: int) -> int | None:
+        """The instant (ns) held for a re-plan due by ``target``, until it is out (docstring)."""
+        cfg, watch = self.config, self.watch
+        assert watch is not None
+        if self.replan_wait is not None:
+            at_ns, plan_id, at, in_service = self.replan_wait
+            late = (self.t_ns == at_ns and self.held_since is not None
+                    and time.monotonic() - self.held_since >= self.report_timeout_s)
+            out = (plan_id in self.stats_heard
+                   and self.holding_plan.get(plan_id, set()) >= self.sites)
+            if not (out or late):
+                return at_ns
+            if late:
+                self.get_logger().warn(f"re-plan {plan_id} not out after "
+                                       f"{self.report_timeout_s:g} s: the clock goes on")
+            watch.planned(in_service, at)
+            self.replan_wait, self.replans = None, self.replans + 1
+        day = next((d for d, h in enumerate(self.holds)
+                    if h <= self.t_ns < round(cfg.horizon_at(d).end * NS)), None)
+        if day is None or not self.ready(self.holds[day]):
+            return None
+        horizon = cfg.horizon_at(day)
+        if day != self.day:  # its first plan is out: the watch counts from its start
+            self.day, self.replans = day, 0
+            watch.planned({}, horizon.start)
+            watch.forecast(horizon, day_weather(cfg, cfg.sites(), day, horizon)[1])
+        at = watch.next_due(self.t_ns / NS, min(target / NS, horizon.end), cfg.replan)
+        trigger = None if at is None else watch.due(at, cfg.replan)
+        if trigger is None:
+            return None
+        if replan_horizon(horizon, at) is None:  # the last block: the global plans nothing
+            watch.planned(trigger.in_service, at)
+            return None
+        plan_id = replan_id(plan_id_for(horizon), self.replans + 1)
+        self.replan_wait = (math.ceil(at * NS) + 1000, plan_id, at, trigger.in_service)
+        self.get_logger().info(f"holding at {at:.0f} for {plan_id} ({trigger.reason})")
+        return self.replan_wait[0]
+
     def step(self) -> None:
         if not self.started:
             if self.pub.get_subscription_count() < self.wait_subscribers:
@@ -196,7 +257,8 @@ class SimClock(Node):
             plan = next((h for h in self.holds if not self.ready(h)), None)
             fault = next((at for at in sorted(self.fault_holds) if not self.fault_ready(at)),
                          None)
-            blocked = min((h for h in (plan, fault) if h is not None), default=None)
+            replan = None if self.watch is None else self.replan_hold(target)
+            blocked = min((h for h in (plan, fault, replan) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
             target = blocked
             if self.t_ns == blocked and self.held_since is None:

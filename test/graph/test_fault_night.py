@@ -4,7 +4,9 @@ The fault model (``faults.mtbf_h`` / ``faults.mttr_h``, seeded) fails ALMA's t2 
 3 h night (seed 3: at 43 and 128 min, for 27 and 44 min). The mock driver fails and is repaired
 at those instants on the sim clock; the site scheduler hears the FAULT status and reassigns, as
 the offline site loop does when the same fault begins: every record of the graph's ledger must
-equal the offline :class:`Simulator`'s.
+equal the offline :class:`Simulator`'s. Automatic re-plans are on (``replan.enabled``, a
+telescope out after 10 min): the global scheduler re-plans the rest of the night three times
+(t2 out, back, out again) at the instants the offline run does, with the same plans.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import pytest
 import yaml
 
 from tasched_ros.core.config import load_run_config
+from tasched_ros.core.loop.replan import replan_number
 from tasched_ros.core.model import Outcome
+from tasched_ros.core.sim.simulator import Simulator
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.world.faults import simulate_faults
@@ -28,6 +32,7 @@ pytestmark = pytest.mark.ros
 def fault_config(pair_config):
     config = yaml.safe_load(pair_config.read_text())
     config["faults"] = {"mtbf_h": 2.0, "mttr_h": 0.5}
+    config["replan"] = {"enabled": True, "out_of_service_after_s": 600.0}
     path = pair_config.with_name("night_pair_faults.yaml")
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     return path
@@ -42,6 +47,20 @@ def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_co
     offline = simulate_offline(config)
     with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
         graph = ledger.observations()
+        graph_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
+    with Ledger(":memory:") as ledger:  # the offline run's plans, to compare with the graph's
+        next(Simulator(config, ledger).run(1))
+        offline_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
+    first = config.horizon_at(0)
+    assert [replan_number(p) for p in offline_plans] == [0, 1, 2, 3]
+    assert list(graph_plans) == list(offline_plans)
+    for pid, plan in offline_plans.items():
+        theirs = graph_plans[pid]
+        assert theirs.horizon == plan.horizon, pid
+        assert theirs.stats.detail.split(";")[0] == plan.stats.detail.split(";")[0], pid
+        assert ([(b.block_id, b.n_telescopes) for b in theirs.blocks]
+                == [(b.block_id, b.n_telescopes) for b in plan.blocks]), pid
+    assert all(first.start < p.horizon.start < first.end for p in list(graph_plans.values())[1:])
 
     # the faults mattered offline: one hit an exposure, and work planned on the failed
     # telescope went elsewhere or was lost

@@ -128,6 +128,7 @@ class ReplanWatch:
     planned_at: float = -math.inf
     day: Horizon | None = None  # the horizon of ``open_slots``
     open_slots: np.ndarray | None = None  # bool[site, slot] forecast open (None: all open)
+    heard_at: float = -math.inf  # the latest report's instant
 
     def forecast(self, day: Horizon, open_slots: np.ndarray | None) -> None:
         """The forecast the day's plans were made with (``None``: clear, no weather model)."""
@@ -146,6 +147,7 @@ class ReplanWatch:
     def report(self, site: str, available: Iterable[str], t: float) -> None:
         """A site's report at sim time ``t`` naming the telescopes it has in service."""
         up = set(available)
+        self.heard_at = max(self.heard_at, t)
         for s in self.sites:
             if s.name != site:
                 continue
@@ -211,10 +213,12 @@ class ReplanWatch:
         since the plan, a telescope's ``out_of_service_after_s``, a closure's
         ``closed_after_s`` of forecast-open time): those instants are tried in order. The
         offline run stops every site there to re-plan, where the node's clock finds it due.
-        Silent sites are the node's alone (wall time): none here.
+        Silent sites are the node's alone (wall time): none here. Nothing is due before the
+        latest report: the rules read the reports as they stand.
         """
         if not config.enabled:
             return None
+        t0 = max(t0, self.heard_at)
         gate = self.planned_at + config.min_interval_s
         tries = {t0, gate}
         for i, s in enumerate(self.sites):

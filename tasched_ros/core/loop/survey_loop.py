@@ -40,6 +40,20 @@ def plan_id_for(horizon: Horizon) -> str:
     return time.strftime("plan-%Y%m%dT%H%MZ", time.gmtime(horizon.start))
 
 
+def day_weather(config: RunConfig, sites: Sequence[Site], day: int,
+                horizon: Horizon) -> tuple[WeatherTrace | None, np.ndarray | None]:
+    """The day's simulated weather and its forecast on ``horizon``'s slots (None: clear).
+
+    What the plans are made with; the sim clock's re-plan holds read the same forecast.
+    """
+    if not config.simulation.weather:
+        return None, None
+    seed = config.simulation.seed + day
+    weather = simulate_weather([s.name for s in sites], config.horizon_at(day), config.weather,
+                               seed)
+    return weather, forecast_open(weather, config.weather, seed)[:, -horizon.n_slots:]
+
+
 @dataclass(eq=False)
 class PlannedHorizon:
     """One plan of a day, ready to dispatch.
@@ -179,13 +193,7 @@ class SurveyLoop:
     def weather(self, day: int,
                 horizon: Horizon) -> tuple[WeatherTrace | None, np.ndarray | None]:
         """The day's simulated weather and its forecast on ``horizon``'s slots (None: clear)."""
-        cfg = self.config
-        if not cfg.simulation.weather:
-            return None, None
-        seed = cfg.simulation.seed + day
-        weather = simulate_weather([s.name for s in self.sites], cfg.horizon_at(day),
-                                   cfg.weather, seed)
-        return weather, forecast_open(weather, cfg.weather, seed)[:, -horizon.n_slots:]
+        return day_weather(self.config, self.sites, day, horizon)
 
     def resume(self, days: int) -> int:
         """The first of ``days`` the ledger has not closed: where a restarted run goes on.

@@ -159,7 +159,7 @@ class Simulator:
                     break
                 n += 1
                 for runner in runners:
-                    runner.advance(at)
+                    runner.stop_at(at)
                 self.store(runners, stored)
                 planned = self.loop.replan(day, request, planned,
                                            time.monotonic() + cfg.deadline_s)

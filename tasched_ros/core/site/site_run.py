@@ -125,16 +125,25 @@ class SiteRunner:
                 run.state = reopen(run.state, t)
             self.hand_queues(t)
 
-    def take_plan(self, state: SiteQueues, t: float) -> None:
-        """Go on from ``t`` with ``state``, a new plan's dispatch (the events up to ``t`` done).
+    def stop_at(self, t: float) -> None:
+        """Every event up to ``t``, and the telescopes' visits carried to ``t``.
 
-        As the node: the telescopes carry their visits to ``t``, a closed dome closes the new
-        queues at once, and each queue that changed reaches its telescope from ``t``.
+        Where the node graph's sim clock holds for a re-plan: what ended by ``t`` has its
+        record (the re-plan's history), a visit begun before ``t`` is in hand.
         """
+        self.advance(t)
         run = self.run
         for name, session in self.sessions.items():
             if name in run.state.available:
                 run.records += session.records(session.advance(t, self.conditions_at))
+
+    def take_plan(self, state: SiteQueues, t: float) -> None:
+        """Go on from ``t`` (:meth:`stop_at` there) with ``state``, a new plan's dispatch.
+
+        As the node: a closed dome closes the new queues at once, and each queue that changed
+        reaches its telescope from ``t``.
+        """
+        run = self.run
         run.state = state
         if not self.dome_is_open:
             change = close_site(state, state.horizon.start)
