@@ -16,8 +16,9 @@ from ..inputs.settings import Section, setting
 class ReplanConfig(Section):
     """When the global scheduler re-plans the rest of a horizon on its own, and how fast.
 
-    Off by default: the offline simulator runs each horizon on its first plan, and the graph
-    tests compare a night through the nodes with it (docs/operations.md, "Automatic re-plans").
+    Off by default: each horizon runs on its first plan. On, the global scheduler and the
+    offline simulator re-plan alike, at the same sim instants (docs/operations.md, "Automatic
+    re-plans"); ``min_interval_s`` counts from the sim instant a re-plan was decided.
     """
 
     enabled: bool = setting(False, "re-plan the rest of the horizon on its own when a site is "
@@ -32,8 +33,9 @@ class ReplanConfig(Section):
     on_return: bool = setting(True, "a closed site or out telescope back in service triggers "
                                     "too (else it stays without survey blocks to the horizon "
                                     "end)")
-    min_interval_s: float = setting(1800.0, "sim seconds from one plan of the horizon to an "
-                                            "automatic re-plan", lo=0.0, hi=86400.0)
+    min_interval_s: float = setting(1800.0, "sim seconds from one plan of the horizon (the "
+                                            "instant it was decided) to an automatic re-plan",
+                                    lo=0.0, hi=86400.0)
     deadline_s: float = setting(20.0, "wall seconds a re-plan's solve may take (at most "
                                       "milp.time_limit_s); the warm start is sent, flagged, if "
                                       "the solver has no better plan by then", lo=0.1,

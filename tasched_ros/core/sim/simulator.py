@@ -71,6 +71,8 @@ class Simulator:
         self.loop = SurveyLoop(config, ledger, sites=sites, fields=fields)
         self.sites = self.loop.sites
         self.fields = self.loop.fields
+        # one for the whole run, as the global scheduler's: it hears the sites from day to day
+        self.watch = ReplanWatch(self.sites)
 
     @property
     def planner(self) -> HorizonPlanner:
@@ -143,7 +145,7 @@ class Simulator:
         """
         cfg = self.config.replan
         horizon = planned.plan.horizon
-        watch = ReplanWatch(self.sites)
+        watch = self.watch
         watch.planned({}, horizon.start)
         watch.forecast(horizon, planned.forecast_open)
         reports = sorted((t, i, up) for i, r in enumerate(runners) for t, up in r.reported())
