@@ -154,6 +154,7 @@ class GlobalScheduler(ManagedNode):
         self.planning_at = self.work.horizon.start  # ... and the sim instant it was decided
         self.checked_at = -math.inf  # the watch's last look (sim time)
         self.last_result = -math.inf  # wall time of the last result heard
+        self.due_seen_wall = math.inf  # wall time a re-plan was first found due
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
         self.replanning = False  # a Replan's plan goes out at once, not at the horizon start
@@ -346,9 +347,15 @@ class GlobalScheduler(ManagedNode):
         trigger = self.watch.due(now, cfg, self.silent)
         if trigger is None:
             return
-        if time.monotonic() - self.last_result < self.closing.settle_s:
-            self.checked_at = checked  # results still coming in: the re-plan reads them
+        # results still coming in (the sim clock holds): the re-plan's history reads them, but
+        # a stream that never pauses (live, many sites) holds it up 10 settle_s at most
+        wall = time.monotonic()
+        self.due_seen_wall = min(self.due_seen_wall, wall)
+        if (wall - self.last_result < self.closing.settle_s
+                and wall - self.due_seen_wall < 10 * self.closing.settle_s):
+            self.checked_at = checked
             return
+        self.due_seen_wall = math.inf
         # the instant it fell due, as the offline run finds it (the sim clock holds just past)
         at = self.watch.next_due(checked, math.nextafter(now, math.inf), cfg)
         if at is not None:  # else a silent site's (wall time): due now
