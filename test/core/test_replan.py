@@ -138,3 +138,37 @@ def test_a_plan_is_in_force_until_the_next_replan_of_its_horizon():
     starts = {replan_id(a, 2): 300.0, a: 0.0, replan_id(a, 1): 100.0, b: 50.0}
     assert in_force_until(starts) == {a: 100.0, replan_id(a, 1): 300.0,
                                       replan_id(a, 2): np.inf, b: np.inf}
+
+
+def brute_first_due(watch: ReplanWatch, t0: float, t1: float, step: float) -> float | None:
+    """The first grid instant at which ``due`` fires: the slow way, to check ``next_due``."""
+    return next((t for t in np.arange(t0, t1, step) if watch.due(float(t), ON) is not None),
+                None)
+
+
+def test_next_due_is_the_instant_a_rule_runs_out():
+    """Out of service, the rate limit and a closure behind foreseen slots, each to the float."""
+    watch = watching()
+    watch.report("a", ["t0"], 100.0)  # a/t1 out from 100 s
+    assert watch.next_due(100.0, 10_000.0, ON) == 100.0 + ON.out_of_service_after_s
+    assert watch.next_due(100.0, 1900.0, ON) is None  # not within the window
+    assert watch.due(100.0 + ON.out_of_service_after_s, ON) is not None
+    assert watch.due(np.nextafter(100.0 + ON.out_of_service_after_s, 0.0), ON) is None
+    watch.planned({"a": 1}, 1900.0)  # re-planned; a/t1 back at 2000 s: the rate limit rules
+    watch.report("a", ["t0", "t1"], 2000.0)
+    assert watch.next_due(2000.0, 10_000.0, ON) == 1900.0 + ON.min_interval_s
+
+    day = Horizon(0.0, 6 * 3600.0, 300.0, 1800.0)
+    open_slots = np.ones((len(SITES), day.n_slots), bool)
+    open_slots[1, 12:24] = False  # b forecast closed 1-2 h
+    watch = watching()
+    watch.forecast(day, open_slots)
+    watch.report("b", [], 1800.0)  # closed from 30 min: 30 min counts, then 1 h not, then on
+    at = watch.next_due(1800.0, day.end, ON)
+    assert at == 7200.0 + ON.closed_after_s - 1800.0
+    assert watch.closes_at(1, ON.closed_after_s) == at
+    assert brute_first_due(watch, 1800.0, day.end, 60.0) == at
+    assert watch.due(at, ON).reasons == ("b closed for 60 min (forecast open)",)
+    # nothing is due before the latest report: the rules read the reports as they stand
+    watch.report("c", ["t0", "t1"], at + 500.0)
+    assert watch.next_due(0.0, day.end, ON) == at + 500.0
