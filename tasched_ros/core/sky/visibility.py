@@ -292,10 +292,10 @@ def block_mean_sin(sin_alt: np.ndarray, visible: np.ndarray, middle: np.ndarray,
     the zeros of invisible slots: bit for bit :func:`mean_over_visible` of those sines, so
     plans do not change (see the module's docstring).
     """
-    n_fields = visible.shape[0]
-    field, column = np.nonzero(visible)
-    alt = np.degrees(np.arcsin(np.clip(sin_alt[field, middle[column]], -1.0, 1.0)),
-                     out=np.empty(field.shape[0], np.float32))
+    n_fields, n_columns = visible.shape
+    field, column = np.divmod(np.flatnonzero(visible), n_columns)  # 3x a 2-d np.nonzero here
+    at = sin_alt.ravel()[field * sin_alt.shape[1] + middle[column]]
+    alt = np.degrees(np.arcsin(np.clip(at, -1.0, 1.0)), out=np.empty(field.shape[0], np.float32))
     sines = np.sin(np.radians(alt, out=alt), out=alt)
     cell = field * n_blocks + slot_block[column]
     total = np.bincount(cell, weights=sines, minlength=n_fields * n_blocks)
