@@ -19,8 +19,9 @@ With automatic re-plans on (``replan.enabled``) it also feeds a
 :class:`~tasched_ros.core.loop.replan.ReplanWatch` from the SiteReports, as the global
 scheduler does, and holds just past each instant the watch finds a re-plan due
 (:meth:`ReplanWatch.next_due`, the offline run's instants) until that re-plan's
-PlanStatistics came and every site reported holding it: no sim time passes while the global
-level re-plans and the sites take the new plan, as none passes offline.
+PlanStatistics came, and again just past its start (where it takes over at the sites) until
+every site reported holding it: no sim time passes while the global level re-plans or the sites
+take the new plan, as none passes offline.
 """
 
 from __future__ import annotations
@@ -124,6 +125,7 @@ class SimClock(Node):
         self.day = -1
         self.replans = 0  # of the running day
         self.replan_wait: tuple[int, str, float, dict[str, int]] | None = None  # ns, id, at, tel
+        self.switch_wait: tuple[int, str] | None = None  # ns, id: a re-plan's take-over
         self.holding_plan: dict[str, set[str]] = {}  # plan id -> sites that reported it
         self.stats_heard: set[str] = set()  # plan ids of the PlanStatistics heard
         self.planned_ns = -1
@@ -200,23 +202,34 @@ class SimClock(Node):
         waiting.clear()
         return True
 
+    def late(self, at_ns: int, what: str) -> bool:
+        """Held at ``at_ns`` for ``what`` longer than ``site_report_timeout_s`` (warned)."""
+        late = (self.t_ns == at_ns and self.held_since is not None
+                and time.monotonic() - self.held_since >= self.report_timeout_s)
+        if late:
+            self.get_logger().warn(f"{what} not seen after {self.report_timeout_s:g} s: the "
+                                   "clock goes on")
+        return late
+
     def replan_hold(self, target: int) -> int | None:
         """The instant (ns) held for a re-plan due by ``target``, until it is out (docstring)."""
         cfg, watch = self.config, self.watch
         assert watch is not None
-        if self.replan_wait is not None:
+        if self.replan_wait is not None:  # held where it fell due, until it is out
             at_ns, plan_id, at, in_service = self.replan_wait
-            late = (self.t_ns == at_ns and self.held_since is not None
-                    and time.monotonic() - self.held_since >= self.report_timeout_s)
-            out = (plan_id in self.stats_heard
-                   and self.holding_plan.get(plan_id, set()) >= self.sites)
-            if not (out or late):
+            if plan_id not in self.stats_heard and not self.late(at_ns, f"re-plan {plan_id}"):
                 return at_ns
-            if late:
-                self.get_logger().warn(f"re-plan {plan_id} not out after "
-                                       f"{self.report_timeout_s:g} s: the clock goes on")
             watch.planned(in_service, at)
             self.replan_wait, self.replans = None, self.replans + 1
+            start = replan_horizon(cfg.horizon_at(self.day), at).start
+            self.switch_wait = (math.ceil(start * NS) + 1000, plan_id)
+        if self.switch_wait is not None and self.switch_wait[0] <= target:
+            # held where it takes over, until every site dispatched it (a later one instead)
+            at_ns, plan_id = self.switch_wait
+            if (self.holding_plan.get(plan_id, set()) < self.sites
+                    and not self.late(at_ns, f"the sites' take-over of {plan_id}")):
+                return at_ns
+            self.switch_wait = None
         day = next((d for d, h in enumerate(self.holds)
                     if h <= self.t_ns < round(cfg.horizon_at(d).end * NS)), None)
         if day is None or not self.ready(self.holds[day]):
@@ -233,6 +246,8 @@ class SimClock(Node):
         if replan_horizon(horizon, at) is None:  # the last block: the global plans nothing
             watch.planned(trigger.in_service, at)
             return None
+        if self.switch_wait is not None and self.switch_wait[0] <= math.ceil(at * NS) + 1000:
+            return None  # the held take-over first
         plan_id = replan_id(plan_id_for(horizon), self.replans + 1)
         self.replan_wait = (math.ceil(at * NS) + 1000, plan_id, at, trigger.in_service)
         self.get_logger().info(f"holding at {at:.0f} for {plan_id} ({trigger.reason})")

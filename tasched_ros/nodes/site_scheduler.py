@@ -40,7 +40,7 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.loop.closing import report_is_final
-from tasched_ros.core.loop.replan import superseded
+from tasched_ros.core.loop.replan import first_plan_id, superseded
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
@@ -373,8 +373,17 @@ class SiteScheduler(ManagedNode):
         if now <= 0.0:  # no /clock yet: "now" would be 1970; dispatch at the first tick
             self.waiting_plan = msg
             return
-        self.waiting_plan = None
         horizon = plan_horizon(msg)
+        if (self.progress is not None and now < horizon.start
+                and first_plan_id(msg.plan_id) == first_plan_id(self.progress.plan.plan_id)):
+            # a re-plan takes over at its start: the held plan runs to there (what is in hand
+            # ends, the block's work is done), then this one is dispatched (at a tick)
+            if self.waiting_plan is None or self.waiting_plan.plan_id != msg.plan_id:
+                self.get_logger().info(f"plan {msg.plan_id}: takes over from "
+                                       f"{self.progress.plan.plan_id} at {horizon.start:.0f}")
+            self.waiting_plan = msg
+            return
+        self.waiting_plan = None
         # on time within one block: in simulation the clock may run on for a moment before a
         # loaded process takes the latched plan; later plans dispatch from now
         on_time = now < horizon.start + horizon.block_s
@@ -397,7 +406,9 @@ class SiteScheduler(ManagedNode):
             f"{'the horizon start' if on_time else f'now ({start - horizon.start:.0f} s late)'}"
             f" to {len(state.available)} telescopes"
         )
-        self.publish_queues()
+        # stamped with the instant they apply from: a re-plan's take-over at its start, which
+        # the sim clock holds just past (a visit the old queue began there never ran, as offline)
+        self.publish_queues(at=start)
 
     def revise_plan(self, msg: SitePlan) -> None:
         """A new revision of the held plan: follow-up blocks pre-empt, history stays."""

@@ -295,7 +295,7 @@ def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
 
 
 def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored(graph):
-    """Plan, its replan, then the first plan again (latched or pulled late): one plan runs.
+    """Plan, its replan (taking over at its start), then the first plan again: one plan runs.
 
     Every queue sent after the replan names it and none of the first plan's blocks, whatever
     came after it; queue revisions only grow, so a driver drops the first plan's queue.
@@ -315,11 +315,17 @@ def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored
         b.block_id = b.block_id.replace("plan-test/", "plan-test-replan1/")
     t = graph.run_clock(HORIZON.start, lambda t: t >= HORIZON.start + 60.0, step_s=30.0)
     pub.publish(replan)
+    # it takes over at its start: until then the first plan's queues run on
+    takeover = HORIZON.block_start(1)
+    t = graph.run_clock(t, lambda t: t >= takeover - 60.0, step_s=30.0)
+    assert all(queues[n][-1].plan_id == first.plan_id for n in TELS)
+    t = graph.run_clock(t, lambda t: t >= takeover, step_s=30.0)
     graph.ros.wait_for(lambda: all(queues[n][-1].plan_id == replan.plan_id for n in TELS), 10,
                        "the replan's queues")
+    assert all(from_time_msg(queues[n][-1].header.stamp) == takeover for n in TELS)
     sent = {n: len(queues[n]) for n in TELS}
     pub.publish(first)  # stale: the site holds its replan
-    graph.run_clock(t, lambda t: t >= HORIZON.start + 600.0, step_s=30.0)
+    graph.run_clock(t, lambda t: t >= takeover + 600.0, step_s=30.0)
     for n in TELS:
         later = queues[n][sent[n] - 1:]
         assert {q.plan_id for q in later} == {replan.plan_id}

@@ -140,8 +140,10 @@ class Simulator:
         at every fault, repair and dome change of the world model, in time order); at each
         instant it finds a re-plan due, every site is run up to it, its results go to the
         ledger (the history the re-plan reads) and the rest of the horizon is planned by
-        :meth:`SurveyLoop.replan`, warm-started from the running plan; every site goes on with
-        its share from that instant. Returns the day's last plan.
+        :meth:`SurveyLoop.replan`, warm-started from the running plan. The re-plan takes over at
+        its start (the next block boundary), as at the site-scheduler node: the sites run the
+        plan they hold to there, then dispatch the new one (a later re-plan before that instant
+        takes over instead). Returns the day's last plan.
         """
         cfg = self.config.replan
         horizon = planned.plan.horizon
@@ -150,6 +152,20 @@ class Simulator:
         watch.forecast(horizon, planned.forecast_open)
         reports = sorted((t, i, up) for i, r in enumerate(runners) for t, up in r.reported())
         n, t0 = 0, horizon.start
+        switch: PlannedHorizon | None = None  # the re-plan to take over at its start
+
+        def take_over(until: float) -> None:
+            nonlocal switch
+            if switch is None or switch.plan.horizon.start > until:
+                return
+            start = switch.plan.horizon.start
+            for runner in runners:
+                runner.stop_at(start)
+                state = runner.run.state
+                runner.take_plan(self.dispatch(state.site, switch, start,
+                                               sorted(state.available)), start)
+            switch = None
+
         for t, i, up in [*reports, (horizon.end, -1, ())]:
             while (at := watch.next_due(t0, t, cfg)) is not None:
                 trigger = watch.due(at, cfg)
@@ -160,21 +176,19 @@ class Simulator:
                     watch.planned(trigger.in_service, at)
                     break
                 n += 1
+                take_over(at)
                 for runner in runners:
                     runner.stop_at(at)
                 self.store(runners, stored)
-                planned = self.loop.replan(day, request, planned,
-                                           time.monotonic() + cfg.deadline_s)
+                planned = switch = self.loop.replan(day, request, planned,
+                                                    time.monotonic() + cfg.deadline_s)
                 watch.planned(trigger.in_service, at)
-                for runner in runners:
-                    state = runner.run.state
-                    runner.take_plan(self.dispatch(state.site, planned, request.horizon.start,
-                                                   sorted(state.available)), at)
                 t0 = at
             if i < 0:
                 break
             watch.report(self.sites[i].name, up, t)
             t0 = t
+        take_over(math.inf)
         return planned
 
     def store(self, runners: Sequence[SiteRunner], stored: list[int]) -> None:
