@@ -32,7 +32,7 @@ def night_run(tmp_path_factory, ros_domain_id):
     out = tmp_path_factory.mktemp("night") / "run"
     proc = subprocess.run(
         [NIGHT, "--set", "inputs.site_set=n2", "--set", "inputs.fields=100", "--out", str(out),
-         "--domain-id", str(ros_domain_id), "--speed", "6000", "--no-report"],  # the bag only
+         "--domain-id", str(ros_domain_id), "--no-report"],  # the bag only
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "bag/" in proc.stdout

@@ -122,9 +122,12 @@ def test_bag_report_shows_the_ledgers_numbers(bag_run):
     for table_id in ("metrics", "telescopes", "plans"):
         got, want = from_the_bag[table_id], from_ledger[table_id]
         assert [[c is None for c in r] for r in got] == [[c is None for c in r] for r in want]
-        # instants travel as builtin_interfaces/Time: nanoseconds, hence rel 1e-9
+        # instants travel as builtin_interfaces/Time (nanoseconds) and are float64 UTC seconds
+        # on either side (an ulp of 2.4e-7 s at 1.8e9 s): an interval can move by ~1e-7 s,
+        # so a small spread (UC of a few intervals, minutes) by ~1e-9 -- hence abs 1e-8 too
         assert [float(c) for r in got for c in r if c is not None] == pytest.approx(
-            [float(c) for r in want for c in r if c is not None], rel=1e-9, nan_ok=True), table_id
+            [float(c) for r in want for c in r if c is not None], rel=1e-9, abs=1e-8,
+            nan_ok=True), table_id
 
 
 def test_bag_dome_and_fault_reach_the_timeline(bag_run, bag_data):
