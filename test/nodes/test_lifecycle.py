@@ -160,29 +160,31 @@ def table(stdout: str) -> dict[str, tuple[str, str]]:
     return {node: (state, problem) for node, state, problem in cells}
 
 
-def test_the_standalone_manager_brings_nodes_up_pauses_them_and_names_a_missing_one(graph):
+def test_the_standalone_manager_brings_nodes_up_pauses_them_and_names_a_missing_one(
+        graph, capsys):
     add_site(graph, MANAGED)
     add_driver(graph, TEL.name, MANAGED)
     nodes = ["--node", SITE_NODE, "--node", driver_node(TEL.name)]
     manager = LifecycleManager(graph.ros.node, transition_timeout_s=20.0, wait_s=10.0)
 
-    up = lifecycle_cli("up", *nodes)
+    up = lifecycle_cli("up", *nodes)  # its own process, as an operator elsewhere runs it
     assert up.returncode == 0, up.stderr
     assert [manager.state(n)[1] for n in (SITE_NODE, driver_node(TEL.name))] == ["active"] * 2
     assert table(up.stdout) == {SITE_NODE: ("active", "-"), driver_node(TEL.name): ("active", "-")}
 
-    paused = lifecycle_cli("pause", "--node", driver_node(TEL.name))
-    assert paused.returncode == 0, paused.stderr
+    # the other commands in this process (its own ROS context): no second interpreter start-up
+    assert lifecycle_main(["pause", "--node", driver_node(TEL.name)]) == 0
     assert manager.state(driver_node(TEL.name))[1] == "inactive"
     assert manager.state(SITE_NODE)[1] == "active"
+    capsys.readouterr()
 
     missing = "/nowhere/t1/telescope_driver"
-    status = lifecycle_cli("status", *nodes, "--node", missing, "--wait", "1")
-    assert status.returncode == 1
-    states = table(status.stdout)
+    assert lifecycle_main(["status", *nodes, "--node", missing, "--wait", "1"]) == 1
+    out, err = capsys.readouterr()
+    states = table(out)
     assert states[driver_node(TEL.name)] == ("inactive", "-")
     assert states[missing][0] == "unknown" and "no get_state service" in states[missing][1]
-    assert missing in status.stderr
+    assert missing in err
 
 
 def test_the_standalone_manager_refuses_bad_arguments_naming_them(capsys):
