@@ -123,7 +123,7 @@ def main() -> None:
                         help="plans per case up to 20x1000 (median shown); one above")
     parser.add_argument("--quick", action="store_true", help="only the three smallest cases")
     parser.add_argument("--big", action="store_true",
-                        help="also 100 sites x 50000 fields (~10 GiB, minutes)")
+                        help="also 100 sites x 50000 fields (~7 GiB, ~1 CPU minute)")
     parser.add_argument("--case", action="append", type=parse_case, metavar="SITESxFIELDS",
                         help="only these cases (repeatable), without the astroplan comparison")
     args = parser.parse_args()
