@@ -13,7 +13,11 @@ With the fault model on (``faults.mtbf_h`` > 0) it holds the same way at each mo
 start and end (core/world/faults.py, the draw of every telescope of the run) until the site's
 SiteReport shows the telescope out (or back): no sim time passes between the driver's FAULT
 (or IDLE) and the queues the site sends in answer, as none passes offline, so no other
-telescope begins a visit the new queues would not hold.
+telescope begins a visit the new queues would not hold. With ``simulation.weather`` it holds
+so at each dome change of the weather node's trace (core/world/weather.py, the same day and seed)
+until the site's SiteReport lists none of its telescopes (closing) or again those a modelled fault
+leaves in service (opening): every driver has then taken in the dome's state, so no visit the
+offline run aborts at the closing ends COMPLETED because a loaded driver heard it late.
 
 With automatic re-plans on (``replan.enabled``) it also feeds a
 :class:`~tasched_ros.core.loop.replan.ReplanWatch` from the SiteReports, as the global
@@ -28,8 +32,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
+from dataclasses import replace
 from functools import partial
+from typing import Protocol
 
 import rclpy
 from rclpy.node import Node
@@ -40,12 +46,8 @@ from tasched_ros.core.config import parse_utc
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.loop.replan import ReplanWatch, replan_horizon, replan_id
 from tasched_ros.core.loop.survey_loop import day_weather, plan_id_for
-from tasched_ros.core.world.faults import (
-    FaultEvent,
-    fault_events,
-    faults_modelled,
-    simulate_faults,
-)
+from tasched_ros.core.world.faults import fault_events, faults_modelled, simulate_faults
+from tasched_ros.core.world.weather import dome_events
 from tasched_ros.nodes.common import (
     OK,
     WARN,
@@ -63,6 +65,18 @@ NS = 1_000_000_000
 HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
 LEAD_S = 60.0  # default start: this long before the first horizon
 TAIL_S = 900.0  # default end: after the last horizon, past its final site reports (one slot)
+
+
+class ModelledEvent(Protocol):
+    """A modelled fault, repair or dome change the clock holds at (FaultEvent, DomeEvent)."""
+
+    at: float
+    site: str
+
+    @property
+    def label(self) -> str: ...
+
+    def taken_in(self, telescopes_available: Collection[str]) -> bool: ...
 
 
 class SimClock(Node):
@@ -108,18 +122,14 @@ class SimClock(Node):
         self.hold_of_plan = {plan_id_for(cfg.horizon_at(d)): h for d, h in enumerate(self.holds)}
         self.reported = {h: set() for h in self.holds}  # sites holding each horizon's plan
         self.released: set[int] = set()  # holds let go without every site's report
-        # modelled fault instants (ns, 1 us after the instant: the drivers' clock is then at or
-        # past it) -> the events there that no SiteReport has shown taken in yet
-        self.fault_holds: dict[int, set[FaultEvent]] = {}
-        if self.hold and faults_modelled(cfg.faults, cfg.sites()):
-            for day in range(len(starts)):
-                horizon = cfg.horizon_at(day)
-                drawn = simulate_faults(cfg.sites(), horizon, cfg.faults,
-                                        cfg.simulation.seed + day)
-                for event in fault_events(drawn, horizon):
-                    at = math.ceil(event.at * NS) + 1000
-                    self.fault_holds.setdefault(at, set()).add(event)
         self.config = cfg
+        # modelled event instants (ns, 1 us after the instant: the drivers' clock is then at or
+        # past it) -> the events there that no SiteReport has shown taken in yet
+        self.event_holds: dict[int, set[ModelledEvent]] = {}
+        if self.hold:
+            for day in range(len(starts)):
+                for event in self.modelled_events(day):
+                    self.event_holds.setdefault(math.ceil(event.at * NS) + 1000, set()).add(event)
         # automatic re-plans: the watch, the running day, the re-plan held for (docstring)
         self.watch = ReplanWatch(cfg.sites()) if self.hold and cfg.replan.enabled else None
         self.day = -1
@@ -137,13 +147,29 @@ class SimClock(Node):
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
         )
-        heard = {e.site for events in self.fault_holds.values() for e in events}
+        heard = {e.site for events in self.event_holds.values() for e in events}
         heard |= {s.name for s in cfg.sites()} if self.watch is not None else set()  # re-plans
         for site in sorted(self.sites | heard):
             self.create_subscription(SiteReport, names.site_report_topic(site),
                                      partial(self.on_report, site), qos.SITE_REPORT_QOS)
         self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
         self.diagnostics = Diagnostics(self, self.diagnose)
+
+    def modelled_events(self, day: int) -> list[ModelledEvent]:
+        """The day's modelled faults, repairs and (with simulated weather) dome changes."""
+        cfg, sites, horizon = self.config, self.config.sites(), self.config.horizon_at(day)
+        seed = cfg.simulation.seed + day
+        drawn = (simulate_faults(sites, horizon, cfg.faults, seed)
+                 if faults_modelled(cfg.faults, sites) else [])
+        events: list[ModelledEvent] = list(fault_events(drawn, horizon))
+        trace = day_weather(cfg, sites, day, horizon)[0]
+        for dome in dome_events(trace) if trace is not None else []:
+            out = {f.telescope for f in drawn
+                   if f.site == dome.site and f.start <= dome.at < f.end}
+            site = next(s for s in sites if s.name == dome.site)
+            events.append(replace(dome, telescopes=frozenset(
+                t.name for t in site.telescopes if t.name not in out)))
+        return events
 
     def instant(self, name: str, text: str, default_s: float) -> int:
         try:
@@ -168,8 +194,12 @@ class SimClock(Node):
                               time_msg_to_ns(msg.header.stamp) / NS)
             self.holding_plan.setdefault(msg.plan_id, set()).add(site)
         available = set(msg.telescopes_available)
-        for at, waiting in self.fault_holds.items():
-            if at <= self.t_ns:  # only reports heard once the clock is at the fault count
+        stamp = time_msg_to_ns(msg.header.stamp)
+        for at, waiting in self.event_holds.items():
+            # only reports heard once the clock is at the event, or made at its instant (the
+            # hold is 1 us past it: a dome shut at a horizon start is reported with the plan,
+            # while the clock still holds the start) count
+            if at <= self.t_ns or stamp + 2000 >= at:
                 waiting -= {e for e in waiting if e.site == site and e.taken_in(available)}
 
     def ready(self, hold: int) -> bool:
@@ -187,16 +217,15 @@ class SimClock(Node):
         )
         return True
 
-    def fault_ready(self, at: int) -> bool:
-        """Every site concerned has taken in the faults of instant ``at`` (or is late)."""
-        waiting = self.fault_holds[at]
+    def event_ready(self, at: int) -> bool:
+        """Every site concerned has taken in the modelled events of instant ``at`` (or is late)."""
+        waiting = self.event_holds[at]
         if not waiting:
             return True
         if (self.t_ns != at or self.held_since is None
                 or time.monotonic() - self.held_since < self.report_timeout_s):
             return False
-        late = ", ".join(sorted(f"{e.site}/{e.telescope} {'fault' if e.down else 'repair'}"
-                                for e in waiting))
+        late = ", ".join(sorted(e.label for e in waiting))
         self.get_logger().warn(f"no SiteReport taking in the modelled {late} at {at / NS:.0f} "
                                f"after {self.report_timeout_s:g} s: the clock goes on")
         waiting.clear()
@@ -267,13 +296,13 @@ class SimClock(Node):
         target = min(self.t_ns + self.step_ns, self.end_ns)
         blocked = None
         if self.hold:
-            for at in [at for at in self.fault_holds if at < self.t_ns]:  # passed
-                del self.fault_holds[at]
+            for at in [at for at in self.event_holds if at < self.t_ns]:  # passed
+                del self.event_holds[at]
             plan = next((h for h in self.holds if not self.ready(h)), None)
-            fault = next((at for at in sorted(self.fault_holds) if not self.fault_ready(at)),
+            event = next((at for at in sorted(self.event_holds) if not self.event_ready(at)),
                          None)
             replan = None if self.watch is None else self.replan_hold(target)
-            blocked = min((h for h in (plan, fault, replan) if h is not None), default=None)
+            blocked = min((h for h in (plan, event, replan) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
             target = blocked
             if self.t_ns == blocked and self.held_since is None:
@@ -283,7 +312,7 @@ class SimClock(Node):
             self.held_since = None
             self.get_logger().info(
                 f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan "
-                f"or a modelled fault and the sites' reports"
+                f"or a modelled event and the sites' reports"
             )
         moved, self.t_ns = target != self.t_ns, target
         # While held, every node would wake at rate_hz for nothing and starve the planner:
@@ -295,7 +324,7 @@ class SimClock(Node):
             self.ended = True
             self.get_logger().info(
                 f"clock reached the end {target / NS:.0f}; holds (wall s): "
-                f"{', '.join(f'{h:.2f}' for h in self.hold_log)}"
+                f"{', '.join(f'{h:.2f}' for h in self.hold_log)}; total {sum(self.hold_log):.2f}"
             )
             if self.exit_at_end:
                 rclpy.try_shutdown(context=self.context)

@@ -125,6 +125,7 @@ class SiteScheduler(ManagedNode):
         site = self.site.name
         self.tel_names = [t.name for t in self.site.telescopes]
         self.tel_state = {n: TelescopeStatus.IDLE for n in self.tel_names}
+        self.status_heard: set[str] = set()  # drivers that reported a status
         # queues are ordered by (epoch, revision): a restarted scheduler's revision 1 still
         # replaces what a driver holds from the previous run (docs/interfaces.md)
         self.epoch = time.time_ns()
@@ -475,7 +476,9 @@ class SiteScheduler(ManagedNode):
         problem = status_problem(msg, self.site.name, name)
         if not self.diagnostics.accept(f"{name}/status", problem):
             return
+        was_closed = self.tel_state[name] == TelescopeStatus.CLOSED
         self.tel_state[name] = msg.state
+        self.status_heard.add(name)
         progress = self.progress
         if progress is None:
             return
@@ -498,6 +501,8 @@ class SiteScheduler(ManagedNode):
                 f"{name} back in service ({msg.reason or msg.state}): re-dispatched and sent "
                 f"in {time.perf_counter() - t0:.3f} s wall"
             )
+        elif was_closed != (msg.state == TelescopeStatus.CLOSED):
+            self.publish_report()  # the driver took the dome in: the sim clock waits for it
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
@@ -582,7 +587,11 @@ class SiteScheduler(ManagedNode):
         passed = {b.block_id for b in blocks if from_time_msg(b.end) + grace <= now}
         missed = (passed | progress.missed) - progress.completed
         queued = sum(len(q) for q in progress.state.queues.values())
-        available = self.in_service() if self.dome_open else []
+        # not CLOSED by its driver (SiteReport.msg), and under a shut dome only a driver heard
+        # from that has not closed yet: the sim clock holds a dome change until every driver
+        # took it in -- one that hears a closing late would complete the visit it aborts
+        available = [n for n in self.in_service() if self.tel_state[n] != TelescopeStatus.CLOSED
+                     and (self.dome_open or n in self.status_heard)]
         report = SiteReport(
             site=self.site.name,
             plan_id=progress.plan.plan_id,

@@ -9,7 +9,9 @@ from tasched_ros.core.errors import InputError
 from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import Horizon
 from tasched_ros.core.world.weather import (
+    DomeEvent,
     WeatherConfig,
+    dome_events,
     forecast_open,
     simulate_weather,
 )
@@ -55,6 +57,27 @@ def test_long_run_statistics_match_the_config():
     lag1 = np.corrcoef(ln[:-1], ln[1:])[0, 1]
     assert lag1 == pytest.approx(np.exp(-LONG.slot_s / cfg.seeing_tau_s), abs=0.02)
     assert t.wind_speed_m_s.mean() == pytest.approx(cfg.wind_mean_m_s, rel=0.1)
+
+
+def test_dome_events_are_the_trace_changes_slot_by_slot():
+    """Checked against a plain walk over the slots (the nodes start with the dome open)."""
+    trace = simulate_weather(["lasilla", "lick"], DAY, WeatherConfig(clear_mean_s=3600.0,
+                                                                    cloudy_mean_s=1800.0), seed=3)
+    expected = []
+    for i, site in enumerate(trace.site_names):
+        was_open = True
+        for k, is_open in enumerate(trace.dome_open[i].tolist()):
+            if is_open != was_open:
+                expected.append(DomeEvent(DAY.start + k * DAY.slot_s, site, not is_open))
+            was_open = is_open
+    events = dome_events(trace)
+    assert len(events) > 2
+    assert events == sorted(expected, key=lambda e: (e.at, e.site))
+    closing, opening = (next(e for e in events if e.closes is c) for c in (True, False))
+    assert closing.taken_in([]) and not closing.taken_in(["t1"])
+    opening = DomeEvent(opening.at, opening.site, False, frozenset({"t1", "t2"}))
+    assert opening.taken_in(["t1", "t2"]) and not opening.taken_in(["t1"])
+    assert not opening.taken_in([])
 
 
 def test_forecast_is_the_trace_without_error_and_close_to_it_with_some():

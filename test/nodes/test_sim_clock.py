@@ -18,6 +18,7 @@ from tasched_interfaces.msg import PlanStatistics, SiteReport
 from tasched_ros.core.config import parse_utc
 from tasched_ros.core.loop.survey_loop import plan_id_for
 from tasched_ros.core.world.faults import FaultConfig, fault_events, simulate_faults
+from tasched_ros.core.world.weather import dome_events, simulate_weather
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -69,39 +70,57 @@ def test_a_site_that_never_reports_holds_the_clock_only_for_the_timeout(graph):
     graph.ros.wait_for(lambda: now(ticks) > HORIZON.start, 10.0, "the clock past the timeout")
 
 
-def test_with_the_fault_model_the_clock_holds_each_fault_until_its_site_took_it_in(graph):
-    """No sim time passes between a modelled FAULT and the site's answer (as offline)."""
+def first_fault():
+    return fault_events(simulate_faults(CONFIG.sites(), HORIZON, FaultConfig(mtbf_h=1.0),
+                                        CONFIG.simulation.seed), HORIZON)[0]
+
+
+def first_dome_change():
+    trace = simulate_weather([s.name for s in CONFIG.sites()], HORIZON, CONFIG.weather,
+                             CONFIG.simulation.seed)
+    return dome_events(trace)[0]
+
+
+@pytest.mark.parametrize(("parameter", "first", "taken_in"), [
+    (Parameter("faults.mtbf_h", value=1.0), first_fault,
+     lambda event, tels: [t for t in tels if t != event.telescope]),
+    (Parameter("simulation.weather", value=True), first_dome_change, lambda event, tels: []),
+], ids=["fault", "dome closing"])
+def test_the_clock_holds_each_modelled_event_until_its_site_took_it_in(graph, parameter, first,
+                                                                       taken_in):
+    """No sim time passes between a modelled FAULT or dome closing and the site's answer.
+
+    As offline: no other telescope begins a visit the new queues would not hold, no driver
+    that hears the closing late completes the visit it aborts.
+    """
     graph.add(SimClock, parameter_overrides=node_params(
         Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
-        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
-        sim_time=False))
+        Parameter("hold_for_sites", value=False), parameter, sim_time=False))
     ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
-    reports = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
-               for s in SITES}
+    event = first()
+    report_pub = graph.ros.publisher(SiteReport, names.site_report_topic(event.site),
+                                  qos.SITE_REPORT_QOS)
     stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
                                 qos.PLAN_STATISTICS_QOS)
     telescopes = {s.name: [t.name for t in s.telescopes] for s in CONFIG.sites()}
-    first = fault_events(simulate_faults(CONFIG.sites(), HORIZON, FaultConfig(mtbf_h=1.0),
-                                         CONFIG.simulation.seed), HORIZON)[0]
-    assert first.down
+    assert event.label.endswith(("fault", "closing"))
     graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
     msg = PlanStatistics(plan_id=PLAN_ID)
     msg.header.stamp = to_time_msg(HORIZON.start)
     stats.publish(msg)
-    graph.ros.wait_for(lambda: now(ticks) >= first.at, 20.0, "the clock at the first fault")
-    assert now(ticks) == pytest.approx(first.at, abs=1e-5)  # at it, not a step past it
-    others = [t for t in telescopes[first.site] if t != first.telescope]
+    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    assert now(ticks) == pytest.approx(event.at, abs=1e-5)  # at it, not a step past it
     def site_report(available: list[str]) -> SiteReport:
-        msg = SiteReport(site=first.site, plan_id=PLAN_ID, telescopes_available=available)
-        msg.header.stamp = to_time_msg(first.at)
+        msg = SiteReport(site=event.site, plan_id=PLAN_ID, telescopes_available=available)
+        msg.header.stamp = to_time_msg(event.at)
         return msg
 
-    # a report from before the site reassigned: it still lists the telescope
-    reports[first.site].publish(site_report(telescopes[first.site]))
+    # a report from before the site (its drivers) took it in: it still lists the telescopes
+    report_pub.publish(site_report(telescopes[event.site]))
     time.sleep(1.0)  # 2000 sim s at 2000x if it did not hold
-    assert now(ticks) == pytest.approx(first.at, abs=1e-5)
-    reports[first.site].publish(site_report(others))
-    graph.ros.wait_for(lambda: now(ticks) > first.at + 1.0, 10.0, "the clock past the fault")
+    assert now(ticks) == pytest.approx(event.at, abs=1e-5)
+    report_pub.publish(site_report(taken_in(event, telescopes[event.site])))
+    graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
 def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):

@@ -98,6 +98,10 @@ class FaultEvent:
     telescope: str
     down: bool
 
+    @property
+    def label(self) -> str:
+        return f"{self.site}/{self.telescope} {'fault' if self.down else 'repair'}"
+
     def taken_in(self, telescopes_available: Collection[str]) -> bool:
         """Whether a SiteReport listing ``telescopes_available`` shows the site reacted.
 

@@ -10,7 +10,7 @@ own stream (seed, crc32 of its name): adding a site does not change the others' 
 from __future__ import annotations
 
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,6 +95,45 @@ def simulate_weather(site_names: Sequence[str], horizon: Horizon,
                        0.0, 100.0)
     return WeatherTrace(names, horizon, cloud, seeing, wind, humidity,
                         _open(config, cloud, wind, humidity))
+
+
+@dataclass(frozen=True)
+class DomeEvent:
+    """A site's dome closing (``closes``) or opening at ``at``, a slot boundary of its trace.
+
+    ``telescopes``: those a SiteReport must list once the dome is open (the site's telescopes
+    not out by a modelled fault then); a closing is taken in once it lists none.
+    """
+
+    at: float
+    site: str
+    closes: bool
+    telescopes: frozenset[str] = frozenset()
+
+    @property
+    def label(self) -> str:
+        return f"{self.site} dome {'closing' if self.closes else 'opening'}"
+
+    def taken_in(self, telescopes_available: Collection[str]) -> bool:
+        """Whether a SiteReport listing ``telescopes_available`` shows the site reacted."""
+        if self.closes:
+            return not telescopes_available
+        return self.telescopes <= set(telescopes_available)
+
+
+def dome_events(trace: WeatherTrace) -> list[DomeEvent]:
+    """Every dome change of ``trace``, in time order (``telescopes`` left to the caller).
+
+    A dome shut at the horizon start counts as a closing there (the nodes start open).
+    """
+    horizon = trace.horizon
+    closed = ~trace.dome_open
+    before = np.zeros_like(closed)
+    before[:, 1:] = closed[:, :-1]
+    site, slot = np.nonzero(closed != before)
+    events = [DomeEvent(horizon.start + int(k) * horizon.slot_s, trace.site_names[int(i)],
+                        bool(closed[i, k])) for i, k in zip(site, slot, strict=True)]
+    return sorted(events, key=lambda e: (e.at, e.site))
 
 
 def forecast_open(trace: WeatherTrace, config: WeatherConfig = WeatherConfig(),
