@@ -211,7 +211,10 @@ def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revis
     first.destroy_node()
     second = graph.add(SiteScheduler, namespace=names.site_ns(SITE.name),
                        parameter_overrides=params)  # ... and comes back
-    graph.run_clock(HORIZON.start + 120.0, lambda t: driver.epoch == second.epoch, step_s=30.0)
+    # The new run may revise its first queue at once (the latched FAULT of the other
+    # telescope): wait until the driver holds the new run's latest revision, whichever it is.
+    graph.run_clock(HORIZON.start + 120.0, lambda t: driver.epoch == second.epoch
+                    and driver.revision == second.revision[tel], step_s=30.0)
     assert second.epoch > first.epoch and driver.revision == second.revision[tel]
     assert {t.block_id for t in driver.session.tasks} == {
         t.block_id for t in second.progress.state.queues[tel]}

@@ -32,6 +32,7 @@ def night_run(tmp_path_factory, ros_domain_id):
     out = tmp_path_factory.mktemp("night") / "run"
     proc = subprocess.run(
         [NIGHT, "--set", "inputs.site_set=n2", "--set", "inputs.fields=100", "--out", str(out),
+         "--set", "horizon.hours=12",  # both sites' nights begin within it: every topic kind
          "--domain-id", str(ros_domain_id), "--no-report"],  # the bag only
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
