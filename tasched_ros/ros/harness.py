@@ -120,15 +120,32 @@ class RosHarness:
             )
         return pub
 
-    def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0) -> Any:
-        """Call a service (waiting for it to appear) and return the response."""
+    def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0,
+             resend_s: float | None = None) -> Any:
+        """Call a service (waiting for it to appear) and return the response.
+
+        A server can answer before it has matched a new client's response reader, and the
+        answer is then lost ("failed to send response (timeout)" in the server's log). For a
+        request that is safe to repeat (a query), ``resend_s`` sends it again whenever that
+        long passed without an answer, until ``timeout``.
+        """
         client = self.node.create_client(srv_type, name)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 raise RosTimeout(f"service {name} did not appear within {timeout:.1f} s")
-            future = client.call_async(request)
-            self.wait_for(future.done, timeout, f"the response of {name}")
-            return future.result()
+            deadline = time.monotonic() + timeout
+            while True:
+                future = client.call_async(request)
+                wait = deadline - time.monotonic()
+                if resend_s is not None:
+                    wait = min(wait, resend_s)
+                try:
+                    self.wait_for(future.done, max(wait, 0.0), f"the response of {name}")
+                    return future.result()
+                except RosTimeout:
+                    client.remove_pending_request(future)
+                    if resend_s is None or time.monotonic() >= deadline:
+                        raise
         finally:
             self.node.destroy_client(client)
 

@@ -169,7 +169,8 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             with RosHarness("too_restart") as ros:
                 seen["after_restart"] = {
                     tid: ros.call(GetTargetState, names.GET_TARGET_STATE_SERVICE,
-                                  GetTargetState.Request(target_id=tid), timeout=30.0)
+                                  GetTargetState.Request(target_id=tid), timeout=30.0,
+                                  resend_s=3.0)  # a first answer to a new client can be lost
                     for tid in ("too1", "too2", "north", "cad", "gw1")}
         finally:
             restart.stop(grace_s=3.0)

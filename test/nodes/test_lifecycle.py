@@ -178,13 +178,14 @@ def test_the_standalone_manager_brings_nodes_up_pauses_them_and_names_a_missing_
     assert manager.state(SITE_NODE)[1] == "active"
     capsys.readouterr()
 
+    assert lifecycle_main(["status", *nodes]) == 0  # a new participant: discovery first
+    assert table(capsys.readouterr().out) == {SITE_NODE: ("active", "-"),
+                                              driver_node(TEL.name): ("inactive", "-")}
     missing = "/nowhere/t1/telescope_driver"
-    assert lifecycle_main(["status", *nodes, "--node", missing, "--wait", "1"]) == 1
+    assert lifecycle_main(["status", "--node", missing, "--wait", "1"]) == 1
     out, err = capsys.readouterr()
-    states = table(out)
-    assert states[driver_node(TEL.name)] == ("inactive", "-")
-    assert states[missing][0] == "unknown" and "no get_state service" in states[missing][1]
-    assert missing in err
+    state, problem = table(out)[missing]
+    assert state == "unknown" and "no get_state service" in problem and missing in err
 
 
 def test_the_standalone_manager_refuses_bad_arguments_naming_them(capsys):
