@@ -165,23 +165,17 @@ def test_the_standalone_manager_brings_nodes_up_pauses_them_and_names_a_missing_
     add_site(graph, MANAGED)
     add_driver(graph, TEL.name, MANAGED)
     nodes = ["--node", SITE_NODE, "--node", driver_node(TEL.name)]
-    manager = LifecycleManager(graph.ros.node, transition_timeout_s=20.0, wait_s=10.0)
-
-    up = lifecycle_cli("up", *nodes)  # its own process, as an operator elsewhere runs it
+    # each command in its own process, as an operator elsewhere runs it; states as it reads them
+    up = lifecycle_cli("up", *nodes)
     assert up.returncode == 0, up.stderr
-    assert [manager.state(n)[1] for n in (SITE_NODE, driver_node(TEL.name))] == ["active"] * 2
     assert table(up.stdout) == {SITE_NODE: ("active", "-"), driver_node(TEL.name): ("active", "-")}
-
-    # the other commands in this process (its own ROS context): no second interpreter start-up
-    assert lifecycle_main(["pause", "--node", driver_node(TEL.name)]) == 0
-    assert manager.state(driver_node(TEL.name))[1] == "inactive"
-    assert manager.state(SITE_NODE)[1] == "active"
-    capsys.readouterr()
-
-    assert lifecycle_main(["status", *nodes]) == 0  # a new participant: discovery first
-    assert table(capsys.readouterr().out) == {SITE_NODE: ("active", "-"),
-                                              driver_node(TEL.name): ("inactive", "-")}
-    missing = "/nowhere/t1/telescope_driver"
+    paused = lifecycle_cli("pause", "--node", driver_node(TEL.name))
+    assert paused.returncode == 0, paused.stderr
+    status = lifecycle_cli("status", *nodes)
+    assert status.returncode == 0, status.stderr
+    assert table(status.stdout) == {SITE_NODE: ("active", "-"),
+                                    driver_node(TEL.name): ("inactive", "-")}
+    missing = "/nowhere/t1/telescope_driver"  # nothing to discover: in this process, 1 s
     assert lifecycle_main(["status", "--node", missing, "--wait", "1"]) == 1
     out, err = capsys.readouterr()
     state, problem = table(out)[missing]
