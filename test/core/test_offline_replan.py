@@ -13,10 +13,10 @@ import sqlite3
 
 import astropy.units as u
 import numpy as np
-import yaml
 from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_sun
 from astropy.time import Time
 from astropy.utils import iers
+from pair_night import PAIR_SITES, write_pair_config
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.replan import replan_id
@@ -27,26 +27,11 @@ from tasched_ros.core.world.faults import simulate_faults
 
 iers.conf.auto_download = False
 
-SITES = {
-    "defaults": {"n_telescopes": 2},
-    "sites": [
-        {"name": "alma", "label": "ALMA", "lon_deg": -67.76, "lat_deg": -23.03,
-         "height_m": 5000.0},
-        {"name": "cerro_tololo", "label": "Cerro Tololo", "lon_deg": -70.82,
-         "lat_deg": -30.17, "height_m": 2215.0},
-    ],
-    "sets": {"pair": ["alma", "cerro_tololo"]},
-}
-
 
 def night(tmp_path, replan: bool):
     """The pair night with ALMA's telescopes failing for good; its ledger path and outcome."""
-    table = tmp_path / "sites.yaml"
-    table.write_text(yaml.safe_dump(SITES))
-    config = load_run_config(None, [
-        f"inputs.sites={table}", "inputs.site_set=pair", "inputs.fields=50",
-        "horizon.start=2026-03-21T02:00:00Z", "horizon.hours=3", "simulation.seed=3",
-        f"replan.enabled={'true' if replan else 'false'}"])
+    config = load_run_config(write_pair_config(tmp_path / "pair"),
+                             [f"replan.enabled={'true' if replan else 'false'}"])
     alma, tololo = config.sites()
     broken = tuple(dataclasses.replace(t, mtbf_h=0.2, mttr_h=50.0) for t in alma.telescopes)
     sites = (dataclasses.replace(alma, telescopes=broken), tololo)
@@ -88,7 +73,7 @@ def test_a_site_closed_for_hours_has_its_fields_observed_elsewhere(tmp_path):
     assert all(r.start >= replanned.horizon.start for r in rescued)
 
     # observable there, by astropy alone: field up, sun down over the whole exposure
-    site = next(s for s in SITES["sites"] if s["name"] == "cerro_tololo")
+    site = next(s for s in PAIR_SITES["sites"] if s["name"] == "cerro_tololo")
     where = EarthLocation.from_geodetic(site["lon_deg"] * u.deg, site["lat_deg"] * u.deg,
                                         site["height_m"] * u.m)
     radec = {f: (ra, dec) for f, ra, dec in sqlite3.connect(on_path).execute(
