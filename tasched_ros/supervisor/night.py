@@ -48,10 +48,10 @@ from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
 from ..ros import names
-from ..ros.liveness import EXIT_RESTART
 from . import accounting, netns, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
+from .restarts import DEAF_AFTER_S, GLOBAL_PROCESS, RestartPolicy
 from .scenario import Event, load_scenario
 
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
@@ -65,9 +65,6 @@ EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
 EXIT_NOT_ACTIVATED = 4  # --managed: a managed node did not come up (named in night.json)
-#: A site process that heard neither clock nor heartbeat for this many wall seconds (and got
-#: no answer to a plan pull) exits EXIT_RESTART; it is started again, once (ros/liveness.py).
-DEAF_AFTER_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -142,7 +139,7 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
     lifecycle = {"autostart": False} if managed else {}
     specs += [
-        ProcessSpec("global_scheduler", "tasched-global-scheduler", {
+        ProcessSpec(GLOBAL_PROCESS, "tasched-global-scheduler", {
             **common, **lifecycle, "ledger_path": str(run_dir / "ledger.sqlite"),
             "run_dir": str(run_dir),
             "days": int(config.simulation.days), "exit_when_done": True}),
@@ -181,6 +178,12 @@ def write_params(spec: ProcessSpec, folder: Path) -> Path:
     path = folder / f"{spec.name}.yaml"
     path.write_text(yaml.safe_dump({"/**": {"ros__parameters": spec.params}}, sort_keys=False))
     return path
+
+
+def node_command(spec: ProcessSpec, params_dir: Path, extra: Sequence[str] = ()) -> list[str]:
+    """The command line of one process, reading the params file :func:`write_params` wrote."""
+    path = params_dir / f"{spec.name}.yaml"
+    return [executable(spec.executable), "--ros-args", "--params-file", str(path), *extra]
 
 
 def child_environment(domain_id: int) -> dict[str, str]:
@@ -401,7 +404,7 @@ class Night:
         self.monitor: Monitor | None = None
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.progress = Progress()
-        self.restarts: list[dict[str, object]] = []  # processes restarted at their request
+        self.restart_policy = RestartPolicy()
         self.stop_signal: int | None = None
         h = self.config.horizon_at(0)
         sim_s = self.config.simulation.days * h.duration_s
@@ -453,13 +456,12 @@ class Night:
             write_params(spec, params)
             time.sleep(START_INTERVAL_S if k else 0.0)
             self.launch(spec, fork=not self.args.exec)
-        self.global_name = "global_scheduler"
+        self.global_name = GLOBAL_PROCESS
 
     def launch(self, spec: ProcessSpec, *, fork: bool, append: bool = False,
                extra: Sequence[str] = ()) -> None:
         """Start one process of the graph with its params file (written by :meth:`start`)."""
-        path = self.folder / "params" / f"{spec.name}.yaml"
-        cmd = [executable(spec.executable), "--ros-args", "--params-file", str(path), *extra]
+        cmd = node_command(spec, self.folder / "params", extra)
         if self.hosts is not None:
             host = host_of(spec)
             self.group.start(spec.name, self.hosts.command(host, cmd),
@@ -470,33 +472,19 @@ class Night:
             self.group.start(spec.name, cmd, append=append)
 
     def restart_requested(self, name: str, status: int) -> bool:
-        """A process that asked for it (EXIT_RESTART) or was killed by a signal starts again.
+        """Start the ended ``name`` again if the restart policy allows it (.restarts).
 
-        Once per process and cause (killed, asked), and only the schedulers' (a site process
-        or the global scheduler: it resumes the night from its ledger, the sites re-send what
-        they stored); the clock, the weather and the recorder would start their night over. It
-        comes back as a fresh interpreter
-        (this one has rclpy imported by now, so it cannot fork), its log going on in the same
-        file; night.json lists the restart.
+        It comes back as a fresh interpreter (this one has rclpy imported by now, so it cannot
+        fork), its log going on in the same file; night.json lists the restart.
         """
         spec = next((s for s in self.specs if s.name == name), None)
-        killed = status < 0  # -N: ended by signal N (SIGKILL, SIGSEGV), not by its own choice
-        if (spec is None or not (name.startswith("site_") or name == self.global_name)
-                or not (killed or status == EXIT_RESTART)
-                or any(r["process"] == name and (r["status"] < 0) == killed
-                       for r in self.restarts)):
+        if spec is None or not self.restart_policy.allows(name, status):
             return False
-        self.group.forget(name)
-        self.restarts.append({"process": name, "status": status,
-                              "wall_s": round(self.progress.wall(), 2)})
-        why = (f"was killed by signal {-status}" if killed
-               else f"asked for a restart (exit status {status})")
-        print(f"tasched-night: {name} {why}: starting it again", file=sys.stderr, flush=True)
-        if killed:  # its shared-memory ports are left behind: the new participant needs them
-            shm.sweep(min_age_s=1.0)
-        # a global scheduler started again mid-night knows the clock runs: deaf, it asks again
-        deaf = ["-p", f"deaf_after_s:={DEAF_AFTER_S}"] if name == self.global_name else []
-        self.launch(spec, fork=False, append=True, extra=deaf)
+        restart = self.restart_policy.restart(
+            self.group, name, status, self.progress.wall(),
+            lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
+        print(f"tasched-night: {name} {restart.why()}: starting it again", file=sys.stderr,
+              flush=True)
         if self.manager is not None:  # it starts unconfigured: bring it up again
             threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
                              daemon=True).start()
@@ -650,7 +638,7 @@ class Night:
             "speed": self.args.speed, "wall_s": p.wall(), "global_status": status,
             "interrupted_by": self.stop_signal, "first_clock_wall_s": p.first_clock_wall_s,
             "results_seen": p.results, "plans": plan_timings(self.config, p),
-            "restarts": self.restarts,
+            "restarts": [asdict(r) for r in self.restart_policy.restarts],
             "cuts": [asdict(c) for c in self.cuts],
             "lifecycle": self.lifecycle if self.managed else None,
             "hosts": ({h.name: {"netns": h.netns, "address": h.address}

@@ -11,6 +11,7 @@ exited that way again, once, its log going on in the same file, and lists it in 
 from __future__ import annotations
 
 import json
+import os
 import stat
 from dataclasses import replace
 from pathlib import Path
@@ -35,6 +36,12 @@ from tasched_ros.supervisor.night import (
     write_params,
 )
 from tasched_ros.supervisor.procgroup import ProcessGroup
+from tasched_ros.supervisor.restarts import (
+    DEAF_AFTER_S,
+    GLOBAL_PROCESS,
+    Restart,
+    RestartPolicy,
+)
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
@@ -125,3 +132,26 @@ def test_tasched_night_restarts_a_process_that_asks_for_it_once(pair_config, tmp
     assert [(r["process"], r["status"]) for r in restarts] == [(spec.name, EXIT_RESTART)]
     log = (night.folder / "logs" / f"{spec.name}.log").read_text().split()
     assert log == ["first", "second"]  # the restart's log goes on in the same file
+
+
+def test_the_restart_policy_starts_only_the_schedulers_again_once_per_cause(tmp_path):
+    """The policy tasched-night and the graph benches share (supervisor/restarts.py)."""
+    policy = RestartPolicy()
+    for name in ("sim_clock", "weather", "bag_recorder"):  # they would start the night over
+        assert not policy.allows(name, EXIT_RESTART) and not policy.allows(name, -9)
+    assert not policy.allows("site_alma", 0) and not policy.allows("site_alma", 1)
+    group = ProcessGroup(dict(os.environ), tmp_path / "logs")
+    launched: list[tuple[str, list[str]]] = []
+    for name, status in (("site_alma", EXIT_RESTART), (GLOBAL_PROCESS, -9)):
+        group.start(name, ["/bin/sh", "-c", "exit 0"])
+        RosHarness.wait_for(lambda name=name: name in group.exited(), 10.0, name)
+        assert policy.allows(name, status)
+        restart = policy.restart(group, name, status, 1.234,
+                                 lambda extra, name=name: launched.append((name, list(extra))))
+        assert restart == Restart(name, status, 1.23) and name not in group.exited()
+    assert launched == [("site_alma", []),  # a restarted global is told to judge its hearing
+                        (GLOBAL_PROCESS, ["-p", f"deaf_after_s:={DEAF_AFTER_S}"])]
+    assert not policy.allows("site_alma", EXIT_RESTART)  # once per cause ...
+    assert policy.allows("site_alma", -9) and not policy.allows(GLOBAL_PROCESS, -15)  # ... each
+    assert [r.why() for r in policy.restarts] == [
+        f"asked for a restart (exit status {EXIT_RESTART})", "was killed by signal 9"]
