@@ -7,6 +7,8 @@ FAULT, then IDLE to repair it), sites and telescopes in turn, and prints per fau
 seconds from the service call to the first new TelescopeQueue revision on a site-mate of
 the failed telescope (its pending work moved there), and from the repair call to the
 telescope's own new revision (re-dispatched with it). Issue 11's limit: <= 0.1 s.
+A site process that asks for a restart (exit status 75) is started again as tasched-night
+would (``graph_bench.py``); the restart is printed, and the rows measured after it are marked.
 
 The time is taken in the subscription callback of this process (``time.perf_counter`` when
 the message is handed over), so it holds the driver's service, its status, the site's
@@ -18,19 +20,22 @@ Usage: ``.venv/bin/python bench/bench_reassign.py [--speed 1] [--faults 10] [--d
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
-import tempfile
 import time
-from pathlib import Path
 
-SMALL = ["inputs.site_set=n2", "inputs.fields=100"]
+from graph_bench import BenchGraph, BenchOptions
+
+OPTIONS = BenchOptions(speeds=(1.0,), domain_id=186, settle_s=2.0,
+                       settle_help="wall seconds to wait after the first queues before the "
+                                   "first fault",
+                       overrides=("inputs.site_set=n2", "inputs.fields=100"))
 
 
 def trial(speed: float, n_faults: int, overrides: list[str], domain_id: int,
-          settle_s: float) -> list[tuple[str, str, float, float]]:
-    """One night at ``speed``: (site/telescope, event, answer s, queue s) per injected event."""
+          settle_s: float) -> tuple[list[tuple[str, str, float, float, bool]], list[str]]:
+    """One night at ``speed``: per injected event (site/telescope, event, answer s, queue s,
+    after a restart), and the trial's restarts."""
     from rosgraph_msgs.msg import Clock
     from tasched_interfaces.msg import TelescopeQueue, TelescopeStatus
     from tasched_interfaces.srv import SetTelescopeState
@@ -38,24 +43,10 @@ def trial(speed: float, n_faults: int, overrides: list[str], domain_id: int,
     from tasched_ros.core.config import load_run_config
     from tasched_ros.ros import names, qos
     from tasched_ros.ros.harness import RosHarness, RosTimeout
-    from tasched_ros.supervisor.night import (
-        child_environment,
-        executable,
-        process_specs,
-        write_params,
-    )
-    from tasched_ros.supervisor.procgroup import ProcessGroup
 
     config = load_run_config(None, overrides)
-    run = Path(tempfile.mkdtemp(prefix=f"bench_reassign_{speed:g}x_"))
-    print(f"{speed:g}x: the processes' logs in {run / 'logs'}", flush=True)
-    group = ProcessGroup(child_environment(domain_id), run / "logs")
     rows = []
-    try:
-        for spec in process_specs(config, "", overrides, run, speed):
-            path = write_params(spec, run / "params")
-            group.start(spec.name, [executable(spec.executable), "--ros-args", "--params-file",
-                                    str(path)])
+    with BenchGraph("bench_reassign", config, overrides, speed, domain_id) as graph:
         with RosHarness("bench_reassign", domain_id=domain_id) as ros:
             # the clock starts once every node of the night subscribes, the supervisor's
             # monitor included: this process stands in for it
@@ -68,16 +59,13 @@ def trial(speed: float, n_faults: int, overrides: list[str], domain_id: int,
                         TelescopeQueue, names.queue_topic(s.name, t.name),
                         lambda msg, got=got: got.append((time.perf_counter(), msg.revision)),
                         qos.TELESCOPE_QUEUE_QOS)
-            try:
-                ros.wait_for(lambda: all(arrivals.values()), 300.0, "every telescope's queue")
-            except RosTimeout:
-                print("no queue yet at", [k for k, q in arrivals.items() if not q], flush=True)
+            graph.wait_for_first_queues(arrivals)
             clients = {key: ros.node.create_client(SetTelescopeState,
                                                    names.set_state_service(*key))
                        for key in arrivals}
             for client in clients.values():
                 client.wait_for_service(timeout_sec=30.0)  # discovery is not part of the figure
-            time.sleep(settle_s)
+            graph.sleep(settle_s)
             order = [k for s in config.sites() for k in arrivals if k[0] == s.name]
             for k in range(n_faults):
                 site, tel = order[k % len(order)]
@@ -89,53 +77,47 @@ def trial(speed: float, n_faults: int, overrides: list[str], domain_id: int,
                                                         reason=f"bench {event} {k}")
                     t0 = time.perf_counter()
                     future = clients[(site, tel)].call_async(request)
-                    ros.wait_for(future.done, 30.0, "the SetTelescopeState answer")
+                    graph.wait_for(future.done, 30.0, "the SetTelescopeState answer")
                     answered = time.perf_counter() - t0
                     if not future.result().success:
-                        rows.append((f"{site}/{tel}", f"{event} refused", answered, float("nan")))
+                        rows.append((f"{site}/{tel}", f"{event} refused", answered, float("nan"),
+                                     graph.restarted() > 0))
                         continue
                     try:
-                        ros.wait_for(lambda held=held: any(len(arrivals[key]) > n
-                                                           for key, n in held.items()),
-                                     5.0, f"a new queue revision after the {event}")
+                        graph.wait_for(lambda held=held: any(len(arrivals[key]) > n
+                                                             for key, n in held.items()),
+                                       5.0, f"a new queue revision after the {event}")
                         first = min(arrivals[key][n][0] for key, n in held.items()
                                     if len(arrivals[key]) > n)
-                        rows.append((f"{site}/{tel}", event, answered, first - t0))
+                        rows.append((f"{site}/{tel}", event, answered, first - t0,
+                                     graph.restarted() > 0))
                     except RosTimeout:  # nothing pending to move: no queue changed
                         rows.append((f"{site}/{tel}", f"{event}, no change", answered,
-                                     float("nan")))
-                    time.sleep(0.5)
-    finally:
-        group.stop(grace_s=3.0)
-    return rows
+                                     float("nan"), graph.restarted() > 0))
+                    graph.sleep(0.5)
+        return rows, graph.restart_lines()
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speed", type=float, action="append",
-                        help="sim speed (repeatable; default 1)")
+    parser = OPTIONS.parser(__doc__)
     parser.add_argument("--faults", type=int, default=10)
-    parser.add_argument("--domain-id", type=int, default=186)
-    parser.add_argument("--settle", type=float, default=2.0,
-                        help="wall seconds to wait after the first queues before the first fault")
-    parser.add_argument("--set", dest="overrides", action="append", default=None,
-                        help=f"config overrides (default: {' '.join(SMALL)})")
-    args = parser.parse_args()
-    overrides = SMALL if args.overrides is None else args.overrides
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
-    for speed in args.speed or [1.0]:
-        rows = trial(speed, args.faults, overrides, args.domain_id, args.settle)
-        print(f"\nspeed {speed:g}x ({' '.join(overrides) or 'shipped config'}), load "
+    args = OPTIONS.parse(parser)
+    for speed in args.speed:
+        rows, restarts = trial(speed, args.faults, args.overrides, args.domain_id, args.settle)
+        print(f"\nspeed {speed:g}x ({' '.join(args.overrides) or 'shipped config'}), load "
               f"{os.getloadavg()[0]:.1f}:")
         print(f"{'telescope':<22} {'event':<18} {'answer s':>9} {'queue s':>8}")
-        for where, event, answered, queued in rows:
-            print(f"{where:<22} {event:<18} {answered:9.3f} {queued:8.3f}")
+        for where, event, answered, queued, after_restart in rows:
+            print(f"{where:<22} {event:<18} {answered:9.3f} {queued:8.3f}"
+                  f"{' *' if after_restart else ''}")
+        print("\n".join(restarts))
         for event in ("fault", "repair"):
-            times = [q for _, e, _, q in rows if e == event]
+            times = [q for _, e, _, q, _ in rows if e == event]
+            after = sum(r for _, e, _, _, r in rows if e == event)
             if times:
                 print(f"{event}: n {len(times)}, median {statistics.median(times) * 1e3:.1f} ms, "
-                      f"max {max(times) * 1e3:.1f} ms (call -> TelescopeQueue revision, wall)")
+                      f"max {max(times) * 1e3:.1f} ms (call -> TelescopeQueue revision, wall"
+                      f"{f'; {after} of {len(times)} after a restart' if after else ''})")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,8 @@ sim speed, waits for every telescope's first queue, then submits ``--targets`` t
 after the other (RA spread over the night sky, each its whole remaining horizon as window)
 and prints, per target, the wall seconds from the service call to the first new queue
 revision that holds its follow-up task, and the service's own answer time. Target: <= 1 s.
+A site process that asks for a restart (exit status 75) is started again as tasched-night
+would (``graph_bench.py``); the restart is printed, and the rows measured after it are marked.
 
 Usage: ``.venv/bin/python bench/bench_too.py [--speed 1 --speed 2000] [--targets 5]
 [--settle S] [--domain-id 185] [--set k=v ...]``.
@@ -12,17 +14,21 @@ Usage: ``.venv/bin/python bench/bench_too.py [--speed 1 --speed 2000] [--targets
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
-import tempfile
 import time
-from pathlib import Path
+
+from graph_bench import BenchGraph, BenchOptions
+
+OPTIONS = BenchOptions(speeds=(1.0, 2000.0), domain_id=185, settle_s=0.0,
+                       settle_help="wall seconds to wait after the first queues before "
+                                   "submitting")
 
 
 def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
-          settle_s: float) -> list[tuple]:
-    """One night at ``speed``: (target, site/telescope, call time, answer s, queue s) per target.
+          settle_s: float) -> tuple[list[tuple], list[str]]:
+    """One night at ``speed``: per target (target, site/telescope, call time, answer s, queue s,
+    after a restart), and the trial's restarts.
 
     The call's wall time (unix s) matches the processes' log stamps, whose lines split the
     path: the global scheduler's worker wait, plan and send, the site's revise and send.
@@ -38,38 +44,21 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
     from tasched_ros.ros import names, qos
     from tasched_ros.ros.harness import RosHarness, RosTimeout
     from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
-    from tasched_ros.supervisor.night import (
-        child_environment,
-        executable,
-        process_specs,
-        write_params,
-    )
-    from tasched_ros.supervisor.procgroup import ProcessGroup
 
     config = load_run_config(None, overrides)
     horizon = config.horizon_at(0)
-    run = Path(tempfile.mkdtemp(prefix=f"bench_too_{speed:g}x_"))
-    print(f"{speed:g}x: the processes' logs in {run / 'logs'}", flush=True)
-    group = ProcessGroup(child_environment(domain_id), run / "logs")
     rows = []
-    try:
-        for spec in process_specs(config, "", overrides, run, speed):
-            path = write_params(spec, run / "params")
-            group.start(spec.name, [executable(spec.executable), "--ros-args", "--params-file",
-                                    str(path)])
+    with BenchGraph("bench_too", config, overrides, speed, domain_id) as graph:
         with RosHarness("bench_too", domain_id=domain_id) as ros:
             clock = ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
             queues = {(s.name, t.name): ros.collect(TelescopeQueue,
                                                     names.queue_topic(s.name, t.name),
                                                     qos.TELESCOPE_QUEUE_QOS)
                       for s in config.sites() for t in s.telescopes}
-            try:
-                ros.wait_for(lambda: all(queues.values()), 300.0, "every telescope's queue")
-            except RosTimeout:  # a site that never got its plan: measure at the others
-                print("no queue yet at", [k for k, q in queues.items() if not q], flush=True)
+            graph.wait_for_first_queues(queues)
             client = ros.node.create_client(SubmitTarget, names.SUBMIT_TARGET_SERVICE)
             client.wait_for_service(timeout_sec=30.0)  # discovery is not part of the figure
-            time.sleep(settle_s)
+            graph.sleep(settle_s)
             for k in range(n_targets):
                 now = from_time_msg(clock[-1].clock)
                 target_id = f"bench{k}"
@@ -81,12 +70,12 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                     filter="r", n_telescopes=1)
                 called, t0 = time.time(), time.perf_counter()  # wall: to match the logs
                 future = client.call_async(request)
-                ros.wait_for(future.done, 30.0, "the SubmitTarget answer")
+                graph.wait_for(future.done, 30.0, "the SubmitTarget answer")
                 answered = time.perf_counter() - t0
                 answer = future.result()
                 if not answer.accepted or not answer.reason.startswith("SCHEDULED"):
                     rows.append((target_id, answer.reason[:60], called, answered,
-                                 float("nan")))
+                                 float("nan"), graph.restarted() > 0))
                     continue
 
                 def arrived(target_id=target_id, held=held):
@@ -94,39 +83,39 @@ def trial(speed: float, n_targets: int, overrides: list[str], domain_id: int,
                             > held.get(key, 0)
                             and any(t.mode == SchedulingBlock.MODE_FOLLOW_UP
                                     and f"/{target_id}/" in t.block_id for t in q[-1].tasks)]
-                ros.wait_for(arrived, 30.0, f"a queue with {target_id}")
-                rows.append((target_id, "/".join(arrived()[0]), called, answered,
-                             time.perf_counter() - t0))
-                time.sleep(0.5)
-    finally:
-        group.stop(grace_s=3.0)
-    return rows
+                try:
+                    graph.wait_for(arrived, 30.0, f"a queue with {target_id}")
+                    where, queued = "/".join(arrived()[0]), time.perf_counter() - t0
+                except RosTimeout:  # e.g. its site was restarting: the next target still runs
+                    where, queued = "no queue in 30 s", float("nan")
+                rows.append((target_id, where, called, answered, queued,
+                             graph.restarted() > 0))
+                graph.sleep(0.5)
+        return rows, graph.restart_lines()
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speed", type=float, action="append",
-                        help="sim speed (repeatable; default 1 and 2000)")
+    parser = OPTIONS.parser(__doc__)
     parser.add_argument("--targets", type=int, default=5)
-    parser.add_argument("--domain-id", type=int, default=185)
-    parser.add_argument("--settle", type=float, default=0.0,
-                        help="wall seconds to wait after the first queues before submitting")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    args = parser.parse_args()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
-    for speed in args.speed or [1.0, 2000.0]:
-        rows = trial(speed, args.targets, args.overrides, args.domain_id, args.settle)
+    args = OPTIONS.parse(parser)
+    for speed in args.speed:
+        rows, restarts = trial(speed, args.targets, args.overrides, args.domain_id,
+                               args.settle)
         print(f"\nspeed {speed:g}x ({' '.join(args.overrides) or 'shipped config'}, "
-              f"first target {args.settle:g} s after the first queues):")
+              f"first target {args.settle:g} s after the first queues, load "
+              f"{os.getloadavg()[0]:.1f}):")
         print(f"{'target':<8} {'queue at':<22} {'called (unix s)':>16} {'answer s':>9} "
               f"{'queue s':>8}")
-        for target_id, where, called, answered, queued in rows:
-            print(f"{target_id:<8} {where:<22} {called:16.3f} {answered:9.3f} {queued:8.3f}")
+        for target_id, where, called, answered, queued, after_restart in rows:
+            print(f"{target_id:<8} {where:<22} {called:16.3f} {answered:9.3f} {queued:8.3f}"
+                  f"{' *' if after_restart else ''}")
+        print("\n".join(restarts))
         times = [r[4] for r in rows if r[4] == r[4]]
+        after = sum(r[5] for r in rows if r[4] == r[4])
         if times:
             print(f"median {statistics.median(times):.3f} s, max {max(times):.3f} s "
-                  f"(call -> TelescopeQueue revision, wall)")
+                  f"(call -> TelescopeQueue revision, wall"
+                  f"{f'; {after} of {len(times)} after a restart' if after else ''})")
 
 
 if __name__ == "__main__":
