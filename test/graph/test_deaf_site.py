@@ -30,7 +30,7 @@ from tasched_ros.supervisor.night import (
     Night,
     ProcessSpec,
     child_environment,
-    executable,
+    node_command,
     parse_args,
     process_specs,
     write_params,
@@ -70,10 +70,9 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
             seen["queues"] = ros.collect(TelescopeQueue, names.queue_topic(DEAF, "t1"),
                                          qos.TELESCOPE_QUEUE_QOS)
             for spec in specs.values():
-                path = write_params(spec, run / "params")
+                write_params(spec, run / "params")
                 extra = deaf_args if spec.name == deaf else []
-                group.start(spec.name, [executable(spec.executable), "--ros-args",
-                                        "--params-file", str(path), *extra])
+                group.start(spec.name, node_command(spec, run / "params", extra))
             ros.wait_for(lambda: until(group), 90.0, "the end of the scenario")
     finally:
         group.stop(grace_s=3.0)

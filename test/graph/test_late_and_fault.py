@@ -29,7 +29,7 @@ from tasched_ros.ros.timeconv import from_time_msg
 from tasched_ros.supervisor.night import (
     ProcessSpec,
     child_environment,
-    executable,
+    node_command,
     process_specs,
     write_params,
 )
@@ -41,9 +41,8 @@ CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a w
 
 
 def start(group: ProcessGroup, spec: ProcessSpec, folder: Path, *ros_args: str) -> None:
-    path = write_params(spec, folder)
-    group.start(spec.name, [executable(spec.executable), "--ros-args", "--params-file",
-                            str(path), *ros_args])
+    write_params(spec, folder)
+    group.start(spec.name, node_command(spec, folder, ros_args))
 
 
 @pytest.fixture(scope="module")
