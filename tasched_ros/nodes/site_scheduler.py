@@ -1,8 +1,9 @@
 """``/<site>/site_scheduler``: the site level between the global plan and the telescopes.
 
-A SitePlan becomes one queue per telescope through :func:`dispatch_site`; telescope faults and
-the dome go through :mod:`tasched_ros.core.site.reassign` exactly as in the offline simulator's
-site loop. Results are forwarded to ``/observation_results`` and summed up in SiteReports.
+A SitePlan becomes one queue per telescope through :func:`take_over` (the dispatch, around a
+target's visit in hand of the plan it takes over from); telescope faults and the dome go
+through :mod:`tasched_ros.core.site.reassign` exactly as in the offline simulator's site loop.
+Results are forwarded to ``/observation_results`` and summed up in SiteReports.
 A report stamped one slot or more after the horizon end is *final* for its plan.
 
 A site that hears nothing knows it (:mod:`tasched_ros.ros.liveness`): without a plan one slot
@@ -42,9 +43,9 @@ from tasched_interfaces.srv import GetSitePlan
 from tasched_ros.core.loop.closing import report_is_final
 from tasched_ros.core.loop.replan import first_plan_id, superseded
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
-from tasched_ros.core.site.dispatch import SiteQueues, dispatch_site
+from tasched_ros.core.site.dispatch import SiteQueues
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
-from tasched_ros.core.site.revise import revise
+from tasched_ros.core.site.revise import revise, take_over
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.nodes.common import (
     OK,
@@ -105,6 +106,18 @@ class PlanProgress:
     outcomes: Counter = field(default_factory=Counter)
     reported: set[str] = field(default_factory=set)  # task ids with a result
     final_sent: bool = False
+
+    def carry(self, held: PlanProgress) -> None:
+        """What ``held`` (the plan taken over from) heard of the tasks this one kept.
+
+        A target's visit begun under it and carried into this plan (:func:`take_over`) may
+        have reported already: it stays reported, and completed, here.
+        """
+        began = {t.task_id for q in held.state.queues.values() for t in q if not t.reserve}
+        kept = {t.task_id: t.block_id for q in self.state.queues.values() for t in q
+                if t.task_id in began}
+        self.reported |= held.reported & kept.keys()
+        self.completed |= held.completed & set(kept.values())
 
     def all_reported(self) -> bool:
         """Every planned task still queued for a telescope in service has its result."""
@@ -389,16 +402,20 @@ class SiteScheduler(ManagedNode):
         # loaded process takes the latched plan; later plans dispatch from now
         on_time = now < horizon.start + horizon.block_s
         start = horizon.start if on_time else now
-        state = dispatch_site(
+        held = self.progress
+        state = take_over(
+            None if held is None else held.state,
             self.site,
             [block_from_msg(b) for b in msg.blocks],
             horizon,
             available=self.in_service(),
-            now=start,
+            at=start,
             reserve_blocks=[block_from_msg(b) for b in msg.reserve_blocks],
             config=self.config.dispatch,
         )
         self.progress = PlanProgress(msg, horizon, state)
+        if held is not None:
+            self.progress.carry(held)
         if not self.dome_open:
             self.apply(close_site(state, start))
         log = self.get_logger().info if on_time else self.get_logger().warn

@@ -217,7 +217,7 @@ def test_a_visit_replanned_while_under_way_counts_once_from_its_earlier_block():
     first = result(b.blocks["c1"][0])
     b.on_result(first, first.end)
     under_way = b.blocks["c1"][0]
-    # a new plan (a re-plan) while visit 2 is exposing: it is planned again, later
+    # a new plan from the start (it carries nothing) while visit 2 exposes: planned again
     b.new_plan(RUNS[0], under_way.start + 60.0)
     newer = b.blocks["c1"][0]
     assert newer.block_id != under_way.block_id and newer.block_id.endswith("/v2")

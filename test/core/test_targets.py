@@ -180,7 +180,7 @@ def test_a_single_targets_visit_moved_while_exposing_counts_from_its_earlier_blo
     b.new_plan(RUNNING, H.start)
     b.submit(target(), H.start)
     under_way = b.blocks["at1"][0]
-    b.new_plan(RUNNING, under_way.start + 60.0)  # a re-plan moves the visit while it exposes
+    b.new_plan(RUNNING, under_way.start + 60.0)  # from its start: it carries nothing, moves it
     newer = b.blocks["at1"][0]
     assert newer.block_id != under_way.block_id
     assert b.on_result(completed(under_way, quality_ok=False), under_way.start + 700.0) == (

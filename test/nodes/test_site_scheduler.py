@@ -20,11 +20,12 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.model import ObservationRecord, Outcome
-from tasched_ros.nodes.site_scheduler import SiteScheduler
+from tasched_ros.core.model import Mode, ObservationRecord, Outcome, SchedulingBlock
+from tasched_ros.core.planning.follow_up import carry_over
+from tasched_ros.nodes.site_scheduler import SiteScheduler, plan_horizon
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
-from tasched_ros.ros.convert import record_from_msg, record_to_msg, task_from_msg
+from tasched_ros.ros.convert import block_to_msg, record_from_msg, record_to_msg, task_from_msg
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 pytestmark = pytest.mark.ros
@@ -301,31 +302,43 @@ def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored
     """Plan, its replan (taking over at its start), then the first plan again: one plan runs.
 
     Every queue sent after the replan names it and none of the first plan's blocks, whatever
-    came after it; queue revisions only grow, so a driver drops the first plan's queue.
+    came after it -- but the target's visit begun before the take-over, which the replan
+    carries (``carry_over``): its task stays as it began, once; queue revisions only grow, so
+    a driver drops the first plan's queue.
     """
     _, queues = start_site(graph)
     graph.set_time(HORIZON.start)
     graph.run_clock(HORIZON.start, lambda t: True)
     pub = graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS)
     first = site_plan()
+    takeover = HORIZON.block_start(1)
+    s0 = HORIZON.slots_per_block - 3  # 15 min before the take-over, 30 min long
+    too = SchedulingBlock("too/at1/x/v1", -7, 200.0, -30.0, SITE.name, 0,
+                          takeover - 900.0, takeover + 900.0, tuple(range(s0, s0 + 12)),
+                          10.0, 1e7, Mode.FOLLOW_UP, "r", 60.0)
+    first.blocks.append(block_to_msg(too))
     pub.publish(first)
     graph.ros.wait_for(lambda: all(queues[n] for n in TELS), 10, "the first plan's queues")
     replan = site_plan()
     replan.plan_id = "plan-test-replan1"
-    replan.horizon_start = to_time_msg(HORIZON.block_start(1))
+    replan.horizon_start = to_time_msg(takeover)
     replan.blocks = [b for b in replan.blocks if b.block_index == 2]
     for b in replan.blocks:
         b.block_id = b.block_id.replace("plan-test/", "plan-test-replan1/")
+    replan.blocks.append(block_to_msg(carry_over(too, HORIZON, plan_horizon(replan))))
     t = graph.run_clock(HORIZON.start, lambda t: t >= HORIZON.start + 60.0, step_s=30.0)
     pub.publish(replan)
     # it takes over at its start: until then the first plan's queues run on
-    takeover = HORIZON.block_start(1)
     t = graph.run_clock(t, lambda t: t >= takeover - 60.0, step_s=30.0)
     assert all(queues[n][-1].plan_id == first.plan_id for n in TELS)
+    (begun,) = [task for n in TELS for task in queues[n][-1].tasks
+                if task.block_id == too.block_id]
     t = graph.run_clock(t, lambda t: t >= takeover, step_s=30.0)
     graph.ros.wait_for(lambda: all(queues[n][-1].plan_id == replan.plan_id for n in TELS), 10,
                        "the replan's queues")
     assert all(from_time_msg(queues[n][-1].header.stamp) == takeover for n in TELS)
+    assert [task for n in TELS for task in queues[n][-1].tasks
+            if task.block_id == too.block_id] == [begun]  # goes on as it began, once
     sent = {n: len(queues[n]) for n in TELS}
     pub.publish(first)  # stale: the site holds its replan
     graph.run_clock(t, lambda t: t >= takeover + 600.0, step_s=30.0)
@@ -333,7 +346,7 @@ def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored
         later = queues[n][sent[n] - 1:]
         assert {q.plan_id for q in later} == {replan.plan_id}
         assert not {task.block_id for q in later for task in q.tasks} & {
-            b.block_id for b in first.blocks}
+            b.block_id for b in first.blocks} - {too.block_id}
         revisions = [q.revision for q in queues[n]]
         assert revisions == sorted(set(revisions))
     planned = {task.block_id for n in TELS for task in queues[n][-1].tasks if not task.reserve}

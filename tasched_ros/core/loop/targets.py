@@ -14,7 +14,9 @@ result of an earlier visit's block never counts again, as it is not the visit pl
 other result -- failed, aborted, skipped or poor -- plans the same visit again at once, and so
 does silence: a visit with no result ``follow_up.result_grace_s`` after its blocks' planned
 end (:meth:`TargetBook.tick`; a site dropped it, or its result is stuck behind a cut link --
-should it arrive later and be good, it still counts, as any moved block's does).
+should it arrive later and be good, it still counts, as any moved block's does). A new plan
+taking over while a visit may be under way (a re-plan, the next horizon's) carries its blocks
+as they are (:meth:`TargetBook.in_hand`) rather than planning it again: never cut, never twice.
 
 A region target is tiled into pointings (:mod:`~tasched_ros.core.planning.region`) when it is
 submitted -- those observable in the running horizon first (only those if its window ends in
@@ -36,7 +38,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import FieldCatalog, Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
-from ..planning.follow_up import FollowUpConfig, held_telescopes, observable, plan_target
+from ..planning.follow_up import (
+    FollowUpConfig,
+    carry_over,
+    held_telescopes,
+    observable,
+    plan_target,
+)
 from ..planning.region import (
     RegionSpec,
     SkyRegion,
@@ -109,16 +117,47 @@ class TargetBook:
 
     def new_plan(self, running: RunningPlan, now: float,
                  in_service: Mapping[str, int] | None = None) -> set[str]:
-        """A new plan runs: re-plan every open target into it; returns the sites touched."""
+        """A new plan runs: re-plan every open target into it; returns the sites touched.
+
+        Except the work in hand when it takes over (:meth:`in_hand`): those blocks go into it
+        as they are, and a target whose visit they are is not planned again -- its result
+        decides, as under the plan it began in.
+        """
+        carried = self.in_hand(running.horizon)
         self.running = running
-        self.blocks, self.done = {}, {}
+        self.blocks, self.done = carried
         changed = self.expire(now)
         for target in [t for t in self.targets.values() if not t.state.final and not t.region]:
+            if target.state == TargetStatus.SCHEDULED and target.target_id in self.blocks:
+                continue
             stored, touched = self._plan(target, now, in_service)
             changed |= touched
             if stored != target:
                 self._keep(stored)
         return changed
+
+    def in_hand(self, horizon: Horizon) -> tuple[dict[str, tuple[SchedulingBlock, ...]],
+                                                 dict[str, tuple[SchedulingBlock, ...]]]:
+        """The blocks a site may have begun before a new plan on ``horizon`` takes over.
+
+        (planned, done visits') per target: the running plan's blocks planned to start before
+        ``horizon`` does and still visible then, re-expressed on it (:func:`carry_over`). A
+        follow-up visit is bound to no survey block, so one may be exposing at the take-over
+        (a re-plan's start, the next horizon's): dropped, the site would cut it there and the
+        target be planned again -- the same visit twice. Blocks that start later are planned
+        afresh, as are those of a first plan (nothing runs yet).
+        """
+        if self.running is None:
+            return {}, {}
+        old = self.running.horizon
+
+        def carried(held: dict[str, tuple[SchedulingBlock, ...]]
+                    ) -> dict[str, tuple[SchedulingBlock, ...]]:
+            out = {tid: tuple(c for b in bs if (c := carry_over(b, old, horizon)) is not None)
+                   for tid, bs in held.items()}
+            return {tid: bs for tid, bs in out.items() if bs}
+
+        return carried(self.blocks), carried(self.done)
 
     def cancel(self, target_id: str, reason: str, now: float) -> tuple[Target, set[str]]:
         target = self.targets.get(target_id)
@@ -141,8 +180,9 @@ class TargetBook:
 
         OBSERVED when that was its last visit, else its next visit is planned from ``now``. Any
         other outcome plans the same visit again from ``now`` (a later start, maybe elsewhere).
-        A good result of the visit's block from an earlier plan counts too (a re-plan, or
-        :meth:`tick`, moved the visit while it was under way); its newer blocks then leave.
+        A good result of the visit's block from an earlier plan counts too (:meth:`tick`, or a
+        new plan that did not carry it, moved the visit while it was under way); its newer
+        blocks then leave.
         """
         good = record.outcome == Outcome.COMPLETED and record.quality_ok
         target = next((t for t in self.targets.values() if record.block_id in t.block_ids), None)

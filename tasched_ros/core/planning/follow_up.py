@@ -276,3 +276,24 @@ def _block(target: Target, site: Site, horizon: Horizon, first: int, need: int, 
         priority=target.priority, score=FOLLOW_UP_SCORE * target.priority, mode=Mode.FOLLOW_UP,
         filter=target.filter, exposure_s=min(config.exposure_s, target.duration_s),
         n_telescopes=n)
+
+
+def carry_over(block: SchedulingBlock, old: Horizon, new: Horizon) -> SchedulingBlock | None:
+    """``block`` of a plan on ``old``, as a plan on ``new`` taking over at its start holds it.
+
+    A follow-up visit a site may have begun before the take-over (planned to start before it)
+    stays the block it is -- its id, site and telescopes --, renumbered on ``new``'s slots and
+    starting there at the earliest, its length kept: the site keeps the task it began under that
+    id, and places it from the take-over on if it had not begun. ``None``: not begun before
+    ``new`` starts, its visible run over by then, or the two grids do not line up (it is planned
+    afresh).
+    """
+    shift = (new.start - old.start) / new.slot_s
+    if block.start >= new.start or new.slot_s != old.slot_s or shift != round(shift):
+        return None
+    slots = tuple(s - round(shift) for s in block.visible_slots
+                  if 0 <= s - round(shift) < new.n_slots)
+    if not slots:
+        return None
+    end = min(new.end, new.start + (block.end - block.start))
+    return replace(block, block_index=0, start=new.start, end=end, visible_slots=slots)

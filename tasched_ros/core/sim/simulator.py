@@ -1,8 +1,9 @@
 """The offline survey simulator: D consecutive horizons, planned, dispatched, executed, fed back.
 
-No ROS: the global level (:class:`SurveyLoop`), the site level (:func:`dispatch_site`,
-:func:`run_site`) and the ledger talk through plain calls. The node graph drives the same
-:class:`SurveyLoop`, so for the same seed and no faults both produce the same observations.
+No ROS: the global level (:class:`SurveyLoop`), the site level (:func:`take_over`, its dispatch
+of each plan, and :func:`run_site`) and the ledger talk through plain calls. The node graph drives
+the same :class:`SurveyLoop`, so for the same seed and no faults both produce the same
+observations.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from ..loop.replan import ReplanWatch
 from ..loop.survey_loop import PlannedHorizon, SurveyLoop
 from ..model import FieldCatalog, Horizon, ObservationRecord, ObservationTask, Site, Visibility
 from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
-from ..site.dispatch import SiteQueues, dispatch_site
+from ..site.dispatch import SiteQueues
+from ..site.revise import take_over
 from ..site.site_run import SiteRunner
 from ..survey.audit import AuditSky
 from ..survey.feedback import WeightUpdate
@@ -125,12 +127,11 @@ class Simulator:
                               closed.feedback, closed.summary, timings)
 
     def dispatch(self, site: Site, planned: PlannedHorizon, now: float,
-                 available: Sequence[str]) -> SiteQueues:
-        """``site``'s queues of ``planned`` from ``now``, as the site-scheduler node's."""
-        return dispatch_site(site, planned.plan.for_site(site.name), planned.plan.horizon,
-                             available=available, now=now,
-                             reserve_blocks=planned.reserves[site.name],
-                             config=self.config.dispatch)
+                 available: Sequence[str], held: SiteQueues | None = None) -> SiteQueues:
+        """``site``'s queues of ``planned`` from ``now``, taking over from ``held``: the node's."""
+        return take_over(held, site, planned.plan.for_site(site.name), planned.plan.horizon,
+                         available=available, at=now,
+                         reserve_blocks=planned.reserves[site.name], config=self.config.dispatch)
 
     def replan_on_events(self, day: int, planned: PlannedHorizon, runners: list[SiteRunner],
                          stored: list[int]) -> PlannedHorizon:
@@ -163,7 +164,7 @@ class Simulator:
                 runner.stop_at(start)
                 state = runner.run.state
                 runner.take_plan(self.dispatch(state.site, switch, start,
-                                               sorted(state.available)), start)
+                                               sorted(state.available), state), start)
             switch = None
 
         for t, i, up in [*reports, (horizon.end, -1, ())]:

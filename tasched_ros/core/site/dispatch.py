@@ -90,12 +90,15 @@ def dispatch_site(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizo
                   down: Mapping[str, Sequence[Interval]] | None = None,
                   pointing: Mapping[str, tuple[float, float]] | None = None,
                   reserve_blocks: Sequence[SchedulingBlock] = (),
-                  config: DispatchConfig = DispatchConfig()) -> SiteQueues:
+                  config: DispatchConfig = DispatchConfig(),
+                  keep: Mapping[str, Sequence[ObservationTask]] | None = None) -> SiteQueues:
     """Build the site's telescope queues from ``now`` on.
 
     ``down`` gives per-telescope unavailable intervals, ``pointing`` each telescope's current
     (ra, dec) for the first slew. Reserve tasks come from ``reserve_blocks``: the SitePlan's
-    spares, chosen by the global level (``core/planning/reserves.py``).
+    spares, chosen by the global level (``core/planning/reserves.py``). ``keep``: tasks already
+    begun that count against their blocks and that the new queues go around (a plan taking
+    over with a visit in hand, :func:`.revise.take_over`).
     """
     available = frozenset(available)
     _check_inputs(site, blocks, horizon, available)
@@ -103,7 +106,8 @@ def dispatch_site(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizo
     queues = SiteQueues(site, horizon, {}, [], [], available,
                         {k: tuple(v) for k, v in (down or {}).items()}, tuple(blocks),
                         {r.field_id: s for r, s in reserve_pool}, config)
-    return plan(queues, now, keep={}, pointing=pointing or {}, reserve_pool=reserve_pool)
+    return plan(queues, now, keep=keep or {}, pointing=pointing or {},
+                reserve_pool=reserve_pool)
 
 
 def plan(state: SiteQueues, now: float, *, keep: Mapping[str, Sequence[ObservationTask]],

@@ -1,4 +1,4 @@
-"""A new revision of the site's plan mid-horizon: follow-up blocks pre-empt the survey.
+"""A new revision of the site's plan mid-horizon, or a new plan taking over from the one held.
 
 The global level revises a site's slice of the running plan when a target of opportunity is
 added or withdrawn (same plan id, higher revision). The site keeps what already happened --
@@ -9,16 +9,17 @@ visible run; the pending survey work it displaces is re-dispatched around it, li
 fault (:func:`.dispatch.plan`), and what finds no room is missed and goes back to the global
 level. The exposure in progress is not aborted: a queue change cannot free the mount before
 the driver's visit ends (the driver keeps it busy until the visit's planned end). A withdrawn
-block's pending tasks leave the queues and its time returns to the survey.
+block's pending tasks leave the queues and its time returns to the survey. A new plan (a
+re-plan, the next horizon's) takes over from the plan held at its start (:func:`take_over`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 
-from ..model import Mode, SchedulingBlock
-from .dispatch import SiteQueues, plan
+from ..model import Horizon, Mode, SchedulingBlock, Site
+from .dispatch import DispatchConfig, SiteQueues, dispatch_site, plan
 from .reassign import Reassignment
 
 
@@ -46,3 +47,28 @@ def revise(state: SiteQueues, blocks: Sequence[SchedulingBlock], now: float) -> 
     pending = [t for q in state.queues.values() for t in q if not t.reserve and t.end > now]
     missed = [t for t in pending if t.block_id in wanted and t.block_id not in placed]
     return Reassignment(new, follow_ups, missed, [])
+
+
+def take_over(state: SiteQueues | None, site: Site, blocks: Sequence[SchedulingBlock],
+              horizon: Horizon, *, available: Iterable[str], at: float,
+              reserve_blocks: Sequence[SchedulingBlock] = (),
+              config: DispatchConfig = DispatchConfig()) -> SiteQueues:
+    """A new plan's queues from ``at``, the instant it takes over from ``state`` (the plan held).
+
+    A re-plan, or the next horizon's plan, takes over at a block boundary, where the survey
+    visits of the plan held have ended; a follow-up visit is bound to no block and may be
+    exposing there. The global level carries such a block into the new plan under its id
+    (:meth:`~..loop.targets.TargetBook.new_plan`), and what the plan held began of a block the
+    new plan carries stays as it ran -- a visit in progress goes on to its end, one done is
+    history -- and counts against the block: the work in hand is neither cut nor done twice.
+    Everything else is the new plan's dispatch from ``at``; ``state`` ``None`` (no plan held):
+    :func:`.dispatch.dispatch_site`.
+    """
+    wanted = {b.block_id for b in blocks}
+    keep = {} if state is None else {
+        n: [t for t in q if not t.reserve and t.start < at and t.block_id in wanted]
+        for n, q in state.queues.items()}
+    keep = {n: q for n, q in keep.items() if q}
+    pointing = {n: (q[-1].ra_deg, q[-1].dec_deg) for n, q in keep.items()}
+    return dispatch_site(site, blocks, horizon, available=available, now=at, pointing=pointing,
+                         reserve_blocks=reserve_blocks, config=config, keep=keep)
