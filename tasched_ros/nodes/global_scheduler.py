@@ -31,6 +31,8 @@ from pathlib import Path
 
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from tasched_interfaces.msg import ObservationResult, PlanStatistics, SitePlan, SiteReport
 from tasched_interfaces.srv import (
     CancelTarget,
@@ -70,6 +72,9 @@ from tasched_ros.ros.runner import request_restart, run_nodes
 from tasched_ros.ros.target_msgs import target_from_request, target_to_msg
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.ros.validate import report_problem, result_problem, target_problem
+
+#: Wall seconds between steps when nothing else wakes one (ROS time moving, a job ending).
+STEP_FALLBACK_S = 1.0
 
 
 @dataclass
@@ -217,7 +222,18 @@ class GlobalScheduler(ManagedNode):
         self.create_service(
             GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE, self.get_site_plan
         )
-        self.step_timer = steady_timer(self, 0.02, self.step)
+        # step() is event-driven: on every move of ROS time (a jump callback, run by the /clock
+        # subscription's callback in this node's one mutually exclusive group: no second
+        # subscription, no extra wake-up), when the worker ends a phase's job (a guard
+        # condition), and once a wall second (real time moves without /clock; a held clock).
+        # Polling at 50 Hz cost ~8 % of a core in the executor's wait-set rebuilds.
+        self.step_guard = self.create_guard_condition(self.step)
+        self.step_timer = steady_timer(self, STEP_FALLBACK_S, self.step)
+        self.time_moved = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
+                          on_clock_change=False),
+            post_callback=lambda _jump: self.step())
+        self.resources.callback(self.time_moved.unregister)
         self.deaf_after_s = declare(
             self, "deaf_after_s", 0.0,
             "wall seconds with a /clock publisher in the graph but ROS time still 0 after which "
@@ -254,7 +270,7 @@ class GlobalScheduler(ManagedNode):
         elif self.phase == "wait" and now > 0.0 and self.resumed_replan:
             self.get_logger().info(f"restarted mid-horizon: sending {self.resumed_replan} "
                                    "again as the ledger kept it")
-            self.pending = self.worker.submit(self.loop.reload, work.day, self.resumed_replan)
+            self.pending = self.phase_job(self.loop.reload, work.day, self.resumed_replan)
             self.phase, self.replanning, self.resumed_replan = "planning", True, None
             self.planning_at = now  # rate-limited from the restart on
         elif self.phase == "wait" and now > 0.0:
@@ -268,7 +284,7 @@ class GlobalScheduler(ManagedNode):
         elif self.phase == "running" and now < work.horizon.end:
             self.replan_when_due(now)
         elif self.phase == "running" and self.horizon_closed(now):
-            self.pending = self.worker.submit(self.loop.close, work.day, work.plan)
+            self.pending = self.phase_job(self.loop.close, work.day, work.plan)
             self.phase = "closing"
         elif self.phase == "closing" and self.pending.done():
             self.days_summary.append(self.take_pending().summary)
@@ -301,6 +317,12 @@ class GlobalScheduler(ManagedNode):
             self.get_logger().error(reason)
             request_restart(self.context, reason)
 
+    def phase_job(self, fn, *args, **kwargs) -> Future:
+        """Run a phase's job (plan, re-plan, close) in the worker; step() again once it ends."""
+        future = self.worker.submit(fn, *args, **kwargs)
+        future.add_done_callback(lambda _done: self.step_guard.trigger())
+        return future
+
     def take_pending(self):
         future, self.pending = self.pending, None
         return future.result()
@@ -310,7 +332,7 @@ class GlobalScheduler(ManagedNode):
         self.get_logger().info(f"planning {plan_id} (ahead of its horizon)")
         self.replanning = False
         self.planning_for, self.planning_at = {}, horizon.start
-        self.pending = self.worker.submit(self.loop.plan, self.work.day, horizon=horizon,
+        self.pending = self.phase_job(self.loop.plan, self.work.day, horizon=horizon,
                                           plan_id=plan_id)
         self.phase = "planning"
 
@@ -331,7 +353,7 @@ class GlobalScheduler(ManagedNode):
         self.last_replan_reason = reason
         self.get_logger().info(f"planning {request.plan_id} (replan: {reason})")
         self.replanning = True
-        self.pending = self.worker.submit(self.loop.replan, self.work.day, request,
+        self.pending = self.phase_job(self.loop.replan, self.work.day, request,
                                           self.work.plan,
                                           time.monotonic() + self.config.replan.deadline_s)
         self.phase = "planning"
