@@ -46,6 +46,7 @@ from tasched_ros.record.typestore import BagTypes, UnknownTypeError
 from tasched_ros.ros import env
 from tasched_ros.ros.bag_types import message_class, to_bag_qos
 from tasched_ros.ros.params import ParameterError, declare
+from tasched_ros.ros.participant import first_node
 from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
 
 #: History depth of every recording subscription: room for a burst between two takes.
@@ -267,7 +268,7 @@ def main(args: Sequence[str] | None = None) -> int:
     executor = SingleThreadedExecutor()
     node = None
     try:
-        node = BagRecorder()
+        node = first_node(BagRecorder)
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.2)

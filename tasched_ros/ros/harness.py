@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from tasched_ros.ros import env
+from tasched_ros.ros.participant import first_node
 
 
 class RosTimeout(AssertionError):
@@ -52,7 +53,7 @@ class RosHarness:
         if domain_id is not None:
             init_kwargs["domain_id"] = int(domain_id)
         rclpy.init(**init_kwargs)
-        self.node = Node(node_name, namespace=namespace, context=self.context)
+        self.node = first_node(lambda: Node(node_name, namespace=namespace, context=self.context))
         self.executor = executor_type(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=f"{node_name}-spin", daemon=True)

@@ -32,6 +32,7 @@ from rclpy.node import Node
 from tasched_ros.ros import env
 from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.params import ParameterError
+from tasched_ros.ros.participant import anchored
 
 EXIT_BAD_PARAMETER = 2
 #: Wall seconds a process that asked for a restart gets to shut down before it is ended hard.
@@ -95,9 +96,10 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
     nodes: list[Node] = []
     executor = MultiThreadedExecutor()
     try:
-        for node in factory():
-            nodes.append(node)
-            executor.add_node(node)
+        with anchored():  # one participant, created while no other process creates one
+            for node in factory():
+                nodes.append(node)
+                executor.add_node(node)
         spin_through_errors(executor, prog)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

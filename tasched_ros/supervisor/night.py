@@ -56,11 +56,12 @@ from .scenario import Event, load_scenario
 
 #: ROS domain of a night when neither --domain-id nor ROS_DOMAIN_ID says otherwise.
 DEFAULT_DOMAIN_ID = 17
-#: Wall seconds between two process starts. Forked processes create their DDS participants
-#: within a second of each other otherwise; a site that then hears nothing pulls its plan or
-#: asks for a restart, but one that discovers the global only after the horizon started takes
-#: its plan late (docs/performance.md, "A site that hears nothing").
-START_INTERVAL_S = 0.3
+#: Niceness added to every site process. Twenty of them share the machine with the few that
+#: all depend on -- the clock, the global scheduler, the recorder -- and on two loaded cores a
+#: fair share starved the global scheduler: its heartbeat and the sites' reports went unheard
+#: for 30 s and sites judged themselves deaf (docs/performance.md, "A site that hears nothing").
+#: On separate hosts it changes nothing.
+SITE_NICE = 5
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
@@ -452,9 +453,8 @@ class Night:
                 self.hosts.netem(site, rule)
         elif not self.args.exec:
             preload()
-        for k, spec in enumerate(self.specs):
-            write_params(spec, params)
-            time.sleep(START_INTERVAL_S if k else 0.0)
+        for spec in self.specs:  # at once: participants are created one at a time anyway
+            write_params(spec, params)  # (ros/participant.py), whatever else starts
             self.launch(spec, fork=not self.args.exec)
         self.global_name = GLOBAL_PROCESS
 
@@ -462,14 +462,16 @@ class Night:
                extra: Sequence[str] = ()) -> None:
         """Start one process of the graph with its params file (written by :meth:`start`)."""
         cmd = node_command(spec, self.folder / "params", extra)
+        nice = SITE_NICE if spec.name.startswith("site_") else 0
         if self.hosts is not None:
             host = host_of(spec)
             self.group.start(spec.name, self.hosts.command(host, cmd),
-                             self.hosts.environment(host, self.environ), append=append)
+                             self.hosts.environment(host, self.environ), append=append,
+                             nice=nice)
         elif fork:
-            self.group.fork(spec.name, cmd)
+            self.group.fork(spec.name, cmd, nice=nice)
         else:
-            self.group.start(spec.name, cmd, append=append)
+            self.group.start(spec.name, cmd, append=append, nice=nice)
 
     def restart_requested(self, name: str, status: int) -> bool:
         """Start the ended ``name`` again if the restart policy allows it (.restarts).

@@ -17,6 +17,7 @@ import subprocess
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import BinaryIO
 
@@ -42,10 +43,20 @@ def _die_with_parent() -> None:
         _SIGNAL(int(signal.SIGINT), _SIG_DFL)
 
 
-def _new_session() -> None:
-    """In a forked child: its own session (and group), SIGTERM when the parent goes away."""
-    os.setsid()
+def _child_setup(nice: int) -> None:
+    """In the child before exec or main: :func:`_die_with_parent`, then ``nice`` added.
+
+    Set here, before the child starts a thread, every thread it ever has inherits it.
+    """
     _die_with_parent()
+    if nice:
+        os.nice(nice)
+
+
+def _new_session(nice: int) -> None:
+    """In a forked child: its own session (and group), then :func:`_child_setup`."""
+    os.setsid()
+    _child_setup(nice)
 
 
 def process_groups() -> dict[int, list[int]]:
@@ -98,11 +109,12 @@ class ProcessGroup:
     children: list[Child] = field(default_factory=list)
 
     def start(self, name: str, cmd: Sequence[str], env: Mapping[str, str] | None = None,
-              append: bool = False) -> Child:
+              append: bool = False, nice: int = 0) -> Child:
         """Start ``cmd`` in its own session, stdout and stderr into ``<log_dir>/<name>.log``.
 
         ``env`` replaces the group's environment for this child (a host of its own); with
-        ``append`` the log goes on after what an earlier run of that name wrote (a restart).
+        ``append`` the log goes on after what an earlier run of that name wrote (a restart);
+        ``nice`` is added to the child's niceness (lower CPU priority).
         """
         return self._launch(name, append, lambda log: subprocess.Popen(
             list(cmd),
@@ -111,13 +123,13 @@ class ProcessGroup:
             stdout=log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
-            preexec_fn=_die_with_parent,  # only a resolved prctl call: fork-safe
+            preexec_fn=partial(_child_setup, nice),  # a resolved prctl call, nice: fork-safe
         ))
 
-    def fork(self, name: str, cmd: Sequence[str]) -> Child:
+    def fork(self, name: str, cmd: Sequence[str], nice: int = 0) -> Child:
         """Like :meth:`start`, but fork this (already imported) interpreter: see prefork."""
         return self._launch(name, False, lambda log: fork_entry_point(
-            cmd, self.environ, log.fileno(), _new_session))
+            cmd, self.environ, log.fileno(), partial(_new_session, nice)))
 
     def _launch(self, name: str, append: bool,
                 spawn: Callable[[BinaryIO], subprocess.Popen | ForkedProcess]) -> Child:

@@ -84,10 +84,11 @@ def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 30.0
-        while len(children_of(proc.pid)) < 5 and time.monotonic() < deadline:
+        # recorder, global scheduler, clock, weather and the two sites' processes
+        while len(children_of(proc.pid)) < 6 and time.monotonic() < deadline:
             time.sleep(0.1)
         kids = children_of(proc.pid)
-        assert len(kids) == 5, kids
+        assert len(kids) == 6, kids
         time.sleep(4.0)  # mid-run: nodes up, planning or executing
         assert proc.poll() is None
         proc.send_signal(signal.SIGINT)

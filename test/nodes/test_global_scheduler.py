@@ -134,7 +134,10 @@ def test_submit_target_and_replan_answers(graph, tmp_path):
     )
     assert not again.accepted and "target_id='t-1' already submitted" in again.reason
     replan = graph.ros.call(Replan, names.REPLAN_SERVICE, Replan.Request(from_now=True))
-    assert not replan.accepted and "no horizon running" in replan.reason
+    # the clock stands a month past the only horizon: refused whichever phase the global is in
+    # by now (closing it, or still running it with nothing left of it)
+    assert not replan.accepted and ("no horizon running" in replan.reason
+                                    or "nothing left of the horizon" in replan.reason)
     # a region is tiled at once: its pointings are targets, waiting for the plan like t-1
     box = graph.ros.call(SubmitTarget, names.SUBMIT_TARGET_SERVICE,
                          SubmitTarget.Request(target_id="r-1", **{**GOOD, **BOX}))

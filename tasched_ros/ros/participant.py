@@ -1,0 +1,111 @@
+"""A process's DDS participant: created once, and one at a time on the whole machine.
+
+rmw_fastrtps creates a process's participant with its first node and destroys it with its last,
+and Fast DDS gives each new participant its shared-memory ports by taking the first free port
+number. That is not atomic across processes: two participants initialising in the same instant
+can both take one port, and the loser's port is broken (``RTPS_TRANSPORT_SHM ... Failed init_port
+... open_and_lock_file failed``): it then hears nothing that peers send it over shared memory
+while UDP discovery looks healthy -- the deaf site of docs/performance.md. With
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` the transport cannot be turned off (rmw_fastrtps
+installs it itself), so the creation is serialised instead: under an exclusive ``flock`` on one
+file that every tasched_ros process of the machine shares, whatever its domain (the port numbers
+are the same in every domain). The lock is held for the creation only (tens of milliseconds).
+
+:func:`anchored` also keeps one participant for the process's whole life: a process whose first
+node is a short-lived probe (``tasched-site`` reads its parameters with one) would otherwise
+destroy its participant and create a second one.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TypeVar
+
+from rclpy.context import Context
+from rclpy.node import Node
+
+#: Every tasched_ros process of the machine takes this lock to create its participant.
+LOCK_NAME = "tasched_participant.lock"
+#: Wall seconds to wait for the lock before creating the participant anyway (with a warning):
+#: a process hung while holding it must not stop the machine's others from starting.
+LOCK_TIMEOUT_S = 30.0
+#: A participant's creation (wait included) slower than this is logged.
+SLOW_S = 1.0
+
+N = TypeVar("N", bound=Node)
+
+
+def lock_path() -> Path:
+    """Beside Fast DDS's shared-memory segments (``/dev/shm``) where there is one."""
+    shm = Path("/dev/shm")
+    return (shm if shm.is_dir() and os.access(shm, os.W_OK)
+            else Path(tempfile.gettempdir())) / LOCK_NAME
+
+
+@contextmanager
+def creation_lock(timeout_s: float = LOCK_TIMEOUT_S, path: Path | None = None) -> Iterator[bool]:
+    """Hold the machine-wide participant lock; yields whether it was taken (False: timed out)."""
+    path = lock_path() if path is None else path
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                taken = True
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    print(f"participant lock {path} still held after {timeout_s:g} s: creating "
+                          "the participant without it", file=sys.stderr, flush=True)
+                    taken = False
+                    break
+                time.sleep(0.01)
+        try:
+            yield taken
+        finally:
+            if taken:
+                fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def first_node(make: Callable[[], N]) -> N:
+    """``make()`` the first node of a context (which creates its participant) under the lock.
+
+    A creation that took over :data:`SLOW_S` in all goes to the node's log (how long it waited
+    for the lock, how long it held it): on a loaded machine two dozen processes starting at
+    once queue here, and that queue is start-up time.
+    """
+    t0 = time.monotonic()
+    with creation_lock():
+        t1 = time.monotonic()
+        node = make()
+    held, waited = time.monotonic() - t1, t1 - t0
+    if held + waited > SLOW_S:
+        node.get_logger().info(f"participant created in {held:.2f} s after {waited:.2f} s "
+                               f"waiting for {lock_path()}")
+    return node
+
+
+@contextmanager
+def anchored(context: Context | None = None) -> Iterator[None]:
+    """Create the context's participant now (under the lock) and keep it while nodes are built.
+
+    A hidden node holds the participant until the block ends; the nodes made inside the block
+    keep it from then on.
+    """
+    anchor = first_node(lambda: Node(
+        f"_participant_{os.getpid()}", context=context, enable_rosout=False,
+        start_parameter_services=False))
+    try:
+        yield
+    finally:
+        anchor.destroy_node()
