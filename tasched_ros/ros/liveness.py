@@ -64,9 +64,15 @@ class Liveness:
         if math.isnan(self.beat_ros_s):  # the first one only says where the global's clock is
             self.beat_ros_s = ros_s
         elif ros_s != self.beat_ros_s:
-            self.beat_ros_s, self.beat_moved_wall = ros_s, wall
-            if math.isnan(self.beat_ahead_since):
-                self.beat_ahead_since = wall
+            self.beat_ros_s = ros_s
+            # only a move past this process's own time says /clock reaches others and not it: a
+            # loaded global scheduler catching up to where the held clock stands is behind, not
+            # ahead (seen: "stuck at 1774095300 ... moved on to 1774095300", a healthy site
+            # restarted). Not yet any ROS time here (nan) counts as behind everything.
+            if not ros_s <= self.ros_s:
+                self.beat_moved_wall = wall
+                if math.isnan(self.beat_ahead_since):
+                    self.beat_ahead_since = wall
 
     def pull_sent(self, wall: float) -> None:
         if math.isnan(self.unanswered_since):

@@ -20,6 +20,20 @@ def test_a_clock_hold_is_no_verdict_but_a_clock_heard_by_the_global_only_is():
     assert live.clock_stuck_s() == 0.0
 
 
+def test_a_global_catching_up_to_the_held_clock_is_behind_not_ahead():
+    live = Liveness(deaf_after_s=10.0)
+    live.heartbeat(1000.0, "p1", 0.0)
+    for wall in range(1, 40):  # held at 2000 here; the loaded global's heartbeat creeps up to it
+        live.clock(2000.0, float(wall))
+        live.heartbeat(min(1000.0 + 40.0 * wall, 2000.0), "p1", float(wall))
+    assert live.clock_stuck_s() == 0.0 and live.restart_reason(40.0, 2.0) == ""
+    for wall in range(40, 52):  # then it runs past this process's time: now that is a verdict
+        live.clock(2000.0, float(wall))
+        live.heartbeat(2000.0 + 60.0 * (wall - 39), "p1", float(wall))
+    assert live.clock_stuck_s() == 51.0 - 40.0
+    assert "ROS time stuck at 2000" in live.restart_reason(52.0, 2.0)
+
+
 def test_no_heartbeat_is_a_verdict_only_once_the_global_was_discovered_and_a_pull_unanswered():
     live = Liveness(deaf_after_s=10.0)
     live.pull_sent(0.0)
