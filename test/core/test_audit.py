@@ -16,6 +16,7 @@ from tasched_ros.core.model import (
 )
 from tasched_ros.core.sky.constraints import Broken, sample_sky
 from tasched_ros.core.sky.visibility import VisibilityConfig
+from tasched_ros.core.survey import audit
 from tasched_ros.core.survey.audit import (
     MAX_STEP_S,
     AuditSky,
@@ -128,19 +129,24 @@ def test_timing_rules_and_unknown_names_are_found_too():
     assert timing_only.count == 2 and timing_only.broken.size == 0
 
 
-def test_sun_and_altitude_verdicts_agree_with_astropy_on_random_exposures():
+def random_exposures(n: int = 40) -> tuple[ObservationTable, FieldCatalog, Visibility]:
+    """``n`` exposures of random length around one night, one field and telescope each."""
     rng = np.random.default_rng(5)
-    horizon = Horizon(DAY, duration_s=86400.0)
-    n = 40
     dark = end_of_twilight()
     start = dark + rng.uniform(-3600.0, 10 * 3600.0, n)
     end = start + rng.uniform(60.0, 2400.0, n)
-    ra, dec = rng.uniform(0, 360, n), rng.uniform(-90, 30, n)
-    fields = FieldCatalog(np.arange(1, n + 1), ra, dec, np.ones(n))
+    fields = FieldCatalog(np.arange(1, n + 1), rng.uniform(0, 360, n), rng.uniform(-90, 30, n),
+                          np.ones(n))
     table = ObservationTable.from_records(
         [record(i, i + 1, s, e, tel=f"t{i}") for i, (s, e) in enumerate(zip(start, end))])
-    found = find_violations(table, [horizon_visibility(horizon, fields)],
-                            AuditSky((SITE,), fields, NO_MOON))
+    return table, fields, horizon_visibility(Horizon(DAY, duration_s=86400.0), fields)
+
+
+def test_sun_and_altitude_verdicts_agree_with_astropy_on_random_exposures():
+    table, fields, vis = random_exposures()
+    start, end, n = table.start, table.end, len(table)
+    ra, dec = fields.ra_deg, fields.dec_deg
+    found = find_violations(table, [vis], AuditSky((SITE,), fields, NO_MOON))
     row, t = audit_instants(start, end)
     loc = EarthLocation.from_geodetic(SITE.lon_deg * u.deg, SITE.lat_deg * u.deg,
                                       SITE.height_m * u.m)
@@ -151,3 +157,31 @@ def test_sun_and_altitude_verdicts_agree_with_astropy_on_random_exposures():
     expected = np.unique(row[bad])
     assert 5 < expected.size < n - 5  # both verdicts occur
     assert found.broken.tolist() == expected.tolist()
+
+
+def test_a_sky_audits_each_observation_once_and_reads_its_verdict_back(monkeypatch):
+    """A run audits all its observations again after every horizon (cumulative metrics): the
+    :class:`AuditSky` keeps each one's verdict, and what it reads back is what a fresh one finds.
+    """
+    table, fields, vis = random_exposures()
+    scratch = find_violations(table, [vis], AuditSky((SITE,), fields, NO_MOON))
+    sky = AuditSky((SITE,), fields, NO_MOON)
+    find_violations(table.select(np.arange(len(table)) < 25), [vis], sky)  # a first horizon
+    assert len(sky.verdicts) == 25
+    put_on_sky = []
+    real = audit._audit_on_sky
+    monkeypatch.setattr(audit, "_audit_on_sky",
+                        lambda *args: (put_on_sky.extend(args[2]), real(*args))[1])
+    found = find_violations(table, [vis], sky)
+    assert len(put_on_sky) == 15 and len(sky.verdicts) == 40  # the other 15, once
+    assert scratch.broken.size > 5 and len(set(scratch.flags.tolist())) > 1
+    for name in ("broken", "flags", "first_at", "why", "outside", "unknown", "overlap"):
+        np.testing.assert_equal(getattr(found, name), getattr(scratch, name), err_msg=name)
+    put_on_sky.clear()
+    assert find_violations(table, [vis], sky).count == scratch.count and not put_on_sky
+    # an observation reported again with another end is another exposure on the sky
+    table.end[0] += 600.0
+    again = find_violations(table, [vis], sky)
+    assert len(put_on_sky) == 1 and len(sky.verdicts) == 41
+    fresh = find_violations(table, [vis], AuditSky((SITE,), fields, NO_MOON))
+    np.testing.assert_equal(again.broken, fresh.broken)

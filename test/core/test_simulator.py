@@ -1,13 +1,17 @@
 """The offline simulator closes the loop: plan, dispatch, execute, ledger, feedback, metrics."""
 
+from dataclasses import asdict
+
 import numpy as np
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
 from tasched_ros.core.sim.simulator import Simulator
 from tasched_ros.core.site.dispatch import dispatch_site
-from tasched_ros.core.survey.audit import count_violations
+from tasched_ros.core.survey import audit
+from tasched_ros.core.survey.audit import AuditSky, count_violations
 from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.survey.metrics import survey_metrics
 from tasched_ros.core.world.faults import simulate_faults
 
 
@@ -70,3 +74,31 @@ def test_faults_move_work_and_report_misses(tmp_path):
         assert o.missed  # two telescopes down at once at a site, or nowhere to fit
         assert all("fault" in r.reason for r in o.records if r.outcome == Outcome.ABORTED)
         assert count_violations(ledger.observations(), [o.planned.visibility], sim.audit) == 0
+
+
+def test_each_horizons_cumulative_metrics_are_the_ones_computed_from_scratch(tmp_path,
+                                                                              monkeypatch):
+    """The run's audit keeps every observation's sky verdict (issue #14): each is put on the sky
+    once, and every horizon's metrics still equal a fresh computation over all records so far.
+
+    Horizons a week apart with weather, as the year experiment's (poor and aborted ones too).
+    """
+    put_on_sky = []
+    real = audit._audit_on_sky
+    monkeypatch.setattr(audit, "_audit_on_sky",
+                        lambda *args: (put_on_sky.extend(args[2]), real(*args))[1])
+    cfg = small("simulation.days=15", "simulation.weather=true", "simulation.seed=4")
+    with Ledger(tmp_path / "w.sqlite") as ledger:
+        sim = Simulator(cfg, ledger)
+        outcomes = [sim.run_horizon(day) for day in (0, 7, 14)]
+        table = ledger.observations()
+    assert len(put_on_sky) == len(set(put_on_sky)) == np.count_nonzero(
+        table.outcome != Outcome.SKIPPED)
+    assert outcomes[-1].metrics.n_poor > 0 and np.isfinite(outcomes[-1].metrics.uc_min)
+    for k, o in enumerate(outcomes):
+        scratch = survey_metrics(
+            table.select(table.start < o.planned.plan.horizon.end), sim.fields.ids,
+            [p.planned.visibility for p in outcomes[:k + 1]],
+            {s.name: s.n_telescopes for s in sim.sites},
+            sky=AuditSky(sim.sites, sim.fields, cfg.visibility))
+        np.testing.assert_equal(asdict(o.metrics), asdict(scratch))

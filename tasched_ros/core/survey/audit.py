@@ -15,7 +15,7 @@ telescope.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,13 +29,28 @@ MAX_STEP_S = 60.0
 _EPS_S = 1e-6  # instants within a microsecond of a slot edge sit on it
 
 
+#: What :class:`AuditSky` keeps of an audited observation: (site, field, start, end) ->
+#: (:class:`Broken` flags, 0 if none; first breaking instant, NaN if none; it, described).
+Verdicts = dict[tuple[str, int, float, float], tuple[int, float, str]]
+
+
 @dataclass(frozen=True, eq=False)
 class AuditSky:
-    """What puts an observation on the sky: the run's sites, fields and constraints."""
+    """What puts an observation on the sky: the run's sites, fields and constraints.
+
+    ``verdicts`` keeps each audited observation's sky verdict, which depends on nothing but
+    its site, field, start and end under these constraints: a run's metrics are cumulative,
+    so after every horizon all its observations so far are audited again, and putting each on
+    the sky once instead makes the audit of a run linear in its observations (the year
+    experiment's per-horizon audit had grown to 40 s by week 52). It holds about as much as the
+    observation table the metrics read anyway. One :class:`AuditSky` per run: the cache is only
+    as valid as the sites, fields and config it was filled under.
+    """
 
     sites: Sequence[Site]
     fields: FieldCatalog
     config: VisibilityConfig
+    verdicts: Verdicts = field(default_factory=dict, repr=False)
 
 
 @dataclass(eq=False)
@@ -112,24 +127,21 @@ def find_violations(table: ObservationTable, visibilities: Sequence[Visibility],
     site_at, site_ok = lookup(names, table.site[rows].astype(str))
     field_at, field_ok = lookup(np.asarray(sky.fields.ids, np.int64), table.field_id[rows])
     known = site_ok & field_ok
-    limits = Limits.of(sky.config)
     broken, flags, first_at, why = [], [], [], []
     for s in np.unique(site_at[known]).tolist():
         mine = known & (site_at == s)
-        r, f = rows[mine], field_at[mine]
-        which, t = audit_instants(table.start[r], table.end[r])
-        samples = sample_sky(sky.sites[s], sky.fields.ra_deg[f][which],
-                             sky.fields.dec_deg[f][which], t)
-        per_sample = samples.broken(limits)
-        bad = np.flatnonzero(per_sample)
-        if bad.size == 0:
-            continue
-        hit, first = np.unique(which[bad], return_index=True)  # first bad instant per row
+        r = rows[mine]
+        keys = list(zip([sky.sites[s].name] * r.size, table.field_id[r].tolist(),
+                        table.start[r].tolist(), table.end[r].tolist(), strict=True))
+        fresh = [k for k, key in enumerate(keys) if key not in sky.verdicts]
+        if fresh:
+            _audit_on_sky(sky, s, [keys[k] for k in fresh], field_at[mine][fresh])
+        verdicts = [sky.verdicts[key] for key in keys]
+        hit = np.flatnonzero([v[0] for v in verdicts])
         broken.append(r[hit])
-        flags.append(np.bitwise_or.reduceat(per_sample[bad], first))
-        first_at.append(t[bad[first]])
-        why += [samples.describe(i, int(per_sample[i]), sky.config)
-                for i in bad[first].tolist()]
+        flags.append(np.array([verdicts[k][0] for k in hit.tolist()], np.int64))
+        first_at.append(np.array([verdicts[k][1] for k in hit.tolist()], np.float64))
+        why += [verdicts[k][2] for k in hit.tolist()]
     order = np.argsort(np.concatenate([none, *broken]), kind="stable")
     return Violations(
         broken=np.concatenate([none, *broken])[order],
@@ -137,6 +149,30 @@ def find_violations(table: ObservationTable, visibilities: Sequence[Visibility],
         first_at=np.concatenate([np.zeros(0), *first_at])[order],
         why=[why[i] for i in order.tolist()],
         outside=np.sort(outside), unknown=np.sort(rows[~known]), overlap=_overlaps(table, rows))
+
+
+def _audit_on_sky(sky: AuditSky, s: int, keys: Sequence[tuple[str, int, float, float]],
+                  field_at: np.ndarray) -> None:
+    """Put the observations ``keys`` of site ``s`` on the sky and file their verdicts.
+
+    ``field_at``: each one's position in ``sky.fields``.
+    """
+    start, end = (np.array([key[i] for key in keys], np.float64) for i in (2, 3))
+    which, t = audit_instants(start, end)
+    samples = sample_sky(sky.sites[s], sky.fields.ra_deg[field_at][which],
+                         sky.fields.dec_deg[field_at][which], t)
+    per_sample = samples.broken(Limits.of(sky.config))
+    n = len(keys)
+    flags, first_at, why = np.zeros(n, np.int64), np.full(n, np.nan), [""] * n
+    bad = np.flatnonzero(per_sample)
+    if bad.size:
+        hit, first = np.unique(which[bad], return_index=True)  # first bad instant per row
+        flags[hit] = np.bitwise_or.reduceat(per_sample[bad], first)
+        first_at[hit] = t[bad[first]]
+        for k, i in zip(hit.tolist(), bad[first].tolist(), strict=True):
+            why[k] = samples.describe(i, int(per_sample[i]), sky.config)
+    for k, key in enumerate(keys):
+        sky.verdicts[key] = (int(flags[k]), float(first_at[k]), why[k])
 
 
 def _overlaps(table: ObservationTable, rows: np.ndarray) -> np.ndarray:
