@@ -26,6 +26,7 @@ from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.runner import run_nodes
+from tasched_ros.ros.shared_time import share_ros_time
 
 
 def site_nodes(
@@ -65,6 +66,7 @@ def site_nodes(
                 context=context,
             )
         )
+    share_ros_time(nodes[0], nodes[1:])  # one /clock subscription for the whole process
     return nodes
 
 

@@ -129,13 +129,13 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     common: dict[str, object] = {"use_sim_time": True, "config_file": config_file,
                                  "overrides": [*overrides, *pinned]}
     sites = config.sites()
-    # every node with use_sim_time subscribes /clock: the clock itself, the global scheduler,
-    # the weather, the supervisor, and per site its scheduler and one driver per telescope;
-    # the clock starts once they are all there, so no node misses the start of the night;
-    # the bag recorder has two: its sim time and the recording of /clock itself. External
-    # nodes are not waited for: they join when they can (the latched queue is there for them)
-    mocks = sum(1 + s.n_telescopes - len(outside.get(s.name, ())) for s in sites)
-    subscribers = 3 + int(weather) + mocks + (2 if bag_dir else 0)
+    # every process with use_sim_time subscribes /clock: the clock itself, the global
+    # scheduler, the weather, the supervisor, and each site process (once, for its scheduler and
+    # its drivers: ros/shared_time.py); the clock starts once they are all there, so no node
+    # misses the start of the night; the bag recorder has two: its sim time and the recording
+    # of /clock itself. External nodes are not waited for: they join when they can (the
+    # latched queue is there for them)
+    subscribers = 3 + int(weather) + len(sites) + (2 if bag_dir else 0)
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
     lifecycle = {"autostart": False} if managed else {}

@@ -84,7 +84,7 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
 def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
         pair_config, tmp_path, ros_domain_id):
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_subscribers=10,
+                     ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_subscribers=6,
                      until=lambda group: "global_scheduler" in group.exited())
     assert seen["statuses"]["global_scheduler"] == 0
     assert "pulling the plan from the global scheduler" in seen["deaf_log"], seen["deaf_log"]
@@ -99,7 +99,7 @@ def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
 def test_a_site_that_hears_no_clock_asks_for_a_restart(pair_config, tmp_path, ros_domain_id):
     # Cerro Tololo's scheduler and two drivers hear no /clock: the clock waits for the rest
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_subscribers=7,
+                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_subscribers=5,
                      until=lambda group: f"site_{DEAF}" in group.exited(),
                      deaf_params={"deaf_after_s": 3.0})
     assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]

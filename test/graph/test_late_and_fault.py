@@ -51,10 +51,11 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
                                               clock_rate_hz=CLOCK_RATE_HZ)}
-    # the clock waits for itself, global, weather and ALMA's scheduler + 2 drivers only, and
-    # not for Cerro Tololo's report of the plan: that site joins mid-night on purpose
+    # the clock waits for itself, global, weather and ALMA's process only (one /clock
+    # subscription for its scheduler and drivers), and not for Cerro Tololo's report of the
+    # plan: that site joins mid-night on purpose
     specs["sim_clock"] = replace(specs["sim_clock"], params={
-        **specs["sim_clock"].params, "wait_for_subscribers": 6, "hold_for_sites": False})
+        **specs["sim_clock"].params, "wait_for_subscribers": 4, "hold_for_sites": False})
     late = specs.pop("site_cerro_tololo").params
     group = ProcessGroup(child_environment(ros_domain_id), run / "logs")
     seen: dict[str, object] = {}

@@ -13,6 +13,7 @@ from tasched_interfaces.msg import ObservationResult, SitePlan, TelescopeQueue, 
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
+from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.site_process import site_nodes, with_external_flag
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
@@ -38,7 +39,8 @@ def test_night_starts_no_mock_for_external_telescopes_and_no_weather(tmp_path):
     assert cut["site_tug"].params["external_drivers"] == ["t2"]
     assert "external_drivers" not in full["site_subaru"].params
     waits = [s.params["wait_for_subscribers"] for s in (full["sim_clock"], cut["sim_clock"])]
-    assert waits[0] - waits[1] == 3  # two drivers and the weather node are not waited for
+    assert waits[0] - waits[1] == 1  # the weather node is not waited for (nor the drivers:
+    # a site process has one /clock subscription for all its nodes)
     with pytest.raises(InputError, match="'subaru/t9'.*known: subaru/t1"):
         process_specs(CONFIG, "", OVERRIDES, tmp_path, 100.0, external=["subaru/t9"])
 
@@ -62,6 +64,23 @@ def test_site_process_leaves_external_telescopes_to_other_nodes(graph):
         "tasched-site", "--ros-args", "-p", "site:=subaru", "-p", "external_drivers:=[t1,t2]"]
 
 
+def test_a_site_process_has_one_clock_subscription_and_every_node_its_time(graph):
+    # tug: these nodes linger in discovery after their end, and the next test counts subaru's
+    nodes = site_nodes(graph.ros.context, node_params(Parameter("site", value="tug")))
+    try:
+        clocks = [sum(s.topic_name == names.CLOCK_TOPIC for s in n.subscriptions) for n in nodes]
+        assert clocks == [1, 0, 0]  # the scheduler's; its two drivers follow it
+        for node in nodes:
+            graph.ros.executor.add_node(node)
+        t = H.start + 123.0
+        graph.ros.wait_for(lambda: graph.set_time(t) or all(
+            abs(now_s(n) - t) < 1e-6 for n in nodes), 10.0, "every node at the published time")
+    finally:
+        for node in nodes:
+            graph.ros.executor.remove_node(node)
+            node.destroy_node()
+
+
 def test_a_standalone_driver_replaces_the_mock_of_tasched_site(ros_domain_id):
     """tasched-site --external-drivers t2 and a separate t2 driver process: queue and results."""
     params = ["-p", "use_sim_time:=true", "-p", f"overrides:={OVERRIDES!r}"]
@@ -79,8 +98,9 @@ def test_a_standalone_driver_replaces_the_mock_of_tasched_site(ros_domain_id):
             forwarded = ros.collect(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
                                     qos.OBSERVATION_RESULTS_QOS)
             clock = ros.node.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
-            ros.wait_for(lambda: clock.get_subscription_count() >= 3, 60,
-                         "the scheduler, the t1 mock and the external t2 on /clock")
+            ros.wait_for(lambda: clock.get_subscription_count() >= 2, 60,
+                         "the site process (its scheduler and the t1 mock) and the external t2 "
+                         "on /clock")
             ros.publisher(SitePlan, names.site_plan_topic(SITE), qos.SITE_PLAN_QOS).publish(
                 site_plan())
 
