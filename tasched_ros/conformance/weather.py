@@ -31,7 +31,8 @@ WEATHER_RULES = {
     "once_a_slot": "at least one report stamped in every slot of the clock",
     "not_ahead_of_clock": "no report stamped after the clock's time when it was heard",
 }
-REPORT_WAIT_S = 3.0  # wall seconds the clock stays in a slot that has no report yet
+REPORT_WAIT_S = 6.0  # wall seconds the clock stays in a slot that has no report yet (3 s: a
+# fresh-clone CI run on the loaded machine once saw the last slot's report of the mock come later)
 
 
 @dataclass

@@ -168,7 +168,7 @@ def test_plan_goes_out_at_the_horizon_start_and_replan_replaces_it(graph):
     graph.run_clock(h.start - 600, lambda t: t >= h.start - 60, step_s=60.0)
     time.sleep(1.0)  # planned ahead by now, but not published before the horizon starts
     assert not stats and not plans
-    t = graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    t = graph.run_clock(h.start, lambda t: stats and plans, step_s=0.0)  # either comes first
     assert t == h.start and stats[0].plan_id == plans[0].plan_id
     assert stats[0].status == PlanStatistics.OPTIMAL
     graph.run_clock(h.start, lambda t: t >= h.start + 3600, step_s=600.0)
