@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import pytest
 import yaml
+from pair_night import PAIR_SITES
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.replan import ReplanWatch
@@ -29,17 +30,6 @@ from tasched_ros.core.site.site_run import SiteRunner
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.targets import Target, TargetStatus
 
-SITES = {
-    "defaults": {"n_telescopes": 2},
-    "sites": [
-        {"name": "alma", "label": "ALMA", "lon_deg": -67.76, "lat_deg": -23.03,
-         "height_m": 5000.0},
-        {"name": "cerro_tololo", "label": "Cerro Tololo", "lon_deg": -70.82,
-         "lat_deg": -30.17, "height_m": 2215.0},
-    ],
-    "sets": {"pair": ["alma", "cerro_tololo"]},
-}
-
 
 def site_blocks(book: TargetBook, planned: PlannedHorizon, site: str):
     """What the site's SitePlan carries: the follow-up blocks first, then the survey's."""
@@ -50,7 +40,7 @@ def site_blocks(book: TargetBook, planned: PlannedHorizon, site: str):
 def night(tmp_path_factory):
     """The pair night: ALMA out from 02:10, the target submitted at 03:00, the re-plan."""
     table = tmp_path_factory.mktemp("replan") / "sites.yaml"
-    table.write_text(yaml.safe_dump(SITES))
+    table.write_text(yaml.safe_dump(PAIR_SITES))
     cfg = load_run_config(None, [
         f"inputs.sites={table}", "inputs.site_set=pair", "inputs.fields=50",
         "horizon.start=2026-03-21T02:00:00Z", "horizon.hours=3", "simulation.seed=3",
