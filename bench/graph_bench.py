@@ -96,7 +96,8 @@ class BenchGraph:
         try:
             for spec in self.specs.values():
                 write_params(spec, self.run / "params")
-                self.group.start(spec.name, node_command(spec, self.run / "params"))
+                self.group.start(spec.name, node_command(spec, self.run / "params"),
+                                 nice=spec.nice)
         except BaseException:
             self.group.stop(grace_s=3.0)
             raise
@@ -117,7 +118,8 @@ class BenchGraph:
                 restart = self.policy.restart(
                     self.group, name, status, self.wall(),
                     lambda extra, spec=spec: self.group.start(
-                        spec.name, node_command(spec, self.run / "params", extra), append=True))
+                        spec.name, node_command(spec, self.run / "params", extra), append=True,
+                        nice=spec.nice))
                 print(f"{self.bench}: RESTART at +{restart.wall_s:.1f} s: {name} "
                       f"{restart.why()}; started again (figures from here follow it)",
                       flush=True)

@@ -70,11 +70,12 @@ EXIT_NOT_ACTIVATED = 4  # --managed: a managed node did not come up (named in ni
 
 @dataclass(frozen=True)
 class ProcessSpec:
-    """One process of the graph: its name (log file), executable and parameters."""
+    """One process of the graph: its name (log file), executable, parameters, niceness added."""
 
     name: str
     executable: str
     params: dict[str, object]
+    nice: int = 0
 
 
 @dataclass
@@ -158,7 +159,7 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                   "journal_dir": str(run_dir / "site_results")}
         if s.name in outside:  # an empty list would be typed BYTE_ARRAY in a params file
             params["external_drivers"] = outside[s.name]
-        specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params))
+        specs.append(ProcessSpec(f"site_{s.name}", "tasched-site", params, nice=SITE_NICE))
     return specs
 
 
@@ -462,16 +463,15 @@ class Night:
                extra: Sequence[str] = ()) -> None:
         """Start one process of the graph with its params file (written by :meth:`start`)."""
         cmd = node_command(spec, self.folder / "params", extra)
-        nice = SITE_NICE if spec.name.startswith("site_") else 0
         if self.hosts is not None:
             host = host_of(spec)
             self.group.start(spec.name, self.hosts.command(host, cmd),
                              self.hosts.environment(host, self.environ), append=append,
-                             nice=nice)
+                             nice=spec.nice)
         elif fork:
-            self.group.fork(spec.name, cmd, nice=nice)
+            self.group.fork(spec.name, cmd, nice=spec.nice)
         else:
-            self.group.start(spec.name, cmd, append=append, nice=nice)
+            self.group.start(spec.name, cmd, append=append, nice=spec.nice)
 
     def restart_requested(self, name: str, status: int) -> bool:
         """Start the ended ``name`` again if the restart policy allows it (.restarts).
