@@ -191,10 +191,19 @@ class BagRecorder(Node):
         )
 
     def resubscribe(self, rec: Recording, qos: QoSProfile) -> None:
+        """Replace the subscription by one with ``qos``, keeping what the old one holds.
+
+        The old subscription can hold messages DDS delivered but the executor has not taken
+        yet (the discovery timer runs first when both are ready): they are taken and written
+        before it goes, or they would be lost with it.
+        """
         self.get_logger().info(f"{rec.topic}: a publisher needs weaker QoS, re-subscribing")
         old = rec.subscription
         rec.qos = qos
         rec.subscription = self.subscribe(message_class(rec.msgtype), rec.topic, qos)
+        with old.handle:
+            while (taken := old.handle.take_message(old.msg_type, old.raw)) is not None:
+                self.on_message(rec.topic, *taken)
         self.destroy_subscription(old)
 
     def on_message(self, topic: str, raw: bytes, info: dict) -> None:
