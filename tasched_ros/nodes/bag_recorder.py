@@ -30,7 +30,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import rclpy
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -45,6 +44,7 @@ from tasched_ros.record.bag_writer import BagWriter
 from tasched_ros.record.typestore import BagTypes, UnknownTypeError
 from tasched_ros.ros import env
 from tasched_ros.ros.bag_types import message_class, to_bag_qos
+from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.participant import first_node
 from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
@@ -54,8 +54,6 @@ RECORD_DEPTH = 1000
 #: After SIGINT/SIGTERM: stop once nothing arrived for this long (wall s), at most DRAIN_MAX_S.
 DRAIN_IDLE_S = 0.5
 DRAIN_MAX_S = 3.0
-#: No QoS event handlers: each would be one more waitable the executor polls per message.
-NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 #: Messages held while a sim-time ROS clock still reads 0 (before the first /clock).
 EARLY_LIMIT = 10_000
 #: (wall, ROS) samples kept to map a publisher's send instant onto the ROS clock.
@@ -121,7 +119,7 @@ class Recording:
     bytes: int = 0
 
 
-class BagRecorder(Node):
+class BagRecorder(WithoutEventHandlers, Node):
     """The recorder; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:
@@ -187,7 +185,6 @@ class BagRecorder(Node):
             lambda raw, info: self.on_message(topic, raw, info),
             qos,
             raw=True,
-            event_callbacks=NO_EVENTS,
         )
 
     def resubscribe(self, rec: Recording, qos: QoSProfile) -> None:

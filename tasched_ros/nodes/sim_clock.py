@@ -56,6 +56,7 @@ from tasched_ros.nodes.common import (
     steady_timer,
 )
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import ns_to_time_msg, time_msg_to_ns
@@ -79,7 +80,7 @@ class ModelledEvent(Protocol):
     def taken_in(self, telescopes_available: Collection[str]) -> bool: ...
 
 
-class SimClock(Node):
+class SimClock(WithoutEventHandlers, Node):
     """The simulation clock; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:

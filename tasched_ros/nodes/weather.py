@@ -23,12 +23,13 @@ from tasched_ros.nodes.common import (
     now_s,
 )
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import to_time_msg
 
 
-class Weather(Node):
+class Weather(WithoutEventHandlers, Node):
     """Weather station(s); see the module docstring."""
 
     def __init__(self, **kwargs) -> None:

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
+from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import declare
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
@@ -49,7 +50,7 @@ class _Made:
     parameter_callbacks: list[Callable] = field(default_factory=list)
 
 
-class ManagedNode(LifecycleNode):
+class ManagedNode(WithoutEventHandlers, LifecycleNode):
     """A lifecycle node whose subclass implements :meth:`configure` (and optionally the hooks).
 
     Subclasses: put the old constructor's body in :meth:`configure`; register what must be
