@@ -32,7 +32,7 @@
     end_time: ""                    # '' = last horizon end + 60 s
     days: 0
     hold_for_plans: true
-    wait_for_subscribers: 0
+    wait_for_nodes: []              # full names of the nodes to wait for on /clock
     exit_at_end: false
 /**/weather:
   ros__parameters:

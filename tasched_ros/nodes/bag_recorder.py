@@ -42,7 +42,7 @@ from rosbags.interfaces import Connection
 from tasched_ros.nodes.common import OK, WARN, Diagnostics, steady_timer
 from tasched_ros.record.bag_writer import BagWriter
 from tasched_ros.record.typestore import BagTypes, UnknownTypeError
-from tasched_ros.ros import env
+from tasched_ros.ros import env, names
 from tasched_ros.ros.bag_types import message_class, to_bag_qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError, declare
@@ -123,7 +123,7 @@ class BagRecorder(WithoutEventHandlers, Node):
     """The recorder; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("bag_recorder", **kwargs)
+        super().__init__(names.BAG_RECORDER_NODE, **kwargs)
         output = declare(
             self, "output", "", "bag folder to create, must not exist ('' = bag_<UTC stamp>)"
         )

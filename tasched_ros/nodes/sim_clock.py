@@ -53,6 +53,7 @@ from tasched_ros.nodes.common import (
     WARN,
     Diagnostics,
     declare_run_config,
+    declare_strings,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
@@ -80,6 +81,19 @@ class ModelledEvent(Protocol):
     def taken_in(self, telescopes_available: Collection[str]) -> bool: ...
 
 
+def clock_subscribers(node: Node) -> set[str]:
+    """The full names of the nodes with a /clock subscription, as ``node`` discovered them.
+
+    Names, not a count: a node that starts with ``use_sim_time`` subscribes /clock before its
+    process can hand its clock to a shared time source (ros/shared_time.py), so while a site
+    process is being built it holds up to one subscription per node, and a count was met
+    with processes still missing (seen: a 20-site night whose clock started before six sites
+    existed).
+    """
+    return {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in node.get_subscriptions_info_by_topic(names.CLOCK_TOPIC)}
+
+
 class SimClock(WithoutEventHandlers, Node):
     """The simulation clock; see the module docstring."""
 
@@ -103,13 +117,12 @@ class SimClock(WithoutEventHandlers, Node):
             self, "site_report_timeout_s", 20.0,
             "wall seconds a held clock waits for the sites' reports", float_range=(0.0, 3600.0)
         )
-        self.wait_subscribers = declare(
-            self,
-            "wait_for_subscribers",
-            0,
-            "start once this many /clock subscribers matched",
-            int_range=(0, 10000),
-        )
+        self.wait_nodes = frozenset(declare_strings(
+            self, "wait_for_nodes",
+            "start once these nodes (full names, e.g. /alma/site_scheduler) subscribe /clock"))
+        if bad := sorted(n for n in self.wait_nodes if not n.startswith("/")):
+            raise ParameterError(self.get_name(), "wait_for_nodes",
+                                 f"{bad} are not full node names (/namespace/name)")
         self.exit_at_end = declare(self, "exit_at_end", False, "exit when end_time is reached")
         starts = [cfg.horizon_at(d).start for d in range(days or cfg.simulation.days)]
         last = cfg.horizon_at(len(starts) - 1).end
@@ -285,7 +298,7 @@ class SimClock(WithoutEventHandlers, Node):
 
     def step(self) -> None:
         if not self.started:
-            if self.pub.get_subscription_count() < self.wait_subscribers:
+            if not self.wait_nodes <= clock_subscribers(self):
                 return
             self.started = True
             self.get_logger().info(f"clock starts at {self.t_ns / NS:.0f} x{self.speed:g}")

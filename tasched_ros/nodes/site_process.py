@@ -53,19 +53,20 @@ def site_nodes(
                                  f"no telescope {unknown} at {site.name} (known: {known})")
     finally:
         probe.destroy_node()
-    nodes: list[Node] = [
-        SiteScheduler(
-            namespace=names.site_ns(site.name), parameter_overrides=shared, context=context
+    drivers: list[Node] = [
+        TelescopeDriver(
+            namespace=names.telescope_ns(site.name, tel.name),
+            parameter_overrides=[*shared, Parameter("telescope", value=tel.name)],
+            context=context,
         )
+        for tel in site.telescopes if tel.name not in external
     ]
-    for tel in (t for t in site.telescopes if t.name not in external):
-        nodes.append(
-            TelescopeDriver(
-                namespace=names.telescope_ns(site.name, tel.name),
-                parameter_overrides=[*shared, Parameter("telescope", value=tel.name)],
-                context=context,
-            )
-        )
+    # built last: the sim clock waits for its /clock subscription, which so means the whole
+    # site is there (the drivers' clocks then follow it)
+    scheduler = SiteScheduler(
+        namespace=names.site_ns(site.name), parameter_overrides=shared, context=context
+    )
+    nodes: list[Node] = [scheduler, *drivers]
     share_ros_time(nodes[0], nodes[1:])  # one /clock subscription for the whole process
     return nodes
 

@@ -33,7 +33,7 @@ class Weather(WithoutEventHandlers, Node):
     """Weather station(s); see the module docstring."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("weather", **kwargs)
+        super().__init__(names.WEATHER_NODE, **kwargs)
         self.config = declare_run_config(self, ("inputs", "horizon", "weather", "simulation"))
         known = [s.name for s in self.config.sites()]
         self.site_names = declare_strings(self, "sites", "sites to publish ([] = all)") or known

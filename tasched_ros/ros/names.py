@@ -93,6 +93,8 @@ HEARTBEAT_TOPIC = "/global_scheduler/heartbeat"
 GLOBAL_SCHEDULER_NODE = "global_scheduler"
 SITE_SCHEDULER_NODE = "site_scheduler"  # in namespace /<site>
 TELESCOPE_DRIVER_NODE = "telescope_driver"  # in namespace /<site>/<telescope>
+WEATHER_NODE = "weather"
+BAG_RECORDER_NODE = "bag_recorder"
 
 
 @dataclass(frozen=True)

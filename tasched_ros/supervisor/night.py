@@ -62,6 +62,8 @@ DEFAULT_DOMAIN_ID = 17
 #: for 30 s and sites judged themselves deaf (docs/performance.md, "A site that hears nothing").
 #: On separate hosts it changes nothing.
 SITE_NICE = 5
+#: The supervisor's own node (it follows /clock: the clock waits for it too).
+SUPERVISOR_NODE = "night_supervisor"
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
@@ -130,13 +132,15 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
     common: dict[str, object] = {"use_sim_time": True, "config_file": config_file,
                                  "overrides": [*overrides, *pinned]}
     sites = config.sites()
-    # every process with use_sim_time subscribes /clock: the clock itself, the global
-    # scheduler, the weather, the supervisor, and each site process (once, for its scheduler and
-    # its drivers: ros/shared_time.py); the clock starts once they are all there, so no node
-    # misses the start of the night; the bag recorder has two: its sim time and the recording
-    # of /clock itself. External nodes are not waited for: they join when they can (the
-    # latched queue is there for them)
-    subscribers = 3 + int(weather) + len(sites) + (2 if bag_dir else 0)
+    # the clock starts once every node that follows it subscribed /clock, so none misses the
+    # start of the night: the global scheduler, the weather, the supervisor, the recorder and
+    # each site's scheduler (its process builds it after its drivers, whose clocks then follow
+    # its subscription: ros/shared_time.py). External nodes are not waited for: they join
+    # when they can (the latched queue is there for them)
+    clock_nodes = [f"/{names.GLOBAL_SCHEDULER_NODE}", f"/{SUPERVISOR_NODE}",
+                   *([f"/{names.WEATHER_NODE}"] if weather else []),
+                   *([f"/{names.BAG_RECORDER_NODE}"] if bag_dir else []),
+                   *(f"{names.site_ns(s.name)}/{names.SITE_SCHEDULER_NODE}" for s in sites)]
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
                          {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
     lifecycle = {"autostart": False} if managed else {}
@@ -148,7 +152,7 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
         ProcessSpec("sim_clock", "tasched-sim-clock", {
             **common, "speed": float(speed), "rate_hz": float(clock_rate_hz),
             "hold_for_plans": True,
-            "wait_for_subscribers": subscribers}),
+            "wait_for_nodes": clock_nodes}),
     ]
     if weather:
         specs.append(ProcessSpec("weather", "tasched-weather",
@@ -287,7 +291,7 @@ class Monitor:
 
         self.progress = progress
         self._seconds = from_time_msg
-        self.ros = RosHarness("night_supervisor", domain_id=domain_id)
+        self.ros = RosHarness(SUPERVISOR_NODE, domain_id=domain_id)
         node = self.ros.node
         if clock:
             self.listen_to_clock()

@@ -27,6 +27,7 @@ from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.timeconv import from_time_msg
 from tasched_ros.supervisor import accounting
 from tasched_ros.supervisor.night import (
+    SUPERVISOR_NODE,
     Night,
     ProcessSpec,
     child_environment,
@@ -47,24 +48,28 @@ pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
 CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 DEAF = "cerro_tololo"
+HARNESS_NODE = "/deaf_site_test"
 
 
 def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str],
-              clock_subscribers: int, until, deaf_params: dict | None = None) -> dict:
+              clock_hears_deaf: bool, until, deaf_params: dict | None = None) -> dict:
     """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
                                               clock_rate_hz=CLOCK_RATE_HZ)}
-    # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s
+    # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s;
+    # this test's node stands in for the supervisor; a site remapped off /clock is not waited for
+    waits = [HARNESS_NODE if n == f"/{SUPERVISOR_NODE}" else n
+             for n in specs["sim_clock"].params["wait_for_nodes"]
+             if clock_hears_deaf or n != f"{names.site_ns(DEAF)}/{names.SITE_SCHEDULER_NODE}"]
     specs["sim_clock"] = replace(specs["sim_clock"], params={
-        **specs["sim_clock"].params, "wait_for_subscribers": clock_subscribers,
-        "site_report_timeout_s": 2.0})
+        **specs["sim_clock"].params, "wait_for_nodes": waits, "site_report_timeout_s": 2.0})
     deaf = f"site_{DEAF}"
     specs[deaf] = replace(specs[deaf], params={**specs[deaf].params, **(deaf_params or {})})
     group = ProcessGroup(child_environment(domain_id), run / "logs")
     seen: dict[str, object] = {"horizon": config.horizon_at(0), "run": run}
     try:
-        with RosHarness("deaf_site_test") as ros:
+        with RosHarness(HARNESS_NODE[1:]) as ros:
             # counts as the supervisor's /clock subscription
             seen["clock"] = ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
             seen["queues"] = ros.collect(TelescopeQueue, names.queue_topic(DEAF, "t1"),
@@ -84,7 +89,7 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
 def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
         pair_config, tmp_path, ros_domain_id):
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_subscribers=6,
+                     ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_hears_deaf=True,
                      until=lambda group: "global_scheduler" in group.exited())
     assert seen["statuses"]["global_scheduler"] == 0
     assert "pulling the plan from the global scheduler" in seen["deaf_log"], seen["deaf_log"]
@@ -99,7 +104,7 @@ def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
 def test_a_site_that_hears_no_clock_asks_for_a_restart(pair_config, tmp_path, ros_domain_id):
     # Cerro Tololo's scheduler and two drivers hear no /clock: the clock waits for the rest
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_subscribers=5,
+                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_hears_deaf=False,
                      until=lambda group: f"site_{DEAF}" in group.exited(),
                      deaf_params={"deaf_after_s": 3.0})
     assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]

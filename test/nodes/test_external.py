@@ -38,9 +38,10 @@ def test_night_starts_no_mock_for_external_telescopes_and_no_weather(tmp_path):
     assert cut["site_subaru"].params["external_drivers"] == ["t1"]
     assert cut["site_tug"].params["external_drivers"] == ["t2"]
     assert "external_drivers" not in full["site_subaru"].params
-    waits = [s.params["wait_for_subscribers"] for s in (full["sim_clock"], cut["sim_clock"])]
-    assert waits[0] - waits[1] == 1  # the weather node is not waited for (nor the drivers:
-    # a site process has one /clock subscription for all its nodes)
+    waits = [set(s.params["wait_for_nodes"]) for s in (full["sim_clock"], cut["sim_clock"])]
+    assert waits[0] - waits[1] == {"/weather"}  # nor the drivers: a site process has one /clock
+    # subscription for all its nodes, its scheduler's, made once its drivers exist
+    assert "/subaru/site_scheduler" in waits[1] and "/global_scheduler" in waits[1]
     with pytest.raises(InputError, match="'subaru/t9'.*known: subaru/t1"):
         process_specs(CONFIG, "", OVERRIDES, tmp_path, 100.0, external=["subaru/t9"])
 

@@ -11,6 +11,7 @@ import time
 
 import pytest
 from nodegraph import CONFIG, HORIZON, node_params
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SiteReport
@@ -21,6 +22,7 @@ from tasched_ros.core.world.faults import FaultConfig, fault_events, simulate_fa
 from tasched_ros.core.world.weather import dome_events, simulate_weather
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
 SITES = [s.name for s in CONFIG.sites()]
@@ -133,3 +135,24 @@ def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     late = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
     graph.ros.wait_for(lambda: late, 5.0, "the end time, repeated")
     assert now(late) == parse_utc("2026-03-21T02:00:00Z", "end_time")
+
+
+def test_the_clock_starts_once_the_named_nodes_subscribed_whatever_the_count(graph):
+    """Five other /clock subscriptions (a site process mid-build has one per node) are not it."""
+    waited = Parameter("wait_for_nodes", value=["/site_x/site_scheduler"])
+    graph.add(SimClock, parameter_overrides=node_params(waited, sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    for k in range(4):
+        decoy = graph.add(Node, f"telescope_driver_{k}", namespace="/site_x")
+        decoy.create_subscription(Clock, names.CLOCK_TOPIC, lambda m: None, qos.CLOCK_QOS)
+    time.sleep(2.0)
+    assert ticks == []
+    scheduler = graph.add(Node, "site_scheduler", namespace="/site_x")
+    scheduler.create_subscription(Clock, names.CLOCK_TOPIC, lambda m: None, qos.CLOCK_QOS)
+    graph.ros.wait_for(lambda: ticks, 10.0, "the clock's start")
+
+
+def test_a_wait_for_a_name_that_is_not_a_full_node_name_is_refused(graph):
+    waited = Parameter("wait_for_nodes", value=["site_scheduler"])
+    with pytest.raises(ParameterError, match=r"wait_for_nodes.*\['site_scheduler'\]"):
+        graph.add(SimClock, parameter_overrides=node_params(waited, sim_time=False))

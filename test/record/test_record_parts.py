@@ -127,6 +127,7 @@ def test_night_starts_the_recorder_first_unless_no_bag(tmp_path):
     assert with_bag[0].executable == "tasched-bag-recorder"
     assert with_bag[0].params == {"use_sim_time": True, "output": str(tmp_path / "bag")}
     assert [s.name for s in with_bag[1:]] == [s.name for s in without]
-    clock = {s.name: s.params for s in with_bag}["sim_clock"]["wait_for_subscribers"]
-    assert clock == {s.name: s.params for s in without}["sim_clock"]["wait_for_subscribers"] + 2
+    clocks = [{s.name: s.params for s in specs}["sim_clock"]["wait_for_nodes"]
+              for specs in (with_bag, without)]
+    assert set(clocks[0]) - set(clocks[1]) == {"/bag_recorder"}  # the clock waits for it too
     assert parse_args(["--no-bag"]).no_bag and not parse_args([]).no_bag
