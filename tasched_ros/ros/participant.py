@@ -9,7 +9,9 @@ while UDP discovery looks healthy -- the deaf site of docs/performance.md. With
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` the transport cannot be turned off (rmw_fastrtps
 installs it itself), so the creation is serialised instead: under an exclusive ``flock`` on one
 file that every tasched_ros process of the machine shares, whatever its domain (the port numbers
-are the same in every domain). The lock is held for the creation only (tens of milliseconds).
+are the same in every domain). The lock is held for the creation only: 0.1-0.2 s on a quiet
+machine, 1-2.5 s while two dozen processes start on two cores, so the queue of a 20-site night
+is itself 20-30 s of its start-up (docs/performance.md).
 
 :func:`anchored` also keeps one participant for the process's whole life: a process whose first
 node is a short-lived probe (``tasched-site`` reads its parameters with one) would otherwise
@@ -24,7 +26,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import TypeVar
 
@@ -33,8 +35,10 @@ from rclpy.node import Node
 
 #: Every tasched_ros process of the machine takes this lock to create its participant.
 LOCK_NAME = "tasched_participant.lock"
-#: Wall seconds to wait for the lock before creating the participant anyway (with a warning):
-#: a process hung while holding it must not stop the machine's others from starting.
+#: Wall seconds one holder may keep the lock before a waiter creates its participant anyway
+#: (with a warning): a process hung while holding it must not stop the machine's others from
+#: starting. It counts from the current holder's taking it (the file's mtime, touched then), not
+#: from the wait's start: a long queue of healthy holders is waited out.
 LOCK_TIMEOUT_S = 30.0
 #: A participant's creation (wait included) slower than this is logged.
 SLOW_S = 1.0
@@ -51,18 +55,24 @@ def lock_path() -> Path:
 
 @contextmanager
 def creation_lock(timeout_s: float = LOCK_TIMEOUT_S, path: Path | None = None) -> Iterator[bool]:
-    """Hold the machine-wide participant lock; yields whether it was taken (False: timed out)."""
+    """Hold the machine-wide participant lock; yields whether it was taken (False: passed).
+
+    Passed when one holder kept it ``timeout_s`` (or this wait began that long ago and no one
+    took it since): each holder touches the file as it takes the lock.
+    """
     path = lock_path() if path is None else path
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
     try:
-        deadline = time.monotonic() + timeout_s
+        began = time.time()
         while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                with suppress(OSError):  # another user's file: the timeout counts from `began`
+                    os.utime(fd)
                 taken = True
                 break
             except BlockingIOError:
-                if time.monotonic() >= deadline:
+                if time.time() - max(began, os.fstat(fd).st_mtime) >= timeout_s:
                     print(f"participant lock {path} still held after {timeout_s:g} s: creating "
                           "the participant without it", file=sys.stderr, flush=True)
                     taken = False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +29,32 @@ def test_a_second_process_waits_until_the_first_released_the_lock(tmp_path):
             waited = time.monotonic() - t0
         assert taken
         assert waited > 0.5  # held for 1 s by the other process
+    finally:
+        holder.join(30.0)
+
+
+def _hold_then_hand_over(path: str, seconds: float, started) -> None:
+    """Hold the lock ``seconds``; half-way, touch it as the next holder taking it would."""
+    with creation_lock(path=Path(path)):
+        started.set()
+        time.sleep(seconds / 2)
+        os.utime(path)
+        time.sleep(seconds / 2)
+
+
+def test_a_queue_of_holders_longer_than_the_timeout_is_waited_out(tmp_path):
+    """The timeout is one holder's time: 20 healthy creations in a row may take 30 s and more."""
+    path = tmp_path / "lock"
+    ctx = multiprocessing.get_context("fork")
+    started = ctx.Event()
+    holder = ctx.Process(target=_hold_then_hand_over, args=(str(path), 1.6, started))
+    holder.start()
+    try:
+        assert started.wait(30.0)
+        t0 = time.monotonic()
+        with creation_lock(timeout_s=1.0, path=path) as taken:
+            waited = time.monotonic() - t0
+        assert taken and waited > 1.2
     finally:
         holder.join(30.0)
 
