@@ -16,20 +16,20 @@ def _hold(path: str, seconds: float, started) -> None:
         time.sleep(seconds)
 
 
-def test_a_second_process_waits_until_the_first_released_the_lock(tmp_path):
-    path = tmp_path / "lock"
+def wait_behind(holder_target, seconds: float, path: Path,
+                **lock_kwargs) -> tuple[bool, float]:
+    """Take the lock while a real second process holds it: (taken, wall seconds waited)."""
     ctx = multiprocessing.get_context("fork")  # a real second process, not a thread
     started = ctx.Event()
-    holder = ctx.Process(target=_hold, args=(str(path), 1.0, started))
+    holder = ctx.Process(target=holder_target, args=(str(path), seconds, started))
     holder.start()
     try:
         assert started.wait(30.0)
         t0 = time.monotonic()
-        with creation_lock(path=path) as taken:
-            waited = time.monotonic() - t0
-        assert taken
-        assert waited > 0.5  # held for 1 s by the other process
+        with creation_lock(path=path, **lock_kwargs) as taken:
+            return taken, time.monotonic() - t0
     finally:
+        holder.kill()
         holder.join(30.0)
 
 
@@ -42,37 +42,21 @@ def _hold_then_hand_over(path: str, seconds: float, started) -> None:
         time.sleep(seconds / 2)
 
 
+def test_a_second_process_waits_until_the_first_released_the_lock(tmp_path):
+    taken, waited = wait_behind(_hold, 1.0, tmp_path / "lock")
+    assert taken
+    assert waited > 0.5  # held for 1 s by the other process
+
+
 def test_a_queue_of_holders_longer_than_the_timeout_is_waited_out(tmp_path):
     """The timeout is one holder's time: 20 healthy creations in a row may take 30 s and more."""
-    path = tmp_path / "lock"
-    ctx = multiprocessing.get_context("fork")
-    started = ctx.Event()
-    holder = ctx.Process(target=_hold_then_hand_over, args=(str(path), 1.6, started))
-    holder.start()
-    try:
-        assert started.wait(30.0)
-        t0 = time.monotonic()
-        with creation_lock(timeout_s=1.0, path=path) as taken:
-            waited = time.monotonic() - t0
-        assert taken and waited > 1.2
-    finally:
-        holder.join(30.0)
+    taken, waited = wait_behind(_hold_then_hand_over, 1.6, tmp_path / "lock", timeout_s=1.0)
+    assert taken and waited > 1.2
 
 
 def test_a_lock_held_too_long_is_passed_with_a_warning(tmp_path, capsys):
     path = tmp_path / "lock"
-    ctx = multiprocessing.get_context("fork")
-    started = ctx.Event()
-    holder = ctx.Process(target=_hold, args=(str(path), 5.0, started))
-    holder.start()
-    try:
-        assert started.wait(30.0)
-        t0 = time.monotonic()
-        with creation_lock(timeout_s=0.3, path=path) as taken:
-            waited = time.monotonic() - t0
-        assert not taken
-        assert 0.3 <= waited < 3.0
-        assert f"participant lock {path} still held after 0.3 s" in capsys.readouterr().err
-    finally:
-        holder.kill()
-        holder.join(30.0)
+    taken, waited = wait_behind(_hold, 5.0, path, timeout_s=0.3)
+    assert not taken
+    assert 0.3 <= waited < 3.0
+    assert f"participant lock {path} still held after 0.3 s" in capsys.readouterr().err
