@@ -1,4 +1,4 @@
-"""Recorder tests: one clean recording of the hand-driven graph, shared by the modules."""
+"""Recorder tests: two recordings of one run of the hand-driven graph, shared by the modules."""
 
 from __future__ import annotations
 
@@ -10,6 +10,18 @@ from .recording import Recorded, record_graph
 
 
 @pytest.fixture(scope="session")
-def recorded(tmp_path_factory) -> Recorded:
-    """A cleanly stopped recording of the hand-driven graph (the recorder and replay tests)."""
+def recordings(tmp_path_factory) -> tuple[Recorded, Recorded]:
+    """Two recordings of one run of the hand-driven graph: stopped cleanly, and SIGKILLed."""
     return record_graph(tmp_path_factory.mktemp("graph"))
+
+
+@pytest.fixture(scope="session")
+def recorded(recordings) -> Recorded:
+    """The cleanly stopped recording (the recorder and replay tests)."""
+    return recordings[0]
+
+
+@pytest.fixture(scope="session")
+def killed(recordings) -> Recorded:
+    """The recording whose recorder was SIGKILLed (the repair tests)."""
+    return recordings[1]

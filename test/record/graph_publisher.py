@@ -1,6 +1,6 @@
 """A small hand-driven graph for the recorder tests: one process, known publishers, counted.
 
-Run as a script: ``python graph_publisher.py FOLDER``. It publishes
+Run as a script: ``python graph_publisher.py FOLDER [RECORDERS]``. It publishes
 
 * ``/clock`` (reliable, volatile) from 2026-03-21T00:00Z, 60 sim s per message at 20 Hz;
 * ``/site_a/site_plan`` (latched): one plan *before* the recorder starts, more after;
@@ -10,7 +10,8 @@ Run as a script: ``python graph_publisher.py FOLDER``. It publishes
 * ``/late/result`` (ObservationResult, reliable): a publisher that only appears mid-run;
 
 writes ``FOLDER/ready`` once the first plan is latched (the test then starts the recorder),
-waits until the recorder subscribed (its raw /clock subscription and its sim-time one make two),
+waits until the ``RECORDERS`` recorders (default 1) subscribed (each has two /clock
+subscriptions: its raw one and its sim-time one),
 publishes, and keeps what it sent, per topic, in ``FOLDER/sent.json`` (the counts on the
 publishing side). ``FOLDER/stop`` ends the clock and the process.
 """
@@ -46,7 +47,7 @@ def wait_for(condition, what: str, timeout_s: float = 60.0) -> None:
         time.sleep(0.05)
 
 
-def main(folder: Path) -> None:
+def main(folder: Path, recorders: int = 1) -> None:
     sent: dict[str, int] = {}
     with RosHarness("graph_publisher") as ros:
         node = ros.node
@@ -69,8 +70,8 @@ def main(folder: Path) -> None:
 
         send(plans, "/site_a/site_plan", SitePlan(site="site_a", plan_id="p0"))
         (folder / "ready").write_text("")
-        wait_for(lambda: clock.get_subscription_count() >= 2 and diag.get_subscription_count()
-                 and plans.get_subscription_count() and mixed.get_subscription_count(),
+        wait_for(lambda: clock.get_subscription_count() >= 2 * recorders
+                 and min(p.get_subscription_count() for p in (diag, plans, mixed)) >= recorders,
                  "the recorder's subscriptions")
         for k in range(1, N_PLANS):
             tick()
@@ -84,7 +85,8 @@ def main(folder: Path) -> None:
             send(mixed, "/mixed", DiagnosticArray(status=[DiagnosticStatus(name=f"latched_{k}")]))
         # a best-effort publisher joins the latched topic: the recorder must re-subscribe
         mixed_be = node.create_publisher(DiagnosticArray, "/mixed", BEST_EFFORT)
-        wait_for(lambda: mixed_be.get_subscription_count() > 0 or tick(), "re-subscription")
+        wait_for(lambda: mixed_be.get_subscription_count() >= recorders or tick(),
+                 "re-subscription")
         for _ in range(40):  # the writer sees the match first: give the reader's side 2 s,
             tick()           # or the first best-effort samples can land before it matched
             #                  (0.5 s lost one sample in a CI-like run on a quiet machine)
@@ -93,7 +95,7 @@ def main(folder: Path) -> None:
             send(mixed_be, "/mixed", DiagnosticArray(status=[DiagnosticStatus(name=f"be_{k}")]))
         # a topic that only appears now; wait until the recorder subscribed to it
         late = node.create_publisher(ObservationResult, "/late/result", qos.TELESCOPE_RESULT_QOS)
-        wait_for(lambda: late.get_subscription_count() > 0 or tick(), "late subscriber")
+        wait_for(lambda: late.get_subscription_count() >= recorders or tick(), "late subscriber")
         for k in range(N_RESULTS):
             send(late, "/late/result", ObservationResult(task_id=f"t{k}", field_id=k))
             if k % 10 == 0:
@@ -106,4 +108,4 @@ def main(folder: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), *map(int, sys.argv[2:3]))

@@ -1,8 +1,9 @@
-"""A hand-driven graph (``graph_publisher.py``) and the recorder, run as processes.
+"""A hand-driven graph (``graph_publisher.py``) and two recorders of it, run as processes.
 
-``record_graph`` runs both on this test process's ROS domain and returns the bag folder and
-what the publisher sent, per topic. With ``kill=True`` the recorder is SIGKILLed once
-everything was sent (and flushed: ``flush_s`` is 0.3 s here), as a crashed recorder would be.
+``record_graph`` runs them on this test process's ROS domain and returns, for each recorder,
+the bag folder and what the publisher sent, per topic. Both record the same run: one is
+stopped cleanly with SIGINT; the other is SIGKILLed once everything was sent (and flushed:
+``flush_s`` is 0.3 s here), as a crashed recorder would be.
 """
 
 from __future__ import annotations
@@ -43,39 +44,44 @@ def sent_complete(folder: Path) -> bool:
         return False
 
 
-def record_graph(folder: Path, kill: bool = False) -> Recorded:
+def record_graph(folder: Path) -> tuple[Recorded, Recorded]:
+    """(the cleanly stopped recording, the killed one) of one run of the publisher."""
     folder.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    pub_log = open(folder / "publisher.log", "w")  # noqa: SIM115
-    rec_log = open(folder / "recorder.log", "w")  # noqa: SIM115
-    publisher = subprocess.Popen([sys.executable, str(HERE / "graph_publisher.py"), str(folder)],
-                                 stdout=pub_log, stderr=subprocess.STDOUT, env=env)
-    recorder = None
+    logs = {name: open(folder / f"{name}.log", "w")  # noqa: SIM115
+            for name in ("publisher", "recorder", "killed")}
+    publisher = subprocess.Popen(
+        [sys.executable, str(HERE / "graph_publisher.py"), str(folder), "2"],
+        stdout=logs["publisher"], stderr=subprocess.STDOUT, env=env)
+    recorders: dict[str, subprocess.Popen] = {}
     try:
         wait_for(lambda: (folder / "ready").exists() or publisher.poll() is not None,
                  "latched plan from the publisher")
         assert publisher.poll() is None, (folder / "publisher.log").read_text()
-        recorder = subprocess.Popen(
-            [str(BIN / "tasched-bag-recorder"), "--ros-args", "-p", f"output:={folder / 'bag'}",
-             "-p", "use_sim_time:=true", "-p", "flush_s:=0.3", "-p", "poll_s:=0.5"],
-            stdout=rec_log, stderr=subprocess.STDOUT, env=env)
+        for name, bag in (("recorder", "bag"), ("killed", "killed_bag")):
+            recorders[name] = subprocess.Popen(
+                [str(BIN / "tasched-bag-recorder"), "--ros-args", "-p",
+                 f"output:={folder / bag}", "-p", "use_sim_time:=true", "-p", "flush_s:=0.3",
+                 "-p", "poll_s:=0.5", "-r", f"__node:=bag_{name}"],
+                stdout=logs[name], stderr=subprocess.STDOUT, env=env)
         wait_for(lambda: sent_complete(folder) or publisher.poll() is not None,
                  "complete publishing", 120.0)
-        if kill:
-            time.sleep(1.5)  # several flush periods after the last result
-            recorder.send_signal(signal.SIGKILL)
+        time.sleep(1.5)  # several flush periods after the last result
+        recorders["killed"].send_signal(signal.SIGKILL)
         (folder / "stop").write_text("")
         assert publisher.wait(timeout=30) == 0, (folder / "publisher.log").read_text()
-        if not kill:
-            time.sleep(1.0)  # the last messages in flight
-            recorder.send_signal(signal.SIGINT)
-        status = recorder.wait(timeout=30)
+        time.sleep(1.0)  # the last messages in flight
+        recorders["recorder"].send_signal(signal.SIGINT)
+        status = {name: proc.wait(timeout=30) for name, proc in recorders.items()}
     finally:
-        for proc in (publisher, recorder):
-            if proc is not None and proc.poll() is None:
+        for proc in (publisher, *recorders.values()):
+            if proc.poll() is None:
                 proc.kill()
                 proc.wait()
-        pub_log.close()
-        rec_log.close()
+        for log in logs.values():
+            log.close()
     sent = json.loads((folder / "sent.json").read_text())
-    return Recorded(folder / "bag", sent, status, (folder / "recorder.log").read_text())
+    clean, killed = (Recorded(folder / bag, sent, status[name],
+                              (folder / f"{name}.log").read_text())
+                     for name, bag in (("recorder", "bag"), ("killed", "killed_bag")))
+    return clean, killed

@@ -19,16 +19,10 @@ from mcap_ros2.decoder import DecoderFactory
 from tasched_ros.record.bag_reader import BagError, read_messages
 
 from .graph_publisher import TOPICS
-from .recording import record_graph
 
 pytestmark = pytest.mark.ros
 BAG_CLI = str(Path(sys.executable).parent / "tasched-bag")
 FINISHED = [t for t in TOPICS if t != "/clock"]  # the clock kept running after the kill
-
-
-@pytest.fixture(scope="module")
-def killed(tmp_path_factory):
-    return record_graph(tmp_path_factory.mktemp("killed"), kill=True)
 
 
 def bag_cli(*args: str) -> subprocess.CompletedProcess:
