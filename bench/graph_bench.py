@@ -75,7 +75,7 @@ class BenchGraph:
     (``procgroup``'s ``PR_SET_PDEATHSIG``).
     """
 
-    bench: str  # the run folder's prefix and the printed lines'
+    bench: str  # the run folder's prefix, the printed lines', the harness node the clock waits for
     config: RunConfig
     overrides: Sequence[str]
     speed: float
@@ -90,7 +90,7 @@ class BenchGraph:
         self.group = ProcessGroup(child_environment(self.domain_id), self.run / "logs")
         self.specs: dict[str, ProcessSpec] = {
             s.name: s for s in process_specs(self.config, "", self.overrides, self.run,
-                                             self.speed)}
+                                             self.speed, watcher=f"/{self.bench}")}
 
     def __enter__(self) -> BenchGraph:
         try:

@@ -113,13 +113,16 @@ def external_drivers(config: RunConfig, items: Sequence[str]) -> dict[str, list[
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                   run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
                   bag_dir: Path | None = None, external: Sequence[str] = (),
-                  weather: bool = True, managed: bool = False) -> list[ProcessSpec]:
+                  weather: bool = True, managed: bool = False,
+                  watcher: str | None = f"/{SUPERVISOR_NODE}") -> list[ProcessSpec]:
     """Every process of the night and its parameters (identical to what the nodes read).
 
     With ``bag_dir`` the bag recorder comes first, so it is there when the first topics are.
     ``external`` telescopes (``SITE/TEL``) get no mock driver and, without ``weather``, no
     weather node starts: real nodes serve those topics (docs/interfaces.md, "Plugging in").
     ``managed``: the lifecycle nodes start unconfigured, for the supervisor's manager.
+    ``watcher``: the full name of the node that follows the night from outside on /clock (the
+    supervisor's; a test's or a bench's own), which the clock waits for too; None: none.
     """
     outside = external_drivers(config, external)
     # days and seed are always spelled out: the params files then say which night this was,
@@ -133,11 +136,11 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                                  "overrides": [*overrides, *pinned]}
     sites = config.sites()
     # the clock starts once every node that follows it subscribed /clock, so none misses the
-    # start of the night: the global scheduler, the weather, the supervisor, the recorder and
+    # start of the night: the global scheduler, the weather, the watcher, the recorder and
     # each site's scheduler (its process builds it after its drivers, whose clocks then follow
     # its subscription: ros/shared_time.py). External nodes are not waited for: they join
     # when they can (the latched queue is there for them)
-    clock_nodes = [f"/{names.GLOBAL_SCHEDULER_NODE}", f"/{SUPERVISOR_NODE}",
+    clock_nodes = [f"/{names.GLOBAL_SCHEDULER_NODE}", *([watcher] if watcher else []),
                    *([f"/{names.WEATHER_NODE}"] if weather else []),
                    *([f"/{names.BAG_RECORDER_NODE}"] if bag_dir else []),
                    *(f"{names.site_ns(s.name)}/{names.SITE_SCHEDULER_NODE}" for s in sites)]

@@ -27,7 +27,6 @@ from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.timeconv import from_time_msg
 from tasched_ros.supervisor import accounting
 from tasched_ros.supervisor.night import (
-    SUPERVISOR_NODE,
     Night,
     ProcessSpec,
     child_environment,
@@ -56,11 +55,10 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
     """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
-                                              clock_rate_hz=CLOCK_RATE_HZ)}
+                                              clock_rate_hz=CLOCK_RATE_HZ, watcher=HARNESS_NODE)}
     # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s;
-    # this test's node stands in for the supervisor; a site remapped off /clock is not waited for
-    waits = [HARNESS_NODE if n == f"/{SUPERVISOR_NODE}" else n
-             for n in specs["sim_clock"].params["wait_for_nodes"]
+    # a site remapped off /clock is not waited for
+    waits = [n for n in specs["sim_clock"].params["wait_for_nodes"]
              if clock_hears_deaf or n != f"{names.site_ns(DEAF)}/{names.SITE_SCHEDULER_NODE}"]
     specs["sim_clock"] = replace(specs["sim_clock"], params={
         **specs["sim_clock"].params, "wait_for_nodes": waits, "site_report_timeout_s": 2.0})

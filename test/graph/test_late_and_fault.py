@@ -27,7 +27,6 @@ from tasched_ros.ros import names, qos
 from tasched_ros.ros.harness import RosHarness
 from tasched_ros.ros.timeconv import from_time_msg
 from tasched_ros.supervisor.night import (
-    SUPERVISOR_NODE,
     ProcessSpec,
     child_environment,
     node_command,
@@ -51,11 +50,11 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
     run = tmp_path_factory.mktemp("late") / "run"
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
-                                              clock_rate_hz=CLOCK_RATE_HZ)}
+                                              clock_rate_hz=CLOCK_RATE_HZ, watcher=None)}
     # the clock waits neither for Cerro Tololo (that site joins mid-night on purpose) nor for
-    # its report of the plan, nor for a supervisor (this test is one)
+    # its report of the plan
     waits = [n for n in specs["sim_clock"].params["wait_for_nodes"]
-             if n not in (f"/{SUPERVISOR_NODE}", "/cerro_tololo/site_scheduler")]
+             if n != "/cerro_tololo/site_scheduler"]
     specs["sim_clock"] = replace(specs["sim_clock"], params={
         **specs["sim_clock"].params, "wait_for_nodes": waits, "hold_for_sites": False})
     late = specs.pop("site_cerro_tololo").params

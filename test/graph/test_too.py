@@ -82,7 +82,7 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
     config = load_run_config(pair_config)
     horizon = config.horizon_at(0)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
-                                              clock_rate_hz=CLOCK_RATE_HZ)}
+                                              clock_rate_hz=CLOCK_RATE_HZ, watcher="/too_test")}
     group = ProcessGroup(child_environment(ros_domain_id), run / "logs")
     seen: dict[str, object] = {"run": run, "horizon": horizon}
     try:
