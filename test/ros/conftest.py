@@ -1,4 +1,4 @@
-"""Fixtures for the tests that run real DDS: a probe node per test, one echo process per module."""
+"""Fixtures for the tests that run real DDS: one probe node and one echo process per module."""
 
 from __future__ import annotations
 
@@ -28,9 +28,14 @@ ECHO_PARAMS = textwrap.dedent(
 )
 
 
-@pytest.fixture
-def ros(ros_domain_id, request):
-    """A probe node in its own context, spun in a thread; torn down after the test."""
+@pytest.fixture(scope="module")
+def ros(ros_domain_id):
+    """A probe node in its own context, spun in a thread; torn down after the module.
+
+    One for the module, not one a test: a new participant spends seconds in discovery before
+    its first endpoint matches, and the endpoints of a test are its own (new topics or a new
+    subscription), so a test cannot hear an earlier one's messages unless it is latched.
+    """
     harness = RosHarness(f"probe_{os.getpid()}", domain_id=ros_domain_id)
     yield harness
     harness.close()

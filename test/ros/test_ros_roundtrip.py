@@ -45,9 +45,11 @@ def test_latched_topic_reaches_late_subscriber(ros, echo):
     late = ros.collect(tmsg.SitePlan, f"{echo}/out/site_plan", qos.SITE_PLAN_QOS)
     ros.wait_for(lambda: late, what="the latched plan on a late subscriber")
     assert late[-1] == plan
-    # ... and a volatile late subscriber does not
+    # ... and a volatile late subscriber does not (the probe is the module's: count from here)
+    subs = ros.node.count_subscribers(f"{echo}/out/site_plan")
     volatile = ros.collect(tmsg.SitePlan, f"{echo}/out/site_plan", qos.reliable_stream(10))
-    ros.wait_for(lambda: ros.node.count_subscribers(f"{echo}/out/site_plan") >= 3, what="subs")
+    ros.wait_for(lambda: ros.node.count_subscribers(f"{echo}/out/site_plan") > subs,
+                 what="the volatile subscription")
     time.sleep(0.5)
     assert volatile == []
 
