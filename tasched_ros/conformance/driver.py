@@ -157,8 +157,14 @@ class DriverSession:
         if broken is not None:
             broken(msg)
         msg.header.stamp = to_time_msg(self.now)
+        pair, seen = (msg.epoch, msg.revision), len(self.statuses)
+        fresh = not self.statuses or pair != (self.statuses[-1].queue_epoch,
+                                              self.statuses[-1].queue_revision)
         self.queue_pub.publish(msg)
-        time.sleep(SETTLE_S)  # the driver's queue reader keeps one message: one at a time
+        # The driver's queue reader keeps one message: one queue at a time. The next may go
+        # once a status shows this one taken, or SETTLE_S later (one the driver must ignore,
+        # or one that repeats what it holds, shows nothing).
+        self.wait(lambda: fresh and self.holding(*pair, since=seen), "the queue taken", SETTLE_S)
         return msg
 
     def exposing(self, task: ObservationTask, revision: int) -> bool:
@@ -167,9 +173,10 @@ class DriverSession:
         self.advance(task.start + 3 * self.scene.cycle_s)
         return self.wait(lambda: self.state() == Status.EXPOSING, "exposing")
 
-    def holding(self, epoch: int, revision: int) -> bool:
+    def holding(self, epoch: int, revision: int, since: int = 0) -> bool:
+        """Whether a status (from the ``since``-th on) shows the driver holding that queue."""
         return any((s.queue_epoch, s.queue_revision) == (epoch, revision)
-                   for s in self.statuses)
+                   for s in self.statuses[since:])
 
     def wait(self, predicate: Callable[[], object], what: str,
              timeout_s: float | None = None) -> bool:
