@@ -4,7 +4,8 @@
 * ``ROS_DOMAIN_ID``: each pytest process (each xdist worker too) takes a domain in 1..101 (or in
   ``TASCHED_TEST_DOMAINS=LO-HI``) that no other process on this machine holds, by locking
   ``$TMPDIR/tasched_ros_domain_<id>.lock``; the lock is held until the process exits, so two
-  test runs never see each other.
+  test runs never see each other. A test that runs graphs side by side (each owning its
+  ``/clock``) claims more domains the same way (``claim_ros_domain``).
 * ``AMENT_PREFIX_PATH`` gains the venv prefix (``tasched_ros.ros.env``).
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 import fcntl
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -24,7 +26,7 @@ from tasched_ros.ros import env as _ros_env  # noqa: E402  (no rclpy import)
 
 _ros_env.apply_defaults()
 
-_DOMAIN_LOCK = None
+_DOMAIN_LOCKS = []  # one open, locked file per domain this process holds, until it exits
 
 
 def _domain_range() -> range:
@@ -44,7 +46,6 @@ def _domain_range() -> range:
 
 
 def _claim_domain_id() -> int:
-    global _DOMAIN_LOCK
     ids = _domain_range()
     first = os.getpid() % len(ids)
     for k in range(len(ids)):
@@ -56,7 +57,7 @@ def _claim_domain_id() -> int:
         except OSError:
             handle.close()
             continue
-        _DOMAIN_LOCK = handle
+        _DOMAIN_LOCKS.append(handle)
         return domain
     raise RuntimeError(f"no free ROS domain id in {ids.start}..{ids.stop - 1} on this machine")
 
@@ -73,6 +74,12 @@ def ros_required() -> bool:
 def ros_domain_id() -> int:
     """The ROS domain id of this test process."""
     return int(os.environ["ROS_DOMAIN_ID"])
+
+
+@pytest.fixture(scope="session")
+def claim_ros_domain() -> Callable[[], int]:
+    """Call it for one more ROS domain id of this process's own (held until the process exits)."""
+    return _claim_domain_id
 
 
 @pytest.fixture(scope="session")
