@@ -8,15 +8,21 @@ import textwrap
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-from ..core.config import RunConfig, load_run_config
 from ..core.errors import InputError
-from ..core.survey.summary import LEGEND, markdown_table
+
+if TYPE_CHECKING:
+    from ..core.config import RunConfig
+
+# The config and the summary are imported where they are used: they pull in astropy and scipy,
+# seconds of a start that a tool only talking to the graph (``tasched-lifecycle --node``) spares.
 
 
 def table_legend() -> str:
     """The metrics table's columns explained, for the ``--help`` of the tools that print it."""
+    from ..core.survey.summary import LEGEND
+
     return "columns of the table (also in the run folder's summary.md):\n" + "\n".join(
         textwrap.fill(f"{name}: {text}", 79, initial_indent="  ", subsequent_indent="    ")
         for name, text in LEGEND.items())
@@ -45,6 +51,8 @@ def run_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def load_config(args: argparse.Namespace, extra: Sequence[str] = ()) -> RunConfig:
+    from ..core.config import load_run_config
+
     return load_run_config(args.config, [*args.overrides, *extra])
 
 
@@ -72,4 +80,6 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
 
 def print_table(rows: Sequence[dict[str, str]], out: TextIO | None = None) -> None:
     """A markdown table: the paper's tables read the same way."""
+    from ..core.survey.summary import markdown_table
+
     (out or sys.stdout).write(markdown_table(rows))

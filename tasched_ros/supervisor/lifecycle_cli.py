@@ -25,7 +25,6 @@ from ..cli.common import config_arguments, guarded, load_config, print_table
 from ..core.errors import InputError
 from ..ros.harness import RosHarness
 from .lifecycle import ACTIVATE, CLEANUP, DEACTIVATE, LifecycleManager, Outcome
-from .night import managed_nodes
 
 #: What each command does to each node, in order (``up``: configure then activate, by stages).
 ACTIONS = {
@@ -45,6 +44,8 @@ def node_names(args: argparse.Namespace) -> list[str]:
             raise InputError(f"{bad[0]!r}: a node name is fully qualified (starts with '/')",
                              source="--node", value=bad[0])
         return list(dict.fromkeys(args.node))
+    from .night import managed_nodes  # here: the supervisor's imports take seconds to load
+
     config = load_config(args)
     by_process = managed_nodes(config)
     if not args.site:
