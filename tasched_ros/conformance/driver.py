@@ -34,6 +34,7 @@ from tasched_ros.ros.validate import result_problem
 CLOCK_STEP_S = 10.0  # sim seconds per /clock message
 CLOCK_PAUSE_S = 0.003  # wall seconds between them (the driver keeps up)
 SETTLE_S = 0.5  # wall seconds for a queue the driver should ignore to have been seen
+CLOCK_REPEAT_S = 0.05  # wall seconds between repeats of the clock's time while the kit waits
 STATUS_PERIOD_S = 10.0  # the contract: a status at least this often (wall)
 
 
@@ -180,9 +181,23 @@ class DriverSession:
 
     def wait(self, predicate: Callable[[], object], what: str,
              timeout_s: float | None = None) -> bool:
-        """True once ``predicate`` holds; False after the timeout (a rule fails, not the kit)."""
+        """True once ``predicate`` holds; False after the timeout (a rule fails, not the kit).
+
+        Meanwhile the clock's time goes out again every CLOCK_REPEAT_S: rclpy reads /clock
+        best effort, and a loaded driver that lost the last message would wait for a time
+        that already came (a goal's end, a result).
+        """
+        repeat_at = time.monotonic() + CLOCK_REPEAT_S
+
+        def done() -> object:
+            nonlocal repeat_at
+            if time.monotonic() >= repeat_at:
+                repeat_at += CLOCK_REPEAT_S
+                self.clock_pub.publish(Clock(clock=to_time_msg(self.now)))
+            return predicate()
+
         try:
-            self.ros.wait_for(predicate, timeout_s or self.timeout_s, what)
+            self.ros.wait_for(done, timeout_s or self.timeout_s, what)
         except RosTimeout:
             return False
         return True

@@ -18,7 +18,13 @@ from dataclasses import dataclass
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import SiteConditions
 
-from tasched_ros.conformance.driver import CLOCK_PAUSE_S, CLOCK_STEP_S, SETTLE_S, RuleResult
+from tasched_ros.conformance.driver import (
+    CLOCK_PAUSE_S,
+    CLOCK_REPEAT_S,
+    CLOCK_STEP_S,
+    SETTLE_S,
+    RuleResult,
+)
 from tasched_ros.core.config import RunConfig
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.harness import RosHarness
@@ -69,7 +75,7 @@ def wait_for_report(s: WeatherSession, slot: int) -> None:
     while time.monotonic() < deadline and not any(
             start <= from_time_msg(m.header.stamp) < start + s.horizon.slot_s for _, m in s.heard):
         s.clock_pub.publish(Clock(clock=to_time_msg(s.now)))  # rclpy's /clock is best effort
-        time.sleep(0.05)
+        time.sleep(CLOCK_REPEAT_S)
 
 
 def _rules(s: WeatherSession) -> Iterator[tuple[str, bool, str]]:
