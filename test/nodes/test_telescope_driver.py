@@ -130,7 +130,7 @@ def test_queue_results_match_plan_visit_and_astropy(graph):
     graph.set_time(H0)
     send(queue_pub, tasks)
     graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
-    graph.run_clock(H0, lambda t: len(results) >= 3, step_s=5.0)
+    graph.run_clock(H0, lambda t: len(results) >= 3)
     limits = SkyLimits(SITE, CONFIG.visibility)
     first = plan_visit(tasks[0], TEL, UNKNOWN_POINTING, now=H0, limits=limits)
     second = plan_visit(tasks[1], TEL, (150.0, 20.0), now=first.end, limits=limits)
