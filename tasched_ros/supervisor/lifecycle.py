@@ -31,6 +31,9 @@ from rclpy.node import Node
 ANSWER_S = 5.0
 #: Nodes of one stage taken through a transition at once (each call waits in its own thread).
 PARALLEL = 8
+#: Wall seconds between looks for a service still to appear (rclpy's wait_for_service looks
+#: every 0.25 s: up to a quarter of a second lost on each of a command's services).
+POLL_S = 0.02
 #: How far up each primary state is.
 _RANK = {State.PRIMARY_STATE_UNCONFIGURED: 0, State.PRIMARY_STATE_INACTIVE: 1,
          State.PRIMARY_STATE_ACTIVE: 2}
@@ -104,8 +107,11 @@ class LifecycleManager:
         A string is returned when the service did not appear within ``wait_s``.
         """
         client = self._client(srv_type, name, service)
-        if not client.wait_for_service(timeout_sec=self.wait_s):
-            return f"no {service} service after {self.wait_s:g} s (is the process up?)"
+        deadline = time.monotonic() + self.wait_s
+        while not client.service_is_ready():
+            if time.monotonic() >= deadline or not self.node.context.ok():
+                return f"no {service} service after {self.wait_s:g} s (is the process up?)"
+            time.sleep(POLL_S)
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
