@@ -68,6 +68,8 @@ from tasched_ros.ros.validate import conditions_problem, queue_problem, task_pro
 
 STATE_NAMES = {v: k for k, v in vars(Status).items() if k.isupper() and isinstance(v, int)}
 OUT_OF_SERVICE = (Status.FAULT, Status.OFFLINE)
+#: The contract (docs/interfaces.md, driver rule 7): a status at least this often, wall seconds.
+STATUS_PERIOD_S = 10.0
 
 
 class TelescopeDriver(ManagedNode):
@@ -97,6 +99,11 @@ class TelescopeDriver(ManagedNode):
             "wall seconds without a SiteConditions report after which the driver stops waiting "
             "for each slot's report and goes on with the last conditions it heard (a weather "
             "station that died must not stall the telescope)", float_range=(0.1, 3600.0))
+        self.status_period_s = declare(
+            self, "status_period_s", STATUS_PERIOD_S,
+            "wall seconds between the periodic statuses (a steady timer: they go out while the "
+            "clock is held too); the contract's longest period is the most allowed",
+            float_range=(0.1, STATUS_PERIOD_S))
         self.conditions_heard_at = -math.inf  # steady clock of the last report
         self.weather_silent = False
         self.limits = self.config.sky_limits(self.site)  # checked before exposing
@@ -158,7 +165,7 @@ class TelescopeDriver(ManagedNode):
             callback_group=serial,
         )
         self.tick_timer = self.create_timer(TICK_S, self.tick, callback_group=serial)
-        self.status_timer = steady_timer(self, 10.0, self.publish_status)
+        self.status_timer = steady_timer(self, self.status_period_s, self.publish_status)
         self.action_server = ActionServer(
             self,
             ExecuteObservation,

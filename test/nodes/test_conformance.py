@@ -26,9 +26,11 @@ pytestmark = pytest.mark.ros
 
 CONFIG = load_run_config(None, OVERRIDES)
 SITE, TEL = "subaru", "t1"
+# A status every second, not every 10 (the default, and the most the parameter allows: the
+# driver tests refuse more), so `status_periodic` waits a second, not up to 10.
 ROS_ARGS = ["--ros-args", "-r", f"__ns:=/{SITE}/{TEL}", "-p", f"site:={SITE}",
             "-p", f"telescope:={TEL}", "-p", "use_sim_time:=true",
-            "-p", f"overrides:={OVERRIDES!r}"]
+            "-p", f"overrides:={OVERRIDES!r}", "-p", "status_period_s:=1.0"]
 STATIONS = ("tasched_ros.nodes.weather", "tasched_ros.testing.broken_weather")
 
 

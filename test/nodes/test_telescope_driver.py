@@ -212,6 +212,15 @@ def test_out_of_range_parameters_are_refused(graph):
                 Parameter("site", value=SITE.name), Parameter("telescope", value="t9")
             ),
         )
+    # the contract: a status at least every 10 s, so no longer period (nor a default above it)
+    with pytest.raises(ParameterError, match="'status_period_s'.*10"):
+        graph.add(
+            TelescopeDriver,
+            parameter_overrides=node_params(
+                Parameter("site", value=SITE.name), Parameter("telescope", value=TEL.name),
+                Parameter("status_period_s", value=10.5)
+            ),
+        )
 
 
 @contextmanager
