@@ -38,8 +38,10 @@ iers.conf.auto_download = False
 
 
 def simulate(out: Path, *args: str) -> None:
-    proc = subprocess.run([str(SIMULATE), "--out", str(out), *args], capture_output=True,
-                          text=True, check=False)
+    """A run folder from ``tasched-simulate`` (no report: the checkers read the ledger and
+    config.json only)."""
+    proc = subprocess.run([str(SIMULATE), "--out", str(out), "--no-report", *args],
+                          capture_output=True, text=True, check=False)
     assert proc.returncode == 0, f"tasched-simulate failed:\n{proc.stdout}\n{proc.stderr}"
 
 
