@@ -1,5 +1,8 @@
 """Sites on private hosts (network namespaces joined by a bridge), and a link cut for real.
 
+One night on private hosts serves two tests: ALMA's link stays up all night, Cerro Tololo's is
+cut mid-night; the whole ledger must equal the offline run.
+
 These tests create and remove their own namespaces (``ts<domain>-*``), so they need root; as
 CI and the developers' machines run as root they run everywhere here, and elsewhere they say
 why they cannot.
@@ -53,29 +56,42 @@ def descendants(pid: int) -> list[int]:
     return found
 
 
-def test_a_night_on_private_hosts_equals_the_offline_run(pair_config, tmp_path, night,
-                                                         ros_domain_id):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def cut_night(pair_config, tmp_path_factory, night, ros_domain_id):
+    """One night on private hosts, Cerro Tololo's link cut for real for 5000 sim s mid-night
+    (5 s wall at 1000x); which network namespace each node ran in, and whether it mapped
+    Fast DDS's shared memory, seen from /proc while they ran. ALMA's link stays up: it is the
+    night on private hosts undisturbed."""
+    out = tmp_path_factory.mktemp("hosts") / "run"
     cmd = night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
-                "--no-report")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                "--no-report", "--cut", "cerro_tololo=3000,5000")
+    cmd[cmd.index("--speed") + 1] = "1000"
+    log = out.parent / "tasched-night.log"
     seen: dict[int, tuple[str, bool]] = {}
-    try:
-        while proc.poll() is None:  # look at the nodes while they run
-            for pid in descendants(proc.pid):
-                try:
-                    cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-                    maps = Path(f"/proc/{pid}/maps").read_text()
-                    if b"--params-file" in cmdline and b"ip\0netns" not in cmdline:
-                        seen[pid] = (net_namespace(pid), "/dev/shm/fastrtps" in maps)
-                except OSError:
-                    pass
-            time.sleep(0.5)
-        stdout, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, stdout
+    with open(log, "w") as stdout:
+        proc = subprocess.Popen(cmd, stdout=stdout, stderr=subprocess.STDOUT, text=True)
+        try:
+            deadline = time.monotonic() + 300.0
+            while proc.poll() is None and time.monotonic() < deadline:  # the nodes, running
+                for pid in descendants(proc.pid):
+                    try:
+                        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+                        maps = Path(f"/proc/{pid}/maps").read_text()
+                        if b"--params-file" in cmdline and b"ip\0netns" not in cmdline:
+                            seen[pid] = (net_namespace(pid), "/dev/shm/fastrtps" in maps)
+                    except OSError:
+                        pass
+                time.sleep(0.5)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+    return out, proc.returncode, log.read_text(), seen
+
+
+def test_a_night_on_private_hosts_keeps_every_node_on_its_host(cut_night, ros_domain_id):
+    out, status, stdout, seen = cut_night
+    assert status == 0, stdout[-3000:]
     info = json.loads((out / "night.json").read_text())
     assert sorted(info["hosts"]) == ["alma", "cerro_tololo", "global"]
     root = net_namespace(os.getpid())
@@ -83,10 +99,6 @@ def test_a_night_on_private_hosts_equals_the_offline_run(pair_config, tmp_path, 
     assert len(seen) >= 6 and root not in spaces and len(spaces) == 3, seen
     assert not any(shm for _, shm in seen.values()), "a node used shared memory across hosts"
     assert namespaces(ros_domain_id) == [], "the run left namespaces behind"
-    offline = simulate_offline(load_run_config(pair_config))
-    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
-        result = compare(ledger.observations(), offline.table)
-    assert result.identical, result
 
 
 TALKER = textwrap.dedent("""
@@ -95,56 +107,69 @@ TALKER = textwrap.dedent("""
     rclpy.init()
     node = rclpy.create_node(sys.argv[1])
     pub = node.create_publisher(String, "/hosts_probe", 10)
-    got = []
-    node.create_subscription(String, "/hosts_probe", lambda m: got.append(m.data), 10)
-    end = time.monotonic() + float(sys.argv[2])
+    node.create_subscription(String, "/hosts_probe", lambda m: print(m.data, flush=True), 10)
     k = 0
-    while time.monotonic() < end:
+    while True:  # until the test stops it
         pub.publish(String(data=f"{sys.argv[1]} {k} {time.monotonic():.3f}"))
         k += 1
         rclpy.spin_once(node, timeout_sec=0.05)
-    print("\\n".join(got))
 """)
+
+
+def heard_from_b(path: Path) -> list[float]:
+    """When (b's monotonic clock) b sent each message host a heard so far."""
+    return [float(line.split()[2]) for line in path.read_text().splitlines()
+            if line.startswith("b ") and len(line.split()) == 3]
+
+
+def wait_until(condition, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
 
 
 def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id):
     """Two hosts talk; the site's link goes down, then up: only the gap is silent."""
     hosts = NetnsHosts(["a", "b"], ros_domain_id, tmp_path / "hosts")
+    heard = tmp_path / "a_heard.txt"  # what host a heard
     with hosts:
         procs = []
-        for name in ("a", "b"):
-            env = hosts.environment(name, {**os.environ, "ROS_DOMAIN_ID": str(ros_domain_id)})
-            procs.append(subprocess.Popen(
-                hosts.command(name, [sys.executable, "-c", TALKER, name, "24"]), env=env,
-                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-        time.sleep(8.0)
-        cut = time.monotonic()
-        hosts.set_link("b", up=False)
-        time.sleep(6.0)
-        back = time.monotonic()
-        hosts.set_link("b", up=True)
-        outs = [p.communicate(timeout=60)[0] for p in procs]
-    heard = [float(line.split()[2]) for line in outs[0].splitlines()
-             if line.startswith("b ")]  # what host a heard from host b
-    assert any(t < cut for t in heard), outs[0][-2000:]
-    assert not any(cut + 1.0 < t < back - 0.2 for t in heard), "messages crossed a cut link"
-    assert any(t > back for t in heard), "the link came back but b was not heard again"
+        try:
+            for name in ("a", "b"):
+                env = hosts.environment(name, {**os.environ,
+                                               "ROS_DOMAIN_ID": str(ros_domain_id)})
+                with open(heard if name == "a" else tmp_path / "b_heard.txt", "w") as out:
+                    procs.append(subprocess.Popen(
+                        hosts.command(name, [sys.executable, "-c", TALKER, name]), env=env,
+                        stdout=out, stderr=subprocess.STDOUT, text=True))
+            wait_until(lambda: heard_from_b(heard), 60.0, "host a to hear host b")
+            cut = time.monotonic()
+            hosts.set_link("b", up=False)
+            time.sleep(4.0)
+            back = time.monotonic()
+            hosts.set_link("b", up=True)
+            wait_until(lambda: any(t > back for t in heard_from_b(heard)), 60.0,
+                       "host a to hear host b again")
+        finally:
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.wait(timeout=30)
+    times = heard_from_b(heard)
+    assert any(t < cut for t in times), heard.read_text()[-2000:]
+    assert not any(cut + 1.0 < t < back - 0.2 for t in times), "messages crossed a cut link"
     assert namespaces(ros_domain_id) == []
 
 
-def test_a_site_cut_off_mid_night_loses_no_result(pair_config, tmp_path, night, ros_domain_id):
-    """Cerro Tololo's link goes down for real for 5000 sim s mid-night (5 s wall at 1000x): the
-    site observes on, hears the global scheduler again, sends its stored results again, and the
-    ledger holds each result exactly once -- the night equals the offline run. (Cut off from
-    the global host the site also loses /clock, so in simulation it produces little during the
-    cut; that a result DDS never delivered is re-sent is shown by test_site_scheduler.py and
-    test_global_restart.py.)"""
-    out = tmp_path / "run"
-    cmd = [*night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
-                  "--no-report", "--cut", "cerro_tololo=3000,5000")]
-    cmd[cmd.index("--speed") + 1] = "1000"
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+def test_a_site_cut_off_mid_night_loses_no_result(cut_night, pair_config, ros_domain_id):
+    """Cut off, Cerro Tololo observes on, hears the global scheduler again, sends its stored
+    results again, and the ledger holds each result exactly once -- the night equals the
+    offline run. (Cut off from the global host the site also loses /clock, so in simulation it
+    produces little during the cut; that a result DDS never delivered is re-sent is shown by
+    test_site_scheduler.py and test_global_restart.py.)"""
+    out, status, stdout, _ = cut_night
+    assert status == 0, stdout[-3000:]
     cut = json.loads((out / "night.json").read_text())["cuts"][0]
     assert cut["down_wall_s"] is not None and cut["up_wall_s"] > cut["down_wall_s"] + 4.0
     site_log = (out / "logs" / "site_cerro_tololo.log").read_text()
