@@ -45,23 +45,30 @@ from tasched_ros.supervisor.restarts import (
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+# the plan-pull night runs to its end, so at 2000x (~6 s wall); the pull (1-2 s wall after the
+# plan: two looks at the heartbeat) comes while the clock holds for the deaf site's report, up
+# to PULL_HOLD_S, and the first slots go by in 0.15 s wall each after that
+PULL_SPEED = 2000.0
+PULL_HOLD_S = 4.0
 CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 DEAF = "cerro_tololo"
 HARNESS_NODE = "/deaf_site_test"
 
 
 def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str],
-              clock_hears_deaf: bool, until, deaf_params: dict | None = None) -> dict:
+              clock_hears_deaf: bool, until, deaf_params: dict | None = None,
+              speed: float = SPEED, report_timeout_s: float = 2.0) -> dict:
     """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
     config = load_run_config(pair_config)
-    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, SPEED,
+    specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, speed,
                                               clock_rate_hz=CLOCK_RATE_HZ, watcher=HARNESS_NODE)}
-    # the deaf site never reports the plan at the horizon start: the clock goes on after 2 s;
+    # a deaf site may not report the plan at the horizon start: the clock goes on without it;
     # a site remapped off /clock is not waited for
     waits = [n for n in specs["sim_clock"].params["wait_for_nodes"]
              if clock_hears_deaf or n != f"{names.site_ns(DEAF)}/{names.SITE_SCHEDULER_NODE}"]
     specs["sim_clock"] = replace(specs["sim_clock"], params={
-        **specs["sim_clock"].params, "wait_for_nodes": waits, "site_report_timeout_s": 2.0})
+        **specs["sim_clock"].params, "wait_for_nodes": waits,
+        "site_report_timeout_s": report_timeout_s})
     deaf = f"site_{DEAF}"
     specs[deaf] = replace(specs[deaf], params={**specs[deaf].params, **(deaf_params or {})})
     group = ProcessGroup(child_environment(domain_id), run / "logs")
@@ -88,7 +95,8 @@ def test_a_site_whose_plan_topic_never_delivers_pulls_the_plan_in_time(
         pair_config, tmp_path, ros_domain_id):
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
                      ["-r", f"{names.site_plan_topic(DEAF)}:=/nowhere"], clock_hears_deaf=True,
-                     until=lambda group: "global_scheduler" in group.exited())
+                     until=lambda group: "global_scheduler" in group.exited(),
+                     speed=PULL_SPEED, report_timeout_s=PULL_HOLD_S)
     assert seen["statuses"]["global_scheduler"] == 0
     assert "pulling the plan from the global scheduler" in seen["deaf_log"], seen["deaf_log"]
     horizon = seen["horizon"]
