@@ -1,7 +1,7 @@
 """The bag ``tasched-night`` records by default: every topic of the graph, decodable anywhere.
 
-One small night (2 sites x 2 telescopes, 100 fields, one 24 h horizon at 2000x: about a minute
-here) through the whole graph. Its bag must hold every kind of topic, decode completely with
+One small night (2 sites x 2 telescopes, 100 fields, one 5 h horizon at 2000x) through the
+whole graph. Its bag must hold every kind of topic, decode completely with
 rosbags and with the mcap library (same counts as metadata.yaml), mark the latched topics as
 latched, and hold every result of the night's ledger -- the publishing side's record of what was
 observed -- on /observation_results and on the telescopes' own result topics.
@@ -32,7 +32,8 @@ def night_run(tmp_path_factory, ros_domain_id):
     out = tmp_path_factory.mktemp("night") / "run"
     proc = subprocess.run(
         [NIGHT, "--set", "inputs.site_set=n2", "--set", "inputs.fields=100", "--out", str(out),
-         "--set", "horizon.hours=12",  # both sites' nights begin within it: every topic kind
+         # Subaru's night ends within it (15:15 UTC), TUG's begins (17:45): every topic kind
+         "--set", "horizon.start=2026-03-20T14:00:00Z", "--set", "horizon.hours=5",
          "--domain-id", str(ros_domain_id), "--no-report"],  # the bag only
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
