@@ -1,6 +1,6 @@
 """The global scheduler SIGKILLed mid-night: ``tasched-night`` starts it again and nothing is lost.
 
-The pair night at 500x (the 3 h horizon lasts ~22 s wall); a third of the way into it the test
+The pair night at 1000x (the 3 h horizon lasts ~11 s wall); a third of the way into it the test
 kills the global scheduler process with SIGKILL. The supervisor starts it again; it reopens the
 ledger, plans the running horizon again (the same plan: planning reads only the history before
 the horizon) and publishes it, the sites keep their plan (same id and revision), re-send the
@@ -55,7 +55,7 @@ def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
         pair_config, tmp_path, night):
     out = tmp_path / "run"
     cmd = night(pair_config, out, "--no-report")
-    cmd[cmd.index("--speed") + 1] = "500"
+    cmd[cmd.index("--speed") + 1] = "1000"  # a fresh global takes ~3 s wall: mid-night still
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     horizon = load_run_config(pair_config).horizon_at(0)
     log = out / "logs" / "global_scheduler.log"
