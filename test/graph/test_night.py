@@ -79,6 +79,12 @@ def test_every_planned_task_has_a_result_equal_to_the_offline_simulator(finished
     assert result.identical, result
 
 
+def dispatched(run: Path) -> bool:
+    """Both sites hold the plan and their drivers their queues: the night is executing."""
+    logs = [run / "logs" / f"site_{site}.log" for site in ("alma", "cerro_tololo")]
+    return all(log.exists() and " dispatched " in log.read_text() for log in logs)
+
+
 def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_path, night):
     proc = subprocess.Popen(night(pair_config, tmp_path / "run", "--speed", "100"),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -89,7 +95,9 @@ def test_sigint_mid_run_stops_every_process_and_exits_non_zero(pair_config, tmp_
             time.sleep(0.1)
         kids = children_of(proc.pid)
         assert len(kids) == 6, kids
-        time.sleep(4.0)  # mid-run: nodes up, planning or executing
+        while not dispatched(tmp_path / "run") and time.monotonic() < deadline + 30.0:
+            time.sleep(0.1)  # mid-run: nodes up, executing
+        assert dispatched(tmp_path / "run"), "the night never began"
         assert proc.poll() is None
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
