@@ -1,8 +1,9 @@
 """``/sim_clock``: publishes ``/clock`` for a simulated night, holding while the global plans.
 
-Sim time advances ``speed`` x wall time in ``rate_hz`` steps. With ``hold_for_plans`` it stops
-at each horizon start until a PlanStatistics stamped at or after it arrives: no sim time passes
-while the global level solves, which keeps a night deterministic and the plan inside its first
+Sim time advances ``speed`` x wall time in ``rate_hz`` steps (``speed`` may be set mid-night:
+:meth:`SimClock.on_parameters_set`). With ``hold_for_plans`` it stops at each horizon start
+until a PlanStatistics stamped at or after it arrives: no sim time passes while the global
+level solves, which keeps a night deterministic and the plan inside its first
 slot whatever the solver's wall time. With ``hold_for_sites`` it also stays there until every
 site of the run config has reported (SiteReport) that it holds that horizon's plan: a plan is only
 out once it has arrived, and at 2000x a site whose discovery of the global scheduler takes one
@@ -103,9 +104,10 @@ class SimClock(WithoutEventHandlers, Node):
                                         "replan"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
         self.speed = declare(
-            self, "speed", 1000.0, "sim seconds per wall second", float_range=(0.1, 1e5)
+            self, "speed", 1000.0, "sim seconds per wall second (settable mid-night)",
+            float_range=(0.1, 1e5)
         )
-        rate_hz = declare(
+        self.rate_hz = rate_hz = declare(
             self, "rate_hz", 50.0, "/clock messages per wall second", float_range=(1.0, 1000.0)
         )
         start = declare(self, "start_time", "", "ISO start ('' = first horizon - 60 s)")
@@ -168,6 +170,19 @@ class SimClock(WithoutEventHandlers, Node):
                                      partial(self.on_report, site), qos.SITE_REPORT_QOS)
         self.timer = steady_timer(self, 1.0 / rate_hz, self.step)
         self.diagnostics = Diagnostics(self, self.diagnose)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+
+    def on_parameters_set(self, parameters) -> None:
+        """A new ``speed`` (``ros2 param set /sim_clock speed 100``) applies from the next step.
+
+        Watching a night slowly, or hurrying through its uneventful rest, needs no restart of
+        the graph (rclpy has checked the value against the declared range already).
+        """
+        for p in parameters:
+            if p.name == "speed":
+                self.speed = float(p.value)
+                self.step_ns = round(self.speed * NS / self.rate_hz)
+                self.get_logger().info(f"speed now x{self.speed:g}")
 
     def modelled_events(self, day: int) -> list[ModelledEvent]:
         """The day's modelled faults, repairs and (with simulated weather) dome changes."""

@@ -156,3 +156,21 @@ def test_a_wait_for_a_name_that_is_not_a_full_node_name_is_refused(graph):
     waited = Parameter("wait_for_nodes", value=["site_scheduler"])
     with pytest.raises(ParameterError, match=r"wait_for_nodes.*\['site_scheduler'\]"):
         graph.add(SimClock, parameter_overrides=node_params(waited, sim_time=False))
+
+
+def test_a_new_speed_applies_mid_night_and_one_out_of_range_is_refused(graph):
+    """``ros2 param set /sim_clock speed``: the steps grow from the next one on; 0 is refused."""
+    clock = graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=100.0), Parameter("rate_hz", value=10.0),
+        Parameter("hold_for_plans", value=False), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+
+    def steps() -> set[float]:
+        times = [from_time_msg(t.clock) for t in ticks[-4:]]
+        return {round(b - a, 6) for a, b in zip(times, times[1:])}
+    graph.ros.wait_for(lambda: len(ticks) >= 4 and steps() == {10.0}, 10.0, "10 s steps")
+    assert clock.set_parameters([Parameter("speed", value=1000.0)])[0].successful
+    graph.ros.wait_for(lambda: steps() == {100.0}, 10.0, "100 s steps")
+    refused = clock.set_parameters([Parameter("speed", value=0.0)])[0]
+    assert not refused.successful, refused.reason
+    graph.ros.wait_for(lambda: len(ticks) >= 4 and steps() == {100.0}, 10.0, "still 100 s steps")
