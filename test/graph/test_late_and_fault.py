@@ -5,7 +5,8 @@ scheduler and its t1 driver start only after the plan is out, its t2 driver only
 queue is out -- both must still get them (latched topics). Mid-night the test puts ALMA's t1
 in FAULT through its SetTelescopeState service: the site must move t1's pending tasks to t2
 (a new t2 queue revision) and the blocks that no longer fit end up missed, in the SiteReport
-and in the global scheduler's ledger.
+and in the global scheduler's ledger. Once the late processes are up the test sets the sim
+clock's speed from 500x to 2000x for the rest of the night (``speed`` is settable mid-night).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SiteReport, TelescopeQueue, TelescopeStatus
 from tasched_interfaces.srv import SetTelescopeState
@@ -37,6 +40,7 @@ from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall: time for late processes to come up
+LATE_SPEED = 2000.0  # once they are up and executing: the rest of the night only has to end
 CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 
 
@@ -118,6 +122,9 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: [s for s in ct_t2_status
                                   if s.queue_revision == seen["ct_t2_queue"].revision], 30.0,
                          "the late t2 driver executing its queue")
+            answer = ros.call(SetParameters, "/sim_clock/set_parameters", SetParameters.Request(
+                parameters=[Parameter("speed", value=LATE_SPEED).to_parameter_msg()]))
+            assert answer.results[0].successful, answer.results[0].reason
 
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 120.0,
                          "the global scheduler to finish the night")
