@@ -49,6 +49,13 @@ def start(group: ProcessGroup, spec: ProcessSpec, folder: Path, *ros_args: str) 
     group.start(spec.name, node_command(spec, folder, ros_args))
 
 
+def set_clock_speed(ros: RosHarness, speed: float) -> None:
+    """The sim clock runs at ``speed`` from its next step on (its parameter, set mid-night)."""
+    answer = ros.call(SetParameters, "/sim_clock/set_parameters", SetParameters.Request(
+        parameters=[Parameter("speed", value=speed).to_parameter_msg()]))
+    assert answer.results[0].successful, answer.results[0].reason
+
+
 @pytest.fixture(scope="module")
 def scenario(pair_config, tmp_path_factory, ros_domain_id):
     run = tmp_path_factory.mktemp("late") / "run"
@@ -122,9 +129,7 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: [s for s in ct_t2_status
                                   if s.queue_revision == seen["ct_t2_queue"].revision], 30.0,
                          "the late t2 driver executing its queue")
-            answer = ros.call(SetParameters, "/sim_clock/set_parameters", SetParameters.Request(
-                parameters=[Parameter("speed", value=LATE_SPEED).to_parameter_msg()]))
-            assert answer.results[0].successful, answer.results[0].reason
+            set_clock_speed(ros, LATE_SPEED)
 
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 120.0,
                          "the global scheduler to finish the night")

@@ -10,11 +10,14 @@ apart (cadence) and gets them, each planned when the last one's result came in; 
 HEALPix map the test writes) is tiled into two pointings that are observed, its covered
 probability growing in the run folder; a duplicate id and a target that never rises are
 refused with the reason. After the night a restarted global scheduler reads the targets'
-states back from the ledger (the cadence target OBSERVED, 3 of 3 visits done).
+states back from the ledger (the cadence target OBSERVED, 3 of 3 visits done). The night runs
+at 500x until the cadence target's third visit is queued, then at 2000x (the sim clock's speed
+is settable mid-night): nothing is asked of the graph after that but to observe what it holds.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import time
 from dataclasses import replace
@@ -28,19 +31,20 @@ from astropy.io import fits
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import SchedulingBlock, TargetState, TelescopeQueue
 from tasched_interfaces.srv import CancelTarget, GetTargetState, SubmitTarget
-from test_late_and_fault import start
+from test_late_and_fault import set_clock_speed, start
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.ros import names, qos
-from tasched_ros.ros.harness import RosHarness
+from tasched_ros.ros.harness import RosHarness, RosTimeout
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 from tasched_ros.supervisor.night import child_environment, process_specs
 from tasched_ros.supervisor.procgroup import ProcessGroup
 
 pytestmark = pytest.mark.ros
 SPEED = 500.0  # the 3 h horizon lasts ~22 s wall
+LAST_SPEED = 2000.0  # once the cadence target's last visit is queued: nothing more to ask
 CLOCK_RATE_HZ = 10.0  # as tasched-night: at 50 Hz every node wakes 50 times a wall second
 SITES = ("alma", "cerro_tololo")
 TELESCOPES = ("t1", "t2")
@@ -156,6 +160,12 @@ def scenario(pair_config, tmp_path_factory, ros_domain_id):
             ros.wait_for(lambda: holding("gw1/p1") and holding("gw1/p2"), 10.0,
                          "queues holding both pointings of gw1")
 
+            def last_visit_queued() -> bool:
+                return any(t.block_id.startswith("too/cad/") and t.block_id.endswith("/v3")
+                           for q in queues.values() for t in q[-1].tasks)
+            with contextlib.suppress(RosTimeout):  # if never, the cadence test says so
+                ros.wait_for(last_visit_queued, 60.0, "the cadence target's third visit queued")
+                set_clock_speed(ros, LAST_SPEED)
             ros.wait_for(lambda: "global_scheduler" in group.exited(), 90.0,
                          "the global scheduler to finish the night")
         group.stop(grace_s=3.0)
