@@ -1,12 +1,14 @@
 """``tasched-night --scenario``: scripted disturbances fire at their sim times, outcomes kept.
 
 One pair night at 500x with a fault and its repair, a target of opportunity placed while that
-telescope is in FAULT, and a site process killed mid-visit; and the refusals of bad scenario
-files, before any process starts.
+telescope is in FAULT, and a site process killed mid-visit (once it is back, the test sets the
+sim clock to 2000x for the rest of the night); and the refusals of bad scenario files, before
+any process starts.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import subprocess
@@ -16,6 +18,7 @@ import pytest
 import yaml
 from tasched_interfaces.msg import TelescopeStatus
 from tasched_interfaces.srv import SubmitTarget
+from test_late_and_fault import set_clock_speed
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
@@ -24,6 +27,7 @@ from tasched_ros.core.sim.verify import simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.targets import TargetStatus
 from tasched_ros.record.bag_reader import read_messages
+from tasched_ros.ros.harness import RosHarness, RosTimeout
 from tasched_ros.supervisor.night import Night, parse_args
 from tasched_ros.supervisor.scenario import load_scenario
 
@@ -40,6 +44,7 @@ EVENTS = [
     {"at_s": 4500, "kill": "site_cerro_tololo"},
 ]
 KILL_S = 4500.0
+LAST_SPEED = 2000.0  # once the killed site is back: the night only has to end
 
 
 def resumed_at(bag: Path, site: str) -> float:
@@ -64,14 +69,34 @@ def fault_span(bag: Path, site: str, tel: str) -> tuple[float, float]:
     return out, back
 
 
+def redispatched(site_log: Path) -> bool:
+    """The site process started again (its log goes on in one file) and dispatched its plan."""
+    runs = site_log.read_text().split("site scheduler of ") if site_log.exists() else []
+    return len(runs) >= 3 and " dispatched " in runs[2]
+
+
 def test_a_scripted_night_fires_every_event_and_loses_nothing(pair_config, tmp_path, night):
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(yaml.safe_dump({"events": EVENTS}))
     out = tmp_path / "run"
     cmd = night(pair_config, out, "--no-report", "--scenario", str(scenario))
     cmd[cmd.index("--speed") + 1] = "500"
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    site_log = out / "logs" / "site_cerro_tololo.log"
+    with open(tmp_path / "night.log", "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True)
+        try:
+            with RosHarness("scenario_test") as ros, contextlib.suppress(RosTimeout):
+                # the restarted site dispatched its plan again: the rest of the night at 2000x
+                ros.wait_for(lambda: proc.poll() is not None or redispatched(site_log), 240.0,
+                             "the restarted site's plan dispatched")
+                if proc.poll() is None:
+                    set_clock_speed(ros, LAST_SPEED)
+            proc.wait(timeout=300)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    stdout = (tmp_path / "night.log").read_text()
+    assert proc.returncode == 0, stdout[-3000:]
     fired = {e["action"]: e for e in json.loads((out / "scenario.json").read_text())}
     assert fired["fault"]["outcome"] == "done" and fired["repair"]["outcome"] == "done"
     assert fired["target"]["outcome"] == "accepted as grb"
