@@ -2,6 +2,13 @@
 
 With ``simulation.weather`` the values are the simulator's trace of the same day and seed
 (:func:`simulate_weather`), else the clear default (dome open, no cloud, median seeing).
+
+While ROS time holds (the sim clock waits at a horizon start or a dome change), the last slot's
+conditions go out again once a wall second: they are volatile, so a node that subscribed after
+they were sent -- a site process still starting when the clock reached the horizon start --
+would otherwise hear its dome state only at the next slot, and the clock, holding at a dome
+closing until every site took it in, waited its full ``site_report_timeout_s`` (20 s; seen in
+2 of 4 runs of test_weather_night.py). More than one report a slot is allowed (docs/interfaces.md).
 """
 
 from __future__ import annotations
@@ -21,12 +28,15 @@ from tasched_ros.nodes.common import (
     declare_strings,
     horizon_of,
     now_s,
+    steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import to_time_msg
+
+HELD_REPEAT_S = 1.0  # wall seconds between looks at a held ROS time (and repeats while held)
 
 
 class Weather(WithoutEventHandlers, Node):
@@ -48,8 +58,11 @@ class Weather(WithoutEventHandlers, Node):
         }
         self.traces: dict[float, WeatherTrace] = {}
         self.last_slot = -1.0
-        self.n_published = 0
+        self.last_published: tuple[Horizon, int] | None = None
+        self.seen_now = -1.0  # ROS time at the last look of repeat_while_held
+        self.n_published = self.n_repeated = 0
         self.timer = self.create_timer(TICK_S, self.tick)
+        self.held_timer = steady_timer(self, HELD_REPEAT_S, self.repeat_while_held)
         self.diagnostics = Diagnostics(self, self.diagnose)
 
     def tick(self) -> None:
@@ -65,6 +78,17 @@ class Weather(WithoutEventHandlers, Node):
         for k in range(first, slot + 1):
             self.publish(horizon, k)
 
+    def repeat_while_held(self) -> None:
+        """The last slot's conditions again when ROS time has not moved for a wall second."""
+        now = now_s(self)
+        moved, self.seen_now = now != self.seen_now, now
+        if moved or self.last_published is None:
+            return
+        horizon, slot = self.last_published
+        start = horizon.start + slot * horizon.slot_s
+        if start <= now < start + horizon.slot_s:  # ROS time still in that slot
+            self.publish(horizon, slot, repeat=True)
+
     def trace(self, horizon: Horizon) -> WeatherTrace | None:
         cfg = self.config
         if not cfg.simulation.weather:
@@ -78,7 +102,7 @@ class Weather(WithoutEventHandlers, Node):
             }
         return self.traces[horizon.start]
 
-    def publish(self, horizon: Horizon, slot: int) -> None:
+    def publish(self, horizon: Horizon, slot: int, repeat: bool = False) -> None:
         w = self.config.weather
         start = horizon.start + slot * horizon.slot_s
         trace = self.trace(horizon)
@@ -100,14 +124,18 @@ class Weather(WithoutEventHandlers, Node):
             msg.header.stamp = to_time_msg(start)
             msg.header.frame_id = site
             self.pubs[site].publish(msg)
-        self.last_slot = start
+        if repeat:
+            self.n_repeated += 1
+            return
+        self.last_slot, self.last_published = start, (horizon, slot)
         self.n_published += 1
 
     def diagnose(self):
         return (
             OK,
             f"{len(self.site_names)} site(s)",
-            {"slots_published": self.n_published, "simulated": self.config.simulation.weather},
+            {"slots_published": self.n_published, "repeated_while_held": self.n_repeated,
+             "simulated": self.config.simulation.weather},
         )
 
 
