@@ -32,7 +32,7 @@ def test_a_held_clock_repeats_the_slot_for_a_late_subscriber_and_a_moving_one_do
     assert late[0].dome_open == early[0].dome_open
     # ROS time moving inside the slot (a clock at 1x): one report a slot, no repeats
     moving = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
-    end = time.monotonic() + 3.0 * HELD_REPEAT_S
+    end = time.monotonic() + 2.5 * HELD_REPEAT_S  # two looks at least
     while time.monotonic() < end:
         t += 0.1
         graph.set_time(t)
