@@ -88,7 +88,7 @@ def clock_subscribers(node: Node) -> set[str]:
     Names, not a count: a node that starts with ``use_sim_time`` subscribes /clock before its
     process can hand its clock to a shared time source (ros/shared_time.py), so while a site
     process is being built it holds up to one subscription per node, and a count was met
-    with processes still missing (seen: a 20-site night whose clock started before six sites
+    with processes still missing (seen: a 20-site night whose clock started before nine sites
     existed).
     """
     return {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
@@ -103,7 +103,7 @@ class SimClock(WithoutEventHandlers, Node):
         cfg = declare_run_config(self, ("inputs", "horizon", "simulation", "faults", "weather",
                                         "replan"))
         days = declare(self, "days", 0, "horizons (0 = simulation.days)", int_range=(0, 3660))
-        self.speed = declare(
+        speed = declare(
             self, "speed", 1000.0, "sim seconds per wall second (settable mid-night)",
             float_range=(0.1, 1e5)
         )
@@ -132,7 +132,7 @@ class SimClock(WithoutEventHandlers, Node):
         self.end_ns = self.instant("end_time", end, last + TAIL_S)
         if self.end_ns <= self.t_ns:
             raise ParameterError(self.get_name(), "end_time", "must be after start_time")
-        self.step_ns = round(self.speed * NS / rate_hz)
+        self.set_speed(speed)
         self.holds = [round(s * NS) for s in starts]
         self.sites = frozenset(s.name for s in cfg.sites()) if hold_sites else frozenset()
         self.hold_of_plan = {plan_id_for(cfg.horizon_at(d)): h for d, h in enumerate(self.holds)}
@@ -180,9 +180,13 @@ class SimClock(WithoutEventHandlers, Node):
         """
         for p in parameters:
             if p.name == "speed":
-                self.speed = float(p.value)
-                self.step_ns = round(self.speed * NS / self.rate_hz)
+                self.set_speed(float(p.value))
                 self.get_logger().info(f"speed now x{self.speed:g}")
+
+    def set_speed(self, speed: float) -> None:
+        """Sim seconds per wall second, and so the sim time each step adds."""
+        self.speed = speed
+        self.step_ns = round(speed * NS / self.rate_hz)
 
     def modelled_events(self, day: int) -> list[ModelledEvent]:
         """The day's modelled faults, repairs and (with simulated weather) dome changes."""

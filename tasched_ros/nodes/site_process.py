@@ -66,9 +66,8 @@ def site_nodes(
     scheduler = SiteScheduler(
         namespace=names.site_ns(site.name), parameter_overrides=shared, context=context
     )
-    nodes: list[Node] = [scheduler, *drivers]
-    share_ros_time(nodes[0], nodes[1:])  # one /clock subscription for the whole process
-    return nodes
+    share_ros_time(scheduler, drivers)  # one /clock subscription for the whole process
+    return [scheduler, *drivers]
 
 
 def with_external_flag(argv: Sequence[str]) -> list[str]:
