@@ -10,7 +10,12 @@ what the offline simulator records. The ROS clock only decides *when* a result i
 ExecuteObservation is a single-goal server (as the rclpy examples'): a goal is refused while
 the telescope is busy (a queue visit or another goal running, or not IDLE); one lock orders the
 goal's state changes with ``set_state`` and the dome, so a FAULT, OFFLINE or dome closing
-during a goal ends it ABORTED and the state it set stands; a cancel ends it CANCELED.
+during a goal ends it ABORTED and the state it set stands; a cancel ends it CANCELED. The goal
+never holds an executor thread while it waits for sim time: its execute callback is a coroutine
+that awaits the next phase instant (a ROS-time timer), a stop or a cancel. A callback that
+blocked on sim time would starve the /clock callback it waits for whenever the executor has one
+thread -- what rclpy's MultiThreadedExecutor gives a process on a single CPU -- and the exposure
+would never end (docs/interfaces.md, driver rule 12).
 
 With ``journal_dir`` set the driver keeps a journal there (``<site>_<telescope>.json``)
 (:mod:`tasched_ros.core.telescope.journal`): started again after a kill, it reports the
@@ -35,6 +40,8 @@ from pathlib import Path
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock
+from rclpy.task import Future
 from tasched_interfaces.action import ExecuteObservation
 from tasched_interfaces.msg import ObservationResult, SiteConditions, TelescopeQueue
 from tasched_interfaces.msg import TelescopeStatus as Status
@@ -49,6 +56,7 @@ from tasched_ros.core.telescope.session import Step, TelescopeSession
 from tasched_ros.core.world.faults import FaultSchedule, fault_rates, simulate_faults
 from tasched_ros.nodes.common import (
     OK,
+    STEADY,
     TICK_S,
     WARN,
     Diagnostics,
@@ -128,6 +136,8 @@ class TelescopeDriver(ManagedNode):
         self.lock = threading.RLock()
         self.goal: Step | None = None
         self.goal_stop: tuple[str, float] | None = None
+        self.goal_wake: Future | None = None  # what the goal's coroutine awaits now
+        self.cancelling = None  # the goal handle whose cancel was accepted (server may lag)
         self.n_results = 0
         # the mock hardware's random faults: the simulator's, drawn for this telescope alone
         self.fault_schedule = FaultSchedule()
@@ -172,9 +182,10 @@ class TelescopeDriver(ManagedNode):
             names.execute_observation_action(site, tel),
             self.execute,
             goal_callback=self.on_goal,
-            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            cancel_callback=self.on_cancel,
             callback_group=ReentrantCallbackGroup(),
         )
+        self.goal_timers = ReentrantCallbackGroup()  # the goal's wake-ups (set a future only)
         self.diagnostics = Diagnostics(self, self.diagnose)
         self.get_logger().info(f"driver of {site}/{tel} ready")
 
@@ -584,16 +595,48 @@ class TelescopeDriver(ManagedNode):
         """Make the running goal end ABORTED at ``at`` (FAULT, OFFLINE, the dome closing)."""
         if self.goal is not None and self.goal_stop is None:
             self.goal_stop = (reason, at)
+            self.wake_goal()
 
-    def execute(self, goal_handle):
+    def on_cancel(self, goal_handle) -> CancelResponse:
+        """Accept, and wake the goal: it ends at the cancel, not at its next phase."""
+        with self.lock:
+            self.cancelling = goal_handle
+            self.wake_goal()
+        return CancelResponse.ACCEPT
+
+    def wake_goal(self) -> None:
+        """Resume the goal's coroutine (a phase instant came, or it must end)."""
+        with self.lock:
+            if self.goal_wake is not None and not self.goal_wake.done():
+                self.goal_wake.set_result(None)
+
+    def goal_wake_after(self, seconds: float, clock: Clock | None = None) -> Future:
+        """A future done ``seconds`` from now on ``clock`` (default ROS time) or at a wake_goal.
+
+        Its done callback (dropping the timer) runs as an executor task: creating that task
+        wakes the executor's wait, which then resumes the coroutine awaiting the future.
+        """
+        wake = Future(executor=self.executor)
+        timer = self.create_timer(max(seconds, 1e-6), self.wake_goal, clock=clock,
+                                  callback_group=self.goal_timers)
+        wake.add_done_callback(lambda _done: self.destroy_timer(timer))
+        self.goal_wake = wake
+        return wake
+
+    async def execute(self, goal_handle):
         """Run the accepted goal's visit on the ROS clock, with phase feedback."""
         try:
-            return self._execute(goal_handle, self.goal)
+            return await self._execute(goal_handle, self.goal)
         finally:
             with self.lock:
-                self.goal = self.goal_stop = None
+                self.goal = self.goal_stop = self.goal_wake = self.cancelling = None
 
-    def _execute(self, goal_handle, step: Step):
+    async def _execute(self, goal_handle, step: Step):
+        """The goal's loop: act on what is due, then await the next instant that matters.
+
+        Between wake-ups it holds no thread and no lock, so queue, /clock, set_state and the
+        cancel run meanwhile however many threads the executor has.
+        """
         last_phase = ""
         while True:
             with self.lock:
@@ -608,17 +651,22 @@ class TelescopeDriver(ManagedNode):
                     record = self.session.abort_record(step, at, reason, self.sky_at)
                     goal_handle.abort()
                     return ExecuteObservation.Result(result=self.publish_result(record))
-                if now >= step.visit.end:
+                if self.cancelling is goal_handle:  # accepted; marked CANCELING right after
+                    wake = self.goal_wake_after(0.005, Clock(clock_type=STEADY))
+                elif now >= step.visit.end:
                     break
-                phase, progress = self.session.phase_at(step, now)
-                if phase != last_phase:
-                    last_phase = phase
-                    state = Status.SLEWING if phase in ("slew", "settle") else Status.EXPOSING
-                    self.set_state(state, f"action: {phase} field {step.task.field_id}")
-                    goal_handle.publish_feedback(
-                        ExecuteObservation.Feedback(progress=progress, state=state, phase=phase)
-                    )
-            time.sleep(0.002)
+                else:
+                    phase, progress = self.session.phase_at(step, now)
+                    if phase != last_phase:
+                        last_phase = phase
+                        state = (Status.SLEWING if phase in ("slew", "settle")
+                                 else Status.EXPOSING)
+                        self.set_state(state, f"action: {phase} field {step.task.field_id}")
+                        goal_handle.publish_feedback(ExecuteObservation.Feedback(
+                            progress=progress, state=state, phase=phase))
+                    edge = min(m for m in self.session.phase_marks(step) if m > now)
+                    wake = self.goal_wake_after(edge - now)
+            await wake
         with self.lock:
             self.session.meet(step, self.sky_at(step.visit.start))
             msg = self.publish_result(self.session.records([step])[0])

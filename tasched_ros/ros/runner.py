@@ -88,7 +88,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
 
 
 def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None = None) -> int:
-    """Build nodes with ``factory``, spin them in one MultiThreadedExecutor; the exit status."""
+    """Build nodes with ``factory``, spin them in one MultiThreadedExecutor; the exit status.
+
+    rclpy sizes its pool from the CPUs the process may run on: ONE thread on a one-CPU host,
+    container or ``taskset``. That is enough because no callback of ours waits for another
+    one (a goal awaits sim time as a coroutine: docs/interfaces.md, driver rule 12); a larger
+    pool only buys parallelism, never progress.
+    """
     argv = list(sys.argv if args is None else args)
     prog = argv[0].rsplit("/", 1)[-1] if argv else "tasched"
     env.apply_defaults()  # rcl reads the environment at init, so this is early enough

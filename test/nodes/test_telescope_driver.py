@@ -6,8 +6,10 @@ import json
 import os
 import signal
 import time
+import warnings
 from contextlib import contextmanager
 from dataclasses import replace
+from functools import partial
 from types import SimpleNamespace
 
 import astropy.units as u
@@ -227,10 +229,15 @@ def test_out_of_range_parameters_are_refused(graph):
 def action_rig(ros_domain_id):
     """A driver, its topics and an ExecuteObservation client, the clock at H0.
 
-    The action blocks its callback while the visit runs: it needs a multi-threaded spin.
+    All on ONE executor thread -- what rclpy's MultiThreadedExecutor() gets on a one-CPU host:
+    a goal that held its thread while waiting for sim time would starve the /clock callback
+    and never end (these tests then time out).
     """
-    ros = RosHarness(f"action_probe_{os.getpid()}", domain_id=ros_domain_id,
-                     executor_type=MultiThreadedExecutor)
+    one_cpu = partial(MultiThreadedExecutor, num_threads=1)
+    with warnings.catch_warnings():  # "used with a single thread": that is the point here
+        warnings.simplefilter("ignore", UserWarning)
+        ros = RosHarness(f"action_probe_{os.getpid()}", domain_id=ros_domain_id,
+                         executor_type=one_cpu)
     graph = Graph(ros)
     try:
         results, status, _ = start_driver(graph)

@@ -193,12 +193,16 @@ class TelescopeSession:
             step.condition = conditions_at(step.visit.start)
         return aborted(self.records([step])[0], at, reason)
 
+    def phase_marks(self, step: Step) -> tuple[float, float, float, float]:
+        """The instants ``step`` enters settle, expose and readout, and its end."""
+        visit, tel = step.visit, self.telescope
+        return (visit.start - tel.settle_s * (visit.slew_s > 0), visit.start,
+                visit.end - tel.readout_s * (visit.n_exposures > 0), visit.end)
+
     def phase_at(self, step: Step, t: float) -> tuple[str, float]:
         """(phase, progress in [0, 1]) of ``step`` at ``t``, from the visit's own timing."""
-        visit, tel = step.visit, self.telescope
-        marks = (visit.start - tel.settle_s * (visit.slew_s > 0), visit.start,
-                 visit.end - tel.readout_s * (visit.n_exposures > 0))
-        phase = PHASES[sum(t >= m for m in marks)]
+        visit = step.visit
+        phase = PHASES[sum(t >= m for m in self.phase_marks(step)[:3])]
         span = max(visit.end - step.begin, 1e-9)
         return phase, min(1.0, max(0.0, (t - step.begin) / span))
 
