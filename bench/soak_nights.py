@@ -7,7 +7,7 @@ and prints one row per night (wall, first /clock, plan delay, results, identical
 and the count of nights that completed with every result and identical records.
 
 Usage: ``.venv/bin/python bench/soak_nights.py --nights 30 [--mode fork|exec|netns]
-[--speed X] [--set k=v ...]``.
+[--speed X] [--discovery simple|server] [--set k=v ...]``.
 """
 
 from __future__ import annotations
@@ -36,13 +36,15 @@ def main() -> int:
     parser.add_argument("--nights", type=int, default=10)
     parser.add_argument("--mode", choices=sorted(MODES), default="fork")
     parser.add_argument("--speed", type=float, default=2000.0)
+    parser.add_argument("--discovery", choices=("simple", "server"), default="simple",
+                        help="tasched-night --discovery (default simple)")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="soak_"))
     rows = []
     for k in range(args.nights):
         figures = measure(args.overrides, root / f"night{k:02d}", speed=args.speed,
-                          extra=MODES[args.mode])
+                          extra=(*MODES[args.mode], "--discovery", args.discovery))
         rows.append({"night": str(k + 1), **({c: figures[key] for c, key in COLUMNS.items()}
                                              if figures else {"wall s": "FAILED"})})
         print(" | ".join(f"{c} {v}" for c, v in rows[-1].items()), flush=True)
@@ -51,7 +53,8 @@ def main() -> int:
     print(f"|{'---|' * (len(COLUMNS) + 1)}")
     for r in rows:
         print(f"| {' | '.join(r.get(c, '') for c in ['night', *COLUMNS])} |")
-    print(f"\n{good} of {args.nights} nights ({args.mode}, speed {args.speed:g}) completed with "
+    print(f"\n{good} of {args.nights} nights ({args.mode}, {args.discovery} discovery, speed "
+          f"{args.speed:g}) completed with "
           f"every result and records identical to the offline run (runs in {root})")
     return 0 if good == args.nights else 1
 

@@ -48,7 +48,7 @@ from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
 from ..core.survey.summary import read_summary, table_rows
 from ..ros import names
-from . import accounting, netns, shm
+from . import accounting, discovery, netns, shm
 from .prefork import preload
 from .procgroup import ProcessGroup
 from .restarts import DEAF_AFTER_S, GLOBAL_PROCESS, RestartPolicy
@@ -72,12 +72,17 @@ EXIT_NOT_ACTIVATED = 4  # --managed: a managed node did not come up (named in ni
 
 @dataclass(frozen=True)
 class ProcessSpec:
-    """One process of the graph: its name (log file), executable, parameters, niceness added."""
+    """One process of the graph: its name (log file), executable, parameters, niceness added.
+
+    ``whole_graph``: it reads the whole graph (the recorder subscribes to every topic it
+    discovers), so under a discovery server it is a super client (.discovery).
+    """
 
     name: str
     executable: str
     params: dict[str, object]
     nice: int = 0
+    whole_graph: bool = False
 
 
 @dataclass
@@ -145,7 +150,8 @@ def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
                    *([f"/{names.BAG_RECORDER_NODE}"] if bag_dir else []),
                    *(f"{names.site_ns(s.name)}/{names.SITE_SCHEDULER_NODE}" for s in sites)]
     specs = [ProcessSpec("bag_recorder", "tasched-bag-recorder",
-                         {"use_sim_time": True, "output": str(bag_dir)})] if bag_dir else []
+                         {"use_sim_time": True, "output": str(bag_dir)},
+                         whole_graph=True)] if bag_dir else []
     lifecycle = {"autostart": False} if managed else {}
     specs += [
         ProcessSpec(GLOBAL_PROCESS, "tasched-global-scheduler", {
@@ -196,8 +202,11 @@ def node_command(spec: ProcessSpec, params_dir: Path, extra: Sequence[str] = ())
 
 
 def child_environment(domain_id: int) -> dict[str, str]:
-    """The supervisor's environment with localhost discovery forced and the night's domain."""
-    environ = dict(os.environ)
+    """The supervisor's environment with localhost discovery forced and the night's domain.
+
+    No discovery server from the shell: ``--discovery`` says whether the night has one.
+    """
+    environ = discovery.without_server(os.environ)
     environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range
     environ["ROS_DOMAIN_ID"] = str(domain_id)
@@ -273,6 +282,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--transition-timeout", type=float, default=60.0, metavar="S",
                         help="with --managed: wall seconds each lifecycle transition (and each "
                              "node's services, to appear) may take (default 60)")
+    parser.add_argument("--discovery", choices=discovery.MODES, default="simple",
+                        help="simple: every process discovers every other (default); server: "
+                             "a Fast DDS discovery server on 127.0.0.1 (restarted if it ends), "
+                             "each process learns only the endpoints it matches (cheaper "
+                             "start-up: docs/performance.md)")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds a process gets after SIGINT before SIGTERM, then SIGKILL")
     return parser.parse_args(argv)
@@ -399,7 +413,9 @@ class Night:
         self.start_failed = False  # --managed: the first bring-up failed, the clock never ran
         self.group = ProcessGroup(self.environ, self.folder / "logs")
         self.cuts: list[netns.LinkCut] = []
-        self.events = (load_scenario(args.scenario, processes={s.name for s in self.specs},
+        processes = {s.name for s in self.specs} | (  # the server too: a kill to survive
+            {discovery.PROCESS} if args.discovery == "server" else set())
+        self.events = (load_scenario(args.scenario, processes=processes,
                                      telescopes={s.name: [t.name for t in s.telescopes]
                                                  for s in self.config.sites()})
                        if args.scenario else [])
@@ -412,6 +428,8 @@ class Night:
                       for e in scripted_cuts]
         self.monitor: Monitor | None = None
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
+        self.discovery = self._discovery_server(args)
+        self.server_due_s: float | None = None  # wall s at which an ended server starts again
         self.progress = Progress()
         self.restart_policy = RestartPolicy()
         self.stop_signal: int | None = None
@@ -441,6 +459,19 @@ class Night:
             self.cuts.append(netns.LinkCut.parse(site, rule, f"--cut {site}"))
         return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
 
+    def _discovery_server(self, args: argparse.Namespace) -> discovery.DiscoveryServer | None:
+        """``--discovery server``: the night's server on 127.0.0.1 (None: SIMPLE)."""
+        if args.discovery == "simple":
+            return None
+        if args.single_process:
+            raise InputError("one process is one participant: nothing to discover between "
+                             "processes", source="--discovery", value=args.discovery)
+        if args.hosts == "netns":  # the server would need the global host's UDP-only profile
+            raise InputError("a discovery server on the private hosts is not implemented: "
+                             "use --discovery simple there", source="--discovery",
+                             value=args.discovery)
+        return discovery.DiscoveryServer("127.0.0.1", discovery.server_port(self.domain_id))
+
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stop_signal = signum
 
@@ -459,7 +490,9 @@ class Night:
         if self.hosts is not None:
             for site, rule in self.netem.items():
                 self.hosts.netem(site, rule)
-        elif not self.args.exec:
+        if self.discovery is not None:
+            self.start_discovery_server()
+        if self.hosts is None and not self.args.exec:
             preload()
         for spec in self.specs:  # at once: participants are created one at a time anyway
             write_params(spec, params)  # (ros/participant.py), whatever else starts
@@ -470,15 +503,33 @@ class Night:
                extra: Sequence[str] = ()) -> None:
         """Start one process of the graph with its params file (written by :meth:`start`)."""
         cmd = node_command(spec, self.folder / "params", extra)
+        env = (self.environ if self.discovery is None
+               else self.discovery.client_environment(self.environ, spec.whole_graph))
         if self.hosts is not None:
             host = host_of(spec)
             self.group.start(spec.name, self.hosts.command(host, cmd),
-                             self.hosts.environment(host, self.environ), append=append,
+                             self.hosts.environment(host, env), append=append,
                              nice=spec.nice)
         elif fork:
-            self.group.fork(spec.name, cmd, nice=spec.nice)
+            self.group.fork(spec.name, cmd, nice=spec.nice, env=env)
         else:
-            self.group.start(spec.name, cmd, append=append, nice=spec.nice)
+            self.group.start(spec.name, cmd, env, append=append, nice=spec.nice)
+
+    def start_discovery_server(self, append: bool = False) -> None:
+        """Start the night's discovery server (again, with ``append``: its log goes on)."""
+        profile = self.folder / "params" / "discovery_server.xml"
+        profile.parent.mkdir(parents=True, exist_ok=True)
+        profile.write_text(discovery.PROFILE)
+        self.server_due_s = None
+        self.group.start(discovery.PROCESS,
+                         self.discovery.command(executable("fast-discovery-server"), profile),
+                         self.discovery.environment(self.environ), append=append)
+
+    def start_due_server(self) -> None:
+        """Start the ended server again once its clients' lease on it ran out (.discovery)."""
+        if self.server_due_s is not None and self.progress.wall() >= self.server_due_s:
+            self.start_discovery_server(append=True)
+            print("tasched-night: discovery_server started again", file=sys.stderr, flush=True)
 
     def restart_requested(self, name: str, status: int) -> bool:
         """Start the ended ``name`` again if the restart policy allows it (.restarts).
@@ -487,11 +538,14 @@ class Night:
         fork), its log going on in the same file; night.json lists the restart.
         """
         spec = next((s for s in self.specs if s.name == name), None)
-        if spec is None or not self.restart_policy.allows(name, status):
+        server = name == discovery.PROCESS and self.discovery is not None
+        if (spec is None and not server) or not self.restart_policy.allows(name, status):
             return False
         restart = self.restart_policy.restart(
             self.group, name, status, self.progress.wall(),
-            lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
+            (lambda extra: setattr(self, "server_due_s",
+                                   self.progress.wall() + discovery.RESTART_DELAY_S))
+            if server else lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
         print(f"tasched-night: {name} {restart.why()}: starting it again", file=sys.stderr,
               flush=True)
         if self.manager is not None:  # it starts unconfigured: bring it up again
@@ -526,6 +580,10 @@ class Night:
         if self.hosts is not None:  # the monitor listens from the global host
             self.hosts.enter(GLOBAL_HOST)
             os.environ.update(self.hosts.environment(GLOBAL_HOST, {}))
+        for var in (discovery.SERVER_VAR, discovery.SUPER_CLIENT_VAR):  # as its children
+            os.environ.pop(var, None)
+        if self.discovery is not None:  # the monitor is a client of the night's server
+            os.environ.update(self.discovery.client_environment({}))
         monitor = self.monitor = Monitor(self.domain_id, self.progress, clock=not self.managed)
         monitor.horizon_starts = [self.config.horizon_at(k).start
                                   for k in range(self.config.simulation.days)]
@@ -564,6 +622,7 @@ class Night:
                 return None
             self.apply_cuts()
             self.fire_due()
+            self.start_due_server()
             if self.progress.wall() - last >= 0.5:
                 last = self.progress.wall()
                 show(progress_line(self.config, self.progress))
@@ -650,6 +709,7 @@ class Night:
             "restarts": [asdict(r) for r in self.restart_policy.restarts],
             "cuts": [asdict(c) for c in self.cuts],
             "lifecycle": self.lifecycle if self.managed else None,
+            "discovery_server": self.discovery.locator if self.discovery else None,
             "hosts": ({h.name: {"netns": h.netns, "address": h.address}
                        for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,

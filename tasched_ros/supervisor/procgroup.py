@@ -126,10 +126,12 @@ class ProcessGroup:
             preexec_fn=partial(_child_setup, nice),  # a resolved prctl call, nice: fork-safe
         ))
 
-    def fork(self, name: str, cmd: Sequence[str], nice: int = 0) -> Child:
+    def fork(self, name: str, cmd: Sequence[str], nice: int = 0,
+             env: Mapping[str, str] | None = None) -> Child:
         """Like :meth:`start`, but fork this (already imported) interpreter: see prefork."""
         return self._launch(name, False, lambda log: fork_entry_point(
-            cmd, self.environ, log.fileno(), partial(_new_session, nice)))
+            cmd, self.environ if env is None else env, log.fileno(),
+            partial(_new_session, nice)))
 
     def _launch(self, name: str, append: bool,
                 spawn: Callable[[BinaryIO], subprocess.Popen | ForkedProcess]) -> Child:

@@ -8,7 +8,8 @@ a bench that did not would measure a graph ``tasched-night`` heals, so both ask 
 Started again: a process that asked for it (exit status 75) or was killed by a signal, once per
 process and cause, and only the schedulers' (a site process or the global scheduler: it
 resumes the night from its ledger, the sites re-send what they stored); the clock, the weather
-and the recorder would start their night over. How to start it (fork, exec, on which host) is
+and the recorder would start their night over. A night's discovery server starts again
+whenever it ends (:data:`SERVER_RESTARTS`). How to start it (fork, exec, on which host) is
 the supervisor's: it passes :meth:`RestartPolicy.restart` a ``launch`` callable.
 """
 
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 
 from ..ros.liveness import EXIT_RESTART
 from . import shm
+from .discovery import PROCESS as DISCOVERY_PROCESS
 from .procgroup import ProcessGroup
 
 #: A site process that heard neither clock nor heartbeat for this many wall seconds (and got
@@ -26,6 +28,10 @@ from .procgroup import ProcessGroup
 DEAF_AFTER_S = 10.0
 #: The global scheduler's process name (its log file, its restarts).
 GLOBAL_PROCESS = "global_scheduler"
+#: A night's discovery server (``--discovery server``) starts again whenever it ends -- it
+#: holds nothing a restart loses: its clients announce themselves to it again -- up to this
+#: many times a night (not a crash loop for ever).
+SERVER_RESTARTS = 5
 
 
 @dataclass(frozen=True)
@@ -55,6 +61,8 @@ class RestartPolicy:
 
     def allows(self, name: str, status: int) -> bool:
         """Whether the process ``name``, ended with ``status``, starts again now."""
+        if name == DISCOVERY_PROCESS:
+            return sum(r.process == name for r in self.restarts) < SERVER_RESTARTS
         killed = status < 0
         return ((name.startswith("site_") or name == GLOBAL_PROCESS)
                 and (killed or status == EXIT_RESTART)

@@ -1,0 +1,74 @@
+"""``tasched-night --discovery server``: a night of clients that survives its server's death.
+
+The pair night at 1000x with a Fast DDS discovery server on 127.0.0.1: the scenario SIGKILLs
+the server early in the night and, while it is down (the supervisor starts it again once its
+clients' lease on it ran out, 5 wall s), the global scheduler. The new global scheduler is a
+new participant that only the new server can introduce to the others: the night still ends
+with every record identical to the offline run, the bag recorder (a super client) still holds
+the topics it could only learn through the server, and night.json names the server and both
+restarts. The environment rules are checked without ROS.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tasched_ros.core.config import load_run_config
+from tasched_ros.core.sim.verify import compare, simulate_offline
+from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.record.bag_reader import read_messages
+from tasched_ros.supervisor import discovery
+from tasched_ros.supervisor.night import child_environment
+
+SERVER_KILL_S = 1800.0
+GLOBAL_KILL_S = 3600.0  # 1.8 wall s later at 1000x: the server is still down
+
+
+def test_clients_get_the_server_and_only_whole_graph_readers_are_super_clients(monkeypatch):
+    monkeypatch.setenv(discovery.SERVER_VAR, "192.0.2.9:11811")  # an operator's shell
+    monkeypatch.setenv(discovery.SUPER_CLIENT_VAR, "TRUE")
+    simple = child_environment(121)
+    assert discovery.SERVER_VAR not in simple and discovery.SUPER_CLIENT_VAR not in simple
+    server = discovery.DiscoveryServer("127.0.0.1", discovery.server_port(121))
+    assert server.command("fds", Path("p.xml")) == [
+        "fds", "-i", "0", "-l", "127.0.0.1", "-p", "7121", "-x", "p.xml"]
+    client = server.client_environment(simple)
+    assert client[discovery.SERVER_VAR] == "127.0.0.1:7121"
+    assert discovery.SUPER_CLIENT_VAR not in client
+    recorder = server.client_environment(simple, whole_graph=True)
+    assert recorder[discovery.SUPER_CLIENT_VAR] == "TRUE"
+    # every domain's server port is below the ports of every DDS domain (7400 + 250 * id ...)
+    assert discovery.server_port(232) < 7400
+
+
+@pytest.mark.ros
+def test_a_night_of_clients_survives_its_servers_death(pair_config, tmp_path, night):
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump({"events": [
+        {"at_s": SERVER_KILL_S, "kill": discovery.PROCESS},
+        {"at_s": GLOBAL_KILL_S, "kill": "global_scheduler"}]}))
+    out = tmp_path / "run"
+    cmd = night(pair_config, out, "--no-report", "--discovery", "server",
+                "--scenario", str(scenario))
+    cmd[cmd.index("--speed") + 1] = "1000"
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    record = json.loads((out / "night.json").read_text())
+    assert record["discovery_server"] == f"127.0.0.1:{discovery.server_port(record['domain_id'])}"
+    restarts = [(r["process"], r["status"]) for r in record["restarts"]]
+    # and the global once more if the new one never heard the clock (it asks: status 75)
+    assert restarts[:2] == [(discovery.PROCESS, -9), ("global_scheduler", -9)], restarts
+    assert restarts[2:] in ([], [("global_scheduler", 75)]), restarts
+    fired = json.loads((out / "scenario.json").read_text())
+    assert all(e["outcome"].startswith("SIGKILL sent to pid") for e in fired), fired
+    offline = simulate_offline(load_run_config(pair_config))
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
+        result = compare(ledger.observations(), offline.table)
+    assert result.identical, result
+    # the recorder subscribes to what it discovers: a queue topic only the server told it of
+    assert any(True for _ in read_messages(out / "bag", topics={"/alma/t1/queue"}))
