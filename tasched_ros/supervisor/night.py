@@ -15,6 +15,10 @@ in order -- the global scheduler, each site scheduler, then the drivers -- befor
 may start: the clock waits for the supervisor's own /clock subscription, made once the graph is
 active. A node that fails to come up is named on stderr and in night.json (``lifecycle``), the
 night does not start, and the exit status is :data:`EXIT_NOT_ACTIVATED`.
+
+With ``--discovery server`` a Fast DDS discovery server on 127.0.0.1 is one more supervised
+process and every process its client (:mod:`.discovery`): each learns only the endpoints it
+matches, which roughly halves the CPU of the start-up (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -548,7 +552,7 @@ class Night:
             if server else lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
         print(f"tasched-night: {name} {restart.why()}: starting it again", file=sys.stderr,
               flush=True)
-        if self.manager is not None:  # it starts unconfigured: bring it up again
+        if self.manager is not None and not server:  # it starts unconfigured: bring it up
             threading.Thread(target=self.bring_up, args=(self.managed.get(name, []),),
                              daemon=True).start()
         return True
