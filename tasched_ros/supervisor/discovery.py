@@ -49,17 +49,20 @@ LEASE_S = 4
 ANNOUNCE_S = 1
 #: A server that ended starts again after this many wall seconds: its clients' lease on it ran out.
 RESTART_DELAY_S = LEASE_S + 1.0
-PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="tasched_discovery_server" is_default_profile="true">
-    <rtps>
+#: The server's discovery settings: the ``<builtin>`` of its participant profile.
+BUILTIN = f"""
       <builtin>
         <discovery_config>
           <discoveryProtocol>SERVER</discoveryProtocol>
           <leaseDuration><sec>{LEASE_S}</sec></leaseDuration>
           <leaseAnnouncement><sec>{ANNOUNCE_S}</sec></leaseAnnouncement>
         </discovery_config>
-      </builtin>
+      </builtin>"""
+#: The server's profile on one machine (on the private hosts: the global host's, with BUILTIN).
+PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="tasched_discovery_server" is_default_profile="true">
+    <rtps>{BUILTIN}
     </rtps>
   </participant>
 </profiles>

@@ -43,7 +43,7 @@ PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   <participant profile_name="tasched_host" is_default_profile="true">
     <rtps>
       <userTransports><transport_id>bridge_udp</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>{builtin}
     </rtps>
   </participant>
 </profiles>
@@ -162,12 +162,19 @@ class NetnsHosts:
             ip("-n", h.netns, "addr", "add", f"{h.address}/24", "dev", "eth0")
             ip("-n", h.netns, "link", "set", "eth0", "up")
             ip("-n", h.netns, "route", "add", "224.0.0.0/4", "dev", "eth0")  # DDS discovery
-            (self.folder / f"{h.name}.xml").write_text(PROFILE.format(address=h.address))
+            (self.folder / f"{h.name}.xml").write_text(self.profile(h.name))
 
     def remove(self) -> None:
         for ns in [*(h.netns for h in self.hosts.values()), self.switch]:
             if (NETNS_DIR / ns).exists():
                 subprocess.run(["ip", "netns", "del", ns], capture_output=True, check=False)
+
+    def profile(self, name: str, builtin: str = "") -> str:
+        """Host ``name``'s UDP-only Fast DDS profile.
+
+        ``builtin``: discovery settings of its own (a discovery server's, .discovery).
+        """
+        return PROFILE.format(address=self.hosts[name].address, builtin=builtin)
 
     def environment(self, name: str, base: Mapping[str, str]) -> dict[str, str]:
         """``base`` with discovery on the bridge subnet and the host's UDP-only profile."""

@@ -464,17 +464,15 @@ class Night:
         return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
 
     def _discovery_server(self, args: argparse.Namespace) -> discovery.DiscoveryServer | None:
-        """``--discovery server``: the night's server on 127.0.0.1 (None: SIMPLE)."""
+        """``--discovery server``: on 127.0.0.1, or the global host's address (None: SIMPLE)."""
         if args.discovery == "simple":
             return None
         if args.single_process:
             raise InputError("one process is one participant: nothing to discover between "
                              "processes", source="--discovery", value=args.discovery)
-        if args.hosts == "netns":  # the server would need the global host's UDP-only profile
-            raise InputError("a discovery server on the private hosts is not implemented: "
-                             "use --discovery simple there", source="--discovery",
-                             value=args.discovery)
-        return discovery.DiscoveryServer("127.0.0.1", discovery.server_port(self.domain_id))
+        address = (self.hosts.hosts[GLOBAL_HOST].address if self.hosts is not None
+                   else "127.0.0.1")
+        return discovery.DiscoveryServer(address, discovery.server_port(self.domain_id))
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.stop_signal = signum
@@ -523,11 +521,15 @@ class Night:
         """Start the night's discovery server (again, with ``append``: its log goes on)."""
         profile = self.folder / "params" / "discovery_server.xml"
         profile.parent.mkdir(parents=True, exist_ok=True)
-        profile.write_text(discovery.PROFILE)
+        cmd = self.discovery.command(executable("fast-discovery-server"), profile)
+        if self.hosts is None:
+            profile.write_text(discovery.PROFILE)
+        else:  # on the global host, UDP on its bridge address only, as its other processes
+            profile.write_text(self.hosts.profile(GLOBAL_HOST, discovery.BUILTIN))
+            cmd = self.hosts.command(GLOBAL_HOST, cmd)
         self.server_due_s = None
-        self.group.start(discovery.PROCESS,
-                         self.discovery.command(executable("fast-discovery-server"), profile),
-                         self.discovery.environment(self.environ), append=append)
+        self.group.start(discovery.PROCESS, cmd, self.discovery.environment(self.environ),
+                         append=append)
 
     def start_due_server(self) -> None:
         """Start the ended server again once its clients' lease on it ran out (.discovery)."""
