@@ -6,7 +6,8 @@ clients' lease on it ran out, 5 wall s), the global scheduler. The new global sc
 new participant that only the new server can introduce to the others: the night still ends
 with every record identical to the offline run, the bag recorder (a super client) still holds
 the topics it could only learn through the server, and night.json names the server and both
-restarts. The environment rules are checked without ROS.
+restarts. The environment rules, and what the supervisor would start with which environment,
+are checked without starting anything.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.record.bag_reader import read_messages
 from tasched_ros.supervisor import discovery
-from tasched_ros.supervisor.night import child_environment
+from tasched_ros.supervisor.night import Night, child_environment, parse_args
 
 SERVER_KILL_S = 1800.0
 GLOBAL_KILL_S = 3600.0  # 1.8 wall s later at 1000x: the server is still down
@@ -44,6 +45,29 @@ def test_clients_get_the_server_and_only_whole_graph_readers_are_super_clients(m
     assert recorder[discovery.SUPER_CLIENT_VAR] == "TRUE"
     # every domain's server port is below the ports of every DDS domain (7400 + 250 * id ...)
     assert discovery.server_port(232) < 7400
+
+
+def test_every_process_of_the_night_is_started_as_a_client(pair_config, tmp_path, monkeypatch):
+    """The wiring, without starting anything: what the group would start, with which env."""
+    night = Night(parse_args(["--config", str(pair_config), "--out", str(tmp_path / "run"),
+                              "--domain-id", "121", "--discovery", "server"]))
+    started: dict[str, tuple[list[str], dict[str, str]]] = {}
+    monkeypatch.setattr(night.group, "start", lambda name, cmd, env=None, **_: started.update(
+        {name: (list(cmd), dict(env))}))
+    monkeypatch.setattr(night.group, "fork", lambda name, cmd, env=None, **_: started.update(
+        {name: (list(cmd), dict(env))}))
+    night.start_discovery_server()
+    for spec in night.specs:
+        night.launch(spec, fork=spec.name != "bag_recorder")  # both ways of starting
+    cmd, env = started.pop(discovery.PROCESS)
+    assert cmd[1:8] == ["-i", "0", "-l", "127.0.0.1", "-p", "7121", "-x"]
+    assert "ros_fastrtps.libs" in env["LD_LIBRARY_PATH"]
+    assert Path(cmd[-1]).read_text() == discovery.PROFILE
+    assert set(started) == {s.name for s in night.specs}
+    for name, (_cmd, env) in started.items():
+        assert env[discovery.SERVER_VAR] == "127.0.0.1:7121", name
+        assert env.get(discovery.SUPER_CLIENT_VAR) == ("TRUE" if name == "bag_recorder"
+                                                       else None), name
 
 
 @pytest.mark.ros
