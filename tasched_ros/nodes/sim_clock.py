@@ -66,6 +66,7 @@ from tasched_ros.ros.validate import report_problem, stats_problem
 
 NS = 1_000_000_000
 HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
+WAITING_LOG_S = 10.0  # wall seconds between the lines naming the nodes the start waits for
 LEAD_S = 60.0  # default start: this long before the first horizon
 TAIL_S = 900.0  # default end: after the last horizon, past its final site reports (one slot)
 
@@ -158,6 +159,7 @@ class SimClock(WithoutEventHandlers, Node):
         self.held_since: float | None = None
         self.hold_log: list[float] = []
         self.started = self.ended = False
+        self.waiting_logged = time.monotonic()  # a start that never comes names what it lacks
         self.published_wall = -math.inf
         self.pub = self.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
         self.create_subscription(
@@ -317,7 +319,11 @@ class SimClock(WithoutEventHandlers, Node):
 
     def step(self) -> None:
         if not self.started:
-            if not self.wait_nodes <= clock_subscribers(self):
+            if missing := sorted(self.wait_nodes - clock_subscribers(self)):
+                if time.monotonic() - self.waiting_logged >= WAITING_LOG_S:
+                    self.waiting_logged = time.monotonic()
+                    self.get_logger().warn(f"clock waits for {len(missing)} node(s) on "
+                                           f"{names.CLOCK_TOPIC}: {', '.join(missing)}")
                 return
             self.started = True
             self.get_logger().info(f"clock starts at {self.t_ns / NS:.0f} x{self.speed:g}")
@@ -365,7 +371,8 @@ class SimClock(WithoutEventHandlers, Node):
     def diagnose(self):
         held = self.held_since is not None
         return (
-            (WARN if held else OK),
+            (WARN if held or not self.started else OK),
+            "waiting for its nodes" if not self.started else
             "holding for a plan" if held else "running",
             {
                 "sim_time": f"{self.t_ns / NS:.0f}",

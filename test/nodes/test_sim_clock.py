@@ -11,6 +11,7 @@ import time
 
 import pytest
 from nodegraph import CONFIG, HORIZON, node_params
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -20,6 +21,7 @@ from tasched_ros.core.config import parse_utc
 from tasched_ros.core.loop.survey_loop import plan_id_for
 from tasched_ros.core.world.faults import FaultConfig, fault_events, simulate_faults
 from tasched_ros.core.world.weather import dome_events, simulate_weather
+from tasched_ros.nodes import sim_clock
 from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.params import ParameterError
@@ -137,8 +139,13 @@ def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     assert now(late) == parse_utc("2026-03-21T02:00:00Z", "end_time")
 
 
-def test_the_clock_starts_once_the_named_nodes_subscribed_whatever_the_count(graph):
-    """Five other /clock subscriptions (a site process mid-build has one per node) are not it."""
+def test_the_clock_starts_once_the_named_nodes_subscribed_whatever_the_count(graph, monkeypatch):
+    """Five other /clock subscriptions (a site process mid-build has one per node) are not it.
+
+    Until it starts, the clock logs which of its nodes it still waits for.
+    """
+    monkeypatch.setattr(sim_clock, "WAITING_LOG_S", 0.5)
+    logs = graph.ros.collect(Log, "/rosout", qos.reliable_stream(100))
     waited = Parameter("wait_for_nodes", value=["/site_x/site_scheduler"])
     graph.add(SimClock, parameter_overrides=node_params(waited, sim_time=False))
     ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
@@ -147,6 +154,8 @@ def test_the_clock_starts_once_the_named_nodes_subscribed_whatever_the_count(gra
         decoy.create_subscription(Clock, names.CLOCK_TOPIC, lambda m: None, qos.CLOCK_QOS)
     time.sleep(2.0)
     assert ticks == []
+    assert any(m.name == "sim_clock" and m.msg.endswith(": /site_x/site_scheduler")
+               for m in list(logs)), [m.msg for m in list(logs)]
     scheduler = graph.add(Node, "site_scheduler", namespace="/site_x")
     scheduler.create_subscription(Clock, names.CLOCK_TOPIC, lambda m: None, qos.CLOCK_QOS)
     graph.ros.wait_for(lambda: ticks, 10.0, "the clock's start")
