@@ -51,7 +51,7 @@ from tasched_ros.core.loop.replan import (
 )
 from tasched_ros.core.loop.survey_loop import PlannedHorizon, SurveyLoop, plan_id_for
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
-from tasched_ros.core.model import Horizon, ObservationRecord
+from tasched_ros.core.model import Horizon, ObservationRecord, Outcome
 from tasched_ros.core.survey.ledger import Ledger
 from tasched_ros.core.survey.summary import read_summary, write_summary
 from tasched_ros.core.survey.targets import Target
@@ -143,6 +143,10 @@ class GlobalScheduler(ManagedNode):
         self.telescopes = {s.name: {t.name for t in s.telescopes} for s in self.sites}
         self.field_ids = set(self.fields.ids.tolist())
         self.sent_blocks: set[str] = set()
+        # blocks of the running horizon with a good result stored (the ledger worker adds to
+        # it): closing waits until it holds every block the sites' final reports call completed
+        self.good_blocks: set[str] = set()
+        self.good_lock = threading.Lock()
         self.worker = ThreadPoolExecutor(1, thread_name_prefix="ledger")
         self.resources.callback(self.worker.shutdown, wait=True)
         self.ledger: Ledger = self.worker.submit(Ledger, ledger_path or ":memory:").result()
@@ -151,6 +155,7 @@ class GlobalScheduler(ManagedNode):
         # a restart on the same ledger goes on with the first day it has not closed
         first = self.worker.submit(self.loop.resume, self.days).result()
         self.work = HorizonWork(first, cfg.horizon_at(min(first, self.days - 1)))
+        self.good_blocks = self.worker.submit(self.stored_good_blocks, self.work.horizon).result()
         # ... with that day's last re-plan, if it had one: sent again as it was, not replanned
         self.resumed_replan = (self.worker.submit(self.loop.latest_replan, first).result()
                                if first < self.days else None)
@@ -287,6 +292,8 @@ class GlobalScheduler(ManagedNode):
             self.pending = self.phase_job(self.loop.close, work.day, work.plan)
             self.phase = "closing"
         elif self.phase == "closing" and self.pending.done():
+            with self.good_lock:
+                self.good_blocks.clear()  # the next horizon's results come after its plan
             self.days_summary.append(self.take_pending().summary)
             self.write_run_files()  # a restarted global scheduler reads them back
             if work.day + 1 < self.days:
@@ -483,6 +490,9 @@ class GlobalScheduler(ManagedNode):
         reports = {
             name: (r.plan_id, from_time_msg(r.header.stamp)) for name, r in self.reports.items()
         }
+        with self.good_lock:
+            unstored = {name: len(self.sent_blocks.intersection(r.completed_block_ids)
+                                  - self.good_blocks) for name, r in self.reports.items()}
         closing = self.closing.decide(
             work.horizon,
             plan_id,
@@ -491,10 +501,14 @@ class GlobalScheduler(ManagedNode):
             now=now,
             waited_wall_s=wall - work.end_seen_wall,
             quiet_wall_s=wall - self.last_input,
+            unstored=unstored,
         )
         if closing is not None and closing.timed_out:
-            missing = list(closing.missing)
-            self.get_logger().warn(f"closing {plan_id} without final reports from {missing}")
+            missing = {name: unstored.get(name, 0) for name in closing.missing}
+            self.get_logger().warn(
+                f"closing {plan_id} without final reports, or the results they count, from "
+                + ", ".join(f"{n} ({k} completed block(s) without a stored result)" if k else n
+                            for n, k in missing.items()))
         return closing is not None
 
     def closed_days(self, first: int) -> tuple[list[dict], list[dict]]:
@@ -547,11 +561,19 @@ class GlobalScheduler(ManagedNode):
         if not self.ledger.record(record):
             return None, set()
         self.n_stored += 1
+        if record.outcome == Outcome.COMPLETED and record.quality_ok:
+            with self.good_lock:
+                self.good_blocks.add(record.block_id)
         if record.field_id >= 0:
             return None, set()
         judged = self.book.on_result(record, now, in_service)  # observed, or planned again
         self.write_coverage(judged[0])
         return judged
+
+    def stored_good_blocks(self, horizon: Horizon) -> set[str]:
+        """The blocks of ``horizon`` with a good result in the ledger (in the worker)."""
+        obs = self.ledger.observations(since=horizon.start, until=horizon.end)
+        return set(obs.block_id[(obs.outcome == Outcome.COMPLETED) & obs.quality_ok].tolist())
 
     def write_coverage(self, target: Target | None) -> None:
         """``<run_dir>/targets/<region>.coverage.csv`` of a region's pointing (in the worker).

@@ -236,20 +236,40 @@ class SiteScheduler(ManagedNode):
         silent_s = math.inf if math.isnan(last) else wall - last
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
         started = values.get("started", "")
+        readers = self.result_readers()
         if started != self.global_started:  # the first heartbeat, or a restarted global
             self.resend_due = f"the global scheduler's run {started or '?'} is new to this site"
+            self.stale_readers = self.readers_at_beat  # the dead run's, until their lease ends
         elif silent_s > RESEND_AFTER_S:
             self.resend_due = f"the global scheduler is heard again after {silent_s:.0f} s"
+            self.stale_readers = set()  # the same run: its reader is the one to send to
+        else:
+            self.readers_at_beat = readers
         self.global_started = started
         self.resend_when_planned()
 
-    def resend_when_planned(self) -> None:
-        """Send a due re-send once the global's heartbeat names the plan this site holds.
+    def result_readers(self) -> set[bytes]:
+        """The endpoint ids of the /observation_results subscriptions this site sees.
 
-        Before that a restarted global scheduler would refuse results of blocks it has not sent.
+        Of any node: a new participant's endpoints can be seen before its node names are
+        (``_NODE_NAME_UNKNOWN_``), and a reader of the global's new run is the one that is new.
+        """
+        return {bytes(i.endpoint_gid) for i in
+                self.get_subscriptions_info_by_topic(names.OBSERVATION_RESULTS_TOPIC)}
+
+    def resend_when_planned(self) -> None:
+        """Send a due re-send once the global has the plan and a live result subscription.
+
+        Once its heartbeat names the plan this site holds, and this site sees a subscription
+        to the results other than those it saw at the dead run's last heartbeat. Before the
+        plan a restarted global scheduler would refuse results of blocks it has not sent;
+        before its subscription matched, the results (not latched) would be lost to it --
+        seen: 20 sites re-sent 738 results to a scheduler restarted near the horizon end 0.15 s
+        after its heartbeat named the plan, and it stored none of them.
         """
         held = self.held_plan_id()
-        if self.resend_due and held and self.liveness.beat_plan_id == held:
+        if (self.resend_due and held and self.liveness.beat_plan_id == held
+                and self.result_readers() - self.stale_readers):
             self.resend(self.resend_due)
             self.resend_due = ""
 
@@ -269,6 +289,8 @@ class SiteScheduler(ManagedNode):
         self.resources.callback(self.results_worker.shutdown)
         self.resources.callback(lambda: self.results_worker.submit(self.results.close).result())
         self.global_started: str | None = None  # the global's run its last heartbeat named
+        self.readers_at_beat: set[bytes] = set()  # result subscriptions at that heartbeat
+        self.stale_readers: set[bytes] = set()  # those of a run that is gone (a restart)
         self.resend_due = ""  # why the stored results must go out again (once it has the plan)
 
     def in_results_thread(self, work, *args) -> None:

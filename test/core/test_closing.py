@@ -14,9 +14,9 @@ FINAL = H.end + H.slot_s
 RULE = ClosingRule(settle_s=0.5, report_timeout_s=1800.0, report_wall_timeout_s=120.0)
 
 
-def decide(reports, *, now=FINAL, waited=0.0, quiet=10.0, plan_id="p"):
+def decide(reports, *, now=FINAL, waited=0.0, quiet=10.0, plan_id="p", unstored=None):
     return RULE.decide(H, plan_id, SITES, reports, now=now, waited_wall_s=waited,
-                       quiet_wall_s=quiet)
+                       quiet_wall_s=quiet, unstored=unstored)
 
 
 def test_a_report_is_final_one_slot_after_the_end():
@@ -35,6 +35,14 @@ def test_waits_for_a_report_that_is_not_final_or_of_an_older_plan():
     assert decide({"a": ("p", FINAL), "b": ("p", H.end)}) is None
     assert decide({"a": ("p", FINAL), "b": ("p-old", FINAL)}) is None  # before a replan
     assert decide({"a": ("p", FINAL)}) is None
+
+
+def test_waits_for_the_results_a_final_report_counts_then_names_the_site_on_timeout():
+    """A restarted scheduler hears the latched final reports before the re-sent results."""
+    both = {"a": ("p", FINAL), "b": ("p", FINAL)}
+    assert decide(both, unstored={"a": 0, "b": 3}) is None
+    assert decide(both, unstored={"a": 0, "b": 0}) == Closing()
+    assert decide(both, waited=121.0, unstored={"b": 3}) == Closing(("b",))
 
 
 def test_never_closes_before_the_horizon_end():

@@ -1,11 +1,14 @@
 """The global scheduler SIGKILLed mid-night: ``tasched-night`` starts it again and nothing is lost.
 
-The pair night at 1000x (the 3 h horizon lasts ~11 s wall); a third of the way into it the test
-kills the global scheduler process with SIGKILL. The supervisor starts it again; it reopens the
-ledger, plans the running horizon again (the same plan: planning reads only the history before
-the horizon) and publishes it, the sites keep their plan (same id and revision), re-send the
-results they stored (its heartbeat names a new run) and send the rest as they come. The ledger
-must equal the offline run's record by record, the summary too, and night.json list the restart.
+The pair night at 1000x (the 3 h horizon lasts ~11 s wall); once the first result of its last
+hour is stored the test kills the global scheduler process with SIGKILL. The supervisor starts
+it again (~3 s wall: after the horizon end, when the sites' final reports, latched, are already
+out); it reopens the ledger, plans the running horizon again (the same plan: planning reads
+only the history before the horizon) and publishes it, the sites keep their plan (same id and
+revision) and re-send the results they stored once its heartbeat names a new run and its result
+subscription is there, and it must not close the horizon before the results the final reports
+count are stored. The ledger must equal the offline run's record by record, the summary too,
+and night.json list the restart.
 """
 
 from __future__ import annotations
@@ -42,11 +45,11 @@ def global_scheduler_pid(log: Path) -> int | None:
     return min(found, default=None)
 
 
-def first_hour_results(path: Path, start: float) -> int:
-    """Results of the night's first hour in the ledger so far (0 while it is being created)."""
+def stored_results(path: Path, *, since: float | None = None, until: float | None = None) -> int:
+    """Results starting in [since, until) in the ledger so far (0 while it is being created)."""
     try:
         with Ledger(path, read_only=True) as ledger:
-            return len(ledger.observations(until=start + 3600.0))
+            return len(ledger.observations(since=since, until=until))
     except InputError:  # not there yet, or the global scheduler is creating it right now
         return 0
 
@@ -59,15 +62,16 @@ def test_a_killed_global_scheduler_is_restarted_and_the_night_loses_nothing(
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     horizon = load_run_config(pair_config).horizon_at(0)
     log = out / "logs" / "global_scheduler.log"
+    ledger_path = out / "ledger.sqlite"
     killed = None
     try:
         deadline = time.monotonic() + 120.0
         while killed is None and time.monotonic() < deadline and proc.poll() is None:
-            if first_hour_results(out / "ledger.sqlite", horizon.start) >= 4 and (
+            if stored_results(ledger_path, since=horizon.end - 3600.0) >= 1 and (
                     pid := global_scheduler_pid(log)) is not None:
-                    os.kill(pid, signal.SIGKILL)
-                    killed = pid
-            time.sleep(0.2)
+                os.kill(pid, signal.SIGKILL)
+                killed = pid
+            time.sleep(0.1)
         stdout, stderr = proc.communicate(timeout=240)
     finally:
         if proc.poll() is None:

@@ -1,10 +1,15 @@
 """When a running horizon's books close: every site's final report is in, or waiting timed out.
 
 A site's final report for a plan is stamped one slot after the horizon end (its last results
-are out by then). The global level closes once every site sent one for the current plan and no
-result arrived for ``settle_s`` wall seconds; it stops waiting for a silent site
-``report_timeout_s`` sim seconds after the end or ``report_wall_timeout_s`` wall seconds after
-it first saw the end (a held or stopped sim clock), and names the missing sites.
+are out by then). The global level closes once every site sent one for the current plan, the
+ledger holds a good result of every block those reports call completed, and no result arrived
+for ``settle_s`` wall seconds. The second condition is what a restarted global scheduler needs:
+the sites' final reports are latched, so it hears them at once, while the results they count
+come later, re-sent from the sites' stores (seen: a scheduler killed near the horizon end closed
+0.8 s after its restart, before the re-sent results, and 222 of 738 were never stored). It
+stops waiting for a silent site ``report_timeout_s`` sim seconds after the end or
+``report_wall_timeout_s`` wall seconds after it first saw the end (a held or stopped sim clock),
+and names the missing sites.
 """
 
 from __future__ import annotations
@@ -49,17 +54,20 @@ class ClosingRule:
 
     def decide(self, horizon: Horizon, plan_id: str, sites: tuple[str, ...],
                reports: Mapping[str, tuple[str, float]], *, now: float, waited_wall_s: float,
-               quiet_wall_s: float) -> Closing | None:
+               quiet_wall_s: float, unstored: Mapping[str, int] | None = None) -> Closing | None:
         """Close now (a :class:`Closing`) or keep waiting (``None``).
 
-        ``reports``: each site's latest report as (plan_id, stamp); ``now``: the sim clock;
+        ``reports``: each site's latest report as (plan_id, stamp); ``unstored``: per site, how
+        many blocks its report calls completed have no good result in the ledger yet (a site
+        with any is still missing); ``now``: the sim clock;
         ``waited_wall_s``: wall seconds since the end was first seen; ``quiet_wall_s``: wall
         seconds since the last result or report arrived.
         """
         if now < horizon.end:
             return None
+        unstored = unstored or {}
         final = {site for site, (pid, stamp) in reports.items()
-                 if pid == plan_id and report_is_final(stamp, horizon)}
+                 if pid == plan_id and report_is_final(stamp, horizon) and not unstored.get(site)}
         missing = tuple(s for s in sites if s not in final)
         if not missing and quiet_wall_s >= self.settle_s:
             return Closing()
