@@ -179,7 +179,6 @@ class GlobalScheduler(ManagedNode):
             TargetBook, self.ledger, self.sites, survey=cfg.visibility, config=cfg.follow_up,
             fields=self.fields,
         ).result()
-        self.plan_revision: dict[str, int] = {}  # SitePlan.revision sent per site
         self.revising = threading.Lock()  # revisions go out from the services and the worker
         self.expiring: Future | None = None
         # the target services wait for the ledger worker (busy for a minute while it plans a
@@ -401,10 +400,10 @@ class GlobalScheduler(ManagedNode):
         work.plan = planned
         stamp = to_time_msg(plan.horizon.start)
         # the open targets go into the new plan (their follow-up blocks) before it is sent
-        running = RunningPlan(plan.horizon, planned.planned.ephemeris, planned.forecast_open)
+        running = RunningPlan(plan.horizon, planned.planned.ephemeris, planned.forecast_open,
+                              plan.plan_id)
         self.worker.submit(self.book.new_plan, running, now_s(self), self.in_service()).result()
-        with self.revising:
-            self.plan_revision = dict.fromkeys(self.plan_pubs, 0)
+        with self.revising:  # revision 0, or a restart's: what the sites hold, or the next
             for site in self.sites:
                 self.publish_site_plan(site.name, stamp)
         stats = stats_to_msg(plan.stats, plan.plan_id)
@@ -422,7 +421,12 @@ class GlobalScheduler(ManagedNode):
         self.diagnostics.publish()  # the heartbeat names the new plan at once
 
     def publish_site_plan(self, site: str, stamp) -> None:
-        """The running plan's slice for ``site``, its follow-up blocks first, at its revision."""
+        """The running plan's slice for ``site``, its follow-up blocks first, at its revision.
+
+        The book numbers the revisions (kept across a restart); read before the blocks, so a
+        change in between goes out under this number and again under its own, never skipped.
+        """
+        revision = self.book.revisions.get(site, 0)
         planned = self.work.plan
         plan = planned.plan
         priority = dict(zip(self.fields.ids.tolist(), self.fields.priority.tolist()))
@@ -433,7 +437,7 @@ class GlobalScheduler(ManagedNode):
             horizon_end=to_time_msg(plan.horizon.end),
             slot_s=plan.horizon.slot_s,
             block_s=plan.horizon.block_s,
-            revision=self.plan_revision[site],
+            revision=revision,
         )
         msg.header.stamp = stamp
         follow_ups = self.book.blocks_for(site)
@@ -455,12 +459,11 @@ class GlobalScheduler(ManagedNode):
         stamp = to_time_msg(now_s(self))
         with self.revising:
             for site in sorted(sites):
-                self.plan_revision[site] += 1
                 self.publish_site_plan(site, stamp)
                 self.get_logger().info(
                     f"{site}: plan {self.work.plan.plan.plan_id} revision "
-                    f"{self.plan_revision[site]} ({len(self.book.blocks_for(site))} follow-up "
-                    "block(s))"
+                    f"{self.book.revisions.get(site, 0)} ({len(self.book.blocks_for(site))} "
+                    "follow-up block(s))"
                 )
 
     def in_service(self) -> dict[str, int]:

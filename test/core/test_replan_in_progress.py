@@ -4,7 +4,11 @@ Cerro Tololo is exposing a target of opportunity when ALMA's closure re-plans th
 night: the global level (``SurveyLoop.replan``, then the ``TargetBook``'s new plan) and the
 site (its dispatch of the re-plan at its start) are driven in-process as the nodes drive them.
 The target's visit began before the take-over and ends after it: it must finish where it is,
-count once, and the re-plan must plan it neither again nor elsewhere.
+count once, and the re-plan must plan it neither again nor elsewhere. The same night once more
+with the global scheduler killed and started again while the visit exposes, just before the
+re-plan: a new book on the ledger, the running plan sent again (the site takes a revision
+above the one it holds only), then the re-plan -- the visit still finishes once, and its
+result names a block the restarted scheduler sent (else the node refuses it).
 """
 
 from __future__ import annotations
@@ -36,9 +40,12 @@ def site_blocks(book: TargetBook, planned: PlannedHorizon, site: str):
     return [*book.blocks_for(site), *planned.plan.for_site(site)]
 
 
-@pytest.fixture(scope="module")
-def night(tmp_path_factory):
-    """The pair night: ALMA out from 02:10, the target submitted at 03:00, the re-plan."""
+@pytest.fixture(scope="module", params=["replan", "restart"])
+def night(tmp_path_factory, request):
+    """The pair night: ALMA out from 02:10, the target submitted at 03:00, the re-plan.
+
+    ``restart``: the global scheduler restarted at the instant the re-plan falls due.
+    """
     table = tmp_path_factory.mktemp("replan") / "sites.yaml"
     table.write_text(yaml.safe_dump(PAIR_SITES))
     cfg = load_run_config(None, [
@@ -51,8 +58,9 @@ def night(tmp_path_factory):
         planned = loop.plan(0)
         horizon = planned.plan.horizon
         book = TargetBook(ledger, sites, survey=cfg.visibility, config=cfg.follow_up)
-        book.new_plan(RunningPlan(horizon, planned.planned.ephemeris, planned.forecast_open),
-                      horizon.start)
+        running = RunningPlan(horizon, planned.planned.ephemeris, planned.forecast_open,
+                              planned.plan.plan_id)
+        book.new_plan(running, horizon.start)
         closed = horizon.start + 600.0
         faults = [Fault("alma", t.name, closed, horizon.end) for t in sites[0].telescopes]
         runners = {s.name: SiteRunner.start(
@@ -87,11 +95,22 @@ def night(tmp_path_factory):
         for r in runners.values():
             r.stop_at(at)
         ledger.record_many([rec for r in runners.values() for rec in r.run.records])
+        sent = set()  # block ids the (restarted) global scheduler sent: results of others refused
+        if request.param == "restart":
+            held = book.revisions["cerro_tololo"]  # the revision the site holds
+            book = TargetBook(ledger, sites, survey=cfg.visibility, config=cfg.follow_up)
+            book.new_plan(running, at, out)  # the running plan sent again
+            resent = site_blocks(book, planned, "cerro_tololo")
+            sent |= {b.block_id for s in sites for b in site_blocks(book, planned, s.name)}
+            if book.revisions["cerro_tololo"] > held:
+                change = revise(tololo.run.state, resent, at)
+                tololo.take_plan(change.queues, at)
         request = loop.replan_request(0, at, 1, trigger.reason, trigger.in_service)
         replanned = loop.replan(0, request, planned, time.monotonic() + cfg.replan.deadline_s)
         sub = replanned.plan.horizon
-        book.new_plan(RunningPlan(sub, replanned.planned.ephemeris, replanned.forecast_open),
-                      at, trigger.in_service)
+        book.new_plan(RunningPlan(sub, replanned.planned.ephemeris, replanned.forecast_open,
+                                  replanned.plan.plan_id), at, trigger.in_service)
+        sent |= {b.block_id for s in sites for b in site_blocks(book, replanned, s.name)}
         before = {name: list(r.run.records) for name, r in runners.items()}
         for s in sites:  # each site dispatches the re-plan at its start
             runner = runners[s.name]
@@ -109,7 +128,7 @@ def night(tmp_path_factory):
         for rec in fresh:
             if rec.field_id == target.field_id:
                 observed, _ = book.on_result(rec, rec.end, trigger.in_service)
-        yield {"cfg": cfg, "scheduled": scheduled, "book": book, "sub": sub,
+        yield {"cfg": cfg, "scheduled": scheduled, "book": book, "sub": sub, "sent": sent,
                "records": records, "observed": observed, "target": target,
                "replanned": replanned}
 
@@ -125,6 +144,7 @@ def test_the_targets_visit_in_progress_at_the_take_over_finishes_once(night):
     observed = night["observed"]
     assert observed is not None and observed.state == TargetStatus.OBSERVED
     assert observed.visits_done == 1
+    assert visit.block_id in night["sent"]  # the (restarted) global scheduler stores it
 
 
 def test_the_replan_does_not_plan_the_visit_again_nor_drop_it(night):

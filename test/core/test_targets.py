@@ -12,7 +12,7 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.core.loop.targets import Refused, RunningPlan, TargetBook
 from tasched_ros.core.model import ObservationRecord, Outcome, SchedulingBlock
 from tasched_ros.core.sky.ephemeris import compute_ephemeris
-from tasched_ros.core.survey.ledger import TARGET_COLUMNS, Ledger
+from tasched_ros.core.survey.ledger import SCHEMA_VERSION, TARGET_COLUMNS, Ledger
 from tasched_ros.core.survey.targets import Target, TargetStatus
 
 CONFIG = load_run_config()
@@ -62,6 +62,37 @@ def test_a_target_is_scheduled_observed_and_kept_across_a_restart(tmp_path):
     assert reloaded == done
 
 
+def test_a_restarted_book_sends_what_the_sites_hold_and_numbers_its_revisions_on(tmp_path):
+    """The running plan sent again after a restart: its blocks as kept, at the revision kept.
+
+    A site ignores a revision not above the one it holds: numbered from 0 again, the restarted
+    scheduler's changes would not reach it, and a visit planned afresh would withdraw the one
+    exposing. Its next change goes above.
+    """
+    path = tmp_path / "ledger.sqlite"
+    running = replace(RUNNING, plan_id="plan-1")
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(running, H.start)
+        assert set(b.revisions.values()) == {0}
+        one, changed = b.submit(target("a"), H.start)
+        (site,) = changed
+        assert b.revisions[site] == 1
+        kept, revisions = b.blocks_for(site), dict(b.revisions)
+    with Ledger(path) as ledger:
+        again = book(ledger)
+        assert again.new_plan(running, H.start + 600.0) == set()  # nothing changes
+        assert again.blocks_for(site) == kept and again.revisions == revisions
+        back = again.targets["a"]  # not planned again
+        assert (back.state, back.block_ids, back.start) == (one.state, one.block_ids, one.start)
+        two, changed = again.submit(target("b", ra_deg=200.0), H.start + 600.0)
+        assert changed and all(again.revisions[s] == revisions[s] + 1 for s in changed)
+    with Ledger(path) as ledger:  # the next plan: revisions from 0, nothing in hand carried
+        later = book(ledger)
+        later.new_plan(replace(running, plan_id="plan-2"), H.start + 600.0)
+        assert set(later.revisions.values()) == {0}
+
+
 def test_cancel_withdraws_its_blocks_and_a_closed_window_expires():
     b = book(Ledger(":memory:"))
     b.new_plan(RUNNING, H.start)
@@ -106,7 +137,8 @@ def test_a_schema_1_ledger_gains_the_targets_table(tmp_path):
     with Ledger(path) as ledger:
         ledger.record_target(target())
         assert [t.target_id for t in ledger.targets()] == ["at1"]
-    assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == 2
+        assert ledger.follow_ups() is None  # ... and the later tables, empty
+    assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
 
 
 def test_a_ledger_written_before_a_target_field_existed_gains_its_column(tmp_path):

@@ -17,6 +17,10 @@ end (:meth:`TargetBook.tick`; a site dropped it, or its result is stuck behind a
 should it arrive later and be good, it still counts, as any moved block's does). A new plan
 taking over while a visit may be under way (a re-plan, the next horizon's) carries its blocks
 as they are (:meth:`TargetBook.in_hand`) rather than planning it again: never cut, never twice.
+The book numbers each site's SitePlan revisions of the running plan and keeps them in the
+ledger with the blocks after every change (:meth:`~..survey.ledger.Ledger.record_follow_ups`):
+a restarted global scheduler's book starts from them, so the plan it sends again holds the
+visits in hand as the sites do, at the revision they hold, and its next change goes above it.
 
 A region target is tiled into pointings (:mod:`~tasched_ros.core.planning.region`) when it is
 submitted -- those observable in the running horizon first (only those if its window ends in
@@ -66,11 +70,15 @@ class Refused(ValueError):
 
 @dataclass(eq=False)
 class RunningPlan:
-    """What the follow-up planning reads of the plan being executed."""
+    """What the follow-up planning reads of the plan being executed.
+
+    ``plan_id`` names it: the same plan sent again (a restart) carries every block as it is.
+    """
 
     horizon: Horizon
     ephemeris: Ephemeris | None = None
     forecast_open: np.ndarray | None = None
+    plan_id: str = ""
 
 
 class TargetBook:
@@ -89,7 +97,15 @@ class TargetBook:
         self.targets: dict[str, Target] = {t.target_id: t for t in ledger.targets()}
         self.blocks: dict[str, tuple[SchedulingBlock, ...]] = {}  # target id -> its blocks
         self.done: dict[str, tuple[SchedulingBlock, ...]] = {}  # ... of its done visits
+        self.revisions: dict[str, int] = {}  # site -> its SitePlan revision of the running plan
         self.running: RunningPlan | None = None
+        # a restart: the blocks and revisions an earlier run kept, on the plan they were on
+        self.restored: RunningPlan | None = None
+        kept = ledger.follow_ups()
+        if kept is not None:
+            horizon, plan_id, self.revisions, self.blocks, self.done = kept
+            self.restored = RunningPlan(horizon, plan_id=plan_id)
+        self._saved = self._state()
 
     def blocks_for(self, site: str) -> list[SchedulingBlock]:
         """The follow-up blocks the site's plan carries now (done cadence visits' included)."""
@@ -107,13 +123,14 @@ class TargetBook:
             raise Refused(f"target_id={target.target_id!r} already submitted "
                           f"({self.targets[target.target_id].state.name})")
         if target.region:
-            return self._submit_region(target, now, in_service)
+            stored, changed = self._submit_region(target, now, in_service)
+            return stored, self._commit(changed)
         stored, changed = self._plan(target, now, in_service)
         if stored.state == TargetStatus.PENDING and self.running is not None \
                 and target.window_end <= self.running.horizon.end:
             raise Refused(f"not observable in its window: {stored.reason}")
         self._keep(stored)
-        return stored, changed
+        return stored, self._commit(changed)
 
     def new_plan(self, running: RunningPlan, now: float,
                  in_service: Mapping[str, int] | None = None) -> set[str]:
@@ -121,12 +138,18 @@ class TargetBook:
 
         Except the work in hand when it takes over (:meth:`in_hand`): those blocks go into it
         as they are, and a target whose visit they are is not planned again -- its result
-        decides, as under the plan it began in.
+        decides, as under the plan it began in. A new plan's revisions start at 0 (what it
+        changes is in them); the same plan sent again (a restart) keeps the ones kept, and a
+        site it changes gets the next.
         """
-        carried = self.in_hand(running.horizon)
-        self.running = running
+        again = self._held() is not None and running.plan_id != "" \
+            and self._held().plan_id == running.plan_id
+        carried = self.in_hand(running)
+        self.running, self.restored = running, None
         self.blocks, self.done = carried
-        changed = self.expire(now)
+        if not again:
+            self.revisions = {s.name: 0 for s in self.sites}
+        changed = self._expire(now)
         for target in [t for t in self.targets.values() if not t.state.final and not t.region]:
             if target.state == TargetStatus.SCHEDULED and target.target_id in self.blocks:
                 continue
@@ -134,22 +157,30 @@ class TargetBook:
             changed |= touched
             if stored != target:
                 self._keep(stored)
-        return changed
+        if not again:
+            self._commit(set())
+            return changed
+        return self._commit(changed)
 
-    def in_hand(self, horizon: Horizon) -> tuple[dict[str, tuple[SchedulingBlock, ...]],
-                                                 dict[str, tuple[SchedulingBlock, ...]]]:
-        """The blocks a site may have begun before a new plan on ``horizon`` takes over.
+    def in_hand(self, running: RunningPlan) -> tuple[dict[str, tuple[SchedulingBlock, ...]],
+                                                     dict[str, tuple[SchedulingBlock, ...]]]:
+        """The blocks a site may have begun before the new plan ``running`` takes over.
 
         (planned, done visits') per target: the running plan's blocks planned to start before
-        ``horizon`` does and still visible then, re-expressed on it (:func:`carry_over`). A
+        the new one does and still visible then, re-expressed on it (:func:`carry_over`). A
         follow-up visit is bound to no survey block, so one may be exposing at the take-over
         (a re-plan's start, the next horizon's): dropped, the site would cut it there and the
         target be planned again -- the same visit twice. Blocks that start later are planned
-        afresh, as are those of a first plan (nothing runs yet).
+        afresh, as are those of a first plan (nothing runs yet). The running plan sent again
+        (a restarted global scheduler: the same plan id, its blocks restored from the ledger)
+        keeps every block as it is: the sites hold them so.
         """
-        if self.running is None:
+        held = self._held()
+        if held is None:
             return {}, {}
-        old = self.running.horizon
+        if running.plan_id and held.plan_id == running.plan_id:
+            return dict(self.blocks), dict(self.done)
+        old, horizon = held.horizon, running.horizon
 
         def carried(held: dict[str, tuple[SchedulingBlock, ...]]
                     ) -> dict[str, tuple[SchedulingBlock, ...]]:
@@ -158,6 +189,10 @@ class TargetBook:
             return {tid: bs for tid, bs in out.items() if bs}
 
         return carried(self.blocks), carried(self.done)
+
+    def _held(self) -> RunningPlan | None:
+        """The plan the book's blocks are on: the running one, or a restart's restored one."""
+        return self.running if self.running is not None else self.restored
 
     def cancel(self, target_id: str, reason: str, now: float) -> tuple[Target, set[str]]:
         target = self.targets.get(target_id)
@@ -172,7 +207,7 @@ class TargetBook:
             changed |= self._withdraw(pointing.target_id)
             self._keep(pointing.moved(TargetStatus.CANCELLED, f"region {target_id!r} "
                                       f"cancelled: {stored.reason}", now))
-        return stored, changed
+        return stored, self._commit(changed)
 
     def on_result(self, record: ObservationRecord, now: float,
                   in_service: Mapping[str, int] | None = None) -> tuple[Target | None, set[str]]:
@@ -194,7 +229,7 @@ class TargetBook:
         if not good:
             stored, changed = self._plan(target, now, in_service)
             self._keep(stored)
-            return stored, changed
+            return stored, self._commit(changed)
         done = replace(target, visits_done=target.visits_done + 1, last_visit_start=record.start)
         what = f"{record.task_id} completed at {record.end:.0f}"
         withdrawn = self._withdraw_planned(done.target_id) if earlier else set()
@@ -206,14 +241,14 @@ class TargetBook:
             changed |= withdrawn
             stored = replace(stored, reason=f"{done.visits_note()} ({what}); {stored.reason}")
             self._keep(stored)
-            return stored, changed
+            return stored, self._commit(changed)
         where = ((record.site,), (record.block_id,), record.start) if earlier else (
             target.sites, target.block_ids, target.start)
         stored = done.moved(TargetStatus.OBSERVED, (f"{done.visits_note()}, last: " if
                                                     done.cadence else "") + what, now,
                             sites=where[0], block_ids=where[1], start=where[2])
         self._keep(stored)  # its blocks stay in the plan, as above
-        return stored, withdrawn
+        return stored, self._commit(withdrawn)
 
     def _replanned_visit(self, record: ObservationRecord) -> Target | None:
         """The open target whose next visit ``record``'s block was, as an earlier plan had it.
@@ -242,6 +277,9 @@ class TargetBook:
         interval after its last visit has passed: no later start could keep it. A planned
         visit starts by then by construction; its result decides.
         """
+        return self._commit(self._expire(now))
+
+    def _expire(self, now: float) -> set[str]:
         changed: set[str] = set()
         for target in [t for t in self.targets.values() if not t.state.final and not t.region]:
             if now >= target.window_end:
@@ -271,9 +309,10 @@ class TargetBook:
         in FAULT, did just that behind the other's 30-min visit with 600 s alone); the grace
         is the result's way back. Returns the sites whose plan changed.
         """
-        changed = self.expire(now)
+        changed = self._expire(now)
         grace = self.config.result_grace_s
-        wait = self.running.horizon.block_s if self.running is not None else 0.0
+        held = self._held()
+        wait = held.horizon.block_s if held is not None else 0.0
         for target_id, blocks in list(self.blocks.items()):
             target = self.targets[target_id]
             due = max(b.end for b in blocks) + wait + grace
@@ -285,7 +324,7 @@ class TargetBook:
                              f"{grace:g}); {stored.reason}")
             self._keep(stored)
             changed |= touched
-        return changed
+        return self._commit(changed)
 
     # -- region targets -------------------------------------------------------------------
 
@@ -431,6 +470,26 @@ class TargetBook:
         """Take every block of a target out of the plan; the sites whose plan changed."""
         held = (*self.done.pop(target_id, ()), *self.blocks.pop(target_id, ()))
         return {b.site for b in held}
+
+    def _state(self) -> tuple:
+        held = self._held()
+        return (held and (held.horizon, held.plan_id), dict(self.revisions), dict(self.blocks),
+                dict(self.done))
+
+    def _commit(self, changed: set[str]) -> set[str]:
+        """The sites whose plan ``changed`` get their next revision; the ledger keeps it all.
+
+        Returns ``changed``. Written only when something differs from what was kept last (a
+        tick that changes nothing writes nothing).
+        """
+        for site in changed:
+            self.revisions[site] = self.revisions.get(site, 0) + 1
+        state, held = self._state(), self._held()
+        if held is not None and state != self._saved:
+            self.ledger.record_follow_ups(held.horizon, held.plan_id, self.revisions,
+                                          self.blocks, self.done)
+            self._saved = state
+        return changed
 
     def _keep(self, target: Target) -> None:
         self.targets[target.target_id] = target

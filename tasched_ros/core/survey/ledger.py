@@ -9,10 +9,13 @@ only if it is *more final* -- SKIPPED < FAILED = ABORTED < COMPLETED. A retried 
 completes upgrades its FAILED row; a late duplicate or a weaker report is ignored (record
 returns False). Re-recording a ``plan_id`` replaces that plan (the planner re-published it).
 Targets of opportunity are kept with their latest state (``targets``, schema 2; a schema-1
-file gains the table when it is opened for writing). The table's columns are
-:class:`~tasched_ros.core.survey.targets.Target`'s fields: a file written before a field existed
-gains its column (holding the field's default) when opened for writing, and reads as that
-default when opened read-only -- so a new Target field needs no schema step of its own.
+file gains the table when it is opened for writing), and the follow-up blocks the running plan
+carries with each site's SitePlan revision (``follow_up_blocks``, ``follow_up_plan``, schema 3:
+what a restarted global scheduler sends again, :meth:`Ledger.record_follow_ups`). The
+``targets`` table's columns are :class:`~tasched_ros.core.survey.targets.Target`'s fields: a
+file written before a field existed gains its column (holding the field's default) when opened
+for writing, and reads as that default when opened read-only -- so a new Target field needs
+no schema step of its own.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import math
 import sqlite3
 import time
 import typing
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, fields
 from enum import IntEnum
 from pathlib import Path
@@ -44,7 +47,7 @@ from ..model import (
 from .targets import Target
 
 APPLICATION_ID = 0x74617363  # "tasc": marks the file as ours
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 FINALITY = {Outcome.SKIPPED: 0, Outcome.FAILED: 1, Outcome.ABORTED: 1, Outcome.COMPLETED: 2}
 
 RECORD_COLUMNS = tuple(f.name for f in fields(ObservationRecord))
@@ -94,6 +97,13 @@ CREATE TABLE IF NOT EXISTS feedback_applied (plan_id TEXT PRIMARY KEY, applied_a
 CREATE TABLE IF NOT EXISTS targets (
     {", ".join(f'"{c}"' for c in TARGET_COLUMNS)}, recorded_at REAL NOT NULL,
     PRIMARY KEY (target_id));
+CREATE TABLE IF NOT EXISTS follow_up_plan (
+    site TEXT PRIMARY KEY, plan_id TEXT NOT NULL, revision INTEGER NOT NULL,
+    horizon_start REAL NOT NULL, duration_s REAL NOT NULL, slot_s REAL NOT NULL,
+    block_s REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS follow_up_blocks (
+    target_id TEXT NOT NULL, done INTEGER NOT NULL,
+    {", ".join(f'"{c}"' for c in BLOCK_COLUMNS)}, PRIMARY KEY (target_id, block_id));
 """
 
 _UPSERT = f"""
@@ -133,6 +143,24 @@ def target_from_sql(name: str, value: object) -> object:
     if kind is bool or (isinstance(kind, type) and issubclass(kind, IntEnum)):
         return kind(value)
     return value
+
+
+def _block_row(block: SchedulingBlock) -> list[object]:
+    """``block``'s values in BLOCK_COLUMNS order, as the ``blocks`` tables store them."""
+    values = [getattr(block, c) for c in BLOCK_COLUMNS]
+    values[BLOCK_COLUMNS.index("visible_slots")] = ",".join(map(str, block.visible_slots))
+    values[BLOCK_COLUMNS.index("mode")] = int(block.mode)
+    return values
+
+
+def _block_from_row(row: Sequence[object]) -> SchedulingBlock:
+    """The block a row of BLOCK_COLUMNS values (:func:`_block_row`) stores."""
+    values = list(row)
+    slots_at, mode_at = BLOCK_COLUMNS.index("visible_slots"), BLOCK_COLUMNS.index("mode")
+    text = values[slots_at]
+    values[slots_at] = tuple(int(s) for s in text.split(",")) if text else ()
+    values[mode_at] = Mode(values[mode_at])
+    return SchedulingBlock(*values)
 
 
 def _sql_literal(value: object) -> str:
@@ -364,12 +392,7 @@ class Ledger:
         h, st = plan.horizon, plan.stats
         stats = [getattr(st, c) for c in STAT_COLUMNS]
         stats[STAT_COLUMNS.index("status")] = int(st.status)
-        blocks = []
-        for b in plan.blocks:
-            values = [getattr(b, c) for c in BLOCK_COLUMNS]
-            values[BLOCK_COLUMNS.index("visible_slots")] = ",".join(map(str, b.visible_slots))
-            values[BLOCK_COLUMNS.index("mode")] = int(b.mode)
-            blocks.append((plan.plan_id, *values))
+        blocks = [(plan.plan_id, *_block_row(b)) for b in plan.blocks]
         with self._db:
             self._db.execute("DELETE FROM plans WHERE plan_id = ?", (plan.plan_id,))
             self._db.execute(
@@ -423,15 +446,7 @@ class Ledger:
         names = ", ".join(f'b."{c}"' for c in BLOCK_COLUMNS)
         rows = self._db.execute(f"SELECT {names} FROM blocks b WHERE b.plan_id = ? {condition} "
                                 "ORDER BY b.start, b.site, b.block_id", (plan_id,)).fetchall()
-        slots_at, mode_at = BLOCK_COLUMNS.index("visible_slots"), BLOCK_COLUMNS.index("mode")
-        out = []
-        for row in rows:
-            values = list(row)
-            text = values[slots_at]
-            values[slots_at] = tuple(int(s) for s in text.split(",")) if text else ()
-            values[mode_at] = Mode(values[mode_at])
-            out.append(SchedulingBlock(*values))
-        return out
+        return [_block_from_row(row) for row in rows]
 
     # -- feedback weights -----------------------------------------------------------------
 
@@ -483,6 +498,51 @@ class Ledger:
         values = [target_to_sql(getattr(target, c)) for c in TARGET_COLUMNS]
         with self._db:
             self._db.execute(_TARGET_UPSERT, (*values, time.time()))
+
+    def record_follow_ups(self, horizon: Horizon, plan_id: str, revisions: Mapping[str, int],
+                          planned: Mapping[str, Sequence[SchedulingBlock]],
+                          done: Mapping[str, Sequence[SchedulingBlock]]) -> None:
+        """Replace the follow-up blocks of the running plan and its SitePlan revisions.
+
+        The plan ``plan_id`` on ``horizon`` (the blocks' slots count on it); ``planned``/
+        ``done``: per target id, the blocks of its planned visit and of its done visits
+        (:class:`~tasched_ros.core.loop.targets.TargetBook`), atomically with each site's
+        revision number, so a restarted global scheduler sends what the sites hold.
+        """
+        h = horizon
+        rows = [(tid, int(is_done), *_block_row(b)) for is_done, held in ((0, planned), (1, done))
+                for tid, blocks in held.items() for b in blocks]
+        with self._db:
+            self._db.execute("DELETE FROM follow_up_blocks")
+            self._db.execute("DELETE FROM follow_up_plan")
+            self._db.executemany(
+                "INSERT INTO follow_up_plan VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [(site, plan_id, int(r), h.start, h.duration_s, h.slot_s, h.block_s)
+                 for site, r in revisions.items()])
+            marks = ", ".join("?" * (len(BLOCK_COLUMNS) + 2))
+            self._db.executemany(f"INSERT INTO follow_up_blocks VALUES ({marks})", rows)
+
+    def follow_ups(self) -> tuple[Horizon, str, dict[str, int],
+                                  dict[str, tuple[SchedulingBlock, ...]],
+                                  dict[str, tuple[SchedulingBlock, ...]]] | None:
+        """What :meth:`record_follow_ups` kept last: (horizon, plan id, revisions, planned, done).
+
+        ``None``: nothing kept (no plan ran yet, or a file older than schema 3).
+        """
+        if not self._db.execute("SELECT 1 FROM sqlite_master WHERE name = 'follow_up_plan'"
+                                ).fetchone():
+            return None
+        plan = self._db.execute("SELECT site, revision, plan_id, horizon_start, duration_s, "
+                                "slot_s, block_s FROM follow_up_plan").fetchall()
+        if not plan:
+            return None
+        names = ", ".join(f'"{c}"' for c in BLOCK_COLUMNS)
+        held: tuple[dict, dict] = ({}, {})
+        for tid, is_done, *row in self._db.execute(
+                f"SELECT target_id, done, {names} FROM follow_up_blocks ORDER BY rowid"):
+            kept = held[is_done]
+            kept[tid] = (*kept.get(tid, ()), _block_from_row(row))
+        return (Horizon(*plan[0][3:]), plan[0][2], {site: r for site, r, *_ in plan}, *held)
 
     def targets(self) -> list[Target]:
         """Every stored target, in submission order (none in a schema-1 file opened read-only).
