@@ -340,7 +340,11 @@ class SimClock(WithoutEventHandlers, Node):
             plan = next((h for h in self.holds if not self.ready(h)), None)
             event = next((at for at in sorted(self.event_holds) if not self.event_ready(at)),
                          None)
-            replan = None if self.watch is None else self.replan_hold(target)
+            # a re-plan is looked for only up to the first hold not ready: the reports of its
+            # plan or event are still to come, and the watch must not decide on the old ones (a
+            # closure the dome's pending reopening ends would fall due "later", sticky)
+            ahead = min((h for h in (plan, event) if h is not None), default=target)
+            replan = None if self.watch is None else self.replan_hold(min(target, ahead))
             blocked = min((h for h in (plan, event, replan) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
             target = blocked

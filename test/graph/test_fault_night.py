@@ -12,14 +12,15 @@ telescope out after 10 min): the global scheduler re-plans the rest of the night
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from tasched_ros.core.config import load_run_config
+from tasched_ros.core.config import RunConfig, load_run_config
 from tasched_ros.core.loop.replan import replan_number
-from tasched_ros.core.model import Outcome
+from tasched_ros.core.model import GlobalPlan, Outcome
 from tasched_ros.core.sim.simulator import Simulator
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
@@ -38,6 +39,28 @@ def fault_config(pair_config):
     return path
 
 
+def assert_plans_equal_offline(ledger_path: Path, config: RunConfig) -> dict[str, GlobalPlan]:
+    """The graph's plans are the offline run's: ids, horizons, re-plan reasons, blocks.
+
+    Returns the offline run's plans by id (its day's first plan, then the re-plans).
+    """
+    with Ledger(ledger_path, read_only=True) as ledger:
+        graph_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
+    with Ledger(":memory:") as ledger:  # the offline run's plans, to compare with the graph's
+        next(Simulator(config, ledger).run(1))
+        offline_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
+    assert list(graph_plans) == list(offline_plans)
+    for pid, plan in offline_plans.items():
+        theirs = graph_plans[pid]
+        assert theirs.horizon == plan.horizon, pid
+        assert theirs.stats.detail.split(";")[0] == plan.stats.detail.split(";")[0], pid
+        assert ([(b.block_id, b.n_telescopes) for b in theirs.blocks]
+                == [(b.block_id, b.n_telescopes) for b in plan.blocks]), pid
+    first = config.horizon_at(0)
+    assert all(first.start < p.horizon.start < first.end for p in list(graph_plans.values())[1:])
+    return offline_plans
+
+
 def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_config, tmp_path,
                                                            night):
     proc = subprocess.run(night(fault_config, tmp_path / "run", "--no-report"),
@@ -47,20 +70,8 @@ def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_co
     offline = simulate_offline(config)
     with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
         graph = ledger.observations()
-        graph_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
-    with Ledger(":memory:") as ledger:  # the offline run's plans, to compare with the graph's
-        next(Simulator(config, ledger).run(1))
-        offline_plans = {p: ledger.plan(p) for p in ledger.plan_ids()}
-    first = config.horizon_at(0)
+    offline_plans = assert_plans_equal_offline(tmp_path / "run" / "ledger.sqlite", config)
     assert [replan_number(p) for p in offline_plans] == [0, 1, 2, 3]
-    assert list(graph_plans) == list(offline_plans)
-    for pid, plan in offline_plans.items():
-        theirs = graph_plans[pid]
-        assert theirs.horizon == plan.horizon, pid
-        assert theirs.stats.detail.split(";")[0] == plan.stats.detail.split(";")[0], pid
-        assert ([(b.block_id, b.n_telescopes) for b in theirs.blocks]
-                == [(b.block_id, b.n_telescopes) for b in plan.blocks]), pid
-    assert all(first.start < p.horizon.start < first.end for p in list(graph_plans.values())[1:])
 
     # the faults mattered offline: one hit an exposure, and work planned on the failed
     # telescope went elsewhere or was lost

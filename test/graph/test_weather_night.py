@@ -3,7 +3,9 @@
 The dome closes and reopens with the simulated clouds (the forecast errs), so queues are revised
 mid-horizon (the site closes and reopens) under ``dispatch.n_reserve=1`` and
 ``dispatch.min_task_slots=2``: every record of the graph's ledger must equal the offline
-:class:`Simulator`'s.
+:class:`Simulator`'s. Automatic re-plans are on (``replan.enabled``, a site closed 500 s longer
+than its forecast said): ALMA's dome, shut by clouds the forecast did not see, re-plans the rest
+of the night, and its reopening again -- the same re-plans (ids, reasons, blocks) as offline.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import subprocess
 
 import pytest
 import yaml
+from test_fault_night import assert_plans_equal_offline
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
@@ -30,6 +33,12 @@ def weather_config(pair_config):
     # 8 of 22 records ABORTED)
     config["weather"] = {"clear_mean_s": 3600.0, "cloudy_mean_s": 1800.0, "cloud_sigma": 0.25,
                          "cloud_tau_s": 900.0, "forecast_cloud_sigma": 0.3}
+    # seed 3, offline: ALMA's dome shut at +90 min, open in the forecast until +100 min -> due
+    # at +98:20 (replan1 from +2 h: closed), reopened at +105 min, shut again from +125 to +135
+    # min -> replan2 from +2.5 h (back). Not 600 s: that is reached exactly at the end of a
+    # forecast-open slot, where the graph's report instants, 1 us past the modelled ones, tip
+    # it past the next (forecast-closed) slot to the reopening instant (no re-plan there)
+    config["replan"] = {"enabled": True, "closed_after_s": 500.0}
     path = pair_config.with_name("night_pair_weather.yaml")
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     return path
@@ -40,9 +49,14 @@ def test_weather_night_with_a_non_default_dispatch_equals_the_offline_run(weathe
     proc = subprocess.run(night(weather_config, tmp_path / "run", "--no-report"),
                           capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    offline = simulate_offline(load_run_config(weather_config))
+    config = load_run_config(weather_config)
+    offline = simulate_offline(config)
     with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
         graph = ledger.observations()
+    plans = assert_plans_equal_offline(tmp_path / "run" / "ledger.sqlite", config)
+    reasons = [p.stats.detail.split(";")[0] for p in list(plans.values())[1:]]
+    assert any("closed" in r and "(forecast open)" in r for r in reasons), reasons
+    assert any(" back " in r for r in reasons), reasons
     # the weather mattered: closing domes skipped or aborted planned work
     outcomes = set(offline.table.outcome.tolist())
     assert {Outcome.SKIPPED, Outcome.ABORTED} & outcomes, outcomes
