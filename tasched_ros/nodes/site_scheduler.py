@@ -41,7 +41,7 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.loop.closing import report_is_final
-from tasched_ros.core.loop.replan import first_plan_id, superseded
+from tasched_ros.core.loop.replan import first_plan_id, superseded, take_over_instant
 from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
@@ -145,6 +145,7 @@ class SiteScheduler(ManagedNode):
         self.revision = dict.fromkeys(self.tel_names, 0)
         self.queued_ids: set[str] = set()  # every task id this run has queued: results known
         self.waiting_plan: SitePlan | None = None  # came before the node knew the time
+        self.take_over_at: dict[str, float] = {}  # plan id -> where it takes over (decided once)
         self.sent: dict[str, tuple[ObservationTask, ...]] = {}
         self.dome_open = True
         self.progress: PlanProgress | None = None
@@ -410,20 +411,27 @@ class SiteScheduler(ManagedNode):
             self.waiting_plan = msg
             return
         horizon = plan_horizon(msg)
-        if (self.progress is not None and now < horizon.start
-                and first_plan_id(msg.plan_id) == first_plan_id(self.progress.plan.plan_id)):
-            # a re-plan takes over at its start: the held plan runs to there (what is in hand
-            # ends, the block's work is done), then this one is dispatched (at a tick)
-            if self.waiting_plan is None or self.waiting_plan.plan_id != msg.plan_id:
-                self.get_logger().info(f"plan {msg.plan_id}: takes over from "
-                                       f"{self.progress.plan.plan_id} at {horizon.start:.0f}")
-            self.waiting_plan = msg
-            return
-        self.waiting_plan = None
         # on time within one block: in simulation the clock may run on for a moment before a
-        # loaded process takes the latched plan; later plans dispatch from now
+        # loaded process takes the latched plan; later plans dispatch from now, or -- a plan of
+        # the day held -- from the next block boundary (take_over_instant)
         on_time = now < horizon.start + horizon.block_s
         start = horizon.start if on_time else now
+        if (self.progress is not None
+                and first_plan_id(msg.plan_id) == first_plan_id(self.progress.plan.plan_id)):
+            start = self.take_over_at.setdefault(msg.plan_id, take_over_instant(horizon, now))
+            if now < start:
+                # a re-plan takes over at its start (a late one at the next block boundary):
+                # the held plan runs to there (what is in hand ends, the block's work is done),
+                # then this one is dispatched (at a tick)
+                if self.waiting_plan is None or self.waiting_plan.plan_id != msg.plan_id:
+                    late = "" if start == horizon.start else (
+                        f" (heard {now - horizon.start:.0f} s after its start: the next block "
+                        "boundary)")
+                    self.get_logger().info(f"plan {msg.plan_id}: takes over from "
+                                           f"{self.progress.plan.plan_id} at {start:.0f}{late}")
+                self.waiting_plan = msg
+                return
+        self.waiting_plan = None
         held = self.progress
         state = take_over(
             None if held is None else held.state,
@@ -440,12 +448,14 @@ class SiteScheduler(ManagedNode):
             self.progress.carry(held)
         if not self.dome_open:
             self.apply(close_site(state, start))
-        log = self.get_logger().info if on_time else self.get_logger().warn
-        log(
-            f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
-            f"{'the horizon start' if on_time else f'now ({start - horizon.start:.0f} s late)'}"
-            f" to {len(state.available)} telescopes"
-        )
+        line = (f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
+                f"{'the horizon start' if on_time else f'{start - horizon.start:.0f} s after it'}"
+                f" to {len(state.available)} telescopes")
+        # one call site per severity: rclpy refuses a call site that changes it (ValueError)
+        if on_time:
+            self.get_logger().info(line)
+        else:
+            self.get_logger().warn(line)
         # stamped with the instant they apply from: a re-plan's take-over at its start, which
         # the sim clock holds just past (a visit the old queue began there never ran, as offline)
         self.publish_queues(at=start)

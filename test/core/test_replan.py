@@ -16,6 +16,7 @@ from tasched_ros.core.loop.replan import (
     replan_id,
     replan_number,
     superseded,
+    take_over_instant,
 )
 from tasched_ros.core.model import Horizon, Site, Telescope
 from tasched_ros.core.planning.replan_config import ReplanConfig
@@ -39,6 +40,18 @@ def test_a_time_before_the_horizon_replans_all_of_it():
 def test_nothing_is_left_in_the_last_block_or_after_the_end():
     assert replan_horizon(H, H.end - 1.0) is None
     assert replan_horizon(H, H.end + 3600.0) is None
+
+
+def test_a_plan_heard_late_takes_over_at_its_start_within_a_block_else_at_the_next_boundary():
+    """Within its first block it applies from its start (what began since never ran); later
+    from the next block boundary, where the held plan's survey visits end -- never mid-block."""
+    sub = replan_horizon(H, H.start + 1.0)  # from H.start + 1800
+    assert take_over_instant(sub, sub.start - 600.0) == sub.start  # early: waits for its start
+    assert take_over_instant(sub, sub.start + 1799.0) == sub.start
+    assert take_over_instant(sub, sub.start + 1800.0) == sub.start + 1800.0  # on a boundary
+    assert take_over_instant(sub, sub.start + 2000.0) == sub.start + 3600.0
+    assert take_over_instant(sub, H.end - 1.0) == H.end  # the last block: the held plan ends it
+    assert take_over_instant(sub, H.end + 99.0) == H.end
 
 
 def test_capacity_is_the_telescopes_in_service_every_one_where_unknown():

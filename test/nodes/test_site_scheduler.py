@@ -298,6 +298,41 @@ def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
     assert {r.plan_id for r in reports} == {"plan-test"}
 
 
+def test_a_replan_heard_more_than_a_block_late_takes_over_at_the_next_boundary(graph):
+    """The re-plan (from block 1) is heard 40 min after its start, while block 2's visit runs:
+    the held plan runs on to block 3's boundary, where that visit ends with its block, and the
+    re-plan's queues apply from there -- taken over from the instant it was heard, they would
+    cut the visit (its task is not in the re-plan)."""
+    _, queues = start_site(graph)
+    graph.set_time(HORIZON.start)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    pub = graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS)
+    first = site_plan()
+    pub.publish(first)
+    graph.ros.wait_for(lambda: all(queues[n] for n in TELS), 10, "the first plan's queues")
+    replan = site_plan()
+    replan.plan_id = "plan-test-replan1"
+    replan.horizon_start = to_time_msg(HORIZON.block_start(1))
+    replan.blocks = [b for b in replan.blocks if b.block_index == 2]
+    for b in replan.blocks:
+        b.block_id = b.block_id.replace("plan-test/", "plan-test-replan1/")
+    (running,) = [b.block_id for b in first.blocks if b.block_index == 2]
+    heard, boundary = HORIZON.block_start(2) + 600.0, HORIZON.block_start(3)
+    t = graph.run_clock(HORIZON.start, lambda t: t >= heard, step_s=30.0)
+    sent = {n: len(queues[n]) for n in TELS}
+    pub.publish(replan)
+    t = graph.run_clock(t, lambda t: t >= boundary - 60.0, step_s=30.0)
+    assert all(q.plan_id == first.plan_id for n in TELS for q in queues[n])
+    assert [task.block_id for n in TELS for task in queues[n][-1].tasks
+            if task.block_id == running] == [running]  # block 2's visit still queued
+    graph.run_clock(t, lambda t: t >= boundary + 60.0, step_s=30.0)  # a tick past it
+    graph.ros.wait_for(lambda: all(queues[n][-1].plan_id == replan.plan_id for n in TELS), 10,
+                       "the replan's queues")
+    for n in TELS:
+        later = [q for q in queues[n][sent[n]:] if q.plan_id == replan.plan_id]
+        assert later and all(from_time_msg(q.header.stamp) == boundary for q in later)
+
+
 def test_a_replan_replaces_the_plan_and_the_older_plan_arriving_again_is_ignored(graph):
     """Plan, its replan (taking over at its start), then the first plan again: one plan runs.
 

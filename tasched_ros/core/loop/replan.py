@@ -78,6 +78,21 @@ def replan_horizon(horizon: Horizon, t: float) -> Horizon | None:
     return Horizon(start, horizon.end - start, horizon.slot_s, horizon.block_s)
 
 
+def take_over_instant(horizon: Horizon, now: float) -> float:
+    """Where a plan of the running day, on ``horizon``, heard at ``now`` takes over.
+
+    From its start while that is less than one block ago: what began under the held plan since
+    never ran (the driver undoes it, as offline). Later -- the link was down, or the site deaf
+    -- from the next block boundary at or after ``now`` (the horizon's end at the latest): the
+    held plan's survey visits end there with their block, where a take-over from ``now``
+    itself would cut those in progress that the new plan does not carry.
+    """
+    if now < horizon.start + horizon.block_s:
+        return horizon.start
+    return min(horizon.block_start(math.ceil((now - horizon.start) / horizon.block_s)),
+               horizon.end)
+
+
 def replan_capacity(sites: Sequence[Site], in_service: Mapping[str, int],
                     horizon: Horizon) -> np.ndarray:
     """int[site, block]: each site's telescopes in service (every one where unknown)."""
