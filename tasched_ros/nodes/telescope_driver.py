@@ -158,7 +158,7 @@ class TelescopeDriver(ManagedNode):
             TelescopeQueue,
             names.queue_topic(site, tel),
             self.on_queue,
-            qos.TELESCOPE_QUEUE_QOS,
+            qos.TELESCOPE_QUEUE_READER_QOS,
             callback_group=serial,
         )
         self.create_subscription(

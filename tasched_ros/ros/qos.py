@@ -37,6 +37,12 @@ SITE_PLAN_QOS = latched()
 PLAN_STATISTICS_QOS = latched()
 #: ``/<site>/<telescope>/queue`` (TelescopeQueue), site_scheduler -> driver; revisioned.
 TELESCOPE_QUEUE_QOS = latched()
+#: ... as the driver reads it: keep_last 16, so a revision superseded before the driver took it
+#: still acts from its stamp, in order, as offline (seen: a re-plan's take-over queue, then a
+#: dome closing's 300 sim s -- 0.15 s wall at 2000x -- later; a depth-1 reader kept only the
+#: second, and the old queue's visit ran on until it). A late joiner still gets only the last:
+#: the writer keeps one (transient_local replays the writer's history).
+TELESCOPE_QUEUE_READER_QOS = latched(16)
 #: ``/<site>/<telescope>/status`` (TelescopeStatus), driver -> site_scheduler. Depth 50, not 1:
 #: IDLE, IDLE, SLEWING within a millisecond reached a depth-1 reader as SLEWING only, and a
 #: site's restore must see every transition (a late joiner gets the last 50, in order).

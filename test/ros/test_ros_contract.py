@@ -186,6 +186,10 @@ def test_qos_constants():
         assert profile.depth == depth
         assert profile.reliability == ReliabilityPolicy.RELIABLE
         assert profile.durability == DurabilityPolicy.VOLATILE
+    # the driver's queue reader: the writer's profile, a deeper history (no revision dropped)
+    reader, writer = qos.TELESCOPE_QUEUE_READER_QOS, qos.TELESCOPE_QUEUE_QOS
+    assert reader.depth == 16 and writer.depth == 1
+    assert (reader.reliability, reader.durability) == (writer.reliability, writer.durability)
 
 
 def test_names():
