@@ -61,16 +61,25 @@ def assert_plans_equal_offline(ledger_path: Path, config: RunConfig) -> dict[str
     return offline_plans
 
 
-def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_config, tmp_path,
-                                                           night):
-    proc = subprocess.run(night(fault_config, tmp_path / "run", "--no-report"),
+def run_against_offline(config_path: Path, out: Path, night):
+    """Run the night of ``config_path``; its config, offline run, ledger rows and plans.
+
+    The plans are checked equal to the offline run's on the way (assert_plans_equal_offline).
+    """
+    proc = subprocess.run(night(config_path, out, "--no-report"),
                           capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    config = load_run_config(fault_config)
-    offline = simulate_offline(config)
-    with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
+    config = load_run_config(config_path)
+    with Ledger(out / "ledger.sqlite", read_only=True) as ledger:
         graph = ledger.observations()
-    offline_plans = assert_plans_equal_offline(tmp_path / "run" / "ledger.sqlite", config)
+    plans = assert_plans_equal_offline(out / "ledger.sqlite", config)
+    return config, simulate_offline(config), graph, plans
+
+
+def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_config, tmp_path,
+                                                           night):
+    config, offline, graph, offline_plans = run_against_offline(fault_config, tmp_path / "run",
+                                                                night)
     assert [replan_number(p) for p in offline_plans] == [0, 1, 2, 3]
 
     # the faults mattered offline: one hit an exposure, and work planned on the failed

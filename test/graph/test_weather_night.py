@@ -10,16 +10,12 @@ of the night, and its reopening again -- the same re-plans (ids, reasons, blocks
 
 from __future__ import annotations
 
-import subprocess
-
 import pytest
 import yaml
-from test_fault_night import assert_plans_equal_offline
+from test_fault_night import run_against_offline
 
-from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Outcome
-from tasched_ros.core.sim.verify import compare, simulate_offline
-from tasched_ros.core.survey.ledger import Ledger
+from tasched_ros.core.sim.verify import compare
 
 pytestmark = pytest.mark.ros
 
@@ -46,14 +42,7 @@ def weather_config(pair_config):
 
 def test_weather_night_with_a_non_default_dispatch_equals_the_offline_run(weather_config,
                                                                           tmp_path, night):
-    proc = subprocess.run(night(weather_config, tmp_path / "run", "--no-report"),
-                          capture_output=True, text=True, timeout=400)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    config = load_run_config(weather_config)
-    offline = simulate_offline(config)
-    with Ledger(tmp_path / "run" / "ledger.sqlite", read_only=True) as ledger:
-        graph = ledger.observations()
-    plans = assert_plans_equal_offline(tmp_path / "run" / "ledger.sqlite", config)
+    _, offline, graph, plans = run_against_offline(weather_config, tmp_path / "run", night)
     reasons = [p.stats.detail.split(";")[0] for p in list(plans.values())[1:]]
     assert any("closed" in r and "(forecast open)" in r for r in reasons), reasons
     assert any(" back " in r for r in reasons), reasons
