@@ -237,7 +237,6 @@ class SiteScheduler(ManagedNode):
         silent_s = math.inf if math.isnan(last) else wall - last
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
         started = values.get("started", "")
-        readers = self.result_readers()
         if started != self.global_started:  # the first heartbeat, or a restarted global
             self.resend_due = f"the global scheduler's run {started or '?'} is new to this site"
             self.stale_readers = self.readers_at_beat  # the dead run's, until their lease ends
@@ -245,7 +244,7 @@ class SiteScheduler(ManagedNode):
             self.resend_due = f"the global scheduler is heard again after {silent_s:.0f} s"
             self.stale_readers = set()  # the same run: its reader is the one to send to
         else:
-            self.readers_at_beat = readers
+            self.readers_at_beat = self.result_readers()
         self.global_started = started
         self.resend_when_planned()
 

@@ -531,6 +531,10 @@ class Night:
         self.group.start(discovery.PROCESS, cmd, self.discovery.environment(self.environ),
                          append=append)
 
+    def restart_server_later(self, _extra: Sequence[str]) -> None:
+        """The ended server starts again once its clients' lease on it ran out (.discovery)."""
+        self.server_due_s = self.progress.wall() + discovery.RESTART_DELAY_S
+
     def start_due_server(self) -> None:
         """Start the ended server again once its clients' lease on it ran out (.discovery)."""
         if self.server_due_s is not None and self.progress.wall() >= self.server_due_s:
@@ -549,9 +553,8 @@ class Night:
             return False
         restart = self.restart_policy.restart(
             self.group, name, status, self.progress.wall(),
-            (lambda extra: setattr(self, "server_due_s",
-                                   self.progress.wall() + discovery.RESTART_DELAY_S))
-            if server else lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
+            self.restart_server_later if server
+            else lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
         print(f"tasched-night: {name} {restart.why()}: starting it again", file=sys.stderr,
               flush=True)
         if self.manager is not None and not server:  # it starts unconfigured: bring it up

@@ -142,8 +142,7 @@ class TargetBook:
         changes is in them); the same plan sent again (a restart) keeps the ones kept, and a
         site it changes gets the next.
         """
-        again = self._held() is not None and running.plan_id != "" \
-            and self._held().plan_id == running.plan_id
+        again = self._sent_again(running)
         carried = self.in_hand(running)
         self.running, self.restored = running, None
         self.blocks, self.done = carried
@@ -178,7 +177,7 @@ class TargetBook:
         held = self._held()
         if held is None:
             return {}, {}
-        if running.plan_id and held.plan_id == running.plan_id:
+        if self._sent_again(running):
             return dict(self.blocks), dict(self.done)
         old, horizon = held.horizon, running.horizon
 
@@ -193,6 +192,11 @@ class TargetBook:
     def _held(self) -> RunningPlan | None:
         """The plan the book's blocks are on: the running one, or a restart's restored one."""
         return self.running if self.running is not None else self.restored
+
+    def _sent_again(self, running: RunningPlan) -> bool:
+        """Whether ``running`` is the plan the book's blocks are on, sent again (a restart)."""
+        held = self._held()
+        return held is not None and running.plan_id != "" and held.plan_id == running.plan_id
 
     def cancel(self, target_id: str, reason: str, now: float) -> tuple[Target, set[str]]:
         target = self.targets.get(target_id)
