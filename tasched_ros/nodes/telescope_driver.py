@@ -151,7 +151,7 @@ class TelescopeDriver(ManagedNode):
             Status, names.status_topic(site, tel), qos.TELESCOPE_STATUS_QOS
         )
         self.result_pub = self.create_publisher(
-            ObservationResult, names.result_topic(site, tel), qos.TELESCOPE_RESULT_QOS
+            ObservationResult, names.result_topic(site, tel), qos.TELESCOPE_RESULT_WRITER_QOS
         )
         serial = MutuallyExclusiveCallbackGroup()  # queue execution: one callback at a time
         self.create_subscription(

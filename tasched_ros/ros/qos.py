@@ -50,10 +50,19 @@ TELESCOPE_STATUS_DEPTH = 50
 TELESCOPE_STATUS_QOS = latched(TELESCOPE_STATUS_DEPTH)
 #: ``/<site>/site_report`` (SiteReport), site_scheduler -> global_scheduler.
 SITE_REPORT_QOS = latched()
-#: ``/<site>/<telescope>/result`` (ObservationResult), driver -> site_scheduler.
+#: ``/<site>/<telescope>/result`` (ObservationResult), driver -> site_scheduler, as readers
+#: subscribe: every result while matched (a reader that was away is made whole otherwise: the
+#: site's stored results, docs/operations.md).
 TELESCOPE_RESULT_QOS = reliable_stream(1000)
-#: ``/observation_results`` (ObservationResult), site_scheduler -> global_scheduler / ledger.
+#: ... as our drivers offer it: the same, but transient_local, so a late joiner that asks for
+#: history -- the bag recorder, matched a second after the first results at 2000x (seen: a
+#: bag without a site's first block) -- still gets them. Volatile readers are served as before.
+TELESCOPE_RESULT_WRITER_QOS = latched(1000)
+#: ``/observation_results`` (ObservationResult), site_scheduler -> global_scheduler / ledger,
+#: as readers subscribe.
 OBSERVATION_RESULTS_QOS = reliable_stream(1000)
+#: ... as the site scheduler offers it: transient_local, for the same late joiners.
+OBSERVATION_RESULTS_WRITER_QOS = latched(1000)
 #: ``/<site>/conditions`` (SiteConditions), weather -> site_scheduler.
 SITE_CONDITIONS_QOS = reliable_stream(10)
 #: ``/global_scheduler/heartbeat`` (diagnostic_msgs/DiagnosticArray), global_scheduler -> sites.

@@ -186,6 +186,11 @@ def test_qos_constants():
         assert profile.depth == depth
         assert profile.reliability == ReliabilityPolicy.RELIABLE
         assert profile.durability == DurabilityPolicy.VOLATILE
+    # the results' writers: the readers' profile, but keeping their history for late joiners
+    for writer, reader in [(qos.TELESCOPE_RESULT_WRITER_QOS, qos.TELESCOPE_RESULT_QOS),
+                           (qos.OBSERVATION_RESULTS_WRITER_QOS, qos.OBSERVATION_RESULTS_QOS)]:
+        assert (writer.depth, writer.reliability) == (reader.depth, reader.reliability)
+        assert writer.durability == DurabilityPolicy.TRANSIENT_LOCAL
     # the driver's queue reader: the writer's profile, a deeper history (no revision dropped)
     reader, writer = qos.TELESCOPE_QUEUE_READER_QOS, qos.TELESCOPE_QUEUE_QOS
     assert reader.depth == 16 and writer.depth == 1
