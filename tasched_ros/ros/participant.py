@@ -20,10 +20,12 @@ destroy its participant and create a second one.
 
 from __future__ import annotations
 
+import faulthandler
 import fcntl
 import os
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
@@ -32,6 +34,8 @@ from typing import TypeVar
 
 from rclpy.context import Context
 from rclpy.node import Node
+
+from tasched_ros.ros.liveness import EXIT_RESTART
 
 #: Every tasched_ros process of the machine takes this lock to create its participant.
 LOCK_NAME = "tasched_participant.lock"
@@ -42,6 +46,13 @@ LOCK_NAME = "tasched_participant.lock"
 LOCK_TIMEOUT_S = 30.0
 #: A participant's creation (wait included) slower than this is logged.
 SLOW_S = 1.0
+#: Wall seconds a participant's creation may take once the lock is held; past them the process
+#: judges itself hung, writes its threads' stacks to stderr (its log) and exits with
+#: EXIT_RESTART, so its supervisor starts it again. Seen: a site process forked into a 20-site
+#: night that logged nothing and held the lock for good (the others passed it after
+#: LOCK_TIMEOUT_S; the clock then waited for that site until the night timed out). A healthy
+#: creation takes 0.1-4.3 s here, even while two dozen processes start on two cores.
+HANG_S = 20.0
 
 N = TypeVar("N", bound=Node)
 
@@ -87,17 +98,44 @@ def creation_lock(timeout_s: float = LOCK_TIMEOUT_S, path: Path | None = None) -
         os.close(fd)
 
 
-def first_node(make: Callable[[], N]) -> N:
+@contextmanager
+def hang_watchdog(limit_s: float, what: str) -> Iterator[None]:
+    """Within the block, a process that did not get through it in ``limit_s`` ends itself.
+
+    It prints why and every thread's Python stack to stderr, then exits at once with
+    :data:`~tasched_ros.ros.liveness.EXIT_RESTART` (``os._exit``: a hung thread cannot be
+    joined), which asks its supervisor for a restart -- the process's own verdict, not a
+    guess from outside.
+    """
+    def hung() -> None:
+        print(f"{what} hung for {limit_s:g} s: the stacks follow; requesting a restart (exit "
+              f"status {EXIT_RESTART})", file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        sys.stderr.flush()
+        os._exit(EXIT_RESTART)
+
+    timer = threading.Timer(limit_s, hung)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+def first_node(make: Callable[[], N], hang_s: float = HANG_S) -> N:
     """``make()`` the first node of a context (which creates its participant) under the lock.
 
     A creation that took over :data:`SLOW_S` in all goes to the node's log (how long it waited
     for the lock, how long it held it): on a loaded machine two dozen processes starting at
-    once queue here, and that queue is start-up time.
+    once queue here, and that queue is start-up time. One that takes ``hang_s`` once the lock
+    is held ends the process with a restart request (:func:`hang_watchdog`).
     """
     t0 = time.monotonic()
     with creation_lock():
         t1 = time.monotonic()
-        node = make()
+        with hang_watchdog(hang_s, "the participant's creation"):
+            node = make()
     held, waited = time.monotonic() - t1, t1 - t0
     if held + waited > SLOW_S:
         node.get_logger().info(f"participant created in {held:.2f} s after {waited:.2f} s "

@@ -5,10 +5,12 @@ processes in a :class:`~.procgroup.ProcessGroup`. A site process that judges its
 :data:`~tasched_ros.ros.liveness.EXIT_RESTART` and counts on its supervisor to start it again;
 a bench that did not would measure a graph ``tasched-night`` heals, so both ask this policy.
 
-Started again: a process that asked for it (exit status 75) or was killed by a signal, once per
-process and cause, and only the schedulers' (a site process or the global scheduler: it
-resumes the night from its ledger, the sites re-send what they stored); the clock, the weather
-and the recorder would start their night over. A night's discovery server starts again
+Started again, once per process and cause: a scheduler's process (a site process or the global
+scheduler: it resumes the night from its ledger, the sites re-send what they stored) that asked
+for it (exit status 75) or was killed by a signal; any other process of the night that asked for
+it -- the clock, the weather and the recorder ask only when their participant's creation hung
+(ros/participant.py), before their night began -- but not one killed, which would start its
+night over. A night's discovery server starts again
 whenever it ends (:data:`SERVER_RESTARTS`). How to start it (fork, exec, on which host) is
 the supervisor's: it passes :meth:`RestartPolicy.restart` a ``launch`` callable.
 """
@@ -64,8 +66,8 @@ class RestartPolicy:
         if name == DISCOVERY_PROCESS:
             return sum(r.process == name for r in self.restarts) < SERVER_RESTARTS
         killed = status < 0
-        return ((name.startswith("site_") or name == GLOBAL_PROCESS)
-                and (killed or status == EXIT_RESTART)
+        scheduler = name.startswith("site_") or name == GLOBAL_PROCESS
+        return ((status == EXIT_RESTART or (killed and scheduler))
                 and not any(r.process == name and r.killed == killed for r in self.restarts))
 
     def restart(self, group: ProcessGroup, name: str, status: int, wall_s: float,

@@ -144,11 +144,12 @@ def test_tasched_night_restarts_a_process_that_asks_for_it_once(pair_config, tmp
     assert log == ["first", "second"]  # the restart's log goes on in the same file
 
 
-def test_the_restart_policy_starts_only_the_schedulers_again_once_per_cause(tmp_path):
+def test_the_restart_policy_restarts_killed_schedulers_and_any_asker_once_per_cause(tmp_path):
     """The policy tasched-night and the graph benches share (supervisor/restarts.py)."""
     policy = RestartPolicy()
-    for name in ("sim_clock", "weather", "bag_recorder"):  # they would start the night over
-        assert not policy.allows(name, EXIT_RESTART) and not policy.allows(name, -9)
+    for name in ("sim_clock", "weather", "bag_recorder"):  # killed: it would start over
+        assert not policy.allows(name, -9)
+        assert policy.allows(name, EXIT_RESTART)  # asked: its participant's creation hung
     assert not policy.allows("site_alma", 0) and not policy.allows("site_alma", 1)
     group = ProcessGroup(dict(os.environ), tmp_path / "logs")
     launched: list[tuple[str, list[str]]] = []

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
+from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.participant import creation_lock
 
 
@@ -60,3 +63,23 @@ def test_a_lock_held_too_long_is_passed_with_a_warning(tmp_path, capsys):
     assert not taken
     assert 0.3 <= waited < 3.0
     assert f"participant lock {path} still held after 0.3 s" in capsys.readouterr().err
+
+
+HUNG_CREATION = """
+import time
+from tasched_ros.ros.participant import first_node
+first_node(lambda: time.sleep(60), hang_s=0.5)
+print("returned")
+"""
+
+
+def test_a_creation_that_hangs_ends_its_process_with_a_restart_request():
+    """The process itself gives up on a hung creation: status 75, why and its stacks logged."""
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", HUNG_CREATION], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == EXIT_RESTART, proc.stdout + proc.stderr
+    assert time.monotonic() - t0 < 30  # not the 60 s sleep
+    assert "returned" not in proc.stdout
+    assert "the participant's creation hung for 0.5 s" in proc.stderr
+    assert "in <lambda>" in proc.stderr  # the hung thread's stack
