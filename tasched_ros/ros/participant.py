@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import faulthandler
 import fcntl
+import math
 import os
+import signal
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
@@ -35,7 +36,6 @@ from typing import TypeVar
 from rclpy.context import Context
 from rclpy.node import Node
 
-from tasched_ros.ros.liveness import EXIT_RESTART
 
 #: Every tasched_ros process of the machine takes this lock to create its participant.
 LOCK_NAME = "tasched_participant.lock"
@@ -47,8 +47,8 @@ LOCK_TIMEOUT_S = 30.0
 #: A participant's creation (wait included) slower than this is logged.
 SLOW_S = 1.0
 #: Wall seconds a participant's creation may take once the lock is held; past them the process
-#: judges itself hung, writes its threads' stacks to stderr (its log) and exits with
-#: EXIT_RESTART, so its supervisor starts it again. Seen: a site process forked into a 20-site
+#: is ended by its own alarm (SIGALRM), its threads' stacks in its log, and its supervisor
+#: starts it again (:func:`hang_watchdog`). Seen: a site process forked into a 20-site
 #: night that logged nothing and held the lock for good (the others passed it after
 #: LOCK_TIMEOUT_S; the clock then waited for that site until the night timed out). A healthy
 #: creation takes 0.1-4.3 s here, even while two dozen processes start on two cores.
@@ -99,28 +99,26 @@ def creation_lock(timeout_s: float = LOCK_TIMEOUT_S, path: Path | None = None) -
 
 
 @contextmanager
-def hang_watchdog(limit_s: float, what: str) -> Iterator[None]:
-    """Within the block, a process that did not get through it in ``limit_s`` ends itself.
+def hang_watchdog(limit_s: float) -> Iterator[None]:
+    """Within the block, a process that did not get through it in ``limit_s`` is ended.
 
-    It prints why and every thread's Python stack to stderr, then exits at once with
-    :data:`~tasched_ros.ros.liveness.EXIT_RESTART` (``os._exit``: a hung thread cannot be
-    joined), which asks its supervisor for a restart -- the process's own verdict, not a
-    guess from outside.
+    By the kernel, not by Python: ``alarm(2)`` with SIGALRM's default action, so a creation
+    stuck in C++ that holds the GIL is ended too (a ``threading.Timer`` watchdog never ran in
+    the hang it was written for). A second before, faulthandler's own C thread writes every
+    thread's Python stack to stderr (``Timeout (0:00:19)!``). The status, killed by SIGALRM
+    (-14), is the process's own verdict: the supervisor restarts it as one that asked
+    (supervisor/restarts.py).
     """
-    def hung() -> None:
-        print(f"{what} hung for {limit_s:g} s: the stacks follow; requesting a restart (exit "
-              f"status {EXIT_RESTART})", file=sys.stderr, flush=True)
-        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-        sys.stderr.flush()
-        os._exit(EXIT_RESTART)
-
-    timer = threading.Timer(limit_s, hung)
-    timer.daemon = True
-    timer.start()
+    if signal.getsignal(signal.SIGALRM) not in (signal.SIG_DFL, None):
+        yield  # someone else's alarm: not ours to take
+        return
+    faulthandler.dump_traceback_later(max(limit_s - 1.0, 0.1), file=sys.stderr)
+    signal.alarm(math.ceil(limit_s))
     try:
         yield
     finally:
-        timer.cancel()
+        signal.alarm(0)
+        faulthandler.cancel_dump_traceback_later()
 
 
 def first_node(make: Callable[[], N], hang_s: float = HANG_S) -> N:
@@ -134,7 +132,7 @@ def first_node(make: Callable[[], N], hang_s: float = HANG_S) -> N:
     t0 = time.monotonic()
     with creation_lock():
         t1 = time.monotonic()
-        with hang_watchdog(hang_s, "the participant's creation"):
+        with hang_watchdog(hang_s):
             node = make()
     held, waited = time.monotonic() - t1, t1 - t0
     if held + waited > SLOW_S:

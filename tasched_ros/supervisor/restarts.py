@@ -7,16 +7,19 @@ a bench that did not would measure a graph ``tasched-night`` heals, so both ask 
 
 Started again, once per process and cause: a scheduler's process (a site process or the global
 scheduler: it resumes the night from its ledger, the sites re-send what they stored) that asked
-for it (exit status 75) or was killed by a signal; any other process of the night that asked for
-it -- the clock, the weather and the recorder ask only when their participant's creation hung
-(ros/participant.py), before their night began -- but not one killed, which would start its
-night over. A night's discovery server starts again
+for it or was killed by a signal; any other process of the night that asked for it -- the
+clock, the weather and the recorder ask only when their participant's creation hung, before
+their night began -- but not one killed otherwise, which would start its night over. Asking is
+exit status 75 (:data:`~tasched_ros.ros.liveness.EXIT_RESTART`) or the end by the process's own
+alarm (SIGALRM, ros/participant.py: a hang in C++ cannot exit by itself). A night's discovery
+server starts again
 whenever it ends (:data:`SERVER_RESTARTS`). How to start it (fork, exec, on which host) is
 the supervisor's: it passes :meth:`RestartPolicy.restart` a ``launch`` callable.
 """
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -36,6 +39,11 @@ GLOBAL_PROCESS = "global_scheduler"
 SERVER_RESTARTS = 5
 
 
+def asked(status: int) -> bool:
+    """Whether a process that ended with ``status`` asked to be started again (see the module)."""
+    return status in (EXIT_RESTART, -signal.SIGALRM)
+
+
 @dataclass(frozen=True)
 class Restart:
     """One process started again: its name, the exit status that ended it, when (wall s)."""
@@ -46,11 +54,13 @@ class Restart:
 
     @property
     def killed(self) -> bool:
-        """Ended by a signal (status -N), not by its own choice."""
+        """Ended by a signal (status -N), its own alarm included."""
         return self.status < 0
 
     def why(self) -> str:
         """The cause, as an operator reads it after the process name."""
+        if self.status == -signal.SIGALRM:
+            return "hung in its participant's creation (ended by its own alarm, SIGALRM)"
         return (f"was killed by signal {-self.status}" if self.killed
                 else f"asked for a restart (exit status {self.status})")
 
@@ -67,7 +77,7 @@ class RestartPolicy:
             return sum(r.process == name for r in self.restarts) < SERVER_RESTARTS
         killed = status < 0
         scheduler = name.startswith("site_") or name == GLOBAL_PROCESS
-        return ((status == EXIT_RESTART or (killed and scheduler))
+        return ((asked(status) or (killed and scheduler))
                 and not any(r.process == name and r.killed == killed for r in self.restarts))
 
     def restart(self, group: ProcessGroup, name: str, status: int, wall_s: float,

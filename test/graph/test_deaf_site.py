@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import stat
 from dataclasses import replace
 from pathlib import Path
@@ -149,7 +150,7 @@ def test_the_restart_policy_restarts_killed_schedulers_and_any_asker_once_per_ca
     policy = RestartPolicy()
     for name in ("sim_clock", "weather", "bag_recorder"):  # killed: it would start over
         assert not policy.allows(name, -9)
-        assert policy.allows(name, EXIT_RESTART)  # asked: its participant's creation hung
+        assert policy.allows(name, -signal.SIGALRM)  # its own alarm: its creation hung
     assert not policy.allows("site_alma", 0) and not policy.allows("site_alma", 1)
     group = ProcessGroup(dict(os.environ), tmp_path / "logs")
     launched: list[tuple[str, list[str]]] = []

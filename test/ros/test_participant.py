@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.participant import creation_lock
 
 
@@ -66,20 +66,19 @@ def test_a_lock_held_too_long_is_passed_with_a_warning(tmp_path, capsys):
 
 
 HUNG_CREATION = """
-import time
+import ctypes
 from tasched_ros.ros.participant import first_node
-first_node(lambda: time.sleep(60), hang_s=0.5)
+first_node(lambda: ctypes.PyDLL(None).sleep(60), hang_s=1.0)  # blocks holding the GIL
 print("returned")
 """
 
 
-def test_a_creation_that_hangs_ends_its_process_with_a_restart_request():
-    """The process itself gives up on a hung creation: status 75, why and its stacks logged."""
+def test_a_creation_that_hangs_holding_the_gil_is_ended_by_the_process_alarm():
+    """No Python runs while the hang holds the GIL: the kernel's alarm ends it, stacks logged."""
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-c", HUNG_CREATION], capture_output=True,
                           text=True, timeout=60)
-    assert proc.returncode == EXIT_RESTART, proc.stdout + proc.stderr
+    assert proc.returncode == -signal.SIGALRM, proc.stdout + proc.stderr
     assert time.monotonic() - t0 < 30  # not the 60 s sleep
     assert "returned" not in proc.stdout
-    assert "the participant's creation hung for 0.5 s" in proc.stderr
-    assert "in <lambda>" in proc.stderr  # the hung thread's stack
+    assert "Timeout (0:00:00" in proc.stderr and "in <lambda>" in proc.stderr  # its stack
