@@ -278,3 +278,27 @@ def test_targets_spread_over_free_telescopes_instead_of_stacking_on_one_site():
                 load[site, slot] = load.get((site, slot), 0) + blk.n_telescopes
     assert all(load[k] <= size[k[0]] for k in load), load
     assert len({t.sites for t in stored}) > 1  # the first site could not take them all at once
+
+
+def test_a_target_and_its_blocks_are_stored_together_or_not_at_all(tmp_path, monkeypatch):
+    """A process that dies between the target's row and its blocks must leave neither."""
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as ledger:
+        b = book(ledger)
+        b.new_plan(RUNNING, H.start)
+
+        def dies(*_args, **_kwargs):
+            raise KeyboardInterrupt("killed between the two writes")
+
+        monkeypatch.setattr(ledger, "record_follow_ups", dies)
+        with pytest.raises(KeyboardInterrupt):
+            b.submit(target(), H.start)
+    with Ledger(path) as ledger:
+        assert ledger.targets() == [] and ledger.follow_ups()[3] == {}  # no target, no block
+        again = book(ledger)
+        again.new_plan(RUNNING, H.start)
+        stored, _ = again.submit(target(), H.start)  # as if submitted again
+    with Ledger(path) as ledger:
+        assert [t.target_id for t in ledger.targets()] == ["at1"]
+        _, _, _, planned, _ = ledger.follow_ups()
+        assert [x.block_id for x in planned["at1"]] == list(stored.block_ids)

@@ -34,9 +34,11 @@ Cancelling it cancels its open pointings.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -81,6 +83,22 @@ class RunningPlan:
     plan_id: str = ""
 
 
+F = TypeVar("F", bound=Callable)
+
+
+def _atomic(method: F) -> F:
+    """The method's ledger writes -- the targets' states and the plan's blocks -- commit together.
+
+    A change writes a target's row and then the blocks (two calls); a process killed between
+    them would restart with a target SCHEDULED on blocks the ledger does not hold, or the reverse.
+    """
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.ledger.atomic():
+            return method(self, *args, **kwargs)
+    return wrapper  # type: ignore[return-value]
+
+
 class TargetBook:
     """Every target and the follow-up blocks of the running plan (see the module docstring)."""
 
@@ -112,6 +130,7 @@ class TargetBook:
         return [b for held in (self.done, self.blocks) for bs in held.values() for b in bs
                 if b.site == site]
 
+    @_atomic
     def submit(self, target: Target, now: float,
                in_service: Mapping[str, int] | None = None) -> tuple[Target, set[str]]:
         """Take a new target; plan it in the running horizon if it can start there.
@@ -132,6 +151,7 @@ class TargetBook:
         self._keep(stored)
         return stored, self._commit(changed)
 
+    @_atomic
     def new_plan(self, running: RunningPlan, now: float,
                  in_service: Mapping[str, int] | None = None) -> set[str]:
         """A new plan runs: re-plan every open target into it; returns the sites touched.
@@ -198,6 +218,7 @@ class TargetBook:
         held = self._held()
         return held is not None and running.plan_id != "" and held.plan_id == running.plan_id
 
+    @_atomic
     def cancel(self, target_id: str, reason: str, now: float) -> tuple[Target, set[str]]:
         target = self.targets.get(target_id)
         if target is None:
@@ -213,6 +234,7 @@ class TargetBook:
                                       f"cancelled: {stored.reason}", now))
         return stored, self._commit(changed)
 
+    @_atomic
     def on_result(self, record: ObservationRecord, now: float,
                   in_service: Mapping[str, int] | None = None) -> tuple[Target | None, set[str]]:
         """A result of one of a target's tasks: a visit done once one completed with good quality.
@@ -274,6 +296,7 @@ class TargetBook:
         """Take a target's planned (not done) blocks out of the plan; the sites changed."""
         return {b.site for b in self.blocks.pop(target_id, ())}
 
+    @_atomic
     def expire(self, now: float) -> set[str]:
         """Open targets whose window has ended expire; returns the sites whose plan changed.
 
@@ -300,6 +323,7 @@ class TargetBook:
             self._keep(target.moved(TargetStatus.EXPIRED, why, now))
         return changed
 
+    @_atomic
     def tick(self, now: float, in_service: Mapping[str, int] | None = None) -> set[str]:
         """The book's clock (the node: each wall second): expiry, then the silent visits.
 

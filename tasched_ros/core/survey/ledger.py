@@ -24,7 +24,8 @@ import math
 import sqlite3
 import time
 import typing
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import MISSING, dataclass, fields
 from enum import IntEnum
 from pathlib import Path
@@ -269,6 +270,7 @@ class Ledger:
     def __init__(self, path: str | Path, *, read_only: bool = False, timeout_s: float = 10.0):
         self.path = str(path)
         self.read_only = read_only
+        self._depth = 0  # nesting of atomic() blocks
         uri = f"file:{Path(self.path).resolve()}?mode=ro" if read_only else self.path
         try:
             self._db = sqlite3.connect(uri, uri=read_only, timeout=timeout_s)
@@ -281,6 +283,29 @@ class Ledger:
             if isinstance(exc, InputError):
                 raise
             raise InputError(f"not a usable tasched ledger: {exc}", source=self.path) from exc
+
+    @contextmanager
+    def atomic(self) -> Iterator[None]:
+        """Every write inside the block commits together, or none does (an error rolls back).
+
+        Blocks nest: an inner one joins the outer transaction. sqlite3's own ``with db:``
+        commits at every exit, so a caller that writes twice -- a target's state and its
+        blocks (:class:`~tasched_ros.core.loop.targets.TargetBook`) -- would leave the first
+        write alone if the process died between the two.
+        """
+        if self._depth:
+            self._depth += 1
+            try:
+                yield
+            finally:
+                self._depth -= 1
+            return
+        self._depth = 1
+        try:
+            with self._db:
+                yield
+        finally:
+            self._depth = 0
 
     def _open(self) -> None:
         db = self._db
@@ -327,7 +352,7 @@ class Ledger:
     def record_many(self, recs: Iterable[ObservationRecord]) -> int:
         """Store reports atomically (all or none); returns how many rows changed."""
         rows = [_check_record(r, f"{self.path}: record {i}") for i, r in enumerate(recs)]
-        with self._db:
+        with self.atomic():
             before = self._db.total_changes
             self._db.executemany(_UPSERT, rows)
             return self._db.total_changes - before
@@ -393,7 +418,7 @@ class Ledger:
         stats = [getattr(st, c) for c in STAT_COLUMNS]
         stats[STAT_COLUMNS.index("status")] = int(st.status)
         blocks = [(plan.plan_id, *_block_row(b)) for b in plan.blocks]
-        with self._db:
+        with self.atomic():
             self._db.execute("DELETE FROM plans WHERE plan_id = ?", (plan.plan_id,))
             self._db.execute(
                 f"INSERT INTO plans VALUES ({', '.join('?' * (len(STAT_COLUMNS) + 6))})",
@@ -459,7 +484,7 @@ class Ledger:
             raise InputError("weights must be finite, > 0 and one per field id",
                              source=f"{self.path}: set_weights", value=weights)
         now = time.time()
-        with self._db:
+        with self.atomic():
             self._db.executemany(
                 "INSERT INTO weights VALUES (?, ?, ?) ON CONFLICT (field_id) DO UPDATE SET "
                 "weight = excluded.weight, updated_at = excluded.updated_at",
@@ -496,7 +521,7 @@ class Ledger:
     def record_target(self, target: Target) -> None:
         """Store (or replace) a target with its current state."""
         values = [target_to_sql(getattr(target, c)) for c in TARGET_COLUMNS]
-        with self._db:
+        with self.atomic():
             self._db.execute(_TARGET_UPSERT, (*values, time.time()))
 
     def record_follow_ups(self, horizon: Horizon, plan_id: str, revisions: Mapping[str, int],
@@ -512,7 +537,7 @@ class Ledger:
         h = horizon
         rows = [(tid, int(is_done), *_block_row(b)) for is_done, held in ((0, planned), (1, done))
                 for tid, blocks in held.items() for b in blocks]
-        with self._db:
+        with self.atomic():
             self._db.execute("DELETE FROM follow_up_blocks")
             self._db.execute("DELETE FROM follow_up_plan")
             self._db.executemany(
