@@ -480,7 +480,8 @@ class Night:
     def start(self) -> None:
         swept = shm.sweep()
         if swept:
-            print(f"removed {swept} stale Fast DDS shared-memory segment(s) of killed processes")
+            print(f"cleared {swept} stale Fast DDS shared-memory segment(s) and port mutex(es) of "
+                  "killed processes")
         params = self.folder / "params"
         (self.folder / "config.json").write_text(json.dumps(self.config.to_dict(), indent=1))
         if self.args.single_process:

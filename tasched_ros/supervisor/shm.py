@@ -9,6 +9,15 @@ open_and_lock_file failed``. This is what ``fastdds shm clean`` does, without ne
 DDS tools: a segment whose lock nobody holds is removed. Segments younger than ``min_age_s`` are
 left alone (a starting process creates the segment a moment before it locks it).
 
+Each port also has a named POSIX semaphore, ``sem.fastrtps_port<N>_mutex``, that a process takes
+for the moment it opens the port. One killed while holding it leaves it taken for good, and
+every later participant that probes port N for its own -- on that domain, the ninth and later
+processes of a night -- blocks in its creation for ever: three 20-site nights in a row on
+domain 190 here hung that way (up to 5 site processes each, their stacks in ``rclpy.Node``),
+with ``sem.fastrtps_port54927_mutex`` reading 0. :func:`free_port_mutexes` finds a mutex taken
+through ``held_s`` and frees it: the whole port goes when no one listens on it (its ``_el``
+lock is free), else the mutex is released on the dead taker's behalf.
+
 Why not turn the transport off instead: with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (this
 project's rule on a shared host) rmw_fastrtps 8.4 installs its own transports and ignores an XML
 profile's ``useBuiltinTransports=false`` (measured: the segments are still mapped); the XML
@@ -17,12 +26,36 @@ profile works with ``SUBNET`` inside network namespaces (see docs/deployment.md)
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import fcntl
 import os
 import time
+from functools import cache
 from pathlib import Path
 
 SHM_DIR = Path("/dev/shm")
+#: Wall seconds a port mutex must read taken, sampled, to count as left by a dead taker (a live
+#: one holds it while it opens the port: well under a millisecond).
+MUTEX_HELD_S = 1.0
+PORT_PREFIX = "fastrtps_port"
+
+
+def lock_is_free(lock: Path) -> bool | None:
+    """Whether no process holds ``lock`` (an ``flock``); None if it cannot be opened."""
+    try:
+        fd = os.open(lock, os.O_RDWR)
+    except OSError:
+        return None  # gone meanwhile, or not ours to open
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False  # a live participant holds it
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return True
+    finally:
+        os.close(fd)
 
 
 def stale_segments(directory: Path = SHM_DIR, *, min_age_s: float = 10.0,
@@ -34,23 +67,81 @@ def stale_segments(directory: Path = SHM_DIR, *, min_age_s: float = 10.0,
         try:
             if now - lock.stat().st_mtime < min_age_s:
                 continue
-            fd = os.open(lock, os.O_RDWR)
         except OSError:
-            continue  # gone meanwhile, or not ours to open
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            continue  # a live participant holds it
-        else:
-            fcntl.flock(fd, fcntl.LOCK_UN)
+            continue
+        if lock_is_free(lock):
             stale.append(lock)
-        finally:
-            os.close(fd)
     return stale
 
 
+@cache
+def _libc() -> ctypes.CDLL:
+    """libc's named-semaphore calls (POSIX: the names live in /dev/shm as ``sem.<name>``)."""
+    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    libc.sem_open.restype = ctypes.c_void_p
+    libc.sem_open.argtypes = [ctypes.c_char_p, ctypes.c_int]
+    libc.sem_getvalue.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_int)]
+    for call in (libc.sem_post, libc.sem_close):
+        call.argtypes = [ctypes.c_void_p]
+    libc.sem_unlink.argtypes = [ctypes.c_char_p]
+    return libc
+
+
+def _value(sem: int) -> int:
+    value = ctypes.c_int(-1)
+    _libc().sem_getvalue(sem, ctypes.byref(value))
+    return value.value
+
+
+def stuck_port_mutexes(*, prefix: str = PORT_PREFIX, held_s: float = MUTEX_HELD_S) -> list[str]:
+    """Names (``<prefix><N>_mutex``) of the port mutexes that read taken throughout ``held_s``.
+
+    Every mutex is sampled every 50 ms; one seen free once is out, so with none stuck this
+    returns after the first look.
+    """
+    libc = _libc()
+    opened = {}
+    for path in SHM_DIR.glob(f"sem.{prefix}*_mutex"):
+        name = path.name[len("sem."):]
+        sem = libc.sem_open(f"/{name}".encode(), 0)
+        if sem:
+            opened[name] = sem
+    try:
+        deadline, taken = time.monotonic() + held_s, set(opened)
+        while True:
+            taken = {name for name in taken if _value(opened[name]) == 0}
+            if not taken or time.monotonic() >= deadline:
+                return sorted(taken)
+            time.sleep(0.05)
+    finally:
+        for sem in opened.values():
+            libc.sem_close(sem)
+
+
+def free_port_mutexes(*, prefix: str = PORT_PREFIX, held_s: float = MUTEX_HELD_S) -> int:
+    """Free every stuck port mutex (see the module); how many."""
+    libc = _libc()
+    stuck = stuck_port_mutexes(prefix=prefix, held_s=held_s)
+    for name in stuck:
+        port = SHM_DIR / name[: -len("_mutex")]
+        lock = port.with_name(f"{port.name}_el")
+        if lock.exists() and lock_is_free(lock) is False:  # its listener lives: release only
+            sem = libc.sem_open(f"/{name}".encode(), 0)
+            if sem:
+                libc.sem_post(sem)
+                libc.sem_close(sem)
+            continue
+        for path in (port, lock):
+            path.unlink(missing_ok=True)
+        libc.sem_unlink(f"/{name}".encode())
+    return len(stuck)
+
+
 def sweep(directory: Path = SHM_DIR, *, min_age_s: float = 10.0) -> int:
-    """Remove every stale segment with its lock file; the number of segments removed."""
+    """Remove every stale segment with its lock file; the number of segments removed.
+
+    In :data:`SHM_DIR` stuck port mutexes are freed too (:func:`free_port_mutexes`, counted).
+    """
     removed = 0
     for lock in stale_segments(directory, min_age_s=min_age_s):
         segment = lock.with_name(lock.name[: -len("_el")])
@@ -60,4 +151,4 @@ def sweep(directory: Path = SHM_DIR, *, min_age_s: float = 10.0) -> int:
             except FileNotFoundError:
                 pass
         removed += 1
-    return removed
+    return removed + (free_port_mutexes() if directory == SHM_DIR else 0)
