@@ -36,7 +36,6 @@ from typing import TypeVar
 from rclpy.context import Context
 from rclpy.node import Node
 
-
 #: Every tasched_ros process of the machine takes this lock to create its participant.
 LOCK_NAME = "tasched_participant.lock"
 #: Wall seconds one holder may keep the lock before a waiter creates its participant anyway

@@ -76,7 +76,7 @@ def stale_segments(directory: Path = SHM_DIR, *, min_age_s: float = 10.0,
 
 @cache
 def _libc() -> ctypes.CDLL:
-    """libc's named-semaphore calls (POSIX: the names live in /dev/shm as ``sem.<name>``)."""
+    """The C library's named-semaphore calls (POSIX: names live in /dev/shm as ``sem.<name>``)."""
     libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
     libc.sem_open.restype = ctypes.c_void_p
     libc.sem_open.argtypes = [ctypes.c_char_p, ctypes.c_int]
