@@ -65,6 +65,17 @@ def _claim_domain_id() -> int:
 os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Sweep what killed processes left in /dev/shm, as ``tasched-night`` does at its start.
+
+    The harness's own participants are created in this process, outside any night: a port mutex
+    left taken would hang their creation (docs/performance.md, session 9).
+    """
+    from tasched_ros.supervisor import shm
+
+    shm.sweep()
+
+
 def ros_required() -> bool:
     """True when missing ROS packages must fail the run rather than skip (make test, CI)."""
     return os.environ.get("TASCHED_REQUIRE_ROS") == "1" or os.environ.get("CI") == "true"
