@@ -111,13 +111,30 @@ def hang_watchdog(limit_s: float) -> Iterator[None]:
     if signal.getsignal(signal.SIGALRM) not in (signal.SIG_DFL, None):
         yield  # someone else's alarm: not ours to take
         return
-    faulthandler.dump_traceback_later(max(limit_s - 1.0, 0.1), file=sys.stderr)
+    log = _stderr_with_fd()
+    if log is not None:
+        faulthandler.dump_traceback_later(max(limit_s - 1.0, 0.1), file=log)
     signal.alarm(math.ceil(limit_s))
     try:
         yield
     finally:
         signal.alarm(0)
-        faulthandler.cancel_dump_traceback_later()
+        if log is not None:
+            faulthandler.cancel_dump_traceback_later()
+
+
+def _stderr_with_fd():
+    """The standard error stream, as faulthandler needs it: with a real file descriptor.
+
+    A captured one (pytest's) has none; then the process's own fd 2; None if neither has one.
+    """
+    for stream in (sys.stderr, sys.__stderr__):
+        try:
+            stream.fileno()
+        except (AttributeError, OSError, ValueError):
+            continue
+        return stream
+    return None
 
 
 def first_node(make: Callable[[], N], hang_s: float = HANG_S) -> N:
