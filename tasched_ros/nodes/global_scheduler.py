@@ -203,7 +203,7 @@ class GlobalScheduler(ManagedNode):
             ObservationResult,
             names.OBSERVATION_RESULTS_TOPIC,
             self.on_result,
-            qos.OBSERVATION_RESULTS_QOS,
+            qos.OBSERVATION_RESULTS_KEPT_QOS,
         )
         for s in self.sites:
             self.create_subscription(

@@ -162,7 +162,7 @@ class SiteScheduler(ManagedNode):
             SiteReport, names.site_report_topic(site), qos.SITE_REPORT_QOS
         )
         self.forward_pub = self.create_publisher(
-            ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_WRITER_QOS
+            ObservationResult, names.OBSERVATION_RESULTS_TOPIC, qos.OBSERVATION_RESULTS_KEPT_QOS
         )
         self.plan_sub = self.create_subscription(
             SitePlan, names.site_plan_topic(site), self.on_plan, qos.SITE_PLAN_QOS

@@ -134,7 +134,7 @@ ENDPOINTS: tuple[Endpoint, ...] = (
         "topic",
         "/observation_results",
         "tasched_interfaces/msg/ObservationResult",
-        "OBSERVATION_RESULTS_QOS",
+        "OBSERVATION_RESULTS_KEPT_QOS",
     ),
     Endpoint(
         "topic", "/<site>/site_report", "tasched_interfaces/msg/SiteReport", "SITE_REPORT_QOS"

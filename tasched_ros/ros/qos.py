@@ -59,10 +59,14 @@ TELESCOPE_RESULT_QOS = reliable_stream(1000)
 #: bag without a site's first block) -- still gets them. Volatile readers are served as before.
 TELESCOPE_RESULT_WRITER_QOS = latched(1000)
 #: ``/observation_results`` (ObservationResult), site_scheduler -> global_scheduler / ledger,
-#: as readers subscribe.
+#: as a reader that wants only what is sent while it is there subscribes (a progress count).
 OBSERVATION_RESULTS_QOS = reliable_stream(1000)
-#: ... as the site scheduler offers it: transient_local, for the same late joiners.
-OBSERVATION_RESULTS_WRITER_QOS = latched(1000)
+#: ... as the site scheduler offers it and the global scheduler reads it: transient_local, so
+#: results sent before the global matched the writer still reach the ledger from the writer's
+#: history -- a restarted site's first results (seen: a killed site's two cut exposures,
+#: reported ABORTED 20 ms after its restart, never reached the ledger), the global's own
+#: restart -- and the late joiners above too. The ledger keeps each result once.
+OBSERVATION_RESULTS_KEPT_QOS = latched(1000)
 #: ``/<site>/conditions`` (SiteConditions), weather -> site_scheduler.
 SITE_CONDITIONS_QOS = reliable_stream(10)
 #: ``/global_scheduler/heartbeat`` (diagnostic_msgs/DiagnosticArray), global_scheduler -> sites.

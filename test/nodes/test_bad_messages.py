@@ -159,7 +159,8 @@ def test_bad_messages_are_refused_counted_and_survived(ros_domain_id, tmp_path):
 
             # at the global scheduler, directly on /observation_results
             global_results = ros.publisher(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
-                                           qos.OBSERVATION_RESULTS_QOS, wait_subscribers=2)
+                                           qos.OBSERVATION_RESULTS_KEPT_QOS,  # as a site
+                                           wait_subscribers=2)
             direct = [*bad_results(task), result_of(task, task_id="x", block_id="no-block"),
                       result_of(task, task_id="y", field_id=10**9)]
             for msg in direct:

@@ -188,7 +188,7 @@ def test_qos_constants():
         assert profile.durability == DurabilityPolicy.VOLATILE
     # the results' writers: the readers' profile, but keeping their history for late joiners
     for writer, reader in [(qos.TELESCOPE_RESULT_WRITER_QOS, qos.TELESCOPE_RESULT_QOS),
-                           (qos.OBSERVATION_RESULTS_WRITER_QOS, qos.OBSERVATION_RESULTS_QOS)]:
+                           (qos.OBSERVATION_RESULTS_KEPT_QOS, qos.OBSERVATION_RESULTS_QOS)]:
         assert (writer.depth, writer.reliability) == (reader.depth, reader.reliability)
         assert writer.durability == DurabilityPolicy.TRANSIENT_LOCAL
     # the driver's queue reader: the writer's profile, a deeper history (no revision dropped)
