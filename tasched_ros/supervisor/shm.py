@@ -125,7 +125,7 @@ def free_port_mutexes(*, prefix: str = PORT_PREFIX, held_s: float = MUTEX_HELD_S
     for name in stuck:
         port = SHM_DIR / name[: -len("_mutex")]
         lock = port.with_name(f"{port.name}_el")
-        if lock.exists() and lock_is_free(lock) is False:  # its listener lives: release only
+        if lock_is_free(lock) is False:  # its listener lives: release only (None: no lock)
             sem = libc.sem_open(f"/{name}".encode(), 0)
             if sem:
                 libc.sem_post(sem)
@@ -146,9 +146,6 @@ def sweep(directory: Path = SHM_DIR, *, min_age_s: float = 10.0) -> int:
     for lock in stale_segments(directory, min_age_s=min_age_s):
         segment = lock.with_name(lock.name[: -len("_el")])
         for path in (segment, lock):
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
+            path.unlink(missing_ok=True)
         removed += 1
     return removed + (free_port_mutexes() if directory == SHM_DIR else 0)
