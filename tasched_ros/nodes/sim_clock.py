@@ -39,6 +39,7 @@ from functools import partial
 from typing import Protocol
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import PlanStatistics, SiteReport
@@ -162,6 +163,9 @@ class SimClock(WithoutEventHandlers, Node):
         self.waiting_logged = time.monotonic()  # a start that never comes names what it lacks
         self.published_wall = -math.inf
         self.pub = self.create_publisher(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+        self.waiting_pub = self.create_publisher(DiagnosticStatus, names.CLOCK_WAITING_TOPIC,
+                                                 qos.CLOCK_WAITING_QOS)
+        self.waiting_for: list[str] | None = None  # as last published
         self.create_subscription(
             PlanStatistics, names.PLAN_STATISTICS_TOPIC, self.on_stats, qos.PLAN_STATISTICS_QOS
         )
@@ -317,9 +321,23 @@ class SimClock(WithoutEventHandlers, Node):
         self.get_logger().info(f"holding at {at:.0f} for {plan_id} ({trigger.reason})")
         return self.replan_wait[0]
 
+    def publish_waiting(self, missing: list[str]) -> None:
+        """Say which nodes the start waits for, when that changes (latched: sites read it)."""
+        if missing == self.waiting_for:
+            return
+        self.waiting_for = missing
+        status = DiagnosticStatus(
+            level=WARN if missing else OK, name=self.get_fully_qualified_name(),
+            message=f"waiting for {len(missing)} node(s) on {names.CLOCK_TOPIC}" if missing
+            else "started",
+            values=[KeyValue(key=n, value="no /clock subscription seen") for n in missing])
+        self.waiting_pub.publish(status)
+
     def step(self) -> None:
         if not self.started:
-            if missing := sorted(self.wait_nodes - clock_subscribers(self)):
+            missing = sorted(self.wait_nodes - clock_subscribers(self))
+            self.publish_waiting(missing)
+            if missing:
                 if time.monotonic() - self.waiting_logged >= WAITING_LOG_S:
                     self.waiting_logged = time.monotonic()
                     self.get_logger().warn(f"clock waits for {len(missing)} node(s) on "

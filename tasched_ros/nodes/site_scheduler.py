@@ -28,7 +28,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from tasched_interfaces.msg import (
     ObservationResult,
@@ -223,12 +223,20 @@ class SiteScheduler(ManagedNode):
         self.heartbeat_sub = self.create_subscription(
             DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
         )
+        if self.liveness.sim_time:
+            self.create_subscription(DiagnosticStatus, names.CLOCK_WAITING_TOPIC,
+                                     self.on_clock_waiting, qos.CLOCK_WAITING_QOS)
         self.plan_client = self.create_client(GetSitePlan, names.GLOBAL_GET_SITE_PLAN_SERVICE)
         self.pull_future = None
         self.pulled_wall = -math.inf
         self.n_pulls = self.n_pulled = 0
         self.unknown_plan_seen = False  # the last heartbeat named a plan the site lacks
         self.watchdog = steady_timer(self, WATCH_PERIOD_S, self.watch)
+
+    def on_clock_waiting(self, msg: DiagnosticStatus) -> None:
+        """Take in the sim clock's list of the nodes it waits for: does it name this site."""
+        waits_for = {kv.key for kv in msg.values}
+        self.liveness.clock_waits(self.get_fully_qualified_name() in waits_for, time.monotonic())
 
     def on_heartbeat(self, msg: DiagnosticArray) -> None:
         values = {kv.key: kv.value for status in msg.status[:1] for kv in status.values}
@@ -334,6 +342,7 @@ class SiteScheduler(ManagedNode):
             live.global_seen(wall)
         if not self.active:  # paused: no pull, no restart
             return
+        live.active(wall)
         if self.pull_future is not None and live.unanswered_s(wall) > self.pull_timeout_s:
             self.plan_client.remove_pending_request(self.pull_future)
             self.pull_future = None
@@ -348,6 +357,8 @@ class SiteScheduler(ManagedNode):
         elif live.deaf_after_s and live.silent_s(wall) > live.deaf_after_s / 2:
             silent = live.silent_s(wall)
             self.pull_plan(f"no heartbeat from the global scheduler for {silent:.0f} s")
+        elif live.start_overdue(wall) and wall >= self.pulled_wall + live.deaf_after_s:
+            self.pull_plan(f"no /clock {live.no_clock_s(wall):.0f} s after activation")
         self.unknown_plan_seen = unknown
         if self.progress is not None and wall - self.report_wall >= self.report_period_s:
             self.publish_report()  # the site's sign of life to the global scheduler

@@ -19,6 +19,18 @@ plan from the global scheduler (``/global_scheduler/get_site_plan``); a silent g
 pull goes unanswered, or a deaf clock, means the participant itself is dead: the process exits
 with :data:`EXIT_RESTART` and its supervisor starts it again (``tasched-night`` once, systemd
 with ``Restart=on-failure``).
+
+Before the sim clock starts none of that can move: the clock waits for every site's /clock
+subscription, and the global's heartbeat stands with it. Two verdicts cover that wait, each
+after ``START_GRACE`` times ``deaf_after_s`` of it (discovery under load is slow, and a
+restart then costs the night nothing but the restart):
+
+* *unseen*: the sim clock's latched list of the nodes it still waits for
+  (``/sim_clock/waiting_for``) names this process's site scheduler -- the process hears the
+  graph but the graph does not see it (seen with a discovery server: an active site whose
+  endpoints the server never had, and a clock that waited for it for five minutes);
+* *unheard*: no /clock since the process became active and a plan pull unanswered -- it hears
+  nothing at all, not even that list.
 """
 
 from __future__ import annotations
@@ -28,6 +40,8 @@ from dataclasses import dataclass
 
 #: Exit status of a process that asks its supervisor for a restart (sysexits EX_TEMPFAIL).
 EXIT_RESTART = 75
+#: Multiples of ``deaf_after_s`` a site waits for the sim clock's start before it judges itself.
+START_GRACE = 2.0
 
 
 @dataclass
@@ -45,6 +59,20 @@ class Liveness:
     beat_wall: float = math.nan
     beat_plan_id: str = ""
     unanswered_since: float = math.nan  # a pull sent and not answered (nan: none pending)
+    active_wall: float = math.nan  # the process began to take part (activation)
+    unseen_since: float = math.nan  # the sim clock's waiting list has named this process since
+
+    def active(self, wall: float) -> None:
+        """The process takes part from now on (call at activation or any time after)."""
+        if math.isnan(self.active_wall):
+            self.active_wall = wall
+
+    def clock_waits(self, for_me: bool, wall: float) -> None:
+        """The sim clock's latest waiting list names this process (``for_me``) or not."""
+        if not for_me:
+            self.unseen_since = math.nan
+        elif math.isnan(self.unseen_since):
+            self.unseen_since = wall
 
     def clock(self, ros_s: float, wall: float) -> None:
         """The process's ROS time now (call once a wall second or more often)."""
@@ -100,6 +128,21 @@ class Liveness:
     def unanswered_s(self, wall: float) -> float:
         return 0.0 if math.isnan(self.unanswered_since) else wall - self.unanswered_since
 
+    def unseen_s(self, wall: float) -> float:
+        """Wall seconds the sim clock has been waiting for this process (0: it is not)."""
+        return 0.0 if math.isnan(self.unseen_since) else wall - self.unseen_since
+
+    def no_clock_s(self, wall: float) -> float:
+        """Wall seconds active in simulation without any /clock yet (0 once one came)."""
+        if not self.sim_time or not math.isnan(self.clock_moved_wall) or math.isnan(
+                self.active_wall):
+            return 0.0
+        return wall - self.active_wall
+
+    def start_overdue(self, wall: float) -> bool:
+        """No /clock for ``START_GRACE`` x ``deaf_after_s`` since activation: time to probe."""
+        return self.deaf_after_s > 0.0 and self.no_clock_s(wall) > START_GRACE * self.deaf_after_s
+
     def restart_reason(self, wall: float, pull_timeout_s: float) -> str:
         """Why the process should be restarted now ('' = it should not; never if disabled)."""
         if self.deaf_after_s <= 0.0:
@@ -111,5 +154,12 @@ class Liveness:
         silent = self.silent_s(wall)
         if silent > self.deaf_after_s and self.unanswered_s(wall) > pull_timeout_s:
             return (f"no heartbeat from the global scheduler for {silent:.0f} wall s and "
+                    f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")
+        unseen = self.unseen_s(wall)
+        if unseen > START_GRACE * self.deaf_after_s:
+            return (f"the sim clock has waited {unseen:.0f} wall s for this site's /clock "
+                    f"subscription: the graph does not see this process's endpoints")
+        if self.start_overdue(wall) and self.unanswered_s(wall) > pull_timeout_s:
+            return (f"no /clock in {self.no_clock_s(wall):.0f} wall s since activation and "
                     f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")
         return ""

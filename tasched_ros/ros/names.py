@@ -89,6 +89,9 @@ REPLAN_SERVICE = "/global_scheduler/replan"
 GLOBAL_GET_SITE_PLAN_SERVICE = "/global_scheduler/get_site_plan"
 #: The global scheduler's diagnostics status, latched, once a wall second and at each plan.
 HEARTBEAT_TOPIC = "/global_scheduler/heartbeat"
+#: The sim clock's latched list of the nodes its start still waits for (an empty list once it
+#: started): a site it names knows the graph does not see it (tasched_ros.ros.liveness).
+CLOCK_WAITING_TOPIC = "/sim_clock/waiting_for"
 
 GLOBAL_SCHEDULER_NODE = "global_scheduler"
 SITE_SCHEDULER_NODE = "site_scheduler"  # in namespace /<site>
@@ -147,6 +150,9 @@ ENDPOINTS: tuple[Endpoint, ...] = (
     ),
     Endpoint("topic", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "DIAGNOSTICS_QOS"),
     Endpoint("topic", "/clock", "rosgraph_msgs/msg/Clock", "CLOCK_QOS"),
+    Endpoint(
+        "topic", CLOCK_WAITING_TOPIC, "diagnostic_msgs/msg/DiagnosticStatus", "CLOCK_WAITING_QOS"
+    ),
     Endpoint(
         "topic", HEARTBEAT_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", "HEARTBEAT_QOS"
     ),

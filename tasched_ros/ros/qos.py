@@ -76,3 +76,6 @@ DIAGNOSTICS_QOS = reliable_stream(10)
 #: ``/clock`` (rosgraph_msgs/Clock) publisher of sim_clock. rclpy's own /clock subscription is
 #: best effort, depth 1; a reliable publisher is compatible with it.
 CLOCK_QOS = reliable_stream(1)
+#: ``/sim_clock/waiting_for`` (diagnostic_msgs/DiagnosticStatus), sim_clock -> site_scheduler:
+#: latched, so a site that matches it late still learns that the clock waits for it.
+CLOCK_WAITING_QOS = latched()

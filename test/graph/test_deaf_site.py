@@ -14,6 +14,7 @@ import json
 import os
 import signal
 import stat
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -58,8 +59,12 @@ HARNESS_NODE = "/deaf_site_test"
 
 def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str],
               clock_hears_deaf: bool, until, deaf_params: dict | None = None,
-              speed: float = SPEED, report_timeout_s: float = 2.0) -> dict:
-    """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen."""
+              speed: float = SPEED, report_timeout_s: float = 2.0,
+              extra_waits: tuple[str, ...] = ()) -> dict:
+    """The pair night with Cerro Tololo's process started with ``deaf_args``; what was seen.
+
+    ``extra_waits``: more nodes the clock's start waits for (one that never comes holds it).
+    """
     config = load_run_config(pair_config)
     specs = {s.name: s for s in process_specs(config, str(pair_config), [], run, speed,
                                               clock_rate_hz=CLOCK_RATE_HZ, watcher=HARNESS_NODE)}
@@ -68,7 +73,7 @@ def run_graph(pair_config: Path, run: Path, domain_id: int, deaf_args: list[str]
     waits = [n for n in specs["sim_clock"].params["wait_for_nodes"]
              if clock_hears_deaf or n != f"{names.site_ns(DEAF)}/{names.SITE_SCHEDULER_NODE}"]
     specs["sim_clock"] = replace(specs["sim_clock"], params={
-        **specs["sim_clock"].params, "wait_for_nodes": waits,
+        **specs["sim_clock"].params, "wait_for_nodes": [*waits, *extra_waits],
         "site_report_timeout_s": report_timeout_s})
     deaf = f"site_{DEAF}"
     specs[deaf] = replace(specs[deaf], params={**specs[deaf].params, **(deaf_params or {})})
@@ -117,6 +122,51 @@ def test_a_site_that_hears_no_clock_asks_for_a_restart(pair_config, tmp_path, ro
     assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
     assert "requesting a restart" in seen["deaf_log"]
     assert "ROS time stuck at 0" in seen["deaf_log"]
+
+
+def test_a_site_the_waiting_clock_does_not_see_asks_for_a_restart(
+        pair_config, tmp_path, ros_domain_id):
+    # the clock waits for Cerro Tololo's /clock subscription, which reads another topic: the
+    # clock never starts, and names the site on /sim_clock/waiting_for (a discovery server
+    # that never had a site's endpoints did this for five minutes)
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_hears_deaf=True,
+                     until=lambda group: f"site_{DEAF}" in group.exited(),
+                     deaf_params={"deaf_after_s": 3.0})
+    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
+    assert "the sim clock has waited" in seen["deaf_log"]
+
+
+def test_a_site_that_hears_nothing_before_the_start_asks_for_a_restart(
+        pair_config, tmp_path, ros_domain_id):
+    # no /clock, no waiting list, no plan service: nothing of the graph reaches it
+    off = [f"{names.CLOCK_TOPIC}:=/no_clock", f"{names.CLOCK_WAITING_TOPIC}:=/no_list",
+           f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:=/no_plans"]
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     [arg for rule in off for arg in ("-r", rule)], clock_hears_deaf=True,
+                     until=lambda group: f"site_{DEAF}" in group.exited(),
+                     deaf_params={"deaf_after_s": 3.0})
+    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
+    assert "no /clock in" in seen["deaf_log"] and "since activation" in seen["deaf_log"]
+
+
+def test_a_healthy_site_waits_for_a_late_clock_without_a_restart(
+        pair_config, tmp_path, ros_domain_id):
+    # the clock waits for a node that never comes: the sites hear its list (not named), pull,
+    # and are answered, so they wait -- as they must for a slow start on a loaded machine
+    deadline = time.monotonic() + 15.0  # 2 x deaf_after_s + pull timeout, twice over
+    exited: dict[str, int] = {}
+
+    def until(group) -> bool:
+        exited.update(group.exited())
+        return bool(exited) or time.monotonic() > deadline
+
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id, [], clock_hears_deaf=True,
+                     until=until, deaf_params={"deaf_after_s": 3.0},
+                     extra_waits=("/nobody/site_scheduler",))
+    assert exited == {}, seen["deaf_log"]  # every process still running at the deadline
+    assert "no /clock" in seen["deaf_log"] and "pulled: the global scheduler" in seen["deaf_log"]
+    assert "requesting a restart" not in seen["deaf_log"]
 
 
 def test_tasched_night_restarts_a_process_that_asks_for_it_once(pair_config, tmp_path):

@@ -69,3 +69,37 @@ def test_in_simulation_a_process_that_hears_the_clock_is_not_silent():
         live.clock(100.0 * wall, float(wall))
     assert live.silent_s(30.0) == 1.0 and live.restart_reason(30.0, 2.0) == ""
     assert "no heartbeat" in live.restart_reason(41.0, 2.0)  # then nothing at all
+
+
+def test_before_the_clock_starts_an_unseen_site_and_an_unheard_one_ask_for_a_restart():
+    # the sim clock waits for every site: no ROS time moves, so neither verdict above can come
+    seen = Liveness(deaf_after_s=10.0, sim_time=True)
+    seen.active(0.0)
+    seen.clock_waits(True, 1.0)  # the clock's list names it: the graph does not see it
+    seen.clock_waits(True, 15.0)  # the first naming counts
+    assert seen.restart_reason(21.0, 2.0) == ""  # START_GRACE x deaf_after_s = 20 s
+    assert "the sim clock has waited 21 wall s" in seen.restart_reason(22.0, 2.0)
+    seen.clock_waits(False, 22.0)  # the clock sees it now
+    assert seen.restart_reason(23.0, 2.0) == ""
+
+    unheard = Liveness(deaf_after_s=10.0, sim_time=True)
+    unheard.active(5.0)
+    assert not unheard.start_overdue(25.0) and unheard.start_overdue(25.5)  # time to pull
+    unheard.pull_sent(25.5)
+    assert unheard.restart_reason(27.0, 2.0) == ""  # the pull may still be answered
+    assert "no /clock in 23 wall s since activation" in unheard.restart_reason(28.0, 2.0)
+    unheard.pull_answered()  # the global answers: the process is heard, the start is just late
+    assert unheard.restart_reason(60.0, 2.0) == ""
+    unheard.clock(1000.0, 61.0)  # a /clock came: this verdict is over for good
+    unheard.pull_sent(62.0)
+    assert unheard.no_clock_s(100.0) == 0.0 and not unheard.start_overdue(100.0)
+
+
+def test_the_start_verdicts_need_sim_time_and_an_active_process():
+    real = Liveness(deaf_after_s=10.0)  # wall time: a site may wait days for a global
+    real.active(0.0)
+    real.pull_sent(0.0)
+    assert real.no_clock_s(1000.0) == 0.0 and real.restart_reason(1000.0, 2.0) == ""
+    idle = Liveness(deaf_after_s=10.0, sim_time=True)  # never activated (paused)
+    idle.pull_sent(0.0)
+    assert idle.restart_reason(1000.0, 2.0) == ""
