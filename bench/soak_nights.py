@@ -7,7 +7,7 @@ and prints one row per night (wall, first /clock, plan delay, results, identical
 and the count of nights that completed with every result and identical records.
 
 Usage: ``.venv/bin/python bench/soak_nights.py --nights 30 [--mode fork|exec|netns]
-[--speed X] [--discovery simple|server] [--set k=v ...]``.
+[--speed X] [--discovery simple|server] [--no-report] [--set k=v ...]``.
 """
 
 from __future__ import annotations
@@ -38,13 +38,16 @@ def main() -> int:
     parser.add_argument("--speed", type=float, default=2000.0)
     parser.add_argument("--discovery", choices=("simple", "server"), default="simple",
                         help="tasched-night --discovery (default simple)")
+    parser.add_argument("--no-report", action="store_true",
+                        help="tasched-night --no-report: time the night without its HTML report")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="soak_"))
     rows = []
     for k in range(args.nights):
         figures = measure(args.overrides, root / f"night{k:02d}", speed=args.speed,
-                          extra=(*MODES[args.mode], "--discovery", args.discovery))
+                          extra=(*MODES[args.mode], "--discovery", args.discovery,
+                                 *(("--no-report",) if args.no_report else ())))
         rows.append({"night": str(k + 1), **({c: figures[key] for c, key in COLUMNS.items()}
                                              if figures else {"wall s": "FAILED"})})
         print(" | ".join(f"{c} {v}" for c, v in rows[-1].items()), flush=True)
