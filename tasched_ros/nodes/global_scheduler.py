@@ -756,6 +756,8 @@ class GlobalScheduler(ManagedNode):
         values["sites_without_plan_subscriber"] = ",".join(unmatched)
         self.find_silent()
         values["silent_sites"] = ",".join(sorted(self.silent))
+        # a site left out here while it reports knows the graph does not see it (ros/liveness)
+        values["heard_sites"] = ",".join(sorted(set(self.report_wall) - self.silent))
         if plan is None:
             return OK, f"day {self.work.day + 1}: {self.phase}", values
         s = plan.plan.stats

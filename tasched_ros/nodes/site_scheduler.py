@@ -244,6 +244,8 @@ class SiteScheduler(ManagedNode):
         last = self.liveness.beat_wall  # NaN before the first heartbeat
         silent_s = math.inf if math.isnan(last) else wall - last
         self.liveness.heartbeat(from_time_msg(msg.header.stamp), values.get("plan_id", ""), wall)
+        if "heard_sites" in values:  # a global scheduler that says whom it hears
+            self.liveness.listed(self.site.name in values["heard_sites"].split(","), wall)
         started = values.get("started", "")
         if started != self.global_started:  # the first heartbeat, or a restarted global
             self.resend_due = f"the global scheduler's run {started or '?'} is new to this site"
@@ -669,6 +671,7 @@ class SiteScheduler(ManagedNode):
         progress.final_sent = progress.final_sent or report_is_final(now, progress.horizon)
         self.report_pub.publish(report)
         self.report_wall = time.monotonic()
+        self.liveness.reported(self.report_wall)
 
     def get_site_plan(self, request, response):
         response.found = self.progress is not None and request.site == self.site.name

@@ -31,6 +31,12 @@ restart then costs the night nothing but the restart):
   endpoints the server never had, and a clock that waited for it for five minutes);
 * *unheard*: no /clock since the process became active and a plan pull unanswered -- it hears
   nothing at all, not even that list.
+
+Once it reports, the heartbeat's ``heard_sites`` (the sites whose SiteReport the global heard
+lately) says whether the global hears it: a site the heartbeat has left out for as long while
+it reported and still hears the heartbeat is *unlisted*, its writers unseen (seen with a
+discovery server: a site whose reports never reached the global and the clock, and one whose
+results never reached the ledger, while it heard the heartbeat and its plan).
 """
 
 from __future__ import annotations
@@ -61,6 +67,8 @@ class Liveness:
     unanswered_since: float = math.nan  # a pull sent and not answered (nan: none pending)
     active_wall: float = math.nan  # the process began to take part (activation)
     unseen_since: float = math.nan  # the sim clock's waiting list has named this process since
+    reported_wall: float = math.nan  # the process sent its first report
+    unlisted_since: float = math.nan  # heartbeats since then leave it out of heard_sites
 
     def active(self, wall: float) -> None:
         """The process takes part from now on (call at activation or any time after)."""
@@ -85,6 +93,18 @@ class Liveness:
         """Discovery shows the global scheduler's heartbeat publisher (call while it does)."""
         if math.isnan(self.global_seen_wall):
             self.global_seen_wall = wall
+
+    def reported(self, wall: float) -> None:
+        """The process sent a report (the global should list it as heard from now on)."""
+        if math.isnan(self.reported_wall):
+            self.reported_wall = wall
+
+    def listed(self, heard: bool, wall: float) -> None:
+        """A heartbeat with ``heard_sites`` arrived; ``heard``: it names this site."""
+        if heard or math.isnan(self.reported_wall):
+            self.unlisted_since = math.nan
+        elif math.isnan(self.unlisted_since):
+            self.unlisted_since = wall
 
     def heartbeat(self, ros_s: float, plan_id: str, wall: float) -> None:
         """A heartbeat arrived: the global's ROS time and last plan id."""
@@ -132,6 +152,12 @@ class Liveness:
         """Wall seconds the sim clock has been waiting for this process (0: it is not)."""
         return 0.0 if math.isnan(self.unseen_since) else wall - self.unseen_since
 
+    def unlisted_s(self, wall: float) -> float:
+        """Wall seconds the heartbeats heard lately have left this reporting site out."""
+        if math.isnan(self.unlisted_since) or not wall - self.beat_wall < self.deaf_after_s:
+            return 0.0  # listed, never left out, or the heartbeat itself is not heard lately
+        return wall - self.unlisted_since
+
     def no_clock_s(self, wall: float) -> float:
         """Wall seconds active in simulation without any /clock yet (0 once one came)."""
         if not self.sim_time or not math.isnan(self.clock_moved_wall) or math.isnan(
@@ -159,6 +185,11 @@ class Liveness:
         if unseen > START_GRACE * self.deaf_after_s:
             return (f"the sim clock has waited {unseen:.0f} wall s for this site's /clock "
                     f"subscription: the graph does not see this process's endpoints")
+        unlisted = self.unlisted_s(wall)
+        if unlisted > START_GRACE * self.deaf_after_s:
+            return (f"the global scheduler's heartbeat has left this site out of the sites it "
+                    f"hears for {unlisted:.0f} wall s while it reported: the graph does not see "
+                    f"this process's endpoints")
         if self.start_overdue(wall) and self.unanswered_s(wall) > pull_timeout_s:
             return (f"no /clock in {self.no_clock_s(wall):.0f} wall s since activation and "
                     f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")

@@ -150,6 +150,18 @@ def test_a_site_that_hears_nothing_before_the_start_asks_for_a_restart(
     assert "no /clock in" in seen["deaf_log"] and "since activation" in seen["deaf_log"]
 
 
+def test_a_site_whose_reports_the_global_does_not_hear_asks_for_a_restart(
+        pair_config, tmp_path, ros_domain_id):
+    # its reports go to a topic nobody reads; it hears the heartbeat, which leaves it out of
+    # heard_sites (a discovery server that lost a site's report writer did this all night)
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     ["-r", f"{names.site_report_topic(DEAF)}:=/nowhere"], clock_hears_deaf=True,
+                     until=lambda group: f"site_{DEAF}" in group.exited(),
+                     deaf_params={"deaf_after_s": 3.0})
+    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
+    assert "left this site out of the sites it hears" in seen["deaf_log"]
+
+
 def test_a_healthy_site_waits_for_a_late_clock_without_a_restart(
         pair_config, tmp_path, ros_domain_id):
     # the clock waits for a node that never comes: the sites hear its list (not named), pull,

@@ -103,3 +103,25 @@ def test_the_start_verdicts_need_sim_time_and_an_active_process():
     idle = Liveness(deaf_after_s=10.0, sim_time=True)  # never activated (paused)
     idle.pull_sent(0.0)
     assert idle.restart_reason(1000.0, 2.0) == ""
+
+
+def test_a_reporting_site_the_heartbeat_leaves_out_asks_for_a_restart():
+    live = Liveness(deaf_after_s=10.0, sim_time=True)
+    live.listed(False, 0.0)  # before its first report, being left out is no news
+    assert live.unlisted_s(5.0) == 0.0
+    live.reported(1.0)
+    for wall in range(2, 24):  # it hears /clock and the heartbeat, which never names it
+        live.clock(float(wall), float(wall))
+        live.heartbeat(float(wall), "p1", float(wall))
+        live.listed(False, float(wall))
+    assert live.unlisted_s(22.0) == 20.0 and live.restart_reason(22.0, 2.0) == ""
+    assert "left this site out of the sites it hears for 21 wall s" in live.restart_reason(
+        23.0, 2.0)
+    live.listed(True, 23.5)  # listed again: over
+    assert live.restart_reason(24.0, 2.0) == ""
+
+    quiet = Liveness(deaf_after_s=10.0, sim_time=True)  # no heartbeat lately: not this verdict
+    quiet.reported(0.0)
+    quiet.heartbeat(1.0, "p1", 1.0)
+    quiet.listed(False, 1.0)
+    assert quiet.unlisted_s(30.0) == 0.0
