@@ -32,11 +32,14 @@ restart then costs the night nothing but the restart):
 * *unheard*: no /clock since the process became active and a plan pull unanswered -- it hears
   nothing at all, not even that list.
 
-Once it reports, the heartbeat's ``heard_sites`` (the sites whose SiteReport the global heard
-lately) says whether the global hears it: a site the heartbeat has left out for as long while
-it reported and still hears the heartbeat is *unlisted*, its writers unseen (seen with a
-discovery server: a site whose reports never reached the global and the clock, and one whose
-results never reached the ledger, while it heard the heartbeat and its plan).
+A pull unanswered for as long while the heartbeat is heard is a verdict too: the global does
+not see the process's requests (seen: a site that pulled the plan its heartbeat named for two
+minutes, never answered). Once it reports, the heartbeat's ``heard_sites`` (the sites whose
+SiteReport the global heard lately) says whether the global hears it: a site the heartbeat
+has left out for as long while it reported and still hears the heartbeat is *unlisted*, its
+writers unseen (seen with a discovery server: a site whose reports never reached the global
+and the clock, and one whose results never reached the ledger, while it heard the heartbeat
+and its plan).
 """
 
 from __future__ import annotations
@@ -185,6 +188,11 @@ class Liveness:
         if unseen > START_GRACE * self.deaf_after_s:
             return (f"the sim clock has waited {unseen:.0f} wall s for this site's /clock "
                     f"subscription: the graph does not see this process's endpoints")
+        unanswered = self.unanswered_s(wall)
+        if unanswered > START_GRACE * self.deaf_after_s and wall - self.beat_wall < (
+                self.deaf_after_s):
+            return (f"get_site_plan unanswered for {unanswered:.0f} wall s while the global "
+                    f"scheduler's heartbeat is heard: it does not see this process's requests")
         unlisted = self.unlisted_s(wall)
         if unlisted > START_GRACE * self.deaf_after_s:
             return (f"the global scheduler's heartbeat has left this site out of the sites it "

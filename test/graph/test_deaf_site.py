@@ -150,6 +150,21 @@ def test_a_site_that_hears_nothing_before_the_start_asks_for_a_restart(
     assert "no /clock in" in seen["deaf_log"] and "since activation" in seen["deaf_log"]
 
 
+def test_a_site_whose_pulls_go_unanswered_while_it_hears_the_heartbeat_asks_for_a_restart(
+        pair_config, tmp_path, ros_domain_id):
+    # no plan on the topic, and the pull's service is not the global's: the heartbeat keeps
+    # naming a plan the site never gets (a discovery server that lost a site's endpoints)
+    off = [f"{names.site_plan_topic(DEAF)}:=/nowhere", f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:="
+           "/no_plans"]
+    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
+                     [arg for rule in off for arg in ("-r", rule)], clock_hears_deaf=True,
+                     until=lambda group: f"site_{DEAF}" in group.exited(),
+                     deaf_params={"deaf_after_s": 3.0})
+    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
+    assert "get_site_plan unanswered for" in seen["deaf_log"], seen["deaf_log"]
+    assert "while the global scheduler's heartbeat is heard" in seen["deaf_log"]
+
+
 def test_a_site_whose_reports_the_global_does_not_hear_asks_for_a_restart(
         pair_config, tmp_path, ros_domain_id):
     # its reports go to a topic nobody reads; it hears the heartbeat, which leaves it out of

@@ -125,3 +125,15 @@ def test_a_reporting_site_the_heartbeat_leaves_out_asks_for_a_restart():
     quiet.heartbeat(1.0, "p1", 1.0)
     quiet.listed(False, 1.0)
     assert quiet.unlisted_s(30.0) == 0.0
+
+
+def test_a_pull_unanswered_while_the_heartbeat_is_heard_asks_for_a_restart():
+    live = Liveness(deaf_after_s=10.0, sim_time=True)
+    live.pull_sent(0.0)  # the heartbeat names a plan the site lacks; the pulls go unanswered
+    for wall in range(22):
+        live.clock(float(wall), float(wall))
+        live.heartbeat(float(wall), "p2", float(wall))
+    assert live.restart_reason(20.0, 2.0) == ""
+    assert "get_site_plan unanswered for 21 wall s while" in live.restart_reason(21.0, 2.0)
+    live.pull_answered()
+    assert live.restart_reason(21.5, 2.0) == ""
