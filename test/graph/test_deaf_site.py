@@ -124,57 +124,42 @@ def test_a_site_that_hears_no_clock_asks_for_a_restart(pair_config, tmp_path, ro
     assert "ROS time stuck at 0" in seen["deaf_log"]
 
 
-def test_a_site_the_waiting_clock_does_not_see_asks_for_a_restart(
-        pair_config, tmp_path, ros_domain_id):
-    # the clock waits for Cerro Tololo's /clock subscription, which reads another topic: the
-    # clock never starts, and names the site on /sim_clock/waiting_for (a discovery server
-    # that never had a site's endpoints did this for five minutes)
-    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.CLOCK_TOPIC}:=/no_clock"], clock_hears_deaf=True,
-                     until=lambda group: f"site_{DEAF}" in group.exited(),
-                     deaf_params={"deaf_after_s": 3.0})
-    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
-    assert "the sim clock has waited" in seen["deaf_log"]
-
-
-def test_a_site_that_hears_nothing_before_the_start_asks_for_a_restart(
-        pair_config, tmp_path, ros_domain_id):
+# Each a way the graph stops seeing a site, made by remapping its endpoints (a discovery server
+# that lost a site's endpoints did each of these: docs/performance.md, session 10): the
+# remappings, and what the site's log must give as its reason for the restart.
+UNSEEN = {
+    # the clock waits for its /clock subscription, which reads another topic, and names it
+    # on /sim_clock/waiting_for
+    "the waiting clock does not see it": (
+        [f"{names.CLOCK_TOPIC}:=/no_clock"], ["the sim clock has waited"]),
     # no /clock, no waiting list, no plan service: nothing of the graph reaches it
-    off = [f"{names.CLOCK_TOPIC}:=/no_clock", f"{names.CLOCK_WAITING_TOPIC}:=/no_list",
-           f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:=/no_plans"]
+    "it hears nothing before the start": (
+        [f"{names.CLOCK_TOPIC}:=/no_clock", f"{names.CLOCK_WAITING_TOPIC}:=/no_list",
+         f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:=/no_plans"],
+        ["no /clock in", "since activation"]),
+    # no plan on the topic, and its pulls go to no server: the heartbeat keeps naming a plan
+    "its pulls go unanswered while it hears the heartbeat": (
+        [f"{names.site_plan_topic(DEAF)}:=/nowhere",
+         f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:=/no_plans"],
+        ["get_site_plan unanswered for", "while the global scheduler's heartbeat is heard"]),
+    # its reports reach nobody; the heartbeat it hears leaves it out of heard_sites
+    "the global does not hear its reports": (
+        [f"{names.site_report_topic(DEAF)}:=/nowhere"],
+        ["left this site out of the sites it hears"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(UNSEEN))
+def test_a_site_the_graph_does_not_see_asks_for_a_restart(case, pair_config, tmp_path,
+                                                          ros_domain_id):
+    remaps, reasons = UNSEEN[case]
     seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     [arg for rule in off for arg in ("-r", rule)], clock_hears_deaf=True,
+                     [arg for rule in remaps for arg in ("-r", rule)], clock_hears_deaf=True,
                      until=lambda group: f"site_{DEAF}" in group.exited(),
                      deaf_params={"deaf_after_s": 3.0})
     assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
-    assert "no /clock in" in seen["deaf_log"] and "since activation" in seen["deaf_log"]
-
-
-def test_a_site_whose_pulls_go_unanswered_while_it_hears_the_heartbeat_asks_for_a_restart(
-        pair_config, tmp_path, ros_domain_id):
-    # no plan on the topic, and the pull's service is not the global's: the heartbeat keeps
-    # naming a plan the site never gets (a discovery server that lost a site's endpoints)
-    off = [f"{names.site_plan_topic(DEAF)}:=/nowhere", f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:="
-           "/no_plans"]
-    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     [arg for rule in off for arg in ("-r", rule)], clock_hears_deaf=True,
-                     until=lambda group: f"site_{DEAF}" in group.exited(),
-                     deaf_params={"deaf_after_s": 3.0})
-    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
-    assert "get_site_plan unanswered for" in seen["deaf_log"], seen["deaf_log"]
-    assert "while the global scheduler's heartbeat is heard" in seen["deaf_log"]
-
-
-def test_a_site_whose_reports_the_global_does_not_hear_asks_for_a_restart(
-        pair_config, tmp_path, ros_domain_id):
-    # its reports go to a topic nobody reads; it hears the heartbeat, which leaves it out of
-    # heard_sites (a discovery server that lost a site's report writer did this all night)
-    seen = run_graph(pair_config, tmp_path / "run", ros_domain_id,
-                     ["-r", f"{names.site_report_topic(DEAF)}:=/nowhere"], clock_hears_deaf=True,
-                     until=lambda group: f"site_{DEAF}" in group.exited(),
-                     deaf_params={"deaf_after_s": 3.0})
-    assert seen["statuses"][f"site_{DEAF}"] == EXIT_RESTART, seen["deaf_log"]
-    assert "left this site out of the sites it hears" in seen["deaf_log"]
+    for reason in reasons:
+        assert reason in seen["deaf_log"], seen["deaf_log"]
 
 
 def test_a_healthy_site_waits_for_a_late_clock_without_a_restart(
