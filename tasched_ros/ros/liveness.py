@@ -155,9 +155,18 @@ class Liveness:
         """Wall seconds the sim clock has been waiting for this process (0: it is not)."""
         return 0.0 if math.isnan(self.unseen_since) else wall - self.unseen_since
 
+    @property
+    def grace_s(self) -> float:
+        """Wall seconds each verdict of the start and of being unseen waits (``START_GRACE``)."""
+        return START_GRACE * self.deaf_after_s
+
+    def beat_heard(self, wall: float) -> bool:
+        """A heartbeat came within the last ``deaf_after_s``: this process hears the global."""
+        return wall - self.beat_wall < self.deaf_after_s
+
     def unlisted_s(self, wall: float) -> float:
         """Wall seconds the heartbeats heard lately have left this reporting site out."""
-        if math.isnan(self.unlisted_since) or not wall - self.beat_wall < self.deaf_after_s:
+        if math.isnan(self.unlisted_since) or not self.beat_heard(wall):
             return 0.0  # listed, never left out, or the heartbeat itself is not heard lately
         return wall - self.unlisted_since
 
@@ -170,12 +179,36 @@ class Liveness:
 
     def start_overdue(self, wall: float) -> bool:
         """No /clock for ``START_GRACE`` x ``deaf_after_s`` since activation: time to probe."""
-        return self.deaf_after_s > 0.0 and self.no_clock_s(wall) > START_GRACE * self.deaf_after_s
+        return self.deaf_after_s > 0.0 and self.no_clock_s(wall) > self.grace_s
 
     def restart_reason(self, wall: float, pull_timeout_s: float) -> str:
         """Why the process should be restarted now ('' = it should not; never if disabled)."""
         if self.deaf_after_s <= 0.0:
             return ""
+        stuck = self.clock_stuck_s()
+        if stuck > self.deaf_after_s:
+            return (f"ROS time stuck at {self.ros_s:.0f} for {stuck:.0f} wall s while the "
+                    f"global scheduler's moved on to {self.beat_ros_s:.0f}: /clock is not heard")
+        silent, unanswered = self.silent_s(wall), self.unanswered_s(wall)
+        if silent > self.deaf_after_s and unanswered > pull_timeout_s:
+            return (f"no heartbeat from the global scheduler for {silent:.0f} wall s and "
+                    f"get_site_plan unanswered for {unanswered:.0f} s")
+        unseen = self.unseen_s(wall)
+        if unseen > self.grace_s:
+            return (f"the sim clock has waited {unseen:.0f} wall s for this site's /clock "
+                    f"subscription: the graph does not see this process's endpoints")
+        if unanswered > self.grace_s and self.beat_heard(wall):
+            return (f"get_site_plan unanswered for {unanswered:.0f} wall s while the global "
+                    f"scheduler's heartbeat is heard: it does not see this process's requests")
+        unlisted = self.unlisted_s(wall)
+        if unlisted > self.grace_s:
+            return (f"the global scheduler's heartbeat has left this site out of the sites it "
+                    f"hears for {unlisted:.0f} wall s while it reported: the graph does not see "
+                    f"this process's endpoints")
+        if self.start_overdue(wall) and unanswered > pull_timeout_s:
+            return (f"no /clock in {self.no_clock_s(wall):.0f} wall s since activation and "
+                    f"get_site_plan unanswered for {unanswered:.0f} s")
+        return ""
         stuck = self.clock_stuck_s()
         if stuck > self.deaf_after_s:
             return (f"ROS time stuck at {self.ros_s:.0f} for {stuck:.0f} wall s while the "
