@@ -68,6 +68,7 @@ DEFAULT_DOMAIN_ID = 17
 SITE_NICE = 5
 #: The supervisor's own node (it follows /clock: the clock waits for it too).
 SUPERVISOR_NODE = "night_supervisor"
+CLOCK_RATE_HZ = 10.0  # /clock messages per wall second: every node of the graph wakes on each
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
 EXIT_SITE_LOST = 3  # the night ran, but a site was silent all night (see accounting.py)
@@ -120,7 +121,7 @@ def external_drivers(config: RunConfig, items: Sequence[str]) -> dict[str, list[
 
 
 def process_specs(config: RunConfig, config_file: str, overrides: Sequence[str],
-                  run_dir: Path, speed: float, clock_rate_hz: float = 50.0,
+                  run_dir: Path, speed: float, clock_rate_hz: float = CLOCK_RATE_HZ,
                   bag_dir: Path | None = None, external: Sequence[str] = (),
                   weather: bool = True, managed: bool = False,
                   watcher: str | None = f"/{SUPERVISOR_NODE}") -> list[ProcessSpec]:
@@ -239,9 +240,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     run_arguments(parser)
     parser.add_argument("--speed", type=float, default=2000.0,
                         help="sim seconds per wall second (default 2000)")
-    parser.add_argument("--clock-rate", type=float, default=10.0, metavar="HZ",
-                        help="/clock messages per wall second (default 10; every node wakes "
-                             "on each, so lower means less idle load)")
+    parser.add_argument("--clock-rate", type=float, default=CLOCK_RATE_HZ, metavar="HZ",
+                        help=f"/clock messages per wall second (default {CLOCK_RATE_HZ:g}; "
+                             "every node wakes on each, so lower means less idle load)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<stamp>)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help=f"ROS_DOMAIN_ID (default: the environment's, else "
