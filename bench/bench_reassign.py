@@ -68,6 +68,9 @@ def trial(speed: float, n_faults: int, overrides: list[str], domain_id: int,
             graph.sleep(settle_s)
             order = [k for s in config.sites() for k in arrivals if k[0] == s.name]
             for k in range(n_faults):
+                if "global_scheduler" in graph.ended:  # its horizon is over: so is the night
+                    print(f"the night ended after {k} of {n_faults} faults", flush=True)
+                    break
                 site, tel = order[k % len(order)]
                 mates = [key for key in arrivals if key[0] == site and key[1] != tel]
                 for event, state, watch in (("fault", TelescopeStatus.FAULT, mates),
