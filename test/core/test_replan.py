@@ -145,6 +145,24 @@ def test_a_closure_the_forecast_foresaw_does_not_count():
     assert watch.unforeseen_s(1, 0.0, 7 * 3600.0) == 7 * 3600.0  # past the day: all counts
 
 
+def test_a_closure_reported_a_microsecond_late_reaches_the_limit_at_the_same_instant():
+    """The graph stamps a report 1 us after its modelled instant; offline it is the instant.
+
+    Site a is forecast open for the hour after its dome shuts and closed after: the closure
+    reaches closed_after_s (1 h) exactly at the end of that open hour, whichever stamp.
+    """
+    day = Horizon(0.0, 6 * 3600.0, 300.0, 1800.0)
+    open_slots = np.ones((len(SITES), day.n_slots), bool)
+    open_slots[0, 24:] = False  # a forecast open for 2 h, closed after
+    dues = []
+    for stamp in (3600.0, 3600.0 + 1e-6):
+        watch = watching()
+        watch.forecast(day, open_slots)
+        watch.report("a", [], stamp)
+        dues.append(watch.next_due(stamp, day.end, ON))
+    assert dues == [7200.0, 7200.0]
+
+
 def test_a_plan_is_in_force_until_the_next_replan_of_its_horizon():
     """Each plan until the next re-plan of the same horizon (by number), the last for good."""
     a, b = "plan-20260101T0000Z", "plan-20260102T0000Z"

@@ -3,7 +3,7 @@
 The dome closes and reopens with the simulated clouds (the forecast errs), so queues are revised
 mid-horizon (the site closes and reopens) under ``dispatch.n_reserve=1`` and
 ``dispatch.min_task_slots=2``: every record of the graph's ledger must equal the offline
-:class:`Simulator`'s. Automatic re-plans are on (``replan.enabled``, a site closed 500 s longer
+:class:`Simulator`'s. Automatic re-plans are on (``replan.enabled``, a site closed 600 s longer
 than its forecast said): ALMA's dome, shut by clouds the forecast did not see, re-plans the rest
 of the night, and its reopening again -- the same re-plans (ids, reasons, blocks) as offline.
 """
@@ -30,11 +30,11 @@ def weather_config(pair_config):
     config["weather"] = {"clear_mean_s": 3600.0, "cloudy_mean_s": 1800.0, "cloud_sigma": 0.25,
                          "cloud_tau_s": 900.0, "forecast_cloud_sigma": 0.3}
     # seed 3, offline: ALMA's dome shut at +90 min, open in the forecast until +100 min -> due
-    # at +98:20 (replan1 from +2 h: closed), reopened at +105 min, shut again from +125 to +135
-    # min -> replan2 from +2.5 h (back). Not 600 s: that is reached exactly at the end of a
-    # forecast-open slot, where the graph's report instants, 1 us past the modelled ones, tip
-    # it past the next (forecast-closed) slot to the reopening instant (no re-plan there)
-    config["replan"] = {"enabled": True, "closed_after_s": 500.0}
+    # at +100 min exactly, the end of that forecast-open slot (replan1 from +2 h: closed),
+    # then replan2 when it is back. The knife edge: the graph's reports are stamped
+    # 1 us past the modelled instants, which tipped it past the next (forecast-closed) slot
+    # until ReplanWatch counted a closure from its start to the nearest ms
+    config["replan"] = {"enabled": True, "closed_after_s": 600.0}
     path = pair_config.with_name("night_pair_weather.yaml")
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     return path

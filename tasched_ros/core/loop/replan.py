@@ -251,8 +251,7 @@ class ReplanWatch:
         The inverse of :meth:`closed_s`: the open slots of the day's forecast count, and all
         the time outside the day.
         """
-        s = self.sites[site]
-        since = max(self.down_since[s.name, tel.name] for tel in s.telescopes)
+        since = self.closed_since(site)
         if self.open_slots is None or self.day is None:
             return since + need_s
         h = self.day
@@ -268,6 +267,17 @@ class ReplanWatch:
 
     def closed_s(self, site: int, t: float) -> float:
         """How long of the site's present closure (all telescopes down) the forecast had open."""
+        return self.unforeseen_s(site, self.closed_since(site), t)
+
+    def closed_since(self, site: int) -> float:
+        """When the site's present closure began: its last telescope's report, to the nearest ms.
+
+        The graph stamps a report a microsecond after the modelled instant it shows (the sim
+        clock holds there until every driver took the change in); offline it is the instant
+        itself. Counted from the millisecond, both closures reach ``closed_after_s`` at the
+        same instant -- else one that reaches it exactly at the end of a forecast-open slot
+        offline would reach it a whole forecast-closed stretch later in the graph.
+        """
         s = self.sites[site]
         since = max(self.down_since[s.name, tel.name] for tel in s.telescopes)
-        return self.unforeseen_s(site, since, t)
+        return round(since * 1e3) / 1e3
