@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from tasched_ros.core.config import load_run_config
-from tasched_ros.core.model import Mode
-from tasched_ros.core.planning.follow_up import FollowUpConfig, needed_slots, plan_target
+from tasched_ros.core.model import Mode, Site, Telescope
+from tasched_ros.core.planning.follow_up import (
+    FollowUpConfig,
+    held_telescopes,
+    needed_slots,
+    plan_target,
+    plan_together,
+)
 from tasched_ros.core.sky.constraints import Limits, sample_sky
 from tasched_ros.core.sky.visibility import VisibilityConfig
 from tasched_ros.core.survey.targets import Target
@@ -102,3 +108,32 @@ def test_never_observable_or_past_windows_say_why():
     later = plan_target(target(window_start=H.end + 10.0, window_end=H.end + 9000.0), SITES, H,
                         H.start, survey=SURVEY, config=FOLLOW)
     assert not later.blocks and "outside this horizon" in later.reason
+
+
+def test_targets_placed_together_leave_each_one_a_telescope():
+    """A region's best pointing can go to either site, the second only to the southern one.
+
+    One by one, the best takes the soonest start at the first site listed and the second is
+    left sharing that site's one telescope (a visit's time in a window of one visit: one of
+    the two is lost); placed together, each has a telescope at the window's start.
+    """
+    south = Site("south", "South", -70.0, -30.0, 2000.0, (Telescope("t1"),))
+    north = Site("north", "North", -70.0, 19.0, 2000.0, (Telescope("t1"),))
+    sites = [south, north]
+    start = H.start + 16.5 * 3600.0  # local midnight at 70 W, RA 180 deg near the meridian
+    best = target(target_id="r/p1", ra_deg=180.0, dec_deg=-10.0, priority=0.6,
+                  window_start=start, window_end=start + 900.0)
+    second = replace(best, target_id="r/p2", dec_deg=-75.0, priority=0.4)  # never up at 19 N
+    kw = dict(survey=SURVEY, config=FOLLOW)
+    assert needed_slots(best, sites, FOLLOW.exposure_s, H.slot_s) * H.slot_s == 900.0
+    alone = plan_target(best, sites, H, start, **kw)
+    after = plan_target(second, sites, H, start, held=held_telescopes(alone.blocks, sites, H),
+                        **kw)
+    assert alone.sites == after.sites == ("south",)
+    together = plan_together([best, second], sites, H, start, **kw)
+    assert [c.sites for c in together] == [("north",), ("south",)]
+    limits = FOLLOW.limits(SURVEY)
+    for t, choice in zip((best, second), together):
+        b = choice.blocks[0]
+        assert b.start == choice.start == start and b.mode == Mode.FOLLOW_UP
+        assert passes(next(s for s in sites if s.name == b.site), t, b.start, b.end, limits)

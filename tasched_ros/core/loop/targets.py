@@ -45,11 +45,13 @@ import numpy as np
 from ..errors import InputError
 from ..model import FieldCatalog, Horizon, ObservationRecord, Outcome, SchedulingBlock, Site
 from ..planning.follow_up import (
+    FollowUpChoice,
     FollowUpConfig,
     carry_over,
     held_telescopes,
     observable,
     plan_target,
+    plan_together,
 )
 from ..planning.region import (
     RegionSpec,
@@ -407,15 +409,15 @@ class TargetBook:
                           "service under the follow_up limits")
         if not len(tiling):
             raise Refused(f"no pointing ({mode}) covers any of {region.source}'s probability")
+        pointings = [replace(target, target_id=f"{target.target_id}/p{k + 1}",
+                             name=f"{target.name} p{k + 1}", ra_deg=float(tiling.ra_deg[k]),
+                             dec_deg=float(tiling.dec_deg[k]), region="",
+                             parent_id=target.target_id, probability=float(gain),
+                             priority=target.priority * float(gain) / float(tiling.gain.max()))
+                     for k, gain in enumerate(tiling.gain)]
         planned, changed = [], set()
-        for k in range(len(tiling)):
-            gain = float(tiling.gain[k])
-            pointing = replace(target, target_id=f"{target.target_id}/p{k + 1}",
-                               name=f"{target.name} p{k + 1}", ra_deg=float(tiling.ra_deg[k]),
-                               dec_deg=float(tiling.dec_deg[k]), region="",
-                               parent_id=target.target_id, probability=gain,
-                               priority=target.priority * gain / float(tiling.gain.max()))
-            stored, touched = self._plan(pointing, now, in_service)
+        for pointing, choice in zip(pointings, self._choose_together(pointings, now, in_service)):
+            stored, touched = self._plan(pointing, now, in_service, choice)
             planned.append(stored)
             changed |= touched
         if all(p.state == TargetStatus.PENDING for p in planned) and self.running is not None \
@@ -474,17 +476,32 @@ class TargetBook:
 
     # -- internals ------------------------------------------------------------------------
 
-    def _plan(self, target: Target, now: float,
-              in_service: Mapping[str, int] | None) -> tuple[Target, set[str]]:
+    def _choose_together(self, targets: Sequence[Target], now: float,
+                         in_service: Mapping[str, int] | None) -> list[FollowUpChoice | None]:
+        """A region's pointings placed together on the telescopes other targets leave free."""
         running = self.running
         if running is None:
-            return target.moved(TargetStatus.PENDING, "waiting for the first plan", now), set()
-        others = [b for kept in (self.done, self.blocks) for tid, bs in kept.items()
-                  if tid != target.target_id for b in bs]
-        choice = plan_target(target, self.sites, running.horizon, now, survey=self.survey,
+            return [None] * len(targets)
+        others = [b for kept in (self.done, self.blocks) for bs in kept.values() for b in bs]
+        return plan_together(targets, self.sites, running.horizon, now, survey=self.survey,
                              config=self.config, in_service=in_service,
                              ephemeris=running.ephemeris, forecast_open=running.forecast_open,
                              held=held_telescopes(others, self.sites, running.horizon))
+
+    def _plan(self, target: Target, now: float, in_service: Mapping[str, int] | None,
+              choice: FollowUpChoice | None = None) -> tuple[Target, set[str]]:
+        """Plan ``target`` (soonest, :func:`plan_target`) unless ``choice`` already places it."""
+        running = self.running
+        if running is None:
+            return target.moved(TargetStatus.PENDING, "waiting for the first plan", now), set()
+        if choice is None:
+            others = [b for kept in (self.done, self.blocks) for tid, bs in kept.items()
+                      if tid != target.target_id for b in bs]
+            choice = plan_target(target, self.sites, running.horizon, now, survey=self.survey,
+                                 config=self.config, in_service=in_service,
+                                 ephemeris=running.ephemeris,
+                                 forecast_open=running.forecast_open,
+                                 held=held_telescopes(others, self.sites, running.horizon))
         old = {b.site for b in self.blocks.pop(target.target_id, ())}
         if not choice.blocks:
             return target.moved(TargetStatus.PENDING, choice.reason, now), old

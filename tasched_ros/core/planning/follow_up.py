@@ -26,6 +26,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy import sparse
+from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ..inputs.settings import Section, setting
 from ..model import FieldCatalog, Horizon, Mode, SchedulingBlock, Site
@@ -38,6 +40,11 @@ from ..survey.targets import Target
 FOLLOW_UP_SCORE = 1e6
 #: Widest slew a follow-up task allows for (half the sky), degrees.
 WORST_SLEW_DEG = 180.0
+#: :func:`plan_together`: starts per target and site it weighs, the share of a target's
+#: priority a start at the window's last start loses, and the solver's time limit (s).
+JOINT_STARTS = 16
+JOINT_DELAY = 0.1
+JOINT_TIME_LIMIT_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -138,11 +145,84 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     pick = pick or _choose(runs, everyone, n)
     if pick is None:
         return FollowUpChoice((), math.nan, _never(target, limits, need, runs, capacity))
-    i, chosen = pick
+    return _choice(target, sites, horizon, ok, last, need, *pick, config)
+
+
+def plan_together(targets: Sequence[Target], sites: Sequence[Site], horizon: Horizon,
+                  now: float, *, survey: VisibilityConfig, config: FollowUpConfig,
+                  in_service: Mapping[str, int] | None = None,
+                  ephemeris: Ephemeris | None = None,
+                  forecast_open: np.ndarray | None = None,
+                  held: np.ndarray | None = None) -> list[FollowUpChoice | None]:
+    """Places for ``targets`` that share a window, chosen together (a region's pointings).
+
+    Planned one by one, the best pointing takes the soonest free telescope even where a later
+    pointing had its only chance, which then waits or is lost. Here every start of every
+    target on free telescopes (the first :data:`JOINT_STARTS` per target and site) is a 0/1
+    column of one small MILP (scipy's HiGHS): each target at most once, no site's free
+    telescopes oversubscribed in any slot; it maximises the priority placed (a region
+    pointing's is its share of the probability), each start discounted by up to
+    :data:`JOINT_DELAY` of it for its delay in the window, so placing one more target always
+    wins and, among the placements that cover as much, the soonest do. The targets must share
+    the window, duration and ``n_telescopes`` of the first (one site holds them all). ``None``
+    for a target it does not place: plan it alone (:func:`plan_target`, which may also share
+    out held telescopes or split it over sites).
+    """
+    first = targets[0] if targets else None
+    window = None if first is None else _window(first, sites, horizon, now, config)
+    if window is None or isinstance(window, str):
+        return [None] * len(targets)
+    lo, hi, last, need = window
+    n = first.n_telescopes
+    fields = FieldCatalog(np.arange(len(targets)), np.array([t.ra_deg for t in targets]),
+                          np.array([t.dec_deg for t in targets]), np.ones(len(targets)))
+    vis = compute_visibility(sites, fields, horizon, config.limits(survey),
+                             ephemeris=ephemeris, forecast_open=forecast_open)
+    ok, runs = _runs(vis.mask, lo, hi, last, need)  # [site, target, slot], [site, target, start]
+    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    if held is None:
+        held = np.zeros((len(sites), horizon.n_slots), np.int64)
+    free = np.maximum(capacity[:, None] - held, 0)
+    fits = np.lib.stride_tricks.sliding_window_view(free, need, axis=1).min(axis=2) >= n
+    cand = runs & fits[:, None, :]
+    cand &= np.cumsum(cand, axis=2) <= JOINT_STARTS
+    site, k, start = np.nonzero(cand)
+    if not len(k):
+        return [None] * len(targets)
+    weight = np.array([t.priority for t in targets], np.float64)[k]
+    cost = -weight * (1.0 - JOINT_DELAY * (start - lo) / max(1, last - lo))
+    cols = np.arange(len(k))
+    once = sparse.csr_matrix((np.ones(len(k)), (k, cols)), shape=(len(targets), len(cols)))
+    slot = (start[:, None] + np.arange(need)).ravel()  # the slots each column holds
+    use = sparse.csr_matrix((np.full(slot.size, float(n)), (np.repeat(site, need) * free.shape[1]
+                                                            + slot, np.repeat(cols, need))),
+                            shape=(free.size, len(cols)))
+    answer = milp(cost, integrality=np.ones(len(cols)), bounds=Bounds(0, 1),
+                  constraints=[LinearConstraint(once, -np.inf, 1),
+                               LinearConstraint(use, -np.inf, free.ravel())],
+                  options={"time_limit": JOINT_TIME_LIMIT_S})
+    choices: list[FollowUpChoice | None] = [None] * len(targets)
+    if answer.x is None:
+        return choices
+    for j in np.flatnonzero(answer.x > 0.5):
+        t = int(k[j])
+        choices[t] = _choice(targets[t], sites, horizon, ok[:, t], last, need, int(start[j]),
+                             [(int(site[j]), n)], config)
+    return choices
+
+
+def _choice(target: Target, sites: Sequence[Site], horizon: Horizon, ok: np.ndarray,
+            last: int, need: int, i: int, chosen: Sequence[tuple[int, int]],
+            config: FollowUpConfig) -> FollowUpChoice:
+    """The blocks of ``target`` starting at slot ``i`` on ``chosen`` (site, telescopes).
+
+    ``ok[site, slot]``: observable in its window; a block's visible run goes on to where that
+    ends (or the last start's visit does).
+    """
     run_end = {s: min(last + need, i + int(np.argmin(np.append(ok[s, i:], False))))
                for s, _ in chosen}
-    blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], k, config)
-                   for s, k in chosen)
+    blocks = tuple(_block(target, sites[s], horizon, i, need, run_end[s], n, config)
+                   for s, n in chosen)
     where = ", ".join(f"{b.site} x{b.n_telescopes}" for b in blocks)
     return FollowUpChoice(blocks, slot_time(horizon, i), f"{_visit(target)}starts "
                           f"{slot_time(horizon, i):.0f} at {where}")
