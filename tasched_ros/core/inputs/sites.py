@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -48,10 +49,26 @@ class SiteDefaults:
 
 
 def load_sites(path: str | Path, *, set_name: str | None = None) -> tuple[Site, ...]:
-    """Sites of a YAML table, all of them or the named set in the file's ``sets:`` order."""
+    """Sites of a YAML table, all of them or the named set in the file's ``sets:`` order.
+
+    Read once per version of the file (its modification time and size): every node of a
+    process asks for the table, and a supervisor's forked children inherit it; a table edited
+    on disk is read again.
+    """
     source = str(path)
     try:
-        doc = yaml.safe_load(Path(path).read_text())
+        stat = Path(path).stat()
+    except OSError as exc:
+        raise InputError(f"cannot read site table: {exc}", source=source) from exc
+    return _load_sites(source, set_name, stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=32)
+def _load_sites(source: str, set_name: str | None, mtime_ns: int,
+                size: int) -> tuple[Site, ...]:
+    """:func:`load_sites` of one version of the file (``mtime_ns``, ``size`` key the cache)."""
+    try:
+        doc = yaml.safe_load(Path(source).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(f"cannot read site table: {exc}", source=source) from exc
     doc = expect_mapping(doc, source)
