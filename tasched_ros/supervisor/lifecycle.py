@@ -92,7 +92,7 @@ class LifecycleManager:
         self.transition_timeout_s = transition_timeout_s
         self.wait_s = wait_s
         self._clients: dict[tuple[str, str], object] = {}
-        self._answered: set[tuple[str, str]] = set()  # services that answered this manager
+        self._heard: set[str] = set()  # nodes a service of which answered this manager
         self._lock = threading.Lock()  # the clients are made from the stage's threads
 
     def _client(self, srv_type, name: str, service: str):
@@ -105,18 +105,18 @@ class LifecycleManager:
     def _ask(self, srv_type, name: str, service: str, request):
         """One request: its response; None if unanswered within :data:`ANSWER_S`; why if none.
 
-        A string is returned when the service did not appear within ``wait_s``. A service
-        that answered once is called without waiting for it to look ready: three fresh-clone
-        CI runs saw a node answer, then not look ready for 10 s (cause not shown; rmw_fastrtps
-        calls a service ready only while the graph holds as many request readers as response
-        writers under its name, and as many matched on each side, so a second server of the
-        name half discovered anywhere in the domain hides a working one). An unanswered call
-        is asked again by the callers, up to their deadline.
+        A string is returned when the service did not appear within ``wait_s``. Once any
+        service of the node answered, its others are called without waiting for them to look
+        ready: fresh-clone CI runs saw a node answer ``get_state``, then its ``change_state``
+        not look ready for 10 s (cause not shown; rmw_fastrtps calls a service ready only while
+        the graph holds as many request readers as response writers under its name, and as
+        many matched on each side, so a server of the name half gone from an earlier test in
+        the domain hides a working one). A request sent before the server matched is lost and
+        unanswered: the callers ask again, up to their deadline.
         """
-        key = (name, service)
         client = self._client(srv_type, name, service)
         deadline = time.monotonic() + self.wait_s
-        while key not in self._answered and not client.service_is_ready():
+        while name not in self._heard and not client.service_is_ready():
             if time.monotonic() >= deadline or not self.node.context.ok():
                 return f"no {service} service after {self.wait_s:g} s (is the process up?)"
             time.sleep(POLL_S)
@@ -126,7 +126,7 @@ class LifecycleManager:
         if not done.wait(ANSWER_S):
             client.remove_pending_request(future)
             return None
-        self._answered.add(key)
+        self._heard.add(name)
         return future.result()
 
     def state(self, name: str, deadline: float | None = None) -> tuple[int, str]:
@@ -221,7 +221,7 @@ class LifecycleManager:
         for client in self._clients.values():
             self.node.destroy_client(client)
         self._clients.clear()
-        self._answered.clear()
+        self._heard.clear()
 
 
 def stages(names: Iterable[str]) -> list[list[str]]:
