@@ -3,7 +3,7 @@
 A short-lived ``tasched_site`` node reads ``site``, ``config_file``, ``overrides`` and
 ``use_sim_time`` (command line or a params file with a ``/**/tasched_site:`` block); the site
 scheduler (``/<site>``) and one driver per telescope of the site table (``/<site>/<tel>``) are
-then built with those values and spun in one MultiThreadedExecutor.
+then built with those values and spun in one SingleThreadedExecutor.
 
 A real telescope replaces its mock driver with ``--external-drivers t1 [t2 ...]`` (or the
 string-array parameter ``external_drivers``): no mock is started for those telescopes, and the

@@ -14,8 +14,8 @@ during a goal ends it ABORTED and the state it set stands; a cancel ends it CANC
 never holds an executor thread while it waits for sim time: its execute callback is a coroutine
 that awaits the next phase instant (a ROS-time timer), a stop or a cancel. A callback that
 blocked on sim time would starve the /clock callback it waits for whenever the executor has one
-thread -- what rclpy's MultiThreadedExecutor gives a process on a single CPU -- and the exposure
-would never end (docs/interfaces.md, driver rule 12).
+thread -- as every tasched_ros process's executor has, and rclpy's MultiThreadedExecutor on a
+single CPU -- and the exposure would never end (docs/interfaces.md, driver rule 12).
 
 With ``journal_dir`` set the driver keeps a journal there (``<site>_<telescope>.json``)
 (:mod:`tasched_ros.core.telescope.journal`): started again after a kill, it reports the

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from tasched_ros.ros import env
@@ -88,19 +88,21 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
 
 
 def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None = None) -> int:
-    """Build nodes with ``factory``, spin them in one MultiThreadedExecutor; the exit status.
+    """Build nodes with ``factory``, spin them in one SingleThreadedExecutor; the exit status.
 
-    rclpy sizes its pool from the CPUs the process may run on: ONE thread on a one-CPU host,
-    container or ``taskset``. That is enough because no callback of ours waits for another
-    one (a goal awaits sim time as a coroutine: docs/interfaces.md, driver rule 12); a larger
-    pool only buys parallelism, never progress.
+    One thread is enough because no callback of ours waits for another one (a goal awaits sim
+    time as a coroutine: docs/interfaces.md, driver rule 12; the ledger and the results store
+    have threads of their own), and it is cheaper: a MultiThreadedExecutor hands every
+    callback to a pool thread and wakes again, and in a 20-site night at 10000x the graph
+    took 9 % more CPU with it and every one of four nights took longer (docs/performance.md,
+    session 11). Under the GIL a pool bought no parallelism worth that.
     """
     argv = list(sys.argv if args is None else args)
     prog = argv[0].rsplit("/", 1)[-1] if argv else "tasched"
     env.apply_defaults()  # rcl reads the environment at init, so this is early enough
     rclpy.init(args=argv)
     nodes: list[Node] = []
-    executor = MultiThreadedExecutor()
+    executor = SingleThreadedExecutor()
     try:
         with anchored():  # one participant, created while no other process creates one
             for node in factory():

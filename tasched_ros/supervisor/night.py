@@ -248,7 +248,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help=f"ROS_DOMAIN_ID (default: the environment's, else "
                              f"{DEFAULT_DOMAIN_ID})")
     parser.add_argument("--single-process", action="store_true",
-                        help="all nodes in one process and one MultiThreadedExecutor")
+                        help="all nodes in one process and one executor")
     parser.add_argument("--exec", action="store_true",
                         help="start each process as a fresh interpreter (as on separate "
                              "hosts) instead of forking this one, which has the nodes imported")

@@ -1,4 +1,4 @@
-"""The whole node graph in one process and one MultiThreadedExecutor (``--single-process``).
+"""The whole node graph in one process and one SingleThreadedExecutor (``--single-process``).
 
 Arguments are ``<executable>=<params file>`` pairs written by ``tasched-night``: each builds the
 nodes that executable would run, with that file's ``/**`` parameters as overrides, so one
