@@ -145,6 +145,10 @@ class BagRecorder(WithoutEventHandlers, Node):
         self.refused: dict[str, str] = {}  # topic -> why it is not recorded
         self.timeline = RosTimeline()
         self.early: list[tuple[Recording, bytes]] = []
+        # a host that spins this node in another thread may still run a callback while it
+        # is destroyed: a write and the close must not interleave (a torn MCAP chunk)
+        self.writing = threading.Lock()
+        self.closed = False
         self.discover_timer = steady_timer(self, poll_s, self.discover)
         self.flush_timer = steady_timer(self, flush_s, self.bag.flush)
         self.diagnostics = Diagnostics(self, self.diagnose)
@@ -204,7 +208,11 @@ class BagRecorder(WithoutEventHandlers, Node):
         self.destroy_subscription(old)
 
     def on_message(self, topic: str, raw: bytes, info: dict) -> None:
-        rec = self.recordings[topic]
+        with self.writing:
+            if not self.closed:  # else the bag is closed: the node is going
+                self.record(self.recordings[topic], raw, info)
+
+    def record(self, rec: Recording, raw: bytes, info: dict) -> None:
         rec.count += 1
         rec.bytes += len(raw)
         ros_ns = self.get_clock().now().nanoseconds
@@ -242,9 +250,11 @@ class BagRecorder(WithoutEventHandlers, Node):
 
     def destroy_node(self) -> None:
         """Close the bag (MCAP summary, metadata.yaml) before the node goes."""
-        for rec, data in self.early:  # the clock never ran: ROS time 0 is the truth
-            self.bag.write(rec.connection, 0, 0, data)
-        self.bag.close()
+        with self.writing:
+            for rec, data in self.early:  # the clock never ran: ROS time 0 is the truth
+                self.bag.write(rec.connection, 0, 0, data)
+            self.bag.close()
+            self.closed = True
         # print, not the logger: after SIGINT the context (and /rosout) is gone already
         total = self.received()
         use = resource.getrusage(resource.RUSAGE_SELF)
