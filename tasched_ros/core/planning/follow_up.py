@@ -162,8 +162,9 @@ def plan_together(targets: Sequence[Target], sites: Sequence[Site], horizon: Hor
     column of one small MILP (scipy's HiGHS): each target at most once, no site's free
     telescopes oversubscribed in any slot; it maximises the priority placed (a region
     pointing's is its share of the probability), each start discounted by up to
-    :data:`JOINT_DELAY` of it for its delay in the window, so placing one more target always
-    wins and, among the placements that cover as much, the soonest do. The targets must share
+    :data:`JOINT_DELAY` of it for its delay in the window: a target is left out only where
+    placing it would cost the others more than its own priority in delay, and among the
+    placements that cover as much the soonest win. The targets must share
     the window, duration and ``n_telescopes`` of the first (one site holds them all). ``None``
     for a target it does not place: plan it alone (:func:`plan_target`, which may also share
     out held telescopes or split it over sites).
@@ -193,10 +194,9 @@ def plan_together(targets: Sequence[Target], sites: Sequence[Site], horizon: Hor
     cost = -weight * (1.0 - JOINT_DELAY * (start - lo) / max(1, last - lo))
     cols = np.arange(len(k))
     once = sparse.csr_matrix((np.ones(len(k)), (k, cols)), shape=(len(targets), len(cols)))
-    slot = (start[:, None] + np.arange(need)).ravel()  # the slots each column holds
-    use = sparse.csr_matrix((np.full(slot.size, float(n)), (np.repeat(site, need) * free.shape[1]
-                                                            + slot, np.repeat(cols, need))),
-                            shape=(free.size, len(cols)))
+    row = np.repeat(site, need) * free.shape[1] + (start[:, None] + np.arange(need)).ravel()
+    use = sparse.csr_matrix((np.full(row.size, float(n)), (row, np.repeat(cols, need))),
+                            shape=(free.size, len(cols)))  # [site x slot, column]: telescopes
     answer = milp(cost, integrality=np.ones(len(cols)), bounds=Bounds(0, 1),
                   constraints=[LinearConstraint(once, -np.inf, 1),
                                LinearConstraint(use, -np.inf, free.ravel())],
