@@ -482,11 +482,21 @@ class TargetBook:
         running = self.running
         if running is None:
             return [None] * len(targets)
-        others = [b for kept in (self.done, self.blocks) for bs in kept.values() for b in bs]
-        return plan_together(targets, self.sites, running.horizon, now, survey=self.survey,
-                             config=self.config, in_service=in_service,
-                             ephemeris=running.ephemeris, forecast_open=running.forecast_open,
-                             held=held_telescopes(others, self.sites, running.horizon))
+        return plan_together(targets, self.sites, running.horizon, now,
+                             **self._planning(running, in_service))
+
+    def _planning(self, running: RunningPlan, in_service: Mapping[str, int] | None,
+                  target_id: str = "") -> dict[str, object]:
+        """The planning arguments of :func:`plan_target` and :func:`plan_together`.
+
+        The running plan's horizon ephemeris and forecast, the telescopes in service, and
+        those the blocks of every target but ``target_id`` hold.
+        """
+        others = [b for kept in (self.done, self.blocks) for tid, bs in kept.items()
+                  if tid != target_id for b in bs]
+        return dict(survey=self.survey, config=self.config, in_service=in_service,
+                    ephemeris=running.ephemeris, forecast_open=running.forecast_open,
+                    held=held_telescopes(others, self.sites, running.horizon))
 
     def _plan(self, target: Target, now: float, in_service: Mapping[str, int] | None,
               choice: FollowUpChoice | None = None) -> tuple[Target, set[str]]:
@@ -495,13 +505,8 @@ class TargetBook:
         if running is None:
             return target.moved(TargetStatus.PENDING, "waiting for the first plan", now), set()
         if choice is None:
-            others = [b for kept in (self.done, self.blocks) for tid, bs in kept.items()
-                      if tid != target.target_id for b in bs]
-            choice = plan_target(target, self.sites, running.horizon, now, survey=self.survey,
-                                 config=self.config, in_service=in_service,
-                                 ephemeris=running.ephemeris,
-                                 forecast_open=running.forecast_open,
-                                 held=held_telescopes(others, self.sites, running.horizon))
+            choice = plan_target(target, self.sites, running.horizon, now,
+                                 **self._planning(running, in_service, target.target_id))
         old = {b.site for b in self.blocks.pop(target.target_id, ())}
         if not choice.blocks:
             return target.moved(TargetStatus.PENDING, choice.reason, now), old

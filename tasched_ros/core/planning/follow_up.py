@@ -129,12 +129,10 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     if isinstance(window, str):
         return FollowUpChoice((), math.nan, window)
     lo, hi, last, need = window
-    field = FieldCatalog(np.array([target.field_id]), np.array([target.ra_deg]),
-                         np.array([target.dec_deg]), np.array([target.priority]))
     limits = config.limits(survey)
-    vis = compute_visibility(sites, field, horizon, limits, ephemeris=ephemeris,
-                             forecast_open=forecast_open)
-    ok, runs = _runs(vis.mask[:, 0, :], lo, hi, last, need)
+    mask = _mask([target.ra_deg], [target.dec_deg], sites, horizon, limits, ephemeris,
+                 forecast_open)
+    ok, runs = _runs(mask[:, 0, :], lo, hi, last, need)
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
     n = target.n_telescopes
     everyone = np.broadcast_to(capacity[:, None], runs.shape)
@@ -175,11 +173,9 @@ def plan_together(targets: Sequence[Target], sites: Sequence[Site], horizon: Hor
         return [None] * len(targets)
     lo, hi, last, need = window
     n = first.n_telescopes
-    fields = FieldCatalog(np.arange(len(targets)), np.array([t.ra_deg for t in targets]),
-                          np.array([t.dec_deg for t in targets]), np.ones(len(targets)))
-    vis = compute_visibility(sites, fields, horizon, config.limits(survey),
-                             ephemeris=ephemeris, forecast_open=forecast_open)
-    ok, runs = _runs(vis.mask, lo, hi, last, need)  # [site, target, slot], [site, target, start]
+    mask = _mask([t.ra_deg for t in targets], [t.dec_deg for t in targets], sites, horizon,
+                 config.limits(survey), ephemeris, forecast_open)
+    ok, runs = _runs(mask, lo, hi, last, need)  # [site, target, slot], [site, target, start]
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
     if held is None:
         held = np.zeros((len(sites), horizon.n_slots), np.int64)
@@ -244,13 +240,21 @@ def observable(target: Target, ra_deg: np.ndarray, dec_deg: np.ndarray,
     if isinstance(window, str) or n == 0:
         return np.zeros(n, bool)
     lo, hi, last, need = window
-    fields = FieldCatalog(np.arange(n), np.asarray(ra_deg, np.float64),
-                          np.asarray(dec_deg, np.float64), np.ones(n))
-    vis = compute_visibility(sites, fields, horizon, config.limits(survey),
-                             ephemeris=ephemeris, forecast_open=forecast_open)
+    mask = _mask(ra_deg, dec_deg, sites, horizon, config.limits(survey), ephemeris,
+                 forecast_open)
     capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
-    _, runs = _runs(vis.mask[capacity > 0], lo, hi, last, need)
+    _, runs = _runs(mask[capacity > 0], lo, hi, last, need)
     return runs.any(axis=(0, -1))
+
+
+def _mask(ra_deg: Sequence[float] | np.ndarray, dec_deg: Sequence[float] | np.ndarray,
+          sites: Sequence[Site], horizon: Horizon, limits: VisibilityConfig,
+          ephemeris: Ephemeris | None, forecast_open: np.ndarray | None) -> np.ndarray:
+    """Whether each position is observable under ``limits``, per [site, position, slot]."""
+    ra, dec = np.asarray(ra_deg, np.float64), np.asarray(dec_deg, np.float64)
+    fields = FieldCatalog(np.arange(ra.size), ra, dec, np.ones(ra.size))
+    return compute_visibility(sites, fields, horizon, limits, ephemeris=ephemeris,
+                              forecast_open=forecast_open).mask
 
 
 def _visit(target: Target) -> str:
