@@ -204,6 +204,7 @@ class TelescopeDriver(ManagedNode):
             raise ParameterError(self.get_name(), "journal_dir", str(exc)) from exc
         self.alive_wall = -math.inf  # when the journal last heard the driver was alive
         self.resend_from: float | None = None  # re-send the results since then, when heard
+        self.served_readers: set[bytes] = set()  # result subscriptions of the runs served
         cut = self.journal.cut()
         if cut is not None:
             self.get_logger().warn(f"{cut.task_id}: {cut.reason}; reported ABORTED")
@@ -263,28 +264,42 @@ class TelescopeDriver(ManagedNode):
             self.journal.undone(session.done)
             if new_run and not math.isnan(self.horizon_start):
                 self.resend_from = self.horizon_start
+            elif self.resend_from is None:
+                self.served_readers = self.result_readers()
             self.tick()
 
     def resend_due(self) -> None:
         """Send the journal's results of the horizon again to a new site-scheduler run.
 
-        Once the node that sent the queue subscribes to the results: a result published
-        before it matched would be lost to it (the topic is not latched).
+        Once the new run's result subscription is matched: a result published before it
+        matched would be lost to it (it reads volatile). The graph still lists a killed run's
+        subscription, under the same node name and matched, until its lease ends (seen: the
+        re-send went to the dead reader only, and the visit's result never reached the
+        restarted site) -- so the new run's reader is one this driver has not served, and the
+        writer must be matched to every reader the graph lists (all are compatible with its
+        reliable, transient_local offer).
         """
         if self.resend_from is None:
             return
         site, tel = self.site.name, self.telescope.name
         senders = {(i.node_namespace, i.node_name)
                    for i in self.get_publishers_info_by_topic(names.queue_topic(site, tel))}
-        readers = {(i.node_namespace, i.node_name)
-                   for i in self.get_subscriptions_info_by_topic(names.result_topic(site, tel))}
-        if not senders & readers or not self.result_pub.get_subscription_count():
+        readers = self.get_subscriptions_info_by_topic(names.result_topic(site, tel))
+        fresh = [i for i in readers if (i.node_namespace, i.node_name) in senders
+                 and bytes(i.endpoint_gid) not in self.served_readers]
+        if not fresh or self.result_pub.get_subscription_count() < len(readers):
             return
+        self.served_readers = {bytes(i.endpoint_gid) for i in readers}
         records, self.resend_from = self.journal.results(self.resend_from), None
         for record in records:
             self.send(record)
         if records:
             self.get_logger().info(f"a new site-scheduler run: re-sent {len(records)} result(s)")
+
+    def result_readers(self) -> set[bytes]:
+        """The endpoint ids of the subscriptions to this telescope's results."""
+        topic = names.result_topic(self.site.name, self.telescope.name)
+        return {bytes(i.endpoint_gid) for i in self.get_subscriptions_info_by_topic(topic)}
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):

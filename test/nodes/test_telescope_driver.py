@@ -503,19 +503,42 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
         graph.run_clock(t, lambda t: len(results) >= 2, step_s=30.0, timeout=60.0)
         time.sleep(1.0)  # a repeat would come now
         got = [record_from_msg(r) for r in results]
-        # the site scheduler restarts (a new epoch): it gets the driver's results again
+        # the site scheduler restarts (a new epoch, a new result subscription): it gets the
+        # driver's results again
+        again = graph.ros.collect(ObservationResult, names.result_topic(SITE.name, TEL.name),
+                                  qos.TELESCOPE_RESULT_QOS)
         send(queue_pub, [long, after], revision=1, epoch=8)
-        graph.ros.wait_for(lambda: len(results) >= 4, 10, "the results sent again")
+        graph.ros.wait_for(lambda: len(again) >= 2, 10, "the results sent again")
     finally:
         log = stop_process(driver)
     assert [(r.task_id, r.outcome) for r in got] == [
         ("task0", Outcome.ABORTED), ("task1", Outcome.COMPLETED)], (got, log)
     def key(r):
         return r.task_id, r.outcome, r.start, r.end
-    assert [key(record_from_msg(r)) for r in results[2:]] == [key(r) for r in got]
+    assert [key(record_from_msg(r)) for r in again] == [key(r) for r in got]
     cut = got[0]
     assert cut.start < H0 + 900.0 <= cut.end < H0 + 1800.0 and "cut" in cut.reason
     assert "Traceback" not in log, log
+
+
+def test_a_new_run_gets_the_results_again_once_its_own_reader_is_matched(graph):
+    """A killed site scheduler's subscription stays listed and matched under the same node name
+    until its lease ends: the driver must not take it for the new run's. Here the old run's
+    reader lives on, and the new run's is created only after its first queue came -- the
+    re-send must wait for it (it went to the old reader alone and the restarted site missed the
+    visit's result, a CI run of session 11)."""
+    results, status, queue_pub = start_driver(graph)
+    send(queue_pub, [task(0, 600, 1200, 150.0, 20.0)], epoch=7)
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    graph.run_clock(H0, lambda t: results, step_s=30.0)
+    send(queue_pub, [task(0, 600, 1200, 150.0, 20.0)], epoch=8)
+    graph.ros.wait_for(lambda: any(s.queue_epoch == 8 for s in status), 10, "epoch 8 taken")
+    graph.run_clock(H0 + 1260.0, lambda t: t >= H0 + 1290.0, step_s=1.0)  # ticks: not yet
+    assert len(results) == 1
+    again = graph.ros.collect(ObservationResult, names.result_topic(SITE.name, TEL.name),
+                              qos.TELESCOPE_RESULT_QOS)
+    graph.run_clock(H0 + 1290.0, lambda t: again, step_s=1.0)
+    assert [m.task_id for m in again] == ["task0"]
 
 
 def test_a_site_scheduler_killed_while_its_driver_exposes_gets_the_result_on_its_return(
