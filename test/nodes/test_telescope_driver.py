@@ -40,7 +40,13 @@ from tasched_ros.nodes.sim_clock import SimClock
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.convert import record_from_msg, task_to_msg
-from tasched_ros.ros.harness import RosHarness, console_script, start_process, stop_process
+from tasched_ros.ros.harness import (
+    RosHarness,
+    RosTimeout,
+    console_script,
+    start_process,
+    stop_process,
+)
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
 
@@ -548,8 +554,10 @@ def test_a_site_scheduler_killed_while_its_driver_exposes_gets_the_result_on_its
     queue of a new epoch, the driver sends its results again and the site forwards the visit's
     result -- once, though its new run never queued that task (the block had passed)."""
     results, status, _ = start_driver(graph)
+    # read as the global scheduler reads: the restarted site may forward before this process
+    # matched its new writer (a volatile reader missed it in two CI runs); history delivers it
     forwarded = graph.ros.collect(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
-                                  qos.OBSERVATION_RESULTS_QOS)
+                                  qos.OBSERVATION_RESULTS_KEPT_QOS)
     cmd = [console_script("tasched-site-scheduler"), "--ros-args", "-r",
            f"__ns:={names.site_ns(SITE.name)}", "-p", f"site:={SITE.name}",
            "-p", "use_sim_time:=true", "-p", f"overrides:={OVERRIDES!r}",
@@ -571,8 +579,11 @@ def test_a_site_scheduler_killed_while_its_driver_exposes_gets_the_result_on_its
                             step_s=30.0)
         assert not [m for m in forwarded if m.task_id == task_id]  # nobody heard it
         site = start_process(cmd, ros_domain_id)
-        graph.run_clock(t, lambda t: [m for m in forwarded if m.task_id == task_id], step_s=1.0,
-                        timeout=60.0)
+        try:
+            graph.run_clock(t, lambda t: [m for m in forwarded if m.task_id == task_id],
+                            step_s=1.0, timeout=60.0)
+        except RosTimeout as exc:  # say what the restarted site did
+            raise AssertionError(f"{exc}; the site's log:\n{stop_process(site)}") from exc
         time.sleep(1.0)  # a repeat would come now
     finally:
         log = stop_process(site)
