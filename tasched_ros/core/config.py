@@ -7,7 +7,8 @@ pass through the same validation as the file.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -22,10 +23,11 @@ from .inputs.settings import Section, load_section, plain, setting
 from .inputs.sites import load_sites
 from .model import FieldCatalog, Horizon, Site
 from .planning.follow_up import FollowUpConfig
+from .planning.horizon_planner import HorizonPlanner
 from .planning.milp import MilpConfig
 from .planning.replan_config import ReplanConfig
 from .site.dispatch import DispatchConfig
-from .sky.photometry import QualityConfig
+from .sky.photometry import QualityConfig, good_altitude_deg
 from .sky.visibility import VisibilityConfig
 from .survey.feedback import FeedbackConfig
 from .telescope.execution import SkyLimits
@@ -98,6 +100,32 @@ class RunConfig:
         The survey's limits for survey tasks, the ``follow_up`` relaxation for follow-up tasks.
         """
         return SkyLimits(site, self.visibility, self.follow_up.limits(self.visibility))
+
+    @property
+    def planning_visibility(self) -> VisibilityConfig:
+        """What the planner counts as observable (``visibility``, raised by the quality floor).
+
+        With ``milp.quality_floor`` the altitude limit is raised to :func:`good_altitude_deg`
+        at the median seeing. Only the plan sees the raised limit; the telescopes' checks, the
+        audit and the metrics' observable time keep ``visibility`` (at the shipped 30 deg and
+        1.0" the floor is 23.3 deg: nothing changes).
+        """
+        if not self.milp.quality_floor:
+            return self.visibility
+        floor = good_altitude_deg(self.quality, self.weather.seeing_median_arcsec)
+        if math.isinf(floor):
+            raise InputError("no altitude passes the quality cut at the median seeing: "
+                             "relax quality or set milp.quality_floor false",
+                             source="weather.seeing_median_arcsec",
+                             value=self.weather.seeing_median_arcsec)
+        if floor <= self.visibility.resolved.altitude_limit_deg:
+            return self.visibility
+        return replace(self.visibility, min_altitude_deg=floor)
+
+    def planner(self, sites: Sequence[Site], fields: FieldCatalog) -> HorizonPlanner:
+        """The global planner this config describes: planning visibility, MILP, survey visit."""
+        return HorizonPlanner(tuple(sites), fields, self.planning_visibility, self.milp,
+                              self.quality.filter, self.quality.exposure_s)
 
     def sites(self) -> tuple[Site, ...]:
         return load_sites(resolve(self.inputs.sites), set_name=self.inputs.site_set or None)

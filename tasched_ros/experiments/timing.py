@@ -19,7 +19,6 @@ from pathlib import Path
 
 from ..core.config import RunConfig, load_run_config
 from ..core.model import FieldHistory
-from ..core.planning.horizon_planner import HorizonPlanner
 from .tables import num, paper_tables
 
 PAPER_SIZES = tuple((10, f) for f in (50, 100, 200, 500, 1000)) + tuple(
@@ -52,8 +51,7 @@ def sizes(quick: bool) -> tuple[tuple[int, int], ...]:
 
 def time_plan(config: RunConfig) -> Timing:
     sites, fields = config.sites(), config.fields()
-    planner = HorizonPlanner(sites, fields, config.visibility, config.milp,
-                             config.quality.filter, config.quality.exposure_s)
+    planner = config.planner(sites, fields)
     started = time.perf_counter()
     planned = planner.plan(config.horizon_at(0), FieldHistory.empty(fields.ids), plan_id="timing")
     wall = time.perf_counter() - started

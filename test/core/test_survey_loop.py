@@ -106,3 +106,45 @@ def test_reconfigure_plans_with_the_new_settings(ledger):
     loop.reconfigure(changed)
     assert loop.config is changed and loop.planner.milp_config.time_limit_s == 7.5
     assert {b.exposure_s for b in loop.plan(0).plan.blocks} == {45.0}
+
+
+def test_at_an_altitude_limit_of_0_the_plan_keeps_above_where_a_visit_can_pass_the_cut(ledger):
+    """``milp.quality_floor``: the plan's blocks stay above the altitude below which no moonless
+    visit at the median seeing passes the quality cut (altitudes from astropy, not the core's
+    visibility); the metrics still count observable time against the survey's 0 deg."""
+    import astropy.units as u
+    from astropy.coordinates import AltAz, EarthLocation, SkyCoord
+    from astropy.time import Time
+
+    from tasched_ros.core.sky.photometry import assess, good_altitude_deg
+
+    def lowest_altitudes(loop, planned):
+        sites = {s.name: s for s in loop.sites}
+        horizon, lows = planned.plan.horizon, []
+        for b in planned.plan.blocks:
+            s = sites[b.site]
+            t = horizon.start + (np.array(b.visible_slots) + 0.5) * horizon.slot_s
+            frame = AltAz(obstime=Time(t, format="unix"), pressure=0 * u.hPa,
+                          location=EarthLocation.from_geodetic(s.lon_deg * u.deg,
+                                                               s.lat_deg * u.deg,
+                                                               s.height_m * u.m))
+            lows.append(SkyCoord(b.ra_deg * u.deg, b.dec_deg * u.deg).transform_to(frame)
+                        .alt.deg.min())
+        return np.array(lows)
+
+    cfg = config("visibility.min_altitude_deg=0")
+    floor = good_altitude_deg(cfg.quality, cfg.weather.seeing_median_arcsec)
+    below = np.array([floor - 0.05, floor])  # the cut itself, just below and at the floor
+    ok = assess(below, np.full(2, -90.0), np.full(2, 180.0), np.zeros(2),
+                np.full(2, cfg.weather.seeing_median_arcsec), config=cfg.quality).ok
+    assert 15.0 < floor < 30.0 and ok.tolist() == [False, True]
+
+    on = SurveyLoop(cfg, ledger)
+    with Ledger(":memory:") as other:
+        off = SurveyLoop(config("visibility.min_altitude_deg=0", "milp.quality_floor=false"),
+                         other)
+        planned_on, planned_off = on.plan(0), off.plan(0)
+        assert lowest_altitudes(on, planned_on).min() >= floor - 0.01
+        assert (lowest_altitudes(off, planned_off) < floor - 1.0).sum() > 5  # it did plan them
+        assert np.array_equal(on.metric_visibility(0, planned_on.planned).telescope_time,
+                              planned_off.planned.visibility.telescope_time)

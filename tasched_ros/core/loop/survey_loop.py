@@ -17,7 +17,7 @@ import numpy as np
 
 from ..config import RunConfig
 from ..model import FieldCatalog, GlobalPlan, Horizon, SchedulingBlock, Site, Visibility
-from ..planning.horizon_planner import HorizonPlan, HorizonPlanner
+from ..planning.horizon_planner import HorizonPlan
 from ..sky.visibility import compute_visibility
 from ..survey.audit import AuditSky
 from ..survey.feedback import WeightUpdate, update_weights
@@ -102,8 +102,7 @@ class SurveyLoop:
     def reconfigure(self, config: RunConfig) -> None:
         """Plan (and close) with ``config`` from the next call on: a run-time parameter change."""
         self.config = config
-        self.planner = HorizonPlanner(self.sites, self.fields, config.visibility, config.milp,
-                                      config.quality.filter, config.quality.exposure_s)
+        self.planner = config.planner(self.sites, self.fields)
 
     def plan(self, day: int, *, horizon: Horizon | None = None, plan_id: str | None = None,
              capacity: np.ndarray | None = None, reason: str = "",
@@ -126,8 +125,22 @@ class SurveyLoop:
         if reason:
             planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
         self.ledger.record_plan(planned.plan)
-        self._first_visibility.setdefault(day, planned.visibility)
+        if day not in self._first_visibility:
+            self._first_visibility[day] = self.metric_visibility(day, planned)
         return PlannedHorizon(day, planned, self.reserves(planned), weather, forecast)
+
+    def metric_visibility(self, day: int, planned: HorizonPlan | None = None) -> Visibility:
+        """What ``day``'s metrics count observable time against: the survey's limits, all day.
+
+        ``planned``'s own visibility when it was computed for exactly that (not for a re-plan's
+        rest of the day, nor with the planner's quality floor).
+        """
+        whole = self.config.horizon_at(day)
+        if (planned is not None and planned.plan.horizon == whole
+                and self.planner.visibility_config == self.config.visibility):
+            return planned.visibility
+        return compute_visibility(self.sites, self.fields, whole, self.config.visibility,
+                                  forecast_open=self.weather(day, whole)[1])
 
     def replan_request(self, day: int, t: float, n: int, reason: str,
                        in_service: Mapping[str, int]) -> ReplanRequest | None:
@@ -166,11 +179,7 @@ class SurveyLoop:
         history = self.ledger.history(self.fields.ids, until=plan.horizon.start)
         planned = self.planner.replay(plan, history, forecast)
         if day not in self._first_visibility:
-            whole = self.config.horizon_at(day)
-            self._first_visibility[day] = (
-                planned.visibility if whole == plan.horizon else compute_visibility(
-                    self.sites, self.fields, whole, self.config.visibility,
-                    forecast_open=self.weather(day, whole)[1]))
+            self._first_visibility[day] = self.metric_visibility(day, planned)
         return PlannedHorizon(day, planned, self.reserves(planned), weather, forecast)
 
     def latest_replan(self, day: int) -> str | None:
@@ -207,10 +216,7 @@ class SurveyLoop:
         while day < days and self.ledger.day_closed(self.plan_id(day)):
             day += 1
         for d in range(len(self.visibilities), day):
-            horizon = self.config.horizon_at(d)
-            self.visibilities.append(compute_visibility(
-                self.sites, self.fields, horizon, self.config.visibility,
-                forecast_open=self.weather(d, horizon)[1]))
+            self.visibilities.append(self.metric_visibility(d))
         return day
 
     def close(self, day: int, planned: PlannedHorizon) -> HorizonClose:

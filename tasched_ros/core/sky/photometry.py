@@ -17,6 +17,7 @@ Constants and their sources (see also ``docs/metrics.md``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,3 +169,19 @@ def assess(alt_deg: np.ndarray, moon_alt_deg: np.ndarray, moon_sep_deg: np.ndarr
               & (m5 >= dark_zenith_m5(filters, exposure) - config.max_m5_loss_mag)
               & (m5 >= config.min_m5_mag))
     return QualityArrays(x, seeing, sky, m5, ok)
+
+
+def good_altitude_deg(config: QualityConfig, zenith_seeing_arcsec: float) -> float:
+    """The lowest altitude (deg) at which a moonless visit can pass ``config``'s cut.
+
+    On a 0.01-deg grid, at ``zenith_seeing_arcsec``; ``inf`` if none does, even the zenith.
+    On a dark sky quality only worsens with airmass (the seeing grows as X^0.6, extinction and
+    the sky brighten), so no visit below this altitude can count: a planner that schedules one
+    spends the telescope on an observation that fails the cut (seen at an altitude limit of 0:
+    1643 of 3678 visits failed it, and the feedback then planned those fields again).
+    """
+    alt = np.linspace(0.0, 90.0, 9001)
+    q = assess(alt, np.full_like(alt, -90.0), np.full_like(alt, 180.0), np.zeros_like(alt),
+               np.full_like(alt, zenith_seeing_arcsec), config=config)
+    good = np.flatnonzero(q.ok)
+    return float(alt[good[0]]) if good.size else math.inf
