@@ -29,6 +29,10 @@ milp:
   # Image quality: mean 1/airmass of a block's visible slots, 1 at the zenith. 0 = off;
   # larger weights concentrate visits on fields passing near the zenith (docs/results.md).
   w_airmass: 0.25
+  # Plan only above the altitude where a moonless visit at weather.seeing_median_arcsec can
+  # pass the quality cut (23.3 deg here, below the 30 deg limit: no effect). At an altitude
+  # limit of 0 it took TAR from 55 % to 97 % (docs/results.md, Table 3).
+  quality_floor: true
   # Which path solved each horizon is PlanStatistics.solver (docs/milp.md): the exact min-cost
   # flow ("ortools-mcf ...") without revisit windows; with min_revisit_blocks >= 2 the flow's
   # rounding ("... + rounding") when within mip_gap of the flow bound, else the PuLP MILP below.
