@@ -107,7 +107,8 @@ TALKER = textwrap.dedent("""
     rclpy.init()
     node = rclpy.create_node(sys.argv[1])
     pub = node.create_publisher(String, "/hosts_probe", 10)
-    node.create_subscription(String, "/hosts_probe", lambda m: print(m.data, flush=True), 10)
+    node.create_subscription(String, "/hosts_probe",
+                             lambda m: print(m.data, f"{time.monotonic():.3f}", flush=True), 10)
     k = 0
     while True:  # until the test stops it
         pub.publish(String(data=f"{sys.argv[1]} {k} {time.monotonic():.3f}"))
@@ -117,9 +118,14 @@ TALKER = textwrap.dedent("""
 
 
 def heard_from_b(path: Path) -> list[float]:
-    """When (b's monotonic clock) b sent each message host a heard so far."""
-    return [float(line.split()[2]) for line in path.read_text().splitlines()
-            if line.startswith("b ") and len(line.split()) == 3]
+    """When (the machine's monotonic clock) host a heard each of b's messages so far.
+
+    The time a heard it, not the time b sent it: after the link is back, the reliable writer
+    sends again what it still holds from just before (its last 10), sent during the cut but
+    never carried by it (seen in a CI run).
+    """
+    return [float(line.split()[3]) for line in path.read_text().splitlines()
+            if line.startswith("b ") and len(line.split()) == 4]
 
 
 def wait_until(condition, timeout_s: float, what: str) -> None:
@@ -158,7 +164,7 @@ def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id
                 p.wait(timeout=30)
     times = heard_from_b(heard)
     assert any(t < cut for t in times), heard.read_text()[-2000:]
-    assert not any(cut + 1.0 < t < back - 0.2 for t in times), "messages crossed a cut link"
+    assert not any(cut + 1.0 < t < back for t in times), "messages crossed a cut link"
     assert namespaces(ros_domain_id) == []
 
 
