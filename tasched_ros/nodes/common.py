@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -217,3 +217,17 @@ class KeptPublisher:
 def node_path(node: Node) -> str:
     """Fully qualified node name, e.g. ``/site_a/t1/telescope_driver``."""
     return node.get_fully_qualified_name()
+
+
+def reader_ids(node: Node, topic: str) -> set[bytes]:
+    """The endpoint ids of the subscriptions to ``topic`` the graph lists now.
+
+    Ids, not names: a restarted process's reader has the name of the dead one, which the graph
+    keeps listing until its lease ends.
+    """
+    return endpoint_ids(node.get_subscriptions_info_by_topic(topic))
+
+
+def endpoint_ids(infos: Iterable) -> set[bytes]:
+    """The endpoint ids of graph entries (``TopicEndpointInfo``)."""
+    return {bytes(i.endpoint_gid) for i in infos}

@@ -55,6 +55,7 @@ from tasched_ros.nodes.common import (
     declare_run_config,
     horizon_of,
     now_s,
+    reader_ids,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
@@ -264,8 +265,7 @@ class SiteScheduler(ManagedNode):
         Of any node: a new participant's endpoints can be seen before its node names are
         (``_NODE_NAME_UNKNOWN_``), and a reader of the global's new run is the one that is new.
         """
-        return {bytes(i.endpoint_gid) for i in
-                self.get_subscriptions_info_by_topic(names.OBSERVATION_RESULTS_TOPIC)}
+        return reader_ids(self, names.OBSERVATION_RESULTS_TOPIC)
 
     def resend_when_planned(self) -> None:
         """Send a due re-send once the global has the plan and a live result subscription.

@@ -62,8 +62,10 @@ from tasched_ros.nodes.common import (
     Diagnostics,
     day_of,
     declare_run_config,
+    endpoint_ids,
     horizon_of,
     now_s,
+    reader_ids,
     steady_timer,
 )
 from tasched_ros.ros import names, qos
@@ -265,7 +267,8 @@ class TelescopeDriver(ManagedNode):
             if new_run and not math.isnan(self.horizon_start):
                 self.resend_from = self.horizon_start
             elif self.resend_from is None:
-                self.served_readers = self.result_readers()
+                self.served_readers = reader_ids(
+                    self, names.result_topic(self.site.name, self.telescope.name))
             self.tick()
 
     def resend_due(self) -> None:
@@ -289,17 +292,12 @@ class TelescopeDriver(ManagedNode):
                  and bytes(i.endpoint_gid) not in self.served_readers]
         if not fresh or self.result_pub.get_subscription_count() < len(readers):
             return
-        self.served_readers = {bytes(i.endpoint_gid) for i in readers}
+        self.served_readers = endpoint_ids(readers)
         records, self.resend_from = self.journal.results(self.resend_from), None
         for record in records:
             self.send(record)
         if records:
             self.get_logger().info(f"a new site-scheduler run: re-sent {len(records)} result(s)")
-
-    def result_readers(self) -> set[bytes]:
-        """The endpoint ids of the subscriptions to this telescope's results."""
-        topic = names.result_topic(self.site.name, self.telescope.name)
-        return {bytes(i.endpoint_gid) for i in self.get_subscriptions_info_by_topic(topic)}
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):

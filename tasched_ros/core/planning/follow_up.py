@@ -133,13 +133,12 @@ def plan_target(target: Target, sites: Sequence[Site], horizon: Horizon, now: fl
     mask = _mask([target.ra_deg], [target.dec_deg], sites, horizon, limits, ephemeris,
                  forecast_open)
     ok, runs = _runs(mask[:, 0, :], lo, hi, last, need)
-    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    capacity = _capacity(sites, in_service)
     n = target.n_telescopes
     everyone = np.broadcast_to(capacity[:, None], runs.shape)
     pick = None
     if held is not None:  # free: in service and not held over the whole visit
-        taken = np.lib.stride_tricks.sliding_window_view(held, need, axis=1).max(axis=2)
-        pick = _choose(runs, np.maximum(everyone - taken, 0), n)
+        pick = _choose(runs, _over_visit(_free(capacity, held), need), n)
     pick = pick or _choose(runs, everyone, n)
     if pick is None:
         return FollowUpChoice((), math.nan, _never(target, limits, need, runs, capacity))
@@ -176,11 +175,11 @@ def plan_together(targets: Sequence[Target], sites: Sequence[Site], horizon: Hor
     mask = _mask([t.ra_deg for t in targets], [t.dec_deg for t in targets], sites, horizon,
                  config.limits(survey), ephemeris, forecast_open)
     ok, runs = _runs(mask, lo, hi, last, need)  # [site, target, slot], [site, target, start]
-    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    capacity = _capacity(sites, in_service)
     if held is None:
         held = np.zeros((len(sites), horizon.n_slots), np.int64)
-    free = np.maximum(capacity[:, None] - held, 0)
-    fits = np.lib.stride_tricks.sliding_window_view(free, need, axis=1).min(axis=2) >= n
+    free = _free(capacity, held)
+    fits = _over_visit(free, need) >= n
     cand = runs & fits[:, None, :]
     cand &= np.cumsum(cand, axis=2) <= JOINT_STARTS
     site, k, start = np.nonzero(cand)
@@ -242,9 +241,24 @@ def observable(target: Target, ra_deg: np.ndarray, dec_deg: np.ndarray,
     lo, hi, last, need = window
     mask = _mask(ra_deg, dec_deg, sites, horizon, config.limits(survey), ephemeris,
                  forecast_open)
-    capacity = np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+    capacity = _capacity(sites, in_service)
     _, runs = _runs(mask[capacity > 0], lo, hi, last, need)
     return runs.any(axis=(0, -1))
+
+
+def _capacity(sites: Sequence[Site], in_service: Mapping[str, int] | None) -> np.ndarray:
+    """Telescopes each site can use now: ``in_service``'s count, else all of them."""
+    return np.array([(in_service or {}).get(s.name, s.n_telescopes) for s in sites])
+
+
+def _free(capacity: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """Telescopes in service that other targets' blocks do not hold, per [site, slot]."""
+    return np.maximum(capacity[:, None] - held, 0)
+
+
+def _over_visit(free: np.ndarray, need: int) -> np.ndarray:
+    """Telescopes free through a whole visit of ``need`` slots, per [site, start slot]."""
+    return np.lib.stride_tricks.sliding_window_view(free, need, axis=1).min(axis=2)
 
 
 def _mask(ra_deg: Sequence[float] | np.ndarray, dec_deg: Sequence[float] | np.ndarray,
