@@ -17,7 +17,7 @@ blocked on sim time would starve the /clock callback it waits for whenever the e
 thread -- as every tasched_ros process's executor has, and rclpy's MultiThreadedExecutor on a
 single CPU -- and the exposure would never end (docs/interfaces.md, driver rule 12).
 
-With ``journal_dir`` set the driver keeps a journal there (``<site>_<telescope>.json``)
+With ``journal_dir`` set the driver keeps a journal there (``<site>_<telescope>.jsonl``)
 (:mod:`tasched_ros.core.telescope.journal`): started again after a kill, it reports the
 exposure the kill cut as ABORTED (once), does not repeat a task it has a result for, and sends
 its results of the horizon again to a site-scheduler run it has not served yet (a queue of a
@@ -195,15 +195,16 @@ class TelescopeDriver(ManagedNode):
         """Reopen the journal a previous run of this driver left: what a kill cut, what is done."""
         folder = declare(
             self, "journal_dir", "",
-            "folder of the drivers' journals (<site>_<telescope>.json: the exposure in hand and "
+            "folder of the drivers' journals (<site>_<telescope>.jsonl: the exposure in hand and "
             "the results of the horizon; '' = none): a driver started again reports a cut "
             "exposure ABORTED, repeats no task done and re-sends its results to a restarted "
             "site scheduler")
-        path = (Path(folder) / f"{self.site.name}_{self.telescope.name}.json") if folder else None
+        path = (Path(folder) / f"{self.site.name}_{self.telescope.name}.jsonl") if folder else None
         try:
             self.journal = VisitJournal.open(path)
         except InputError as exc:
             raise ParameterError(self.get_name(), "journal_dir", str(exc)) from exc
+        self.resources.callback(self.journal.close)
         self.alive_wall = -math.inf  # when the journal last heard the driver was alive
         self.resend_from: float | None = None  # re-send the results since then, when heard
         self.served_readers: set[bytes] = set()  # result subscriptions of the runs served

@@ -8,6 +8,7 @@ import pytest
 
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.model import ObservationRecord, Outcome
+from tasched_ros.core.telescope import journal as journal_module
 from tasched_ros.core.telescope.journal import VisitJournal
 
 
@@ -18,7 +19,7 @@ def record(k: int, start: float, end: float, outcome: Outcome = Outcome.COMPLETE
 
 
 def test_an_exposure_in_hand_at_a_kill_is_cut_once_at_the_last_instant_alive(tmp_path):
-    path = tmp_path / "j.json"
+    path = tmp_path / "j.jsonl"
     j = VisitJournal.open(path)
     j.finished(record(1, 0.0, 600.0))
     j.begin(record(2, 620.0, 1200.0), 620.0)
@@ -37,7 +38,7 @@ def test_an_exposure_in_hand_at_a_kill_is_cut_once_at_the_last_instant_alive(tmp
 
 
 def test_a_result_or_an_undone_visit_leaves_nothing_to_cut(tmp_path):
-    path = tmp_path / "j.json"
+    path = tmp_path / "j.jsonl"
     j = VisitJournal.open(path)
     j.begin(record(1, 0.0, 600.0), 0.0)
     j.finished(record(1, 0.0, 600.0))
@@ -51,7 +52,54 @@ def test_a_result_or_an_undone_visit_leaves_nothing_to_cut(tmp_path):
 
 
 def test_an_unreadable_journal_is_refused_naming_it(tmp_path):
-    path = tmp_path / "j.json"
-    path.write_text("{not json")
-    with pytest.raises(InputError, match="j.json"):
-        VisitJournal.open(path)
+    path = tmp_path / "j.jsonl"
+    for text in ("{not json\n", '{"done": {"task_id": "k1"}}\n', '{"what": 1}\n', "[1]\n"):
+        path.write_text(text)
+        with pytest.raises(InputError, match="j.jsonl.*line 1"):
+            VisitJournal.open(path)
+
+
+def test_a_line_the_kill_cut_is_left_out_and_the_file_reads_again(tmp_path):
+    """A kill during a write leaves a last line without its newline: that event never
+    happened (the driver journals a result before it sends it); the lines before it stand."""
+    path = tmp_path / "j.jsonl"
+    j = VisitJournal.open(path)
+    j.finished(record(1, 0.0, 600.0))
+    j.begin(record(2, 620.0, 1200.0), 620.0)
+    j.close()
+    whole = path.read_text()
+    j = VisitJournal.open(path)
+    j.finished(record(2, 620.0, 1200.0))
+    j.close()
+    torn = path.read_text()[len(whole):]
+    assert torn.endswith("\n") and '"done"' in torn  # one appended line
+    path.write_text(whole + torn[: len(torn) // 2])  # the kill cut that write
+    again = VisitJournal.open(path)
+    assert set(again.done) == {"k1"} and again.in_hand == record(2, 620.0, 1200.0)
+    assert again.cut().outcome == Outcome.ABORTED
+    assert path.read_text().endswith("\n")  # rewritten whole on opening
+    assert set(VisitJournal.open(path).done) == {"k1", "k2"}
+
+
+def test_an_event_appends_one_line_and_the_file_stays_bounded(tmp_path, monkeypatch):
+    """Each event is one appended line (its cost does not grow with the results held); past
+    a slack the file is rewritten as the state's own lines, which read back the same."""
+    monkeypatch.setattr(journal_module, "SLACK_LINES", 10)
+    path = tmp_path / "j.jsonl"
+    j = VisitJournal.open(path)
+
+    def lines() -> int:
+        return len(path.read_text().splitlines()) if path.exists() else 0
+
+    for k in range(8):
+        rec = record(k, 100.0 * k, 100.0 * k + 90.0)
+        for event, args in ((j.begin, (rec, rec.start)), (j.alive, (rec.start + 50.0,)),
+                            (j.finished, (rec,))):
+            before = lines()
+            event(*args)
+            # one line more, or rewritten as the state (done, in hand or alive) and the event
+            assert lines() in (before + 1, len(j.done) + 2, len(j.done) + 1)
+        assert lines() <= 10 + 2 * len(j.done) + 1
+    j.close()
+    again = VisitJournal.open(path)
+    assert again.done == j.done and again.alive_at == 750.0 and again.in_hand is None

@@ -468,6 +468,15 @@ def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
                        "FAULT at the held instant")
 
 
+def last_alive_at(journal) -> float:
+    """The last instant a driver's journal says it was alive (its JSON lines, as documented)."""
+    if not journal.exists():
+        return -float("inf")
+    whole = journal.read_text().split("\n")[:-1]  # a line being written has no newline yet
+    lines = [json.loads(line) for line in whole if line]
+    return max((line["alive_at"] for line in lines if "alive_at" in line), default=-float("inf"))
+
+
 def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph, tmp_path,
                                                                            ros_domain_id):
     """SIGKILL of a real driver process mid-exposure (issue 11): started again on its journal it
@@ -484,7 +493,7 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
     queue_pub = graph.ros.node.create_publisher(
         TelescopeQueue, names.queue_topic(SITE.name, TEL.name), qos.TELESCOPE_QUEUE_QOS)
     long, after = task(0, 600, 1800, 150.0, 20.0), task(1, 1800, 2400, 170.0, -10.0)
-    journal = tmp_path / f"{SITE.name}_{TEL.name}.json"
+    journal = tmp_path / f"{SITE.name}_{TEL.name}.jsonl"
     driver = start_process(cmd, ros_domain_id)
     try:
         graph.ros.wait_for(lambda: queue_pub.get_subscription_count() > 0, 30, "the driver")
@@ -495,8 +504,7 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
         graph.ros.wait_for(lambda: status and status[-1].state == TelescopeStatus.EXPOSING,
                            10, "task0 exposing")
         # on: the driver notes itself alive once a wall second (on its sim-time tick)
-        t = graph.run_clock(t, lambda t: journal.exists() and json.loads(
-            journal.read_text())["alive_at"] >= H0 + 900.0, step_s=1.0)
+        t = graph.run_clock(t, lambda t: last_alive_at(journal) >= H0 + 900.0, step_s=1.0)
         assert t < H0 + 1500.0
         driver.send_signal(signal.SIGKILL)
         driver.wait(10)

@@ -3,9 +3,14 @@
 A driver process killed mid-exposure (SIGKILL, a crash, a power cut) leaves an exposure that
 was cut, which must count ABORTED and count once, and may leave results its site never got
 (the site process died with it, or was down while the driver went on exposing). The journal
-is a small JSON file the driver rewrites atomically (write, fsync, rename) when an exposure
-starts, when a result goes out and about once a wall second (:meth:`VisitJournal.alive`), so
-the driver started again (:meth:`VisitJournal.open`) knows:
+is an append-only file of JSON lines, one per event, each made durable (``fdatasync``) before
+the driver goes on: an exposure starts, a result goes out, an exposure is taken back, and
+about once a wall second the driver is alive (:meth:`VisitJournal.alive`). Appending one line
+costs the same however many results the horizon holds (a rewrite of the whole state at each
+event grew with them, and was a sixth of a fast night's site CPU). The file is rewritten
+compactly (write, fsync, rename) when a past horizon's results are dropped, when it has grown
+well past its state, and when it is opened with a torn last line. The driver started again
+(:meth:`VisitJournal.open`) knows:
 
 * an exposure in hand without a result was **cut**: :meth:`VisitJournal.cut` turns it into
   its ABORTED record, ending at the last instant the journal saw the driver alive (never
@@ -14,6 +19,17 @@ the driver started again (:meth:`VisitJournal.open`) knows:
 * the results of the running horizon (:meth:`VisitJournal.results`) are what it sends again
   when a site-scheduler run it has not served sends it a queue (a new queue epoch): the
   site's store and the ledger keep each task's result once, so a repeat counts nothing.
+
+The lines, in the order they happened (docs/operations.md)::
+
+    {"begin": <record as it would complete>, "alive_at": <sim s>}   an exposure starts
+    {"done": <record>}                                                a result went out
+    {"undone": "<task id>"}                                           it never ran after all
+    {"alive_at": <sim s>}                                             the driver is alive
+
+A last line without its newline is a write the kill cut: it is left out (the event it
+described had not happened for anyone but the dying process). Any other line that does not
+read is refused, naming the file: a driver must not silently forget results.
 """
 
 from __future__ import annotations
@@ -21,11 +37,15 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import IO
 
 from ..errors import InputError
 from ..model import ObservationRecord, Outcome
+
+#: Lines appended beyond the state's own size before the file is rewritten compactly.
+SLACK_LINES = 1000
 
 
 @dataclass
@@ -36,39 +56,41 @@ class VisitJournal:
     in_hand: ObservationRecord | None = None  # as it would complete; cut when found at start
     done: dict[str, ObservationRecord] = field(default_factory=dict)
     alive_at: float = -math.inf
+    _out: IO[str] | None = field(default=None, repr=False, compare=False)
+    _lines: int = field(default=0, repr=False, compare=False)  # lines in the file now
 
     @classmethod
     def open(cls, path: str | Path | None) -> VisitJournal:
-        """The journal at ``path`` as the last run left it (a new one if there is none).
-
-        An unreadable file is refused naming it: a driver must not silently forget results.
-        """
+        """The journal at ``path`` as the last run left it (a new one if there is none)."""
         if not path:
             return cls()
-        path = Path(path)
-        if not path.exists():
-            return cls(path)
+        journal = cls(Path(path))
+        if not journal.path.exists():
+            return journal
         try:
-            doc = json.loads(path.read_text())
-            in_hand = doc.get("in_hand")
-            return cls(path, None if in_hand is None else _record(in_hand),
-                       {r["task_id"]: _record(r) for r in doc.get("done", [])},
-                       float(doc.get("alive_at", -math.inf)))
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"cannot read the driver journal: {exc!r}", source=str(path),
-                             value=str(path)) from exc
+            text = journal.path.read_text()
+        except OSError as exc:
+            raise InputError(f"cannot read the driver journal: {exc.strerror}",
+                             source=str(path), value=str(path)) from exc
+        lines = text.split("\n")
+        torn = lines.pop()  # "" after the last newline; else a write the kill cut
+        for number, line in enumerate(lines, 1):
+            if line:
+                journal._replay(line, number)
+        journal._lines = len(lines)
+        if torn:
+            journal._compact()  # the next line must not be appended to the torn one
+        return journal
 
     def begin(self, record: ObservationRecord, now: float) -> None:
         """An exposure starts; ``record`` is its result were it to complete as planned."""
         self.in_hand, self.alive_at = record, now
-        self._save()
+        self._append({"begin": _plain(record), "alive_at": now})
 
     def finished(self, record: ObservationRecord) -> None:
         """A result went out: the task is done (and no longer in hand)."""
-        self.done[record.task_id] = record
-        if self.in_hand is not None and self.in_hand.task_id == record.task_id:
-            self.in_hand = None
-        self._save()
+        self._done(record)
+        self._append({"done": _plain(record)})
 
     def undone(self, done: set[str]) -> None:
         """Forget the exposure in hand if its task is not among the ``done`` tasks.
@@ -77,13 +99,13 @@ class VisitJournal:
         nothing left to cut.
         """
         if self.in_hand is not None and self.in_hand.task_id not in done:
-            self.in_hand = None
-            self._save()
+            task_id, self.in_hand = self.in_hand.task_id, None
+            self._append({"undone": task_id})
 
     def alive(self, now: float) -> None:
         """The driver is still running at ``now`` (sim time): the bound of a later cut."""
         self.alive_at = now
-        self._save()
+        self._append({"alive_at": now})
 
     def cut(self) -> ObservationRecord | None:
         """The exposure a kill cut, as its ABORTED result (recorded done), or None."""
@@ -108,24 +130,82 @@ class VisitJournal:
         for k in old:
             del self.done[k]
         if old:
-            self._save()
+            self._compact()
 
-    def _save(self) -> None:
+    def close(self) -> None:
+        """Close the file (every event in it is already durable)."""
+        if self._out is not None:
+            self._out.close()
+            self._out = None
+
+    # -- the file -------------------------------------------------------------------------
+
+    def _done(self, record: ObservationRecord) -> None:
+        self.done[record.task_id] = record
+        if self.in_hand is not None and self.in_hand.task_id == record.task_id:
+            self.in_hand = None
+
+    def _replay(self, line: str, number: int) -> None:
+        """Apply one line of the file to the state (see the module's list of lines)."""
+        try:
+            event = json.loads(line)
+            if "begin" in event:
+                self.in_hand = _record(event["begin"])
+            elif "done" in event:
+                self._done(_record(event["done"]))
+            elif "undone" in event:
+                if self.in_hand is not None and self.in_hand.task_id == event["undone"]:
+                    self.in_hand = None
+            elif "alive_at" not in event:
+                raise ValueError(f"no event in {line[:80]!r}")
+            if "alive_at" in event:
+                self.alive_at = float(event["alive_at"])
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise InputError(f"cannot read the driver journal, line {number}: {exc!r}",
+                             source=str(self.path), value=str(self.path)) from exc
+
+    def _state_lines(self) -> list[dict]:
+        lines: list[dict] = [{"done": _plain(r)} for r in self.done.values()]
+        if self.in_hand is not None:
+            lines.append({"begin": _plain(self.in_hand), "alive_at": self.alive_at})
+        elif self.alive_at > -math.inf:
+            lines.append({"alive_at": self.alive_at})
+        return lines
+
+    def _compact(self) -> None:
+        """Rewrite the file as the state's own lines (atomically) and append from there."""
         if self.path is None:
             return
-        doc = {"in_hand": None if self.in_hand is None else _plain(self.in_hand),
-               "done": [_plain(r) for r in self.done.values()], "alive_at": self.alive_at}
+        self.close()
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        lines = self._state_lines()
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "w") as out:
-            json.dump(doc, out)
+            out.writelines(json.dumps(line) + "\n" for line in lines)
             out.flush()
             os.fsync(out.fileno())
         os.replace(tmp, self.path)
+        self._lines = len(lines)
+
+    def _append(self, event: dict) -> None:
+        if self.path is None:
+            return
+        if self._lines > SLACK_LINES + 2 * len(self.done):
+            self._compact()  # the state, then this event
+        if self._out is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._out = open(self.path, "a")
+        self._out.write(json.dumps(event) + "\n")
+        self._out.flush()
+        os.fdatasync(self._out.fileno())
+        self._lines += 1
+
+
+_FIELDS = tuple(f.name for f in fields(ObservationRecord))
 
 
 def _plain(record: ObservationRecord) -> dict:
-    return {**asdict(record), "outcome": int(record.outcome)}
+    return {name: getattr(record, name) for name in _FIELDS} | {"outcome": int(record.outcome)}
 
 
 def _record(doc: dict) -> ObservationRecord:
