@@ -13,8 +13,10 @@ host's bridge address: Fast DDS's shared-memory transport would otherwise carry 
 processes in different namespaces past the network (``/dev/shm`` is shared), and a cut link
 would cut nothing. The same profile is what a real deployment uses (docs/deployment.md).
 
-``tc netem`` puts latency and loss on a host's link (both directions); :meth:`NetnsHosts.set_link`
-cuts it for real. Requires root and iproute2.
+A host given a :class:`Netem` (latency, loss) hangs on the switch through two TAP devices
+instead of a veth pair, with a :mod:`.wire` process between them that delays and drops frames
+in both directions -- ``tc netem`` in user space, for kernels without ``sch_netem``.
+:meth:`NetnsHosts.set_link` cuts a link for real. Requires root and iproute2.
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ import ctypes
 import os
 import shutil
 import subprocess
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 from ..core.errors import InputError
+from .procgroup import child_setup
 
 CLONE_NEWNET = 0x40000000
 NETNS_DIR = Path("/var/run/netns")
@@ -110,6 +115,17 @@ class LinkCut:
         return cls(host, at, at + length)
 
 
+def enter_netns(netns: str) -> None:
+    """Move the calling thread (and the threads it starts) into the named network namespace."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    fd = os.open(NETNS_DIR / netns, os.O_RDONLY)
+    try:
+        if libc.setns(fd, CLONE_NEWNET) != 0:
+            raise OSError(ctypes.get_errno(), f"setns into {netns}")
+    finally:
+        os.close(fd)
+
+
 def require_root() -> None:
     if os.geteuid() != 0 or shutil.which("ip") is None:
         raise InputError("network-namespace hosts need root and iproute2 (`ip`)",
@@ -125,7 +141,11 @@ def ip(*args: str) -> None:
 class NetnsHosts:
     """The hosts of one run (``tag`` 0..232, e.g. the ROS domain id, keeps runs apart)."""
 
-    def __init__(self, names: Sequence[str], tag: int, folder: Path) -> None:
+    #: The wire processes' niceness: a frame waits for the CPU as little as the machine allows.
+    WIRE_NICE = -10
+
+    def __init__(self, names: Sequence[str], tag: int, folder: Path,
+                 netem: Mapping[str, Netem] | None = None) -> None:
         require_root()
         if not 0 <= tag <= 232 or len(names) > 250:
             raise InputError("at most 250 hosts and a tag in [0, 232]", source="--hosts",
@@ -134,6 +154,12 @@ class NetnsHosts:
         self.switch = f"ts{tag}-sw"
         self.hosts = {n: Host(n, f"ts{tag}-{k}", f"10.254.{tag}.{k + 1}", f"ts{tag}p{k}")
                       for k, n in enumerate(names)}
+        self.netem = dict(netem or {})
+        unknown = sorted(set(self.netem) - set(self.hosts))
+        if unknown:
+            raise InputError(f"no host {unknown[0]!r}; hosts: {', '.join(self.hosts)}",
+                             source="--netem", value=unknown[0])
+        self.wires: list[subprocess.Popen] = []
 
     def __enter__(self) -> NetnsHosts:
         self.remove()  # namespaces of an earlier run with this tag that was killed
@@ -156,15 +182,30 @@ class NetnsHosts:
         for h in self.hosts.values():
             ip("netns", "add", h.netns)
             ip("-n", h.netns, "link", "set", "lo", "up")
-            ip("-n", self.switch, "link", "add", h.port, "type", "veth", "peer", "name", "eth0",
-               "netns", h.netns)
+            if h.name in self.netem:  # two TAP ends, the wire process between them
+                ip("-n", self.switch, "tuntap", "add", "dev", h.port, "mode", "tap")
+                ip("-n", h.netns, "tuntap", "add", "dev", "eth0", "mode", "tap")
+            else:
+                ip("-n", self.switch, "link", "add", h.port, "type", "veth", "peer", "name",
+                   "eth0", "netns", h.netns)
             ip("-n", self.switch, "link", "set", h.port, "master", "br0", "up")
             ip("-n", h.netns, "addr", "add", f"{h.address}/24", "dev", "eth0")
             ip("-n", h.netns, "link", "set", "eth0", "up")
             ip("-n", h.netns, "route", "add", "224.0.0.0/4", "dev", "eth0")  # DDS discovery
             (self.folder / f"{h.name}.xml").write_text(self.profile(h.name))
+        for k, (name, rule) in enumerate(sorted(self.netem.items())):
+            h = self.hosts[name]
+            self.wires.append(subprocess.Popen(
+                [sys.executable, "-m", "tasched_ros.supervisor.wire", h.netns, self.switch,
+                 h.port, f"{rule.delay_ms:g}", f"{rule.loss_pct:g}", str(self.tag * 1000 + k)],
+                preexec_fn=partial(child_setup, self.WIRE_NICE)))
 
     def remove(self) -> None:
+        for wire in self.wires:
+            wire.terminate()
+        for wire in self.wires:
+            wire.wait(timeout=10)
+        self.wires = []
         for ns in [*(h.netns for h in self.hosts.values()), self.switch]:
             if (NETNS_DIR / ns).exists():
                 subprocess.run(["ip", "netns", "del", ns], capture_output=True, check=False)
@@ -188,27 +229,7 @@ class NetnsHosts:
 
     def enter(self, name: str) -> None:
         """Move the calling thread (and the threads it starts) into host ``name``'s network."""
-        libc = ctypes.CDLL(None, use_errno=True)
-        fd = os.open(NETNS_DIR / self.hosts[name].netns, os.O_RDONLY)
-        try:
-            if libc.setns(fd, CLONE_NEWNET) != 0:
-                raise OSError(ctypes.get_errno(), f"setns into {self.hosts[name].netns}")
-        finally:
-            os.close(fd)
-
-    def netem(self, name: str, netem: Netem) -> None:
-        """Latency and loss on both ends of the host's link."""
-        h = self.hosts[name]
-        rule = ["netem", "delay", f"{netem.delay_ms:g}ms", "loss", f"{netem.loss_pct:g}%"]
-        ip_ns = (("-n", h.netns), "eth0"), (("-n", self.switch), h.port)
-        for (flag, ns), dev in ip_ns:
-            proc = subprocess.run(["tc", flag, ns, "qdisc", "replace", "dev", dev, "root", *rule],
-                                  capture_output=True, text=True, check=False)
-            if "qdisc kind is unknown" in proc.stderr:
-                raise InputError("this kernel has no netem qdisc (sch_netem); latency and loss "
-                                 "cannot be emulated here", source="--netem", value=name)
-            if proc.returncode:
-                raise RuntimeError(f"tc netem on {dev}: {proc.stderr.strip()}")
+        enter_netns(self.hosts[name].netns)
 
     def set_link(self, name: str, up: bool) -> None:
         """Cut (or restore) the host's link at the switch: its processes hear nobody."""

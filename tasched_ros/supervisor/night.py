@@ -449,20 +449,21 @@ class Night:
         if args.single_process:
             raise InputError("one process cannot span hosts", source="--hosts", value="netns")
         sites = [s.name for s in self.config.sites()]
-        self.netem = {}
+        netem = {}
         for item in args.netem:
             site, _, rule = item.partition("=")
             if site not in sites:
                 raise InputError(f"unknown site; sites: {', '.join(sites)}", source="--netem",
                                  value=item)
-            self.netem[site] = netns.Netem.parse(rule, f"--netem {site}")
+            netem[site] = netns.Netem.parse(rule, f"--netem {site}")
         for item in args.cut:
             site, _, rule = item.partition("=")
             if site not in sites:
                 raise InputError(f"unknown site {site!r}; sites: {', '.join(sites)}",
                                  source="--cut", value=item)
             self.cuts.append(netns.LinkCut.parse(site, rule, f"--cut {site}"))
-        return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts")
+        return netns.NetnsHosts([GLOBAL_HOST, *sites], self.domain_id, self.folder / "hosts",
+                                netem)
 
     def _discovery_server(self, args: argparse.Namespace) -> discovery.DiscoveryServer | None:
         """``--discovery server``: on 127.0.0.1, or the global host's address (None: SIMPLE)."""
@@ -491,9 +492,6 @@ class Night:
             self.group.start("graph", cmd)
             self.global_name = "graph"
             return
-        if self.hosts is not None:
-            for site, rule in self.netem.items():
-                self.hosts.netem(site, rule)
         if self.discovery is not None:
             self.start_discovery_server()
         if self.hosts is None and not self.args.exec:
@@ -721,7 +719,9 @@ class Night:
             "cuts": [asdict(c) for c in self.cuts],
             "lifecycle": self.lifecycle if self.managed else None,
             "discovery_server": self.discovery.locator if self.discovery else None,
-            "hosts": ({h.name: {"netns": h.netns, "address": h.address}
+            "hosts": ({h.name: {"netns": h.netns, "address": h.address,
+                                "netem": asdict(self.hosts.netem[h.name])
+                                if h.name in self.hosts.netem else None}
                        for h in self.hosts.hosts.values()} if self.hosts else None),
             "processes": {c.name: {"pid": c.proc.pid, "cmd": c.proc.args,
                                    "status": c.proc.returncode} for c in self.group.children},

@@ -43,7 +43,7 @@ def _die_with_parent() -> None:
         _SIGNAL(int(signal.SIGINT), _SIG_DFL)
 
 
-def _child_setup(nice: int) -> None:
+def child_setup(nice: int) -> None:
     """In the child before exec or main: :func:`_die_with_parent`, then ``nice`` added.
 
     Set here, before the child starts a thread, every thread it ever has inherits it.
@@ -54,9 +54,9 @@ def _child_setup(nice: int) -> None:
 
 
 def _new_session(nice: int) -> None:
-    """In a forked child: its own session (and group), then :func:`_child_setup`."""
+    """In a forked child: its own session (and group), then :func:`child_setup`."""
     os.setsid()
-    _child_setup(nice)
+    child_setup(nice)
 
 
 def process_groups() -> dict[int, list[int]]:
@@ -123,7 +123,7 @@ class ProcessGroup:
             stdout=log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
-            preexec_fn=partial(_child_setup, nice),  # a resolved prctl call, nice: fork-safe
+            preexec_fn=partial(child_setup, nice),  # a resolved prctl call, nice: fork-safe
         ))
 
     def fork(self, name: str, cmd: Sequence[str], nice: int = 0,

@@ -24,7 +24,7 @@ from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.sim.verify import compare, simulate_offline
 from tasched_ros.core.survey.ledger import Ledger
-from tasched_ros.supervisor.netns import NETNS_DIR, NetnsHosts
+from tasched_ros.supervisor.netns import NETNS_DIR, Netem, NetnsHosts
 from tasched_ros.supervisor.night import Night, parse_args
 
 pytestmark = [pytest.mark.ros,
@@ -60,11 +60,12 @@ def descendants(pid: int) -> list[int]:
 def cut_night(pair_config, tmp_path_factory, night, ros_domain_id):
     """One night on private hosts, Cerro Tololo's link cut for real for 5000 sim s mid-night
     (5 s wall at 1000x); which network namespace each node ran in, and whether it mapped
-    Fast DDS's shared memory, seen from /proc while they ran. ALMA's link stays up: it is the
-    night on private hosts undisturbed."""
+    Fast DDS's shared memory, seen from /proc while they ran. ALMA's link stays up but is slow
+    and lossy (150 ms and 1 % each way, through the user-space wire): reliable DDS must still
+    carry every result."""
     out = tmp_path_factory.mktemp("hosts") / "run"
     cmd = night(pair_config, out, "--hosts", "netns", "--domain-id", str(ros_domain_id),
-                "--no-report", "--cut", "cerro_tololo=3000,5000")
+                "--no-report", "--cut", "cerro_tololo=3000,5000", "--netem", "alma=150,1")
     cmd[cmd.index("--speed") + 1] = "1000"
     log = out.parent / "tasched-night.log"
     seen: dict[int, tuple[str, bool]] = {}
@@ -94,6 +95,8 @@ def test_a_night_on_private_hosts_keeps_every_node_on_its_host(cut_night, ros_do
     assert status == 0, stdout[-3000:]
     info = json.loads((out / "night.json").read_text())
     assert sorted(info["hosts"]) == ["alma", "cerro_tololo", "global"]
+    assert info["hosts"]["alma"]["netem"] == {"delay_ms": 150.0, "loss_pct": 1.0}
+    assert info["hosts"]["cerro_tololo"]["netem"] is None
     root = net_namespace(os.getpid())
     spaces = {ns for ns, _ in seen.values()}
     assert len(seen) >= 6 and root not in spaces and len(spaces) == 3, seen
@@ -165,6 +168,71 @@ def test_a_cut_link_carries_nothing_until_it_is_restored(tmp_path, ros_domain_id
     times = heard_from_b(heard)
     assert any(t < cut for t in times), heard.read_text()[-2000:]
     assert not any(cut + 1.0 < t < back for t in times), "messages crossed a cut link"
+    assert namespaces(ros_domain_id) == []
+
+
+ECHO = textwrap.dedent("""
+    import socket, sys
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((sys.argv[1], 47000))
+    print("ready", flush=True)
+    while True:
+        data, peer = sock.recvfrom(2048)
+        sock.sendto(data, peer)
+""")
+
+PROBE = textwrap.dedent("""
+    import json, socket, sys, time
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.02)
+    sent, rtts = {}, []
+    for k in range(int(sys.argv[2])):
+        sent[k] = time.monotonic()
+        sock.sendto(str(k).encode(), (sys.argv[1], 47000))
+        try:
+            while True:
+                data, _ = sock.recvfrom(2048)
+                rtts.append(time.monotonic() - sent[int(data)])
+        except socket.timeout:
+            pass
+    sock.settimeout(2.0)
+    try:
+        while True:
+            data, _ = sock.recvfrom(2048)
+            rtts.append(time.monotonic() - sent[int(data)])
+    except socket.timeout:
+        pass
+    print(json.dumps(rtts))
+""")
+
+
+def test_a_slow_lossy_link_delays_and_drops_what_crosses_it(tmp_path, ros_domain_id):
+    """Host b's link: 150 ms and 10 % loss each way (--netem b=150,10). UDP echoes from b to
+    host a (whose link is clean), timed by plain sockets: none comes back in under 300 ms,
+    most within 360 ms, and about 0.9 x 0.9 of them come back at all; a cut still cuts."""
+    hosts = NetnsHosts(["a", "b"], ros_domain_id, tmp_path / "hosts",
+                       {"b": Netem(150.0, 10.0)})
+    a = hosts.hosts["a"].address
+    with hosts:
+        server = subprocess.Popen(hosts.command("a", [sys.executable, "-c", ECHO, a]),
+                                  stdout=subprocess.PIPE, text=True)
+        try:
+            assert server.stdout.readline().strip() == "ready"
+            subprocess.run(hosts.command("b", [sys.executable, "-c", PROBE, a, "20"]),
+                           check=True, capture_output=True)  # ARP through the wire
+            probe = subprocess.run(hosts.command("b", [sys.executable, "-c", PROBE, a, "400"]),
+                                   check=True, capture_output=True, text=True)
+            rtts = sorted(json.loads(probe.stdout))
+            hosts.set_link("b", up=False)
+            cut = subprocess.run(hosts.command("b", [sys.executable, "-c", PROBE, a, "50"]),
+                                 check=True, capture_output=True, text=True)
+        finally:
+            server.kill()
+            server.wait()
+    assert rtts[0] >= 0.300, rtts[:5]
+    assert rtts[len(rtts) // 2] < 0.360, rtts
+    assert 0.70 * 400 < len(rtts) < 0.92 * 400, len(rtts)
+    assert json.loads(cut.stdout) == []
     assert namespaces(ros_domain_id) == []
 
 
