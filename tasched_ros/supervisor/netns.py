@@ -141,8 +141,10 @@ def ip(*args: str) -> None:
 class NetnsHosts:
     """The hosts of one run (``tag`` 0..232, e.g. the ROS domain id, keeps runs apart)."""
 
-    #: The wire processes' niceness: a frame waits for the CPU as little as the machine allows.
-    WIRE_NICE = -10
+    #: Frames a TAP end holds for its wire process to read. A TAP's default (500) overflowed in
+    #: the discovery burst of a 20-site start (20-40 % of a netem port's frames dropped with a
+    #: zero-delay wire, and sites went deaf); a veth delivers at once and never queues.
+    TAP_QUEUE = 20_000
 
     def __init__(self, names: Sequence[str], tag: int, folder: Path,
                  netem: Mapping[str, Netem] | None = None) -> None:
@@ -185,6 +187,8 @@ class NetnsHosts:
             if h.name in self.netem:  # two TAP ends, the wire process between them
                 ip("-n", self.switch, "tuntap", "add", "dev", h.port, "mode", "tap")
                 ip("-n", h.netns, "tuntap", "add", "dev", "eth0", "mode", "tap")
+                for ns, dev in ((self.switch, h.port), (h.netns, "eth0")):
+                    ip("-n", ns, "link", "set", "dev", dev, "txqueuelen", str(self.TAP_QUEUE))
             else:
                 ip("-n", self.switch, "link", "add", h.port, "type", "veth", "peer", "name",
                    "eth0", "netns", h.netns)
@@ -198,7 +202,7 @@ class NetnsHosts:
             self.wires.append(subprocess.Popen(
                 [sys.executable, "-m", "tasched_ros.supervisor.wire", h.netns, self.switch,
                  h.port, f"{rule.delay_ms:g}", f"{rule.loss_pct:g}", str(self.tag * 1000 + k)],
-                preexec_fn=partial(child_setup, self.WIRE_NICE)))
+                preexec_fn=partial(child_setup, 0)))  # dies with the supervisor
 
     def remove(self) -> None:
         for wire in self.wires:

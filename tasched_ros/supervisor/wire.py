@@ -9,8 +9,12 @@ cable between them: every Ethernet frame read from one end is dropped with proba
 as netem on both ends of a veth does (a round trip then takes twice the delay).
 
 The delay is constant, so each direction is a FIFO and frames keep their order. The process
-runs at a raised priority (the switch's supervisor starts it at nice -10): under a full machine
-a frame's extra wait is the scheduler's latency, not the queue's. Its loss draws are seeded.
+runs under the real-time policy ``SCHED_FIFO`` (:func:`run_first`): at a 20-site start the
+machine is full and the discovery burst is tens of thousands of frames a second per host; at
+nice -10 a wire fell behind, its TAP queue overflowed (up to 13 000 frames lost on one host)
+and the lost discovery traffic came back as retransmission storms that left sites deaf. It
+sleeps in ``epoll`` whenever no frame is due, so it never holds a CPU it does not use. Its
+loss draws are seeded.
 
     python -m tasched_ros.supervisor.wire HOST_NETNS SWITCH_NETNS PORT DELAY_MS LOSS_PCT SEED
 """
@@ -88,8 +92,21 @@ class Wire:
                     pass
 
 
+def run_first() -> None:
+    """Real-time priority (``SCHED_FIFO``); without ``CAP_SYS_NICE``, nice -10 and a warning."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except OSError as exc:
+        print(f"wire: no SCHED_FIFO ({exc}); frames wait for the CPU under load", file=sys.stderr)
+        try:
+            os.nice(-10)
+        except OSError:
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
     host_ns, switch_ns, port, delay_ms, loss_pct, seed = (argv or sys.argv[1:])[:6]
+    run_first()
     host = open_tap(host_ns, "eth0")
     switch = open_tap(switch_ns, port)
     Wire(host, switch, float(delay_ms) / 1000.0, float(loss_pct) / 100.0, int(seed)).run()
