@@ -29,8 +29,11 @@ restart then costs the night nothing but the restart):
   (``/sim_clock/waiting_for``) names this process's site scheduler -- the process hears the
   graph but the graph does not see it (seen with a discovery server: an active site whose
   endpoints the server never had, and a clock that waited for it for five minutes);
-* *unheard*: no /clock since the process became active and a plan pull unanswered -- it hears
-  nothing at all, not even that list.
+* *unheard*: no /clock since the process became active, a plan pull unanswered and nothing
+  heard lately (no heartbeat for ``deaf_after_s``, no answer to a pull within the grace) -- it
+  hears nothing at all, not even that list. A process the global answered lately hears the
+  graph, the clock just waits for others (seen: a site restarted 55 s into a netns start with
+  150 ms links, 13 s after its last pull was answered "no plan yet": one slow answer).
 
 A pull unanswered for as long while the heartbeat is heard is a verdict too: the global does
 not see the process's requests (seen: a site that pulled the plan its heartbeat named for two
@@ -68,6 +71,7 @@ class Liveness:
     beat_wall: float = math.nan
     beat_plan_id: str = ""
     unanswered_since: float = math.nan  # a pull sent and not answered (nan: none pending)
+    answered_wall: float = math.nan  # the last pull the global answered (found or not)
     active_wall: float = math.nan  # the process began to take part (activation)
     unseen_since: float = math.nan  # the sim clock's waiting list has named this process since
     reported_wall: float = math.nan  # the process sent its first report
@@ -129,8 +133,16 @@ class Liveness:
         if math.isnan(self.unanswered_since):
             self.unanswered_since = wall
 
-    def pull_answered(self) -> None:
-        self.unanswered_since = math.nan
+    def pull_answered(self, wall: float) -> None:
+        self.unanswered_since, self.answered_wall = math.nan, wall
+
+    def heard_lately(self, wall: float) -> bool:
+        """A heartbeat within ``deaf_after_s`` or a pull's answer within the start grace.
+
+        The start's pulls go once per ``deaf_after_s``: an answer within the grace means the
+        latest pull is the first unanswered one, a slow answer rather than a deaf process.
+        """
+        return self.beat_heard(wall) or wall - self.answered_wall < self.grace_s
 
     def clock_stuck_s(self) -> float:
         """Wall seconds the global's clock has been moving while this process's stood still."""
@@ -205,33 +217,8 @@ class Liveness:
             return (f"the global scheduler's heartbeat has left this site out of the sites it "
                     f"hears for {unlisted:.0f} wall s while it reported: the graph does not see "
                     f"this process's endpoints")
-        if self.start_overdue(wall) and unanswered > pull_timeout_s:
+        if (self.start_overdue(wall) and unanswered > pull_timeout_s
+                and not self.heard_lately(wall)):
             return (f"no /clock in {self.no_clock_s(wall):.0f} wall s since activation and "
                     f"get_site_plan unanswered for {unanswered:.0f} s")
-        return ""
-        stuck = self.clock_stuck_s()
-        if stuck > self.deaf_after_s:
-            return (f"ROS time stuck at {self.ros_s:.0f} for {stuck:.0f} wall s while the "
-                    f"global scheduler's moved on to {self.beat_ros_s:.0f}: /clock is not heard")
-        silent = self.silent_s(wall)
-        if silent > self.deaf_after_s and self.unanswered_s(wall) > pull_timeout_s:
-            return (f"no heartbeat from the global scheduler for {silent:.0f} wall s and "
-                    f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")
-        unseen = self.unseen_s(wall)
-        if unseen > START_GRACE * self.deaf_after_s:
-            return (f"the sim clock has waited {unseen:.0f} wall s for this site's /clock "
-                    f"subscription: the graph does not see this process's endpoints")
-        unanswered = self.unanswered_s(wall)
-        if unanswered > START_GRACE * self.deaf_after_s and wall - self.beat_wall < (
-                self.deaf_after_s):
-            return (f"get_site_plan unanswered for {unanswered:.0f} wall s while the global "
-                    f"scheduler's heartbeat is heard: it does not see this process's requests")
-        unlisted = self.unlisted_s(wall)
-        if unlisted > START_GRACE * self.deaf_after_s:
-            return (f"the global scheduler's heartbeat has left this site out of the sites it "
-                    f"hears for {unlisted:.0f} wall s while it reported: the graph does not see "
-                    f"this process's endpoints")
-        if self.start_overdue(wall) and self.unanswered_s(wall) > pull_timeout_s:
-            return (f"no /clock in {self.no_clock_s(wall):.0f} wall s since activation and "
-                    f"get_site_plan unanswered for {self.unanswered_s(wall):.0f} s")
         return ""

@@ -38,7 +38,7 @@ def test_no_heartbeat_is_a_verdict_only_once_the_global_was_discovered_and_a_pul
     live = Liveness(deaf_after_s=10.0)
     live.pull_sent(0.0)
     assert live.silent_s(100.0) == 0.0 and live.restart_reason(100.0, 2.0) == ""  # not up yet
-    live.pull_answered()
+    live.pull_answered(0.0)
     live.global_seen(1.0)
     live.global_seen(5.0)  # the first sighting counts
     assert live.silent_s(11.0) == 10.0 and live.restart_reason(11.0, 2.0) == ""
@@ -46,7 +46,7 @@ def test_no_heartbeat_is_a_verdict_only_once_the_global_was_discovered_and_a_pul
     live.pull_sent(12.0)  # a second pull does not reset how long the first went unanswered
     assert live.restart_reason(13.0, 2.0) == ""
     assert "no heartbeat from the global scheduler for 13 wall s" in live.restart_reason(14.0, 2.0)
-    live.pull_answered()  # the global answers: it is there, the topic is what is lost
+    live.pull_answered(14.0)  # the global answers: it is there, the topic is what is lost
     assert live.restart_reason(15.0, 2.0) == ""
 
 
@@ -88,8 +88,11 @@ def test_before_the_clock_starts_an_unseen_site_and_an_unheard_one_ask_for_a_res
     unheard.pull_sent(25.5)
     assert unheard.restart_reason(27.0, 2.0) == ""  # the pull may still be answered
     assert "no /clock in 23 wall s since activation" in unheard.restart_reason(28.0, 2.0)
-    unheard.pull_answered()  # the global answers: the process is heard, the start is just late
+    unheard.pull_answered(28.5)  # the global answers: the process is heard, the start is late
     assert unheard.restart_reason(60.0, 2.0) == ""
+    unheard.pull_sent(38.5)  # the next pull is slow: one unanswered after an answer is no verdict
+    assert unheard.restart_reason(48.0, 2.0) == ""
+    assert "no /clock in 44 wall s" in unheard.restart_reason(49.0, 2.0)  # 20.5 s unheard
     unheard.clock(1000.0, 61.0)  # a /clock came: this verdict is over for good
     unheard.pull_sent(62.0)
     assert unheard.no_clock_s(100.0) == 0.0 and not unheard.start_overdue(100.0)
@@ -135,5 +138,5 @@ def test_a_pull_unanswered_while_the_heartbeat_is_heard_asks_for_a_restart():
         live.heartbeat(float(wall), "p2", float(wall))
     assert live.restart_reason(20.0, 2.0) == ""
     assert "get_site_plan unanswered for 21 wall s while" in live.restart_reason(21.0, 2.0)
-    live.pull_answered()
+    live.pull_answered(21.0)
     assert live.restart_reason(21.5, 2.0) == ""
