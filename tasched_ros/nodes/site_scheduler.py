@@ -392,7 +392,7 @@ class SiteScheduler(ManagedNode):
 
     def on_pulled(self, future) -> None:
         self.pull_future = None
-        self.liveness.pull_answered()
+        self.liveness.pull_answered(time.monotonic())
         response = future.result()
         if response is None or not response.found:
             self.get_logger().warn("pulled: the global scheduler has no plan for this site yet")
@@ -407,6 +407,10 @@ class SiteScheduler(ManagedNode):
     def on_plan(self, msg: SitePlan) -> None:
         if not self.diagnostics.accept("site_plan", plan_problem(msg, self.site.name)):
             return
+        # a plan from the global, on the topic or pulled, answers a pull that timed out: else
+        # it stays "unanswered" until a verdict (seen: a pull sent while the global solved,
+        # the plan then on the topic, and a healthy site restarted 21 s later, 4 blocks lost)
+        self.liveness.pull_answered(time.monotonic())
         if superseded(msg.plan_id, self.held_plan_id()):
             self.get_logger().warn(f"plan {msg.plan_id} ignored: this site holds the later "
                                    f"{self.held_plan_id()}")
