@@ -58,6 +58,10 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
         early = early_starts(ledger, [p["plan_id"] for p in night["plans"]])
     result = compare(graph, offline.table)
     missing = offline.planned_task_ids - set(graph.task_id.tolist())
+    # a restarted site re-dispatches from its restart: a block may go to its other telescope
+    # (another task id, the same visit), so a lost visit shows here, not in the task count
+    missing_blocks = ({t.rsplit("/", 1)[0] for t in offline.planned_task_ids}
+                      - set(graph.block_id.tolist()))
     if not result.identical:
         print("first differences:", result.only_graph[:5], result.only_offline[:5],
               result.differing[:5])
@@ -74,6 +78,7 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
         "results (ledger rows)": str(len(graph)),
         "results seen on /observation_results": str(night["results_seen"]),
         "planned tasks without a result": str(len(missing)),
+        "planned blocks without a result (any telescope)": str(len(missing_blocks)),
         "offline simulator records": str(len(offline.table)),
         "offline simulator, s": f"{offline_s:.1f}",
         "identical to offline": str(result.identical),
