@@ -132,9 +132,11 @@ UNSEEN = {
     # on /sim_clock/waiting_for
     "the waiting clock does not see it": (
         [f"{names.CLOCK_TOPIC}:=/no_clock"], ["the sim clock has waited"]),
-    # no /clock, no waiting list, no plan service: nothing of the graph reaches it
+    # no /clock, no waiting list, no heartbeat, no plan service: nothing of the graph reaches
+    # it (a site that hears the heartbeat is the case of the unanswered pulls below)
     "it hears nothing before the start": (
         [f"{names.CLOCK_TOPIC}:=/no_clock", f"{names.CLOCK_WAITING_TOPIC}:=/no_list",
+         f"{names.HEARTBEAT_TOPIC}:=/no_heartbeat",
          f"{names.GLOBAL_GET_SITE_PLAN_SERVICE}:=/no_plans"],
         ["no /clock in", "since activation"]),
     # no plan on the topic, and its pulls go to no server: the heartbeat keeps naming a plan
