@@ -30,10 +30,12 @@ restart then costs the night nothing but the restart):
   graph but the graph does not see it (seen with a discovery server: an active site whose
   endpoints the server never had, and a clock that waited for it for five minutes);
 * *unheard*: no /clock since the process became active, a plan pull unanswered and nothing
-  heard lately (no heartbeat for ``deaf_after_s``, no answer to a pull within the grace) -- it
-  hears nothing at all, not even that list. A process the global answered lately hears the
-  graph, the clock just waits for others (seen: a site restarted 55 s into a netns start with
-  150 ms links, 13 s after its last pull was answered "no plan yet": one slow answer).
+  heard lately (no heartbeat for ``deaf_after_s``, no answer to a pull and no change of that
+  list within the grace) -- it hears nothing at all, not even that list. A process that heard
+  either lately hears the graph, the clock just waits for others (seen in netns starts with
+  150 ms links: a site restarted 13 s after its last pull was answered "no plan yet", one slow
+  answer; seven sites restarted 22-24 s after activation while the list they heard still named
+  the global scheduler, not discovered yet, and the start took 128 s).
 
 A pull unanswered for as long while the heartbeat is heard is a verdict too: the global does
 not see the process's requests (seen: a site that pulled the plan its heartbeat named for two
@@ -74,6 +76,7 @@ class Liveness:
     answered_wall: float = math.nan  # the last pull the global answered (found or not)
     active_wall: float = math.nan  # the process began to take part (activation)
     unseen_since: float = math.nan  # the sim clock's waiting list has named this process since
+    list_wall: float = math.nan  # the sim clock's waiting list last arrived (it changed)
     reported_wall: float = math.nan  # the process sent its first report
     unlisted_since: float = math.nan  # heartbeats since then leave it out of heard_sites
 
@@ -84,6 +87,7 @@ class Liveness:
 
     def clock_waits(self, for_me: bool, wall: float) -> None:
         """The sim clock's latest waiting list names this process (``for_me``) or not."""
+        self.list_wall = wall
         if not for_me:
             self.unseen_since = math.nan
         elif math.isnan(self.unseen_since):
@@ -137,12 +141,15 @@ class Liveness:
         self.unanswered_since, self.answered_wall = math.nan, wall
 
     def heard_lately(self, wall: float) -> bool:
-        """A heartbeat within ``deaf_after_s`` or a pull's answer within the start grace.
+        """A heartbeat within ``deaf_after_s``, a pull's answer or the list within the grace.
 
         The start's pulls go once per ``deaf_after_s``: an answer within the grace means the
-        latest pull is the first unanswered one, a slow answer rather than a deaf process.
+        latest pull is the first unanswered one, a slow answer rather than a deaf process. The
+        waiting list is published as it changes: one heard within the grace means the start
+        is moving and this process hears it, while a slow global is not discovered yet.
         """
-        return self.beat_heard(wall) or wall - self.answered_wall < self.grace_s
+        return self.beat_heard(wall) or any(  # never heard: nan, no comparison holds
+            wall - heard < self.grace_s for heard in (self.answered_wall, self.list_wall))
 
     def clock_stuck_s(self) -> float:
         """Wall seconds the global's clock has been moving while this process's stood still."""

@@ -93,6 +93,9 @@ def test_before_the_clock_starts_an_unseen_site_and_an_unheard_one_ask_for_a_res
     unheard.pull_sent(38.5)  # the next pull is slow: one unanswered after an answer is no verdict
     assert unheard.restart_reason(48.0, 2.0) == ""
     assert "no /clock in 44 wall s" in unheard.restart_reason(49.0, 2.0)  # 20.5 s unheard
+    unheard.clock_waits(False, 50.0)  # the clock's list changed: the start moves, it hears it
+    assert unheard.restart_reason(69.0, 2.0) == ""
+    assert "no /clock in 66 wall s" in unheard.restart_reason(71.0, 2.0)
     unheard.clock(1000.0, 61.0)  # a /clock came: this verdict is over for good
     unheard.pull_sent(62.0)
     assert unheard.no_clock_s(100.0) == 0.0 and not unheard.start_overdue(100.0)
