@@ -184,24 +184,22 @@ ECHO = textwrap.dedent("""
 PROBE = textwrap.dedent("""
     import json, socket, sys, time
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.settimeout(0.02)
     sent, rtts = {}, []
-    for k in range(int(sys.argv[2])):
-        sent[k] = time.monotonic()
-        sock.sendto(str(k).encode(), (sys.argv[1], 47000))
+
+    def drain(timeout):
+        sock.settimeout(timeout)
         try:
             while True:
                 data, _ = sock.recvfrom(2048)
                 rtts.append(time.monotonic() - sent[int(data)])
         except socket.timeout:
             pass
-    sock.settimeout(2.0)
-    try:
-        while True:
-            data, _ = sock.recvfrom(2048)
-            rtts.append(time.monotonic() - sent[int(data)])
-    except socket.timeout:
-        pass
+
+    for k in range(int(sys.argv[2])):
+        sent[k] = time.monotonic()
+        sock.sendto(str(k).encode(), (sys.argv[1], 47000))
+        drain(0.02)  # a probe each 20 ms, echoes timed as they come
+    drain(2.0)  # the last ones, past any delay
     print(json.dumps(rtts))
 """)
 
