@@ -42,7 +42,7 @@ from tasched_interfaces.srv import GetSitePlan
 
 from tasched_ros.core.loop.closing import report_is_final
 from tasched_ros.core.loop.replan import first_plan_id, superseded, take_over_instant
-from tasched_ros.core.model import Horizon, ObservationTask, Outcome, Site
+from tasched_ros.core.model import Horizon, ObservationRecord, ObservationTask, Outcome, Site
 from tasched_ros.core.site.dispatch import SiteQueues
 from tasched_ros.core.site.reassign import Reassignment, close_site, reassign, reopen, restore
 from tasched_ros.core.site.revise import revise, take_over
@@ -119,6 +119,13 @@ class PlanProgress:
                 if t.task_id in began}
         self.reported |= held.reported & kept.keys()
         self.completed |= held.completed & set(kept.values())
+
+    def count(self, task_id: str, block_id: str, outcome: Outcome, quality_ok: bool) -> None:
+        """A task's result, once: its outcome counted, its block completed if it is good."""
+        self.outcomes[outcome] += 1
+        self.reported.add(task_id)
+        if outcome == Outcome.COMPLETED and quality_ok:  # see SiteReport.msg
+            self.completed.add(block_id)
 
     def all_reported(self) -> bool:
         """Every planned task still queued for a telescope in service has its result."""
@@ -462,6 +469,8 @@ class SiteScheduler(ManagedNode):
         self.progress = PlanProgress(msg, horizon, state)
         if held is not None:
             self.progress.carry(held)
+        else:
+            self.count_stored(self.progress)
         if not self.dome_open:
             self.apply(close_site(state, start))
         line = (f"plan {msg.plan_id}: {len(msg.blocks)} blocks dispatched from "
@@ -604,14 +613,24 @@ class SiteScheduler(ManagedNode):
         self.n_forwarded += 1
         if progress is None:
             return
-        progress.outcomes[Outcome(msg.outcome)] += 1
-        progress.reported.add(msg.task_id)
-        if msg.outcome == ObservationResult.COMPLETED and msg.quality_ok:  # see SiteReport.msg
-            progress.completed.add(msg.block_id)
+        progress.count(msg.task_id, msg.block_id, Outcome(msg.outcome), msg.quality_ok)
         self.publish_report()
 
+    def count_stored(self, progress: PlanProgress) -> None:
+        """A new run counts what the site's store kept of its plan: the results went out.
+
+        Else its report says none of the plan's blocks completed (seen: "0 of 40 planned
+        blocks completed, 40 missed" from a site restarted past its horizon's end whose store
+        held 26 results), and a driver's re-send of a stored result is stored and sent twice.
+        """
+        records = self.results_worker.submit(
+            self.results.records, since=progress.horizon.start).result()
+        for r in records:
+            if self.task_of_plan(progress, r) and r.task_id not in progress.reported:
+                progress.count(r.task_id, r.block_id, r.outcome, r.quality_ok)
+
     @staticmethod
-    def task_of_plan(progress: PlanProgress, msg: ObservationResult) -> bool:
+    def task_of_plan(progress: PlanProgress, msg: ObservationResult | ObservationRecord) -> bool:
         """Whether ``msg`` names a task a dispatch of the held plan makes (whatever run).
 
         A block's task on a telescope is ``<block>/<tel>``, a reserve's

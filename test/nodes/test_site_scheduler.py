@@ -269,17 +269,28 @@ def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, 
     again = [record_from_msg(m) for m in forwarded]
     assert {r.task_id for r in again} == {task.task_id}
     assert {(r.outcome, r.reason) for r in again} == {(Outcome.ABORTED, "test: the dome closed")}
-    # its driver re-sends its journal to the new site run (twice here): counted, stored and
-    # forwarded once; a made-up task id of a planned block is still refused
+    # the new run counts what its store kept of the plan; its driver re-sends its journal to
+    # the new run (twice here): the stored result is a repeat, a result the store lacks is
+    # counted, stored and forwarded once, and a made-up task id of a planned block is refused
     restarted = graph.nodes[-1]
     graph.set_time(HORIZON.start + 1.0)
     graph.ros.wait_for(lambda: restarted.progress is not None, 10, "the plan, again")
+    assert restarted.progress.reported == {task.task_id}
+    assert restarted.progress.outcomes[Outcome.ABORTED] == 1
+    block = next(b for b in plan.blocks if b.block_id != task.block_id)
+    other = ObservationRecord(
+        f"{block.block_id}/{TELS[0]}", block.block_id, block.field.id, SITE.name, TELS[0],
+        from_time_msg(block.start), from_time_msg(block.end), Outcome.COMPLETED,
+        reason="test: done while the site was down")
+    unstored = record_to_msg(other)
     made_up = record_to_msg(replace(record_from_msg(result), task_id="never-queued"))
-    for msg in (result, result, made_up):
+    for msg in (result, unstored, result, unstored, made_up):
         from_driver.publish(msg)
-    graph.ros.wait_for(lambda: len(forwarded) == 4, 10, "the re-sent result")
+    graph.ros.wait_for(lambda: len(forwarded) == 4, 10, "the result the store lacked")
     time.sleep(1.0)
-    assert len(forwarded) == 4 and restarted.progress.outcomes[Outcome.ABORTED] == 1
+    assert len(forwarded) == 4 and forwarded[-1].task_id == other.task_id
+    assert restarted.progress.outcomes == {Outcome.ABORTED: 1, Outcome.COMPLETED: 1}
+    assert restarted.progress.completed == {other.block_id}
 
 
 def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
