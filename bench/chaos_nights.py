@@ -19,7 +19,9 @@ lost or counted twice:
 
 * ``tasched-night`` exits 0 and restarted the victim;
 * every result a site stored durably (``<run>/site_results/<site>.sqlite``, what it forwards)
-  is in the ledger, and the ledger holds nothing no site stored (each task id once: its key);
+  and every result a driver's journal holds (``<run>/site_results/<site>_<tel>.jsonl``, a cut
+  exposure's included) is in the ledger, and the ledger holds nothing no site stored (each
+  task id once: its key);
 * the ledger differs from the offline simulator's run only at the killed site (the work its
   dead process could not do); after a killed global scheduler it is *identical* to it (same
   task ids, every compared column equal: the restarted scheduler resumed its plan and lost,
@@ -35,6 +37,7 @@ that passed.
 from __future__ import annotations
 
 import argparse
+import json
 import random
 import tempfile
 from pathlib import Path
@@ -91,6 +94,24 @@ def stored_task_ids(run: Path) -> set[str]:
     return ids
 
 
+def journaled_task_ids(run: Path) -> set[str]:
+    """Every task id a driver's journal holds a result of, read as plain JSON lines.
+
+    A result made by a driver -- a cut exposure's ABORTED one included -- that no site stored
+    is lost too: the site stores count only what reached a site.
+    """
+    ids: set[str] = set()
+    for path in sorted((run / "site_results").glob("*.jsonl")):
+        for line in path.read_text().splitlines():
+            try:
+                event = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # the write a kill cut (the journal leaves it out too)
+            if "done" in event:
+                ids.add(event["done"]["task_id"])
+    return ids
+
+
 def check(run: Path, victim: str, overrides: list[str]) -> dict[str, str]:
     """What the chaos criteria found in a finished night's folder."""
     with Ledger(run / "ledger.sqlite", read_only=True) as ledger:
@@ -106,6 +127,7 @@ def check(run: Path, victim: str, overrides: list[str]) -> dict[str, str]:
     allowed = set() if victim == GLOBAL else {victim.removeprefix("site_")}
     return {
         "lost": str(len(stored - ledger_ids)),
+        "lost from journals": str(len(journaled_task_ids(run) - ledger_ids)),
         "unsourced": str(len(ledger_ids - stored)),
         "differing": str(diff.n_differing),
         "identical": str(diff.identical),
@@ -148,6 +170,7 @@ def main() -> int:
                         **check(out, victim, args.overrides),
                         "violations": figures["violations (graph ledger)"]})
             row["passed"] = str(victim in restarted.split(", ") and row["lost"] == "0"
+                                and row["lost from journals"] == "0"
                                 and row["unsourced"] == "0" and row["only victim changed"]
                                 == "True" and row["violations"] == "0"
                                 and (kind != "global" or row["identical"] == "True"))
