@@ -523,6 +523,17 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
                                   qos.TELESCOPE_RESULT_QOS)
         send(queue_pub, [long, after], revision=1, epoch=8)
         graph.ros.wait_for(lambda: len(again) >= 2, 10, "the results sent again")
+        again = list(again)  # what came to that run
+        # the whole site process dies and comes back after its last block: the new run's
+        # first queue is empty, and the restarted driver, which knows no horizon, re-sends its
+        # journal all the same
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(10)
+        late = graph.ros.collect(ObservationResult, names.result_topic(SITE.name, TEL.name),
+                                 qos.TELESCOPE_RESULT_QOS)
+        send(queue_pub, [], revision=1, epoch=9)
+        driver = start_process(cmd, ros_domain_id)
+        graph.ros.wait_for(lambda: len(late) >= 2, 30, "the results sent after an empty queue")
     finally:
         log = stop_process(driver)
     assert [(r.task_id, r.outcome) for r in got] == [
@@ -530,6 +541,7 @@ def test_a_killed_driver_reports_its_cut_exposure_aborted_once_and_resumes(graph
     def key(r):
         return r.task_id, r.outcome, r.start, r.end
     assert [key(record_from_msg(r)) for r in again] == [key(r) for r in got]
+    assert [key(record_from_msg(r)) for r in late] == [key(r) for r in got]
     cut = got[0]
     assert cut.start < H0 + 900.0 <= cut.end < H0 + 1800.0 and "cut" in cut.reason
     assert "Traceback" not in log, log
