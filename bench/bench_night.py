@@ -60,8 +60,7 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
     missing = offline.planned_task_ids - set(graph.task_id.tolist())
     # a restarted site re-dispatches from its restart: a block may go to its other telescope
     # (another task id, the same visit), so a lost visit shows here, not in the task count
-    missing_blocks = ({t.rsplit("/", 1)[0] for t in offline.planned_task_ids}
-                      - set(graph.block_id.tolist()))
+    missing_blocks = offline.planned_block_ids - set(graph.block_id.tolist())
     if not result.identical:
         print("first differences:", result.only_graph[:5], result.only_offline[:5],
               result.differing[:5])

@@ -265,23 +265,23 @@ class TelescopeDriver(ManagedNode):
             if record is not None:
                 self.publish_result(record)
             self.journal.undone(session.done)
-            since = self.horizon_start
-            if new_run and math.isnan(since):
-                since = self.journal_horizon()
-            if new_run and not math.isnan(since):
+            since = self.resend_start() if new_run else math.nan
+            if not math.isnan(since):
                 self.resend_from = since
             elif self.resend_from is None:
                 self.served_readers = reader_ids(
                     self, names.result_topic(self.site.name, self.telescope.name))
             self.tick()
 
-    def journal_horizon(self) -> float:
-        """The start of the horizon of the journal's latest result (nan: it holds none).
+    def resend_start(self) -> float:
+        """Whence a new site-scheduler run gets the journal's results (nan: nothing to send).
 
-        What a new run's empty first queue is re-sent from: a site back after its last block
-        queues nothing, and a restarted driver that had no queue since knows no horizon (seen:
-        a chaos night whose two cut exposures' results stayed in the journals).
+        The held horizon's start, else that of the journal's latest result: a site back after
+        its last block queues nothing, and a restarted driver that had no queue since knows no
+        horizon (seen: a chaos night whose two cut exposures' results stayed in the journals).
         """
+        if not math.isnan(self.horizon_start):
+            return self.horizon_start
         done = self.journal.results(-math.inf)
         return math.nan if not done else horizon_of(self.config, done[-1].start).start
 

@@ -27,6 +27,7 @@ class OfflineNight:
 
     table: ObservationTable
     planned_task_ids: frozenset[str]  # the regular (not reserve) tasks of every queue
+    planned_block_ids: frozenset[str]  # their blocks (a restarted site may move a visit)
     visibilities: tuple[Visibility, ...]
 
 
@@ -53,12 +54,10 @@ def simulate_offline(config: RunConfig) -> OfflineNight:
     """Run the offline simulator for ``config`` (all its days) against an in-memory ledger."""
     with Ledger(":memory:") as ledger:
         sim = Simulator(config, ledger)
-        planned = set()
-        for outcome in sim.run():
-            for queues in outcome.queues.values():
-                planned.update(t.task_id for q in queues.queues.values() for t in q
-                               if not t.reserve)
-        return OfflineNight(ledger.observations(), frozenset(planned), tuple(sim.visibilities))
+        planned = [t for outcome in sim.run() for queues in outcome.queues.values()
+                   for q in queues.queues.values() for t in q if not t.reserve]
+        return OfflineNight(ledger.observations(), frozenset(t.task_id for t in planned),
+                            frozenset(t.block_id for t in planned), tuple(sim.visibilities))
 
 
 def _rows(table: ObservationTable) -> dict[str, tuple]:
