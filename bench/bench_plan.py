@@ -5,7 +5,8 @@ Each case runs in a fresh child process (so peak RSS is the case's own and the s
 cache starts cold): the visibility the straightforward astroplan way (cases up to 20x1000),
 then this project's HorizonPlanner (vectorized visibility, model build, exact min-cost-flow fast
 path / CBC). Horizon 2026-03-20T12:00Z, 24 h, 5-min slots, 30-min blocks, 2 telescopes per
-site, default configs, a seeded survey history (so eq. 3 scores differ between fields).
+site, default configs (the planner's quality cut included, as the shipped config plans;
+``--no-quality-cut`` without it), a seeded survey history (so eq. 3 scores differ between fields).
 
 Per case: CPU seconds of each phase (ephemeris, visibility after it, model build, solve, the
 rest of ``plan``: decoding blocks, field scores), the whole plan's CPU and wall seconds (CPU =
@@ -30,6 +31,7 @@ import time
 import numpy as np
 from bench_visibility import CASES, HORIZON, astroplan_masks, sites_for
 
+from tasched_ros.core.config import RunConfig
 from tasched_ros.core.inputs.fields import field_set
 from tasched_ros.core.model import FieldCatalog, FieldHistory
 from tasched_ros.core.planning import global_plan, horizon_planner
@@ -79,11 +81,13 @@ def time_phases(spent: dict[str, float]) -> None:
         setattr(module, name, wrapper)
 
 
-def case(n_sites: int, n_fields: int, compare: bool, repeats: int, out) -> None:
+def case(n_sites: int, n_fields: int, compare: bool, repeats: int, quality_cut: bool,
+         out) -> None:
     sites, fields = sites_for(n_sites), fields_for(n_fields)
     spent: dict[str, float] = {}
     time_phases(spent)
-    planner = HorizonPlanner(sites, fields, VisibilityConfig(), MilpConfig())
+    planner = HorizonPlanner(sites, fields, VisibilityConfig(), MilpConfig(),
+                             quality_cut=RunConfig().planning_quality if quality_cut else None)
     hist = history(fields.ids)
     planner.plan(HORIZON, hist, plan_id="warm") if n_sites * n_fields <= 1000 else None
     runs = []
@@ -126,6 +130,8 @@ def main() -> None:
                         help="also 100 sites x 50000 fields (~7 GiB, ~1 CPU minute)")
     parser.add_argument("--case", action="append", type=parse_case, metavar="SITESxFIELDS",
                         help="only these cases (repeatable), without the astroplan comparison")
+    parser.add_argument("--no-quality-cut", action="store_true",
+                        help="plan without the shipped moon-aware quality cut (its cost)")
     args = parser.parse_args()
     cases = CASES[:3] if args.quick else CASES + (BIG if args.big else ())
     if args.case:
@@ -138,7 +144,8 @@ def main() -> None:
     for n_sites, n_fields, compare in cases:
         recv, send = ctx.Pipe(duplex=False)
         reps = args.repeats if n_sites * n_fields <= 20 * 1000 else 1
-        proc = ctx.Process(target=case, args=(n_sites, n_fields, compare, reps, send))
+        proc = ctx.Process(target=case,
+                           args=(n_sites, n_fields, compare, reps, not args.no_quality_cut, send))
         proc.start()
         row = recv.recv()
         proc.join()

@@ -27,7 +27,7 @@ from .planning.horizon_planner import HorizonPlanner
 from .planning.milp import MilpConfig
 from .planning.replan_config import ReplanConfig
 from .site.dispatch import DispatchConfig
-from .sky.photometry import QualityConfig, good_altitude_deg
+from .sky.photometry import QualityConfig, QualityCut
 from .sky.visibility import VisibilityConfig
 from .survey.feedback import FeedbackConfig
 from .telescope.execution import SkyLimits
@@ -102,30 +102,41 @@ class RunConfig:
         return SkyLimits(site, self.visibility, self.follow_up.limits(self.visibility))
 
     @property
-    def planning_visibility(self) -> VisibilityConfig:
-        """What the planner counts as observable (``visibility``, raised by the quality floor).
+    def planning_quality(self) -> QualityCut | None:
+        """The quality cut the planner foresees (``milp.quality_floor``), or ``None``.
 
-        With ``milp.quality_floor`` the altitude limit is raised to :func:`good_altitude_deg`
-        at the median seeing. Only the plan sees the raised limit; the telescopes' checks, the
-        audit and the metrics' observable time keep ``visibility`` (at the shipped 30 deg and
-        1.0" the floor is 23.3 deg: nothing changes).
+        At the median seeing: no altitude passing it is an InputError naming that seeing.
         """
         if not self.milp.quality_floor:
-            return self.visibility
-        floor = good_altitude_deg(self.quality, self.weather.seeing_median_arcsec)
-        if math.isinf(floor):
+            return None
+        cut = QualityCut(self.quality, self.weather.seeing_median_arcsec)
+        if math.isinf(cut.floor_deg):
             raise InputError("no altitude passes the quality cut at the median seeing: "
                              "relax quality or set milp.quality_floor false",
                              source="weather.seeing_median_arcsec",
                              value=self.weather.seeing_median_arcsec)
-        if floor <= self.visibility.resolved.altitude_limit_deg:
+        return cut
+
+    @property
+    def planning_visibility(self) -> VisibilityConfig:
+        """What the planner counts as observable (``visibility``, raised by the quality floor).
+
+        With ``milp.quality_floor`` the altitude limit is raised to the cut's floor (below it
+        no visit passes, moon or not), and the planner drops the slots the moon makes poor
+        (:func:`.sky.visibility.drop_poor`). Only the plan sees them; the telescopes' checks,
+        the audit and the metrics' observable time keep ``visibility`` (at the shipped 30 deg
+        and 1.0" the floor is 23.3 deg: only the moon's part acts).
+        """
+        cut = self.planning_quality
+        if cut is None or cut.floor_deg <= self.visibility.resolved.altitude_limit_deg:
             return self.visibility
-        return replace(self.visibility, min_altitude_deg=floor)
+        return replace(self.visibility, min_altitude_deg=cut.floor_deg)
 
     def planner(self, sites: Sequence[Site], fields: FieldCatalog) -> HorizonPlanner:
-        """The global planner this config describes: planning visibility, MILP, survey visit."""
+        """The global planner this config describes: planning visibility and quality, MILP."""
         return HorizonPlanner(tuple(sites), fields, self.planning_visibility, self.milp,
-                              self.quality.filter, self.quality.exposure_s)
+                              self.quality.filter, self.quality.exposure_s,
+                              self.planning_quality)
 
     def sites(self) -> tuple[Site, ...]:
         return load_sites(resolve(self.inputs.sites), set_name=self.inputs.site_set or None)

@@ -102,3 +102,27 @@ def test_bad_filter_and_config_are_named():
     assert err.value.source == "filter"
     with pytest.raises(InputError, match="filter"):
         load_section(q.QualityConfig, {"filter": "V"}, "quality.yaml")
+
+
+def test_the_planners_tabulated_cut_is_assess_s_verdict_away_from_the_cut():
+    """QualityCut.passes (tables) against assess on random geometry: the same verdict except
+    within 1e-3 mag of the cut, and never more generous there. Both filters' extinctions and
+    a wide seeing range, moon up, any separation (the model clips it at 10 deg)."""
+    rng = np.random.default_rng(11)
+    n = 200_000
+    for config, seeing in ((q.QualityConfig(), 1.0), (q.QualityConfig(filter="u"), 0.8),
+                           (q.QualityConfig(filter="r", max_m5_loss_mag=0.6), 0.6)):
+        cut = q.QualityCut(config, seeing)
+        alt = rng.uniform(cut.floor_deg, 90.0, n)
+        moon_alt = rng.uniform(0.01, 90.0, n)
+        sep = rng.uniform(0.0, 180.0, n)
+        illum = rng.uniform(0.0, 1.0, n)
+        truth = q.assess(alt, moon_alt, sep, illum, seeing, config=config)
+        fast = cut.passes(np.sin(np.radians(alt)), np.cos(np.radians(sep)),
+                          cut.moon_light(moon_alt, illum))
+        near = np.abs(truth.m5 - cut.threshold_m5) < 1e-3
+        assert (fast == truth.ok)[~near].all(), config
+        assert not (fast & ~truth.ok).any(), config
+        assert 1000 < truth.ok.sum() < n - 1000  # both verdicts are exercised
+    down = cut.moon_light(np.array([-0.01, -45.0]), np.array([1.0, 1.0]))
+    assert down.tolist() == [0.0, 0.0]  # a set moon adds no light: only the floor decides

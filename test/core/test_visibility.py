@@ -11,8 +11,9 @@ from astroplan import (
     MoonIlluminationConstraint,
     MoonSeparationConstraint,
     Observer,
+    moon_illumination,
 )
-from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_sun
+from astropy.coordinates import AltAz, EarthLocation, SkyCoord, get_body, get_sun
 from astropy.coordinates.errors import NonRotationTransformationWarning
 from astropy.time import Time
 
@@ -22,6 +23,7 @@ from tasched_ros.core.inputs.settings import load_section
 from tasched_ros.core.model import FieldCatalog, Horizon, Site, Telescope
 from tasched_ros.core.sky.constraints import Limits
 from tasched_ros.core.sky.ephemeris import compute_ephemeris, sample_times
+from tasched_ros.core.sky.photometry import QualityConfig, QualityCut, assess
 from tasched_ros.core.sky.visibility import (
     VisibilityConfig,
     compute_visibility,
@@ -215,3 +217,36 @@ def test_config_is_validated():
     with pytest.raises(InputError, match="sideways"):
         load_section(VisibilityConfig, {"moon_up": "sideways"}, "visibility")
     assert VisibilityConfig(max_airmass=2.0).altitude_limit_deg == pytest.approx(30.0)
+
+
+def test_the_planners_quality_cut_drops_exactly_the_slots_the_moon_makes_poor(fields):
+    """Near full moon (2026-04-02) the planner's mask is the survey mask less the slots whose
+    middle fails the quality cut at the median seeing, judged with astropy's geometry (its
+    AltAz and moon, astroplan's illumination) and photometry.assess; cells within 0.01 mag of
+    the cut may go either way."""
+    horizon = Horizon(Time("2026-04-01T12:00:00", scale="utc").unix)
+    cut = QualityCut(QualityConfig(), 1.0)
+    config = VisibilityConfig(min_altitude_deg=cut.floor_deg)
+    ephemeris = compute_ephemeris(SITES, horizon)
+    plain = compute_visibility(SITES, fields, horizon, config, ephemeris=ephemeris)
+    planned = compute_visibility(SITES, fields, horizon, config, ephemeris=ephemeris,
+                                 quality=cut)
+    times = Time(horizon.slot_mids(), format="unix")
+    dropped = 0
+    for s, site in enumerate(SITES):
+        frame = AltAz(obstime=times[None, :], location=observer(site).location,
+                      pressure=0 * u.hPa)
+        target = SkyCoord(fields.ra_deg[:, None] * u.deg,
+                          fields.dec_deg[:, None] * u.deg).transform_to(frame)
+        moon = get_body("moon", times, location=observer(site).location).transform_to(
+            AltAz(obstime=times, location=observer(site).location, pressure=0 * u.hPa))
+        sep = target.separation(moon[None, :]).deg
+        q = assess(target.alt.deg, np.broadcast_to(moon.alt.deg, sep.shape), sep,
+                   np.broadcast_to(moon_illumination(times), sep.shape), 1.0)
+        near = np.abs(q.m5 - cut.threshold_m5) < 0.01
+        expected = plain.mask[s] & q.ok
+        assert (planned.mask[s] == expected)[~near].all(), site.name
+        assert not (planned.mask[s] & ~plain.mask[s]).any()
+        dropped += int((plain.mask[s] & ~planned.mask[s]).sum())
+    assert dropped > 50  # the moon did make slots poor
+    np.testing.assert_array_equal(planned.telescope_time, plain.telescope_time)

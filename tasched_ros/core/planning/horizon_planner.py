@@ -23,6 +23,7 @@ from ..model import (
     Visibility,
 )
 from ..sky.ephemeris import Ephemeris, compute_ephemeris
+from ..sky.photometry import QualityCut
 from ..sky.visibility import VisibilityConfig, compute_visibility
 from .global_plan import plan_horizon
 from .milp import MilpConfig
@@ -61,6 +62,7 @@ class HorizonPlanner:
     milp_config: MilpConfig
     survey_filter: str = "z"
     exposure_s: float = 30.0
+    quality_cut: QualityCut | None = None
 
     def plan(self, horizon: Horizon, history: FieldHistory, *, plan_id: str,
              forecast_open: np.ndarray | None = None,
@@ -96,7 +98,7 @@ class HorizonPlanner:
         ephemeris = compute_ephemeris(self.sites, horizon)
         return ephemeris, compute_visibility(self.sites, self.fields, horizon,
                                              self.visibility_config, forecast_open=forecast_open,
-                                             ephemeris=ephemeris)
+                                             ephemeris=ephemeris, quality=self.quality_cut)
 
     def field_scores(self, history: FieldHistory, horizon: Horizon) -> np.ndarray:
         """Per-field worth at the horizon start: ranks reserve tasks at the sites."""

@@ -59,9 +59,10 @@ class MilpConfig(Section):
     w_repeat: float = setting(1.0, "the k-th visit of a field in the horizon loses "
                                    "w_repeat * (1 - 1/k); 0 = off", lo=0.0)
     min_block_slots: int = setting(1, "visible slots a block needs to be a candidate", lo=1)
-    quality_floor: bool = setting(True, "plan a field only where it is above the altitude at "
-                                        "which a moonless visit at the median seeing passes "
-                                        "the quality cut (docs/milp.md)")
+    quality_floor: bool = setting(True, "plan a field only where a visit at the median "
+                                        "seeing passes the quality cut: above the altitude "
+                                        "where a dark one does, and not where the moon makes "
+                                        "it poor (docs/milp.md)")
     max_visits_per_field: int = setting(0, "visits of one field per horizon; 0 = no cap", lo=0)
     min_revisit_blocks: int = setting(0, "blocks between visits of a field; 0/1 = off", lo=0)
     solver: str = setting("PULP_CBC_CMD", "PuLP solver of the MILP: any name "

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -105,6 +106,25 @@ def _nanolambert_to_mag(b: np.ndarray) -> np.ndarray:
     return (20.7233 - np.log(b / 34.08)) / 0.92104
 
 
+def _moon_flux(moon_illumination: np.ndarray) -> np.ndarray:
+    """KS91 eq. 20: the moon's illuminance for its illuminated fraction (phase 0 = full)."""
+    illum = np.clip(np.asarray(moon_illumination, dtype=np.float64), 0.0, 1.0)
+    phase = np.degrees(np.arccos(2.0 * illum - 1.0))
+    return 10.0 ** (-0.4 * (3.84 + 0.026 * phase + 4e-9 * phase**4))
+
+
+def _scattering(moon_sep_deg: np.ndarray) -> np.ndarray:
+    """KS91 eq. 21, separations clipped to [10, 180] deg (the model's validity limit)."""
+    rho = np.clip(np.asarray(moon_sep_deg, dtype=np.float64), 10.0, 180.0)
+    return 10.0**5.36 * (1.06 + np.cos(np.radians(rho)) ** 2) + 10.0 ** (6.15 - rho / 40.0)
+
+
+def _dark_sky(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """KS91 eq. 2: the dark sky (nanolamberts) at scattering airmass ``x``."""
+    k = EXTINCTION_MAG[rows]
+    return _mag_to_nanolambert(DARK_SKY_MAG[rows]) * x * 10.0 ** (-0.4 * k * (x - 1.0))
+
+
 def sky_brightness(alt_deg: np.ndarray, moon_alt_deg: np.ndarray, moon_sep_deg: np.ndarray,
                    moon_illumination: np.ndarray, filters: str | np.ndarray = "z") -> np.ndarray:
     """Sky surface brightness (mag/arcsec^2): dark sky at the target's airmass plus moonlight.
@@ -115,17 +135,12 @@ def sky_brightness(alt_deg: np.ndarray, moon_alt_deg: np.ndarray, moon_sep_deg: 
     rows = filter_index(filters)
     k = EXTINCTION_MAG[rows]
     x = _ks_airmass(np.asarray(alt_deg, dtype=np.float64))
-    dark = _mag_to_nanolambert(DARK_SKY_MAG[rows]) * x * 10.0 ** (-0.4 * k * (x - 1.0))  # eq. 2
-    illum = np.clip(np.asarray(moon_illumination, dtype=np.float64), 0.0, 1.0)
-    phase = np.degrees(np.arccos(2.0 * illum - 1.0))  # 0 = full moon
-    moon_flux = 10.0 ** (-0.4 * (3.84 + 0.026 * phase + 4e-9 * phase**4))  # eq. 20
-    rho = np.clip(np.asarray(moon_sep_deg, dtype=np.float64), 10.0, 180.0)
-    scatter = 10.0**5.36 * (1.06 + np.cos(np.radians(rho)) ** 2) + 10.0 ** (6.15 - rho / 40.0)
     moon_alt = np.asarray(moon_alt_deg, dtype=np.float64)
     x_moon = _ks_airmass(moon_alt)
-    moon = scatter * moon_flux * 10.0 ** (-0.4 * k * x_moon) * (1.0 - 10.0 ** (-0.4 * k * x))
+    moon = (_scattering(moon_sep_deg) * _moon_flux(moon_illumination)
+            * 10.0 ** (-0.4 * k * x_moon) * (1.0 - 10.0 ** (-0.4 * k * x)))
     moon = np.where(moon_alt > 0.0, moon, 0.0)  # eq. 15
-    return _nanolambert_to_mag(dark + moon)
+    return _nanolambert_to_mag(_dark_sky(rows, x) + moon)
 
 
 def limiting_magnitude(sky_mag: np.ndarray, seeing_eff_arcsec: np.ndarray, x: np.ndarray,
@@ -185,3 +200,85 @@ def good_altitude_deg(config: QualityConfig, zenith_seeing_arcsec: float) -> flo
                np.full_like(alt, zenith_seeing_arcsec), config=config)
     good = np.flatnonzero(q.ok)
     return float(alt[good[0]]) if good.size else math.inf
+
+
+@dataclass(frozen=True)
+class QualityCut:
+    """The part of ``config``'s cut a plan can foresee: at the median seeing, moon included.
+
+    The weather of a visit is not known when it is planned, its geometry is: a visit that
+    fails the cut at the median seeing because it is low (:attr:`floor_deg`) or because the
+    moon brightens its sky fails it whatever the seeing does, so the planner does not spend a
+    telescope on it (at a 0-deg altitude limit 62 of 3678 visits failed on moonlight alone
+    with the moonless floor; with the moon up and > 50 % lit, 28 of 4484 at 30 deg).
+
+    The planner asks for millions of (field, slot) cells, so :meth:`passes` does not run
+    :func:`assess` per cell. Above the floor the seeing always passes and the cut is on the
+    sky: KS91's moonlight is scattering(separation) x :meth:`moon_light` x a factor of the
+    target's altitude, so a visit passes when scattering x moon light <= a budget that
+    depends on the altitude alone. Both are tabulated once, scattering on a grid of the
+    separation's cosine and the budget on a grid of the altitude's sine (taken at the grid
+    point below: never more generous). The verdict is :func:`assess`'s except within
+    ~1e-4 mag of the cut (test_photometry checks it).
+    """
+
+    config: QualityConfig
+    seeing_arcsec: float
+
+    @cached_property
+    def floor_deg(self) -> float:
+        """:func:`good_altitude_deg`: below it no visit passes, moon or not."""
+        return good_altitude_deg(self.config, self.seeing_arcsec)
+
+    @cached_property
+    def threshold_m5(self) -> float:
+        """The lowest m5 that passes: the loss limit's and the absolute floor's."""
+        config = self.config
+        return max(float(dark_zenith_m5(config.filter, config.exposure_s))
+                   - config.max_m5_loss_mag, config.min_m5_mag)
+
+    @cached_property
+    def _k(self) -> float:
+        return float(EXTINCTION_MAG[filter_index(self.config.filter)])
+
+    @cached_property
+    def _budget(self) -> tuple[float, float, np.ndarray]:
+        """Sine grid start and step, and the moonlight budget (scattering units) on it."""
+        config, rows = self.config, filter_index(self.config.filter)
+        first = math.sin(math.radians(min(self.floor_deg, 90.0)))
+        step = 1e-5
+        sin_alt = np.arange(first, 1.0 + step, step)
+        alt = np.degrees(np.arcsin(np.minimum(sin_alt, 1.0)))
+        x = airmass(alt)
+        seeing = seeing_at_airmass(self.seeing_arcsec, x, config.filter)
+        at_21 = limiting_magnitude(21.0, seeing, x, config.exposure_s, config.filter)
+        sky = _mag_to_nanolambert(21.0 + 2.0 * (self.threshold_m5 - at_21))  # brightest sky
+        x_sky = _ks_airmass(alt)
+        moon = sky - _dark_sky(rows, x_sky)
+        return first, step, moon / (1.0 - 10.0 ** (-0.4 * self._k * x_sky))
+
+    @cached_property
+    def _scattering(self) -> tuple[float, np.ndarray]:
+        """The cosine grid's step and KS91's scattering on it, from -1 to 1."""
+        step = 2e-5
+        cos_sep = np.linspace(-1.0, 1.0, int(round(2.0 / step)) + 1)
+        return step, _scattering(np.degrees(np.arccos(cos_sep)))
+
+    def moon_light(self, moon_alt_deg: np.ndarray, moon_illumination: np.ndarray) -> np.ndarray:
+        """The moon's illuminance after extinction for this filter, 0 with the moon down."""
+        moon_alt = np.asarray(moon_alt_deg, dtype=np.float64)
+        light = _moon_flux(moon_illumination) * 10.0 ** (-0.4 * self._k * _ks_airmass(moon_alt))
+        return np.where(moon_alt > 0.0, light, 0.0)
+
+    def passes(self, sin_alt: np.ndarray, cos_sep: np.ndarray,
+               moon_light: np.ndarray) -> np.ndarray:
+        """Whether visits pass the cut at the median seeing and no clouds.
+
+        ``sin_alt`` the target's sine of altitude (at or above the floor's), ``cos_sep`` the
+        cosine of its moon separation, ``moon_light`` :meth:`moon_light` at that instant.
+        """
+        first, step, budget = self._budget
+        at = np.clip(((np.asarray(sin_alt) - first) / step).astype(np.intp), 0, budget.size - 1)
+        c_step, scattering = self._scattering
+        near = np.rint((np.clip(cos_sep, -1.0, 1.0) + 1.0) / c_step).astype(np.intp)
+        return scattering[near] * moon_light <= budget[at]

@@ -49,6 +49,7 @@ from . import astro
 from .astroplan_constraints import ConstraintEntry, astroplan_mask
 from .constraints import Limits, margin
 from .ephemeris import Ephemeris, compute_ephemeris
+from .photometry import QualityCut
 
 NODE_SPACING_S = 86400.0
 #: Fields evaluated together: their [field, 3 x sample] block (7 MB at 24 h) stays in cache.
@@ -152,8 +153,13 @@ def fold(values: dict[str, Any], limits: dict[str, Any]) -> dict[str, Any] | Non
 
 def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Horizon,
                        config: VisibilityConfig, *, forecast_open: np.ndarray | None = None,
-                       ephemeris: Ephemeris | None = None) -> Visibility:
-    """Mask [site, field, slot], mean 1/airmass [site, field, block], dark+open [site, slot]."""
+                       ephemeris: Ephemeris | None = None,
+                       quality: QualityCut | None = None) -> Visibility:
+    """Mask [site, field, slot], mean 1/airmass [site, field, block], dark+open [site, slot].
+
+    With ``quality`` (the planner's) a slot is also dropped where a visit at its middle would
+    fail the cut at the median seeing (:func:`drop_poor`); ``telescope_time`` does not change.
+    """
     names = tuple(s.name for s in sites)
     n_slots = horizon.n_slots
     if ephemeris is None:
@@ -216,6 +222,9 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
         visible = np.empty((chunk, slots.size), bool)
         middle = np.searchsorted(samples, 2 * slots + 1)
         slot_block = slots // horizon.slots_per_block
+        if quality is not None:  # the moon's light at each usable slot's middle
+            moon_light = quality.moon_light(ephemeris.moon_alt_deg[s][2 * slots + 1],
+                                            ephemeris.moon_illumination[2 * slots + 1])
         for lo in range(0, kept.size, chunk):
             these = kept[lo:lo + chunk]
             k = these.shape[0]
@@ -235,15 +244,39 @@ def compute_visibility(sites: Sequence[Site], fields: FieldCatalog, horizon: Hor
             if extra is not None:
                 ok[:k] &= extra[these]
             seen = visible[:k]
-            for first, length, position, column in runs:  # a slot passes at 3 samples
+            for _, length, position, column in runs:  # a slot passes at 3 samples
                 edges = ok[:k, position:position + 2 * length + 1]
                 run = seen[:, column:column + length]
                 np.logical_and(edges[:, 0:-1:2], edges[:, 1::2], out=run)
                 run &= edges[:, 2::2]
-                mask[s, these, first:first + length] = run
+            if quality is not None:
+                drop_poor(seen, here, cos_sep, middle, moon_light, quality)
+            for first, length, _, column in runs:
+                mask[s, these, first:first + length] = seen[:, column:column + length]
             inv_airmass[s, these] = block_mean_sin(here, seen, middle, slot_block,
                                                    horizon.n_blocks)
     return Visibility(horizon, names, fields.ids.copy(), mask, inv_airmass, telescope_time)
+
+
+def drop_poor(seen: np.ndarray, sin_alt: np.ndarray, cos_sep: np.ndarray, middle: np.ndarray,
+              moon_light: np.ndarray, quality: QualityCut) -> None:
+    """Clear the cells of ``seen`` [field, column] whose slot middle fails ``quality``'s cut.
+
+    ``sin_alt``, ``cos_sep`` [field, sample position] as in :func:`compute_visibility`,
+    ``middle[column]`` the slot's middle sample position, ``moon_light[column]``
+    :meth:`.QualityCut.moon_light` there. Only slots with the moon up are looked at: with it
+    down the sky is dark, and a dark visit above the planning altitude (at least the cut's
+    floor) passes. One point per slot is enough for a preference the weather will blur
+    anyway; the constraints proper are checked over the whole slot.
+    """
+    columns = np.flatnonzero(moon_light > 0.0)
+    if columns.size == 0:
+        return
+    field, j = np.nonzero(seen[:, columns])
+    column = columns[j]
+    at = middle[column]
+    poor = ~quality.passes(sin_alt[field, at], cos_sep[field, at], moon_light[column])
+    seen[field[poor], column[poor]] = False
 
 
 def slot_runs(slots: np.ndarray) -> list[tuple[int, int, int, int]]:
