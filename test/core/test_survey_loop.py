@@ -108,6 +108,17 @@ def test_reconfigure_plans_with_the_new_settings(ledger):
     assert {b.exposure_s for b in loop.plan(0).plan.blocks} == {45.0}
 
 
+def test_reserves_are_survey_visits_in_the_surveys_filter_and_exposure(ledger):
+    """A spare is observed as the planned blocks are: it once kept the block's default (r,
+    30 s) while the survey observed in z, and the telescope judged it in r."""
+    loop = SurveyLoop(config("inputs.fields=500", "quality.filter=i", "quality.exposure_s=45"),
+                      ledger)
+    planned = loop.plan(0)
+    reserves = [b for blocks in planned.reserves.values() for b in blocks]
+    assert reserves and {(b.filter, b.exposure_s) for b in reserves} == {("i", 45.0)}
+    assert {(b.filter, b.exposure_s) for b in planned.plan.blocks} == {("i", 45.0)}
+
+
 def test_at_an_altitude_limit_of_0_the_plan_keeps_above_where_a_visit_can_pass_the_cut(ledger):
     """``milp.quality_floor``: the plan's blocks stay above the altitude below which no moonless
     visit at the median seeing passes the quality cut (altitudes from astropy, not the core's

@@ -37,6 +37,8 @@ class HorizonPlan:
     visibility: Visibility
     ephemeris: Ephemeris
     field_scores: np.ndarray
+    survey_filter: str
+    exposure_s: float
 
     def site_index(self, site: str) -> int:
         return self.visibility.site_names.index(site)
@@ -49,9 +51,21 @@ class HorizonPlan:
         coverage, never a second visit of a field another site already has.
         """
         horizon = self.plan.horizon
-        return reserve_candidates(site, self.plan.blocks, horizon, horizon.start,
-                                  self.visibility, self.site_index(site.name), fields,
-                                  self.field_scores, n_per_telescope, min_task_slots)
+        return survey_visits(reserve_candidates(
+            site, self.plan.blocks, horizon, horizon.start, self.visibility,
+            self.site_index(site.name), fields, self.field_scores, n_per_telescope,
+            min_task_slots), self.survey_filter, self.exposure_s)
+
+
+def survey_visits(blocks: Sequence[SchedulingBlock], survey_filter: str,
+                  exposure_s: float) -> list[SchedulingBlock]:
+    """``blocks`` with the survey's filter and exposure on its survey blocks.
+
+    Planned and reserve blocks alike: a spare is a survey visit too (reserves once kept the
+    block's default filter, r, while the survey observed in z, and were judged in r).
+    """
+    return [replace(b, filter=survey_filter, exposure_s=exposure_s)
+            if b.mode == Mode.SURVEY else b for b in blocks]
 
 
 @dataclass(frozen=True)
@@ -79,9 +93,9 @@ class HorizonPlanner:
         plan = plan_horizon(self.sites, self.fields, vis, history, self.milp_config,
                             capacity=capacity, plan_id=plan_id, start=start, deadline=deadline)
         plan.stats.visibility_s = visibility_s
-        plan.blocks = [replace(b, filter=self.survey_filter, exposure_s=self.exposure_s)
-                       if b.mode == Mode.SURVEY else b for b in plan.blocks]
-        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, horizon))
+        plan.blocks = survey_visits(plan.blocks, self.survey_filter, self.exposure_s)
+        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, horizon),
+                           self.survey_filter, self.exposure_s)
 
     def replay(self, plan: GlobalPlan, history: FieldHistory,
                forecast_open: np.ndarray | None = None) -> HorizonPlan:
@@ -91,7 +105,8 @@ class HorizonPlanner:
         of planning anew: a re-plan cannot be repeated (it depended on the reports of then).
         """
         ephemeris, vis = self.sky(plan.horizon, forecast_open)
-        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, plan.horizon))
+        return HorizonPlan(plan, vis, ephemeris, self.field_scores(history, plan.horizon),
+                           self.survey_filter, self.exposure_s)
 
     def sky(self, horizon: Horizon,
             forecast_open: np.ndarray | None) -> tuple[Ephemeris, Visibility]:
