@@ -4,9 +4,10 @@
 Each case runs in a fresh child process (so peak RSS is the case's own and the sun/moon day
 cache starts cold): the visibility the straightforward astroplan way (cases up to 20x1000),
 then this project's HorizonPlanner (vectorized visibility, model build, exact min-cost-flow fast
-path / CBC). Horizon 2026-03-20T12:00Z, 24 h, 5-min slots, 30-min blocks, 2 telescopes per
-site, default configs (the planner's quality cut included, as the shipped config plans;
-``--no-quality-cut`` without it), a seeded survey history (so eq. 3 scores differ between fields).
+path / CBC). Horizon 2026-03-20T12:00Z (a day after new moon; ``--start`` another), 24 h,
+5-min slots, 30-min blocks, 2 telescopes per site, default configs (the planner's quality cut
+included, as the shipped config plans; ``--no-quality-cut`` without it), a seeded survey
+history (so eq. 3 scores differ between fields).
 
 Per case: CPU seconds of each phase (ephemeris, visibility after it, model build, solve, the
 rest of ``plan``: decoding blocks, field scores), the whole plan's CPU and wall seconds (CPU =
@@ -17,7 +18,7 @@ the catalog is the shipped 10000 plus a seeded Fibonacci lattice; beyond 20 site
 sites jittered by +-2 deg.
 Prints a markdown table.
 Usage: bench_plan.py [--quick] [--big] [--repeats 3] [--case 20x1000 ...] (cases without
-astroplan)
+astroplan) [--start 2026-04-01T12:00] [--no-quality-cut]
 """
 
 from __future__ import annotations
@@ -29,11 +30,12 @@ import resource
 import time
 
 import numpy as np
+from astropy.time import Time
 from bench_visibility import CASES, HORIZON, astroplan_masks, sites_for
 
 from tasched_ros.core.config import RunConfig
 from tasched_ros.core.inputs.fields import field_set
-from tasched_ros.core.model import FieldCatalog, FieldHistory
+from tasched_ros.core.model import FieldCatalog, FieldHistory, Horizon
 from tasched_ros.core.planning import global_plan, horizon_planner
 from tasched_ros.core.planning.horizon_planner import HorizonPlanner
 from tasched_ros.core.planning.milp import MilpConfig
@@ -43,11 +45,11 @@ SHIPPED_MAX = 10000
 BIG = ((100, 50000, False),)
 
 
-def history(ids: np.ndarray) -> FieldHistory:
+def history(ids: np.ndarray, horizon: Horizon) -> FieldHistory:
     """A survey a few weeks old: counts, exposure and last visits drawn from a fixed seed."""
     rng = np.random.default_rng(11)
     count = rng.integers(0, 12, ids.size)
-    last = np.where(count > 0, HORIZON.start - rng.uniform(0, 10 * 86400, ids.size), np.nan)
+    last = np.where(count > 0, horizon.start - rng.uniform(0, 10 * 86400, ids.size), np.nan)
     return FieldHistory(ids.copy(), count, count * 1800.0 * rng.uniform(0.5, 1, ids.size), last)
 
 
@@ -82,18 +84,18 @@ def time_phases(spent: dict[str, float]) -> None:
 
 
 def case(n_sites: int, n_fields: int, compare: bool, repeats: int, quality_cut: bool,
-         out) -> None:
+         horizon: Horizon, out) -> None:
     sites, fields = sites_for(n_sites), fields_for(n_fields)
     spent: dict[str, float] = {}
     time_phases(spent)
     planner = HorizonPlanner(sites, fields, VisibilityConfig(), MilpConfig(),
                              quality_cut=RunConfig().planning_quality if quality_cut else None)
-    hist = history(fields.ids)
-    planner.plan(HORIZON, hist, plan_id="warm") if n_sites * n_fields <= 1000 else None
+    hist = history(fields.ids, horizon)
+    planner.plan(horizon, hist, plan_id="warm") if n_sites * n_fields <= 1000 else None
     runs = []
     for _ in range(repeats):
         c0, t0 = time.process_time(), time.perf_counter()
-        plan = planner.plan(HORIZON, hist, plan_id="bench")
+        plan = planner.plan(horizon, hist, plan_id="bench")
         runs.append((time.perf_counter() - t0, time.process_time() - c0, plan, dict(spent)))
         del plan
     wall, cpu, plan, phases = sorted(runs, key=lambda r: r[1])[len(runs) // 2]
@@ -132,10 +134,17 @@ def main() -> None:
                         help="only these cases (repeatable), without the astroplan comparison")
     parser.add_argument("--no-quality-cut", action="store_true",
                         help="plan without the shipped moon-aware quality cut (its cost)")
+    parser.add_argument("--start", metavar="UTC",
+                        help="another horizon start (e.g. 2026-04-01T12:00 for a full moon), "
+                             "without the astroplan comparison")
     args = parser.parse_args()
     cases = CASES[:3] if args.quick else CASES + (BIG if args.big else ())
     if args.case:
         cases = tuple(args.case)
+    horizon = HORIZON
+    if args.start:
+        horizon = Horizon(Time(args.start, scale="utc").unix)
+        cases = tuple((n_sites, n_fields, False) for n_sites, n_fields, _ in cases)
     ctx = mp.get_context("spawn")
     print("| sites | fields | candidates | astroplan vis s | ephemeris s | visibility s "
           "| speed-up | build s | solve s | rest s | total CPU s | total wall s | status | gap "
@@ -145,7 +154,8 @@ def main() -> None:
         recv, send = ctx.Pipe(duplex=False)
         reps = args.repeats if n_sites * n_fields <= 20 * 1000 else 1
         proc = ctx.Process(target=case,
-                           args=(n_sites, n_fields, compare, reps, not args.no_quality_cut, send))
+                           args=(n_sites, n_fields, compare, reps, not args.no_quality_cut,
+                                 horizon, send))
         proc.start()
         row = recv.recv()
         proc.join()
