@@ -47,7 +47,7 @@ from tasched_ros.ros.bag_types import message_class, to_bag_qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.participant import first_node
-from tasched_ros.ros.runner import EXIT_BAD_PARAMETER
+from tasched_ros.ros.runner import EXIT_BAD_PARAMETER, tear_down
 
 #: History depth of every recording subscription: room for a burst between two takes.
 RECORD_DEPTH = 1000
@@ -249,7 +249,14 @@ class BagRecorder(WithoutEventHandlers, Node):
         )
 
     def destroy_node(self) -> None:
-        """Close the bag (MCAP summary, metadata.yaml) before the node goes."""
+        """Close the bag (:meth:`release`) before the node goes."""
+        self.release()
+        super().destroy_node()
+
+    def release(self) -> None:
+        """Close the bag: MCAP summary, metadata.yaml (once)."""
+        if self.closed:
+            return
         with self.writing:
             for rec, data in self.early:  # the clock never ran: ROS time 0 is the truth
                 self.bag.write(rec.connection, 0, 0, data)
@@ -263,7 +270,6 @@ class BagRecorder(WithoutEventHandlers, Node):
             f"CPU {use.ru_utime + use.ru_stime:.1f} s, max RSS {use.ru_maxrss / 1024:.0f} MB",
             flush=True,
         )
-        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -283,6 +289,7 @@ def main(args: Sequence[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     executor = SingleThreadedExecutor()
     node = None
+    status = 0
     try:
         node = first_node(BagRecorder)
         executor.add_node(node)
@@ -291,13 +298,11 @@ def main(args: Sequence[str] | None = None) -> int:
         drain(executor, node)
     except (ParameterError, ParameterException) as exc:
         print(f"tasched-bag-recorder: error: {exc}", file=sys.stderr, flush=True)
-        return EXIT_BAD_PARAMETER
+        status = EXIT_BAD_PARAMETER
     finally:
         executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        tear_down([] if node is None else [node], status)
+    return status
 
 
 def drain(executor: SingleThreadedExecutor, node: BagRecorder) -> None:

@@ -144,10 +144,14 @@ class ManagedNode(WithoutEventHandlers, LifecycleNode):
             self._made.parameter_callbacks.append(callback)
         return super().add_on_set_parameters_callback(callback)
 
-    def destroy_node(self) -> None:
-        """Close what configure opened (the ledger, files) before the node goes."""
+    def release(self) -> None:
+        """Close what configure opened (the ledger, files): the process is stopping."""
         self.active = False
         self.resources.close()
+
+    def destroy_node(self) -> None:
+        """Release (:meth:`release`) before the node goes."""
+        self.release()
         super().destroy_node()
 
     # -- internals --------------------------------------------------------------------------

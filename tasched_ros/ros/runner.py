@@ -6,7 +6,8 @@
         return run_node(MyNode, args)        # or run_nodes(lambda: [a, b], args)
 
 * applies the environment defaults (localhost discovery) before ``rclpy.init``;
-* spins until Ctrl-C / SIGTERM / shutdown, then destroys the nodes and shuts rclpy down cleanly;
+* spins until Ctrl-C / SIGTERM / shutdown, then releases the nodes (closes their ledgers,
+  files, journals) and destroys their entities within :data:`TEARDOWN_S` (:func:`tear_down`);
 * turns a rejected parameter into one line on stderr naming the parameter and exit status 2;
 * exits with :data:`~tasched_ros.ros.liveness.EXIT_RESTART` (75) when a node asked for a
   restart (:func:`request_restart`: it judged its own participant dead);
@@ -23,6 +24,7 @@ import sys
 import threading
 import traceback
 from collections.abc import Callable, Iterable, Sequence
+from typing import Protocol, runtime_checkable
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -37,6 +39,14 @@ from tasched_ros.ros.participant import anchored
 EXIT_BAD_PARAMETER = 2
 #: Wall seconds a process that asked for a restart gets to shut down before it is ended hard.
 RESTART_GRACE_S = 10.0
+#: Wall seconds a stopping process gives the destruction of its DDS entities, once its nodes
+#: have released what they hold. Each destroyed entity is announced to every other participant
+#: (rmw's graph message and Fast DDS's discovery), so when a whole 20-site graph stops at once
+#: the announcements cross: the processes blocked in Fast DDS's shared-memory pushes and timer
+#: joins, and 13 of 24 outlived the supervisor's SIGINT and SIGTERM graces (5 s each) to be
+#: SIGKILLed, 10.8 s after the night's end (docs/performance.md, session 16). Alone, a process
+#: tears down well within it (the 2-site night stops in 0.8 s).
+TEARDOWN_S = 3.0
 _errors = [0]  # exceptions that escaped a callback in this process
 _restart: list[str] = []  # why this process asked for a restart (empty: it did not)
 
@@ -55,11 +65,53 @@ def request_restart(context, reason: str) -> None:
     if not _restart:
         print(f"requesting a restart (exit status {EXIT_RESTART}): {reason}", file=sys.stderr,
               flush=True)
-        backstop = threading.Timer(RESTART_GRACE_S, os._exit, (EXIT_RESTART,))
-        backstop.daemon = True
-        backstop.start()
+        exit_after(RESTART_GRACE_S, EXIT_RESTART)
     _restart.append(reason)
     rclpy.try_shutdown(context=context)
+
+
+def exit_after(seconds: float, status: int) -> threading.Timer:
+    """End the process with ``status`` in ``seconds`` unless it has ended (or cancelled) by then.
+
+    A daemon timer: it needs the GIL, which the destroy calls give back between entities.
+    Standard output and error are flushed first; nothing else is left to save by then.
+    """
+    def end() -> None:
+        print(f"ended with status {status} after {seconds:g} s of shutdown", file=sys.stderr,
+              flush=True)
+        sys.stdout.flush()
+        os._exit(status)
+
+    backstop = threading.Timer(seconds, end)
+    backstop.daemon = True
+    backstop.start()
+    return backstop
+
+
+@runtime_checkable
+class Releasable(Protocol):
+    """A node that holds something to close before its DDS entities go (a ledger, a bag)."""
+
+    def release(self) -> None: ...
+
+
+def tear_down(nodes: Sequence[Node], status: int) -> None:
+    """Release every node, then destroy the nodes and rclpy within :data:`TEARDOWN_S`.
+
+    What must survive (ledgers, journals, the bag) is closed first, all nodes' before any
+    node's entities; then, should the destruction outlast :data:`TEARDOWN_S`, the process
+    ends with ``status`` anyway, as it would have (its supervisor's shared-memory sweep
+    removes the segments a process leaves: ``supervisor/shm.py``). Done in time, the caller
+    goes on as before.
+    """
+    for node in nodes:
+        if isinstance(node, Releasable):
+            node.release()
+    backstop = exit_after(TEARDOWN_S, status)
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    backstop.cancel()
 
 
 def spin_through_errors(executor: Executor, prog: str) -> None:
@@ -103,6 +155,7 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
     rclpy.init(args=argv)
     nodes: list[Node] = []
     executor = SingleThreadedExecutor()
+    status = 0
     try:
         with anchored():  # one participant, created while no other process creates one
             for node in factory():
@@ -113,10 +166,10 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
         pass
     except (ParameterError, ParameterException) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
-        return EXIT_BAD_PARAMETER
+        status = EXIT_BAD_PARAMETER
     finally:
         executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return EXIT_RESTART if _restart else 0
+        if _restart:
+            status = EXIT_RESTART
+        tear_down(nodes, status)
+    return status
