@@ -106,14 +106,14 @@ def test_bad_filter_and_config_are_named():
 
 def test_the_planners_tabulated_cut_is_assess_s_verdict_away_from_the_cut():
     """QualityCut.passes (tables) against assess on random geometry: the same verdict except
-    within 1e-3 mag of the cut, and never more generous there. Both filters' extinctions and
-    a wide seeing range, moon up, any separation (the model clips it at 10 deg)."""
+    within 1e-3 mag of the cut, never more generous there, and never a pass below the floor.
+    Three filters' extinctions and seeings, moon up, any separation (clipped at 10 deg)."""
     rng = np.random.default_rng(11)
     n = 200_000
     for config, seeing in ((q.QualityConfig(), 1.0), (q.QualityConfig(filter="u"), 0.8),
                            (q.QualityConfig(filter="r", max_m5_loss_mag=0.6), 0.6)):
         cut = q.QualityCut(config, seeing)
-        alt = rng.uniform(cut.floor_deg, 90.0, n)
+        alt = rng.uniform(cut.floor_deg - 5.0, 90.0, n)  # below the floor too
         moon_alt = rng.uniform(0.01, 90.0, n)
         sep = rng.uniform(0.0, 180.0, n)
         illum = rng.uniform(0.0, 1.0, n)

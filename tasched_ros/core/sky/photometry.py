@@ -219,7 +219,7 @@ class QualityCut:
     depends on the altitude alone. Both are tabulated once, scattering on a grid of the
     separation's cosine and the budget on a grid of the altitude's sine (taken at the grid
     point below: never more generous). The verdict is :func:`assess`'s except within
-    ~1e-4 mag of the cut (test_photometry checks it).
+    ~1e-4 mag of the cut (test/core/test_quality.py checks it).
     """
 
     config: QualityConfig
@@ -274,11 +274,11 @@ class QualityCut:
                moon_light: np.ndarray) -> np.ndarray:
         """Whether visits pass the cut at the median seeing and no clouds.
 
-        ``sin_alt`` the target's sine of altitude (at or above the floor's), ``cos_sep`` the
+        ``sin_alt`` the target's sine of altitude (below the floor's: never), ``cos_sep`` the
         cosine of its moon separation, ``moon_light`` :meth:`moon_light` at that instant.
         """
         first, step, budget = self._budget
         at = np.clip(((np.asarray(sin_alt) - first) / step).astype(np.intp), 0, budget.size - 1)
         c_step, scattering = self._scattering
         near = np.rint((np.clip(cos_sep, -1.0, 1.0) + 1.0) / c_step).astype(np.intp)
-        return scattering[near] * moon_light <= budget[at]
+        return (scattering[near] * moon_light <= budget[at]) & (np.asarray(sin_alt) >= first)
