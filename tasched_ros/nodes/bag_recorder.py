@@ -28,6 +28,7 @@ import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -47,7 +48,7 @@ from tasched_ros.ros.bag_types import message_class, to_bag_qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError, declare
 from tasched_ros.ros.participant import first_node
-from tasched_ros.ros.runner import EXIT_BAD_PARAMETER, tear_down
+from tasched_ros.ros.runner import EXIT_BAD_PARAMETER, exit_status, tear_down
 
 #: History depth of every recording subscription: room for a burst between two takes.
 RECORD_DEPTH = 1000
@@ -272,8 +273,8 @@ class BagRecorder(WithoutEventHandlers, Node):
         )
 
 
-def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``tasched-bag-recorder``.
+def main(args: Sequence[str] | None = None) -> NoReturn:
+    """Entry point of ``tasched-bag-recorder`` (it ends the process: :func:`.runner.tear_down`).
 
     Not :func:`~tasched_ros.ros.runner.run_node`: a single-threaded executor (every callback
     here is serialized anyway; the thread pool only cost CPU), and on SIGINT/SIGTERM the
@@ -299,10 +300,10 @@ def main(args: Sequence[str] | None = None) -> int:
     except (ParameterError, ParameterException) as exc:
         print(f"tasched-bag-recorder: error: {exc}", file=sys.stderr, flush=True)
         status = EXIT_BAD_PARAMETER
-    finally:
-        executor.shutdown()
-        tear_down([] if node is None else [node], status)
-    return status
+    except BaseException as exc:  # noqa: BLE001  (a bug: its traceback and status 1, as ever)
+        status = exit_status(exc)
+    executor.shutdown()
+    tear_down([] if node is None else [node], status)
 
 
 def drain(executor: SingleThreadedExecutor, node: BagRecorder) -> None:

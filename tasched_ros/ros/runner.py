@@ -7,7 +7,8 @@
 
 * applies the environment defaults (localhost discovery) before ``rclpy.init``;
 * spins until Ctrl-C / SIGTERM / shutdown, then releases the nodes (closes their ledgers,
-  files, journals) and destroys their entities within :data:`TEARDOWN_S` (:func:`tear_down`);
+  files, journals), destroys their entities within :data:`TEARDOWN_S` and ends the process
+  with its status (:func:`tear_down`);
 * turns a rejected parameter into one line on stderr naming the parameter and exit status 2;
 * exits with :data:`~tasched_ros.ros.liveness.EXIT_RESTART` (75) when a node asked for a
   restart (:func:`request_restart`: it judged its own participant dead);
@@ -24,7 +25,7 @@ import sys
 import threading
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from typing import Protocol, runtime_checkable
+from typing import NoReturn, Protocol, runtime_checkable
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -70,22 +71,29 @@ def request_restart(context, reason: str) -> None:
     rclpy.try_shutdown(context=context)
 
 
-def exit_after(seconds: float, status: int) -> threading.Timer:
-    """End the process with ``status`` in ``seconds`` unless it has ended (or cancelled) by then.
+def end(status: int, why: str = "") -> NoReturn:
+    """End the process now with ``status``: standard output and error flushed, nothing else.
+
+    Not through the interpreter's exit: once the nodes are released and destroyed nothing is
+    left to save, and what that exit still ran once held a bag recorder past the supervisor's
+    SIGTERM grace (status -15 after "bag closed", 1 of 10 netns nights, session 16).
+    """
+    if why:
+        print(why, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
+def exit_after(seconds: float, status: int) -> None:
+    """End the process with ``status`` in ``seconds`` unless it has ended by then.
 
     A daemon timer: it needs the GIL, which the destroy calls give back between entities.
-    Standard output and error are flushed first; nothing else is left to save by then.
     """
-    def end() -> None:
-        print(f"ended with status {status} after {seconds:g} s of shutdown", file=sys.stderr,
-              flush=True)
-        sys.stdout.flush()
-        os._exit(status)
-
-    backstop = threading.Timer(seconds, end)
+    backstop = threading.Timer(
+        seconds, end, (status, f"ended with status {status} after {seconds:g} s of shutdown"))
     backstop.daemon = True
     backstop.start()
-    return backstop
 
 
 @runtime_checkable
@@ -95,23 +103,30 @@ class Releasable(Protocol):
     def release(self) -> None: ...
 
 
-def tear_down(nodes: Sequence[Node], status: int) -> None:
-    """Release every node, then destroy the nodes and rclpy within :data:`TEARDOWN_S`.
+def tear_down(nodes: Sequence[Node], status: int) -> NoReturn:
+    """Release every node, destroy the nodes and rclpy within :data:`TEARDOWN_S`, then end.
 
     What must survive (ledgers, journals, the bag) is closed first, all nodes' before any
-    node's entities; then, should the destruction outlast :data:`TEARDOWN_S`, the process
-    ends with ``status`` anyway, as it would have (its supervisor's shared-memory sweep
-    removes the segments a process leaves: ``supervisor/shm.py``). Done in time, the caller
-    goes on as before.
+    node's entities; should the destruction outlast :data:`TEARDOWN_S`, the process ends with
+    ``status`` anyway, as it would have (its supervisor's shared-memory sweep removes the
+    segments a process leaves: ``supervisor/shm.py``). Either way it ends here (:func:`end`).
     """
     for node in nodes:
         if isinstance(node, Releasable):
             node.release()
-    backstop = exit_after(TEARDOWN_S, status)
+    exit_after(TEARDOWN_S, status)
     for node in nodes:
         node.destroy_node()
     rclpy.try_shutdown()
-    backstop.cancel()
+    end(status)
+
+
+def exit_status(exc: BaseException) -> int:
+    """The status Python would exit with for ``exc`` escaping ``main`` (its traceback printed)."""
+    if isinstance(exc, SystemExit):
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    traceback.print_exception(exc)
+    return 1
 
 
 def spin_through_errors(executor: Executor, prog: str) -> None:
@@ -134,13 +149,14 @@ def spin_through_errors(executor: Executor, prog: str) -> None:
             )
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node with ``factory`` and spin it; return the process exit status."""
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> NoReturn:
+    """Create the node with ``factory`` and spin it until the process ends (:func:`run_nodes`)."""
     return run_nodes(lambda: [factory()], args)
 
 
-def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None = None) -> int:
-    """Build nodes with ``factory``, spin them in one SingleThreadedExecutor; the exit status.
+def run_nodes(factory: Callable[[], Iterable[Node]],
+              args: Sequence[str] | None = None) -> NoReturn:
+    """Build nodes with ``factory``, spin them in one SingleThreadedExecutor; end the process.
 
     One thread is enough because no callback of ours waits for another one (a goal awaits sim
     time as a coroutine: docs/interfaces.md, driver rule 12; the ledger and the results store
@@ -167,9 +183,7 @@ def run_nodes(factory: Callable[[], Iterable[Node]], args: Sequence[str] | None 
     except (ParameterError, ParameterException) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
         status = EXIT_BAD_PARAMETER
-    finally:
-        executor.shutdown()
-        if _restart:
-            status = EXIT_RESTART
-        tear_down(nodes, status)
-    return status
+    except BaseException as exc:  # noqa: BLE001  (a bug: its traceback and status 1, as ever)
+        status = exit_status(exc)
+    executor.shutdown()
+    tear_down(nodes, EXIT_RESTART if _restart else status)
