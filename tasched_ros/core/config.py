@@ -11,6 +11,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from datetime import datetime, timezone
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -101,11 +102,13 @@ class RunConfig:
         """
         return SkyLimits(site, self.visibility, self.follow_up.limits(self.visibility))
 
-    @property
+    @cached_property
     def planning_quality(self) -> QualityCut | None:
         """The quality cut the planner foresees (``milp.quality_floor``), or ``None``.
 
         At the median seeing: no altitude passing it is an InputError naming that seeing.
+        Built once per config (its floor is a search over altitudes; the planner and the
+        planning visibility both read it).
         """
         if not self.milp.quality_floor:
             return None

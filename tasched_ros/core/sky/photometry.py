@@ -180,10 +180,15 @@ def assess(alt_deg: np.ndarray, moon_alt_deg: np.ndarray, moon_sep_deg: np.ndarr
     sky = sky_brightness(alt_deg, moon_alt_deg, moon_sep_deg, moon_illumination, filters)
     m5 = limiting_magnitude(sky, seeing, x, exposure, filters, cloud_fraction)
     with np.errstate(invalid="ignore"):
-        ok = ((seeing <= config.max_seeing_arcsec)
-              & (m5 >= dark_zenith_m5(filters, exposure) - config.max_m5_loss_mag)
-              & (m5 >= config.min_m5_mag))
+        ok = (seeing <= config.max_seeing_arcsec) & (m5 >= lowest_m5(config, filters, exposure))
     return QualityArrays(x, seeing, sky, m5, ok)
+
+
+def lowest_m5(config: QualityConfig, filters: str | np.ndarray,
+              exposure_s: float | np.ndarray) -> np.ndarray:
+    """The lowest m5 that passes ``config``'s cut: the loss limit's or the absolute floor."""
+    return np.maximum(dark_zenith_m5(filters, exposure_s) - config.max_m5_loss_mag,
+                      config.min_m5_mag)
 
 
 def good_altitude_deg(config: QualityConfig, zenith_seeing_arcsec: float) -> float:
@@ -233,9 +238,7 @@ class QualityCut:
     @cached_property
     def threshold_m5(self) -> float:
         """The lowest m5 that passes: the loss limit's and the absolute floor's."""
-        config = self.config
-        return max(float(dark_zenith_m5(config.filter, config.exposure_s))
-                   - config.max_m5_loss_mag, config.min_m5_mag)
+        return float(lowest_m5(self.config, self.config.filter, self.config.exposure_s))
 
     @cached_property
     def _k(self) -> float:
@@ -278,7 +281,8 @@ class QualityCut:
         cosine of its moon separation, ``moon_light`` :meth:`moon_light` at that instant.
         """
         first, step, budget = self._budget
-        at = np.clip(((np.asarray(sin_alt) - first) / step).astype(np.intp), 0, budget.size - 1)
+        sin_alt = np.asarray(sin_alt)
+        at = np.clip(((sin_alt - first) / step).astype(np.intp), 0, budget.size - 1)
         c_step, scattering = self._scattering
         near = np.rint((np.clip(cos_sep, -1.0, 1.0) + 1.0) / c_step).astype(np.intp)
-        return (scattering[near] * moon_light <= budget[at]) & (np.asarray(sin_alt) >= first)
+        return (scattering[near] * moon_light <= budget[at]) & (sin_alt >= first)
