@@ -1,6 +1,8 @@
 # A site's summary of how its current plan is going, for the global scheduler.
 # Published latched on /<site>/site_report after every result and on every telescope change,
 # and again when none went out for report_period_s (5 s wall): the site's sign of life.
+# A report stamped at or after the plan's horizon end is final; a site sends one only once
+# every planned task it still queues has its result.
 
 std_msgs/Header header                    # stamp = time of the report
 string site                               # site name

@@ -69,7 +69,7 @@ NS = 1_000_000_000
 HELD_REPEAT_S = 1.0  # wall seconds between repeats of a held time
 WAITING_LOG_S = 10.0  # wall seconds between the lines naming the nodes the start waits for
 LEAD_S = 60.0  # default start: this long before the first horizon
-TAIL_S = 900.0  # default end: after the last horizon, past its final site reports (one slot)
+TAIL_S = 900.0  # default end: after the last horizon, past its final site reports
 
 
 class ModelledEvent(Protocol):

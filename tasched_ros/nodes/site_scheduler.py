@@ -4,7 +4,8 @@ A SitePlan becomes one queue per telescope through :func:`take_over` (the dispat
 target's visit in hand of the plan it takes over from); telescope faults and the dome go
 through :mod:`tasched_ros.core.site.reassign` exactly as in the offline simulator's site loop.
 Results are forwarded to ``/observation_results`` and summed up in SiteReports.
-A report stamped one slot or more after the horizon end is *final* for its plan.
+A report stamped at or after the horizon end is *final* for its plan; the site sends none
+until every planned task still queued has its result.
 
 A site that hears nothing knows it (:mod:`tasched_ros.ros.liveness`): without a plan one slot
 into a planned horizon, or when the global scheduler's heartbeat names a plan it does not hold,
@@ -663,12 +664,14 @@ class SiteScheduler(ManagedNode):
         if not self.active:
             return
         now = now_s(self)
-        if report_is_final(now, progress.horizon) and not progress.all_reported():
+        final = report_is_final(now, progress.horizon)
+        if final and not progress.all_reported():
             return  # a final report waits for the drivers' last results (they may lag the clock)
         blocks = progress.plan.blocks
-        # a block's result is published at its visit's end: give it one slot to arrive
+        # a block's result is published at its visit's end: give it one slot to arrive, but in
+        # the final report, sent once every result is in, every block has passed
         grace = progress.horizon.slot_s
-        passed = {b.block_id for b in blocks if from_time_msg(b.end) + grace <= now}
+        passed = {b.block_id for b in blocks if final or from_time_msg(b.end) + grace <= now}
         missed = (passed | progress.missed) - progress.completed
         queued = sum(len(q) for q in progress.state.queues.values())
         # not CLOSED by its driver (SiteReport.msg), and under a shut dome only a driver heard
@@ -691,7 +694,7 @@ class SiteScheduler(ManagedNode):
         )
         report.header.stamp = to_time_msg(now)
         report.header.frame_id = self.site.name
-        progress.final_sent = progress.final_sent or report_is_final(now, progress.horizon)
+        progress.final_sent = progress.final_sent or final
         self.report_pub.publish(report)
         self.report_wall = time.monotonic()
         self.liveness.reported(self.report_wall)

@@ -10,7 +10,7 @@ from tasched_ros.core.model import Horizon
 
 H = Horizon(0.0, 3600.0, 300.0, 1800.0)
 SITES = ("a", "b")
-FINAL = H.end + H.slot_s
+FINAL = H.end
 RULE = ClosingRule(settle_s=0.5, report_timeout_s=1800.0, report_wall_timeout_s=120.0)
 
 
@@ -19,10 +19,11 @@ def decide(reports, *, now=FINAL, waited=0.0, quiet=10.0, plan_id="p", unstored=
                        quiet_wall_s=quiet, unstored=unstored)
 
 
-def test_a_report_is_final_one_slot_after_the_end():
-    assert not report_is_final(H.end, H)
-    assert not report_is_final(FINAL - 1e-3, H)
-    assert report_is_final(FINAL, H)
+def test_a_report_is_final_from_the_horizon_end_on():
+    """Not a slot later: the next horizon starts at the end, where the clock holds for its
+    plan, and that plan waits for this horizon's close."""
+    assert not report_is_final(H.end - 1e-3, H)
+    assert report_is_final(H.end, H) and report_is_final(H.end + H.slot_s, H)
 
 
 def test_closes_once_every_site_sent_its_final_report_and_results_stopped():
@@ -32,7 +33,7 @@ def test_closes_once_every_site_sent_its_final_report_and_results_stopped():
 
 
 def test_waits_for_a_report_that_is_not_final_or_of_an_older_plan():
-    assert decide({"a": ("p", FINAL), "b": ("p", H.end)}) is None
+    assert decide({"a": ("p", FINAL), "b": ("p", H.end - 60.0)}) is None
     assert decide({"a": ("p", FINAL), "b": ("p-old", FINAL)}) is None  # before a replan
     assert decide({"a": ("p", FINAL)}) is None
 

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from proc_tree import descendants
 
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.errors import InputError
@@ -37,23 +38,6 @@ def namespaces(tag: int) -> list[str]:
 
 def net_namespace(pid: int) -> str:
     return os.readlink(f"/proc/{pid}/ns/net")
-
-
-def descendants(pid: int) -> list[int]:
-    """Every live process below ``pid`` (from /proc)."""
-    parent = {}
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            stat = Path("/proc", entry, "stat").read_text()
-        except OSError:
-            continue
-        parent[int(entry)] = int(stat.rsplit(")", 1)[1].split()[1])
-    found, frontier = [], [pid]
-    while frontier:
-        kids = [p for p, pp in parent.items() if pp in frontier]
-        found += kids
-        frontier = kids
-    return found
 
 
 @pytest.fixture(scope="module")

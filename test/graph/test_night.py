@@ -8,13 +8,13 @@ record, the offline :class:`Simulator` for the same config and seed (no faults).
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
+from proc_tree import children_of
 
 from tasched_ros.cli import simulate
 from tasched_ros.core.config import load_run_config
@@ -24,19 +24,6 @@ from tasched_ros.core.survey.summary import read_summary, table_rows
 from tasched_ros.supervisor.procgroup import process_groups
 
 pytestmark = pytest.mark.ros
-
-
-def children_of(pid: int) -> list[int]:
-    """Pids whose parent is ``pid`` (from /proc)."""
-    found = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            stat = Path("/proc", entry, "stat").read_text()
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-            found.append(int(entry))
-    return found
 
 
 @pytest.fixture(scope="module")
@@ -131,3 +118,23 @@ def test_the_night_ends_with_the_path_of_its_report(finished_night):
     assert proc.stdout.splitlines()[-1] == f"report: {out / 'report' / 'index.html'}"
     assert "observations read from the bag" in (out / "report" / "index.html").read_text()
     assert (out / "report" / "timeline_day1.png").is_file()
+
+
+def test_contiguous_horizons_close_on_their_final_reports_and_match_offline(pair_config,
+                                                                           tmp_path, night):
+    """Two 24 h horizons: day 2 starts where day 1 ends, and the clock holds there until the
+    sites have day 2's plan, which the global level makes once day 1 closed. The sites' final
+    reports must come at the end, not a slot after it (before 2026-12-25 they never came: each
+    day waited out the 120 s report timeout and closed on it, with a WARN)."""
+    days = ["--set", "horizon.hours=24", "--days", "2"]
+    out = tmp_path / "run"
+    proc = subprocess.run(night(pair_config, out, "--speed", "10000", "--no-report", "--no-bag",
+                                *days), capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    log = (out / "logs" / "global_scheduler.log").read_text()
+    assert "without final reports" not in log
+    assert log.count("planned blocks completed") == 4  # both sites, both days
+    assert simulate.main(["--config", str(pair_config), *days, "--no-report", "--out",
+                          str(tmp_path / "offline")]) == 0
+    graph, offline = read_summary(out), read_summary(tmp_path / "offline")
+    assert len(graph) == 2 and table_rows(graph) == table_rows(offline)

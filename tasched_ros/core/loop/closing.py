@@ -1,7 +1,11 @@
 """When a running horizon's books close: every site's final report is in, or waiting timed out.
 
-A site's final report for a plan is stamped one slot after the horizon end (its last results
-are out by then). The global level closes once every site sent one for the current plan, the
+A site's final report for a plan is stamped at or after the horizon end and sent once every
+planned task it still queued has its result. Not later: the next 24 h horizon starts at this
+one's end, where the sim clock holds until the sites have the next plan, and that plan is made
+only after this horizon closed -- a final report due one slot past the end (as before
+2026-12-25) was never sent, and every multi-day night waited out ``report_wall_timeout_s`` at
+each horizon's end. The global level closes once every site sent one for the current plan, the
 ledger holds a good result of every block those reports call completed, and no result arrived
 for ``settle_s`` wall seconds. The second condition is what a restarted global scheduler needs:
 the sites' final reports are latched, so it hears them at once, while the results they count
@@ -22,8 +26,8 @@ from ..model import Horizon
 
 
 def report_is_final(stamp: float, horizon: Horizon) -> bool:
-    """A SiteReport is final for its horizon one slot after the end: the last results are in."""
-    return stamp >= horizon.end + horizon.slot_s
+    """A SiteReport stamped at or after its horizon's end is final: the last results are in."""
+    return stamp >= horizon.end
 
 
 @dataclass(frozen=True)
