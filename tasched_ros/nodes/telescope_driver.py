@@ -265,6 +265,8 @@ class TelescopeDriver(ManagedNode):
             if record is not None:
                 self.publish_result(record)
             self.journal.undone(session.done)
+            if session.current is not None and session.current.condition is not None:
+                self.journal.reshaped(session.records([session.current])[0])
             since = self.resend_start() if new_run else math.nan
             if not math.isnan(since):
                 self.resend_from = since

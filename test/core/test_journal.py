@@ -103,3 +103,19 @@ def test_an_event_appends_one_line_and_the_file_stays_bounded(tmp_path, monkeypa
     j.close()
     again = VisitJournal.open(path)
     assert again.done == j.done and again.alive_at == 750.0 and again.in_hand is None
+
+
+def test_an_exposure_in_hand_that_was_shortened_is_cut_at_its_new_end(tmp_path):
+    """A spare that yielded to a new queue ends earlier than when it began (issue 11)."""
+    path = tmp_path / "j.jsonl"
+    j = VisitJournal.open(path)
+    j.begin(record(9, 0.0, 2400.0), 0.0)
+    j.alive(1000.0)
+    j.reshaped(record(9, 0.0, 880.0))
+    j.reshaped(record(9, 0.0, 880.0))  # the same end again: no new line
+    j.reshaped(record(4, 0.0, 100.0))  # not the one in hand: nothing
+    assert len(path.read_text().splitlines()) == 3
+    again = VisitJournal.open(path)  # killed after the new end, before the result went out
+    assert again.in_hand == record(9, 0.0, 880.0) and again.alive_at == 1000.0
+    cut = again.cut()
+    assert (cut.outcome, cut.start, cut.end) == (Outcome.ABORTED, 0.0, 880.0)

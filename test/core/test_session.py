@@ -144,3 +144,46 @@ def test_a_late_queue_undoes_a_visit_begun_after_its_instant_as_offline():
     for now in np.arange(T0 + 650.0, T0 + 2000.0, 7.0):
         b += node.advance(float(now), dome)
     assert node.records(b) == a and [r.task_id for r in a] == ["k4", "k2"]
+
+
+@pytest.mark.parametrize("work_at", [T0 + 900.0, T0 + 600.0])
+def test_a_spare_yields_to_a_new_queue_with_its_whole_exposures_as_offline(work_at):
+    """A spare fills idle time: when a new queue gives its telescope work (a re-plan's
+    take-over, a site-mate's tasks), it ends with the exposures it took before that work --
+    at the revision's instant at the latest -- instead of being ABORTED (issue 11)."""
+    ra, dec = zenith_radec(T0)
+    spare = task(9, ra, dec, T0, T0 + 2400, reserve=True)
+    at = T0 + 600.0
+    work = task(5, ra + 10.0, dec, work_at, work_at + 600)
+    offline = TelescopeSession(SITE, TEL, [spare], Mount(free_at=T0))
+    offline.advance(at, dome)
+    assert offline.take_queue([work], at, dome) is None  # no ABORTED record
+    a = offline.records(offline.advance(T0 + 3000.0, dome, wait=False))
+    node = TelescopeSession(SITE, TEL, [spare], Mount(free_at=T0))
+    for now in np.arange(T0 - 60.0, at + 20.0, 7.0):  # the revision comes 20 s late
+        assert node.advance(float(now), dome) == []
+    assert node.take_queue([work], at, dome, "queue revision 2") is None
+    b = []
+    for now in np.arange(at + 20.0, T0 + 3000.0, 7.0):
+        b += node.advance(float(now), dome)
+    b = node.records(b)
+    assert [(r.task_id, r.outcome) for r in a] == [("k9", Outcome.COMPLETED),
+                                                   ("k5", Outcome.COMPLETED)]
+    assert [r.task_id for r in b] == ["k9", "k5"] and [r.end for r in b] == [r.end for r in a]
+    kept, cycle = a[0], spare.exposure_s + TEL.readout_s
+    n = int((work_at - kept.start) // cycle)
+    assert kept.end == kept.start + n * cycle <= work_at  # whole exposures, none past the work
+    assert kept.end + cycle > work_at  # and every one that fits
+    assert "yielded to" in kept.reason and f"{n} of" in kept.reason
+    assert "yielded to queue revision 2" in b[0].reason
+    assert a[1].start >= kept.end  # the work's slew starts where the spare left the mount
+
+
+def test_a_spare_without_a_whole_exposure_before_the_new_work_is_aborted():
+    ra, dec = zenith_radec(T0)
+    spare = task(9, ra, dec, T0, T0 + 2400, reserve=True)
+    session = TelescopeSession(SITE, TEL, [spare], Mount(pointing=(ra, dec), free_at=T0))
+    session.advance(T0 + 20.0, dome)  # its first exposure (30 s + 10 s readout) is under way
+    record = session.take_queue([task(5, ra, dec, T0 + 20.0, T0 + 600)], T0 + 20.0, dome)
+    assert record.outcome == Outcome.ABORTED and record.end == T0 + 20.0
+    assert "not in the new queue" in record.reason

@@ -87,6 +87,15 @@ class VisitJournal:
         self.in_hand, self.alive_at = record, now
         self._append({"begin": _plain(record), "alive_at": now})
 
+    def reshaped(self, record: ObservationRecord) -> None:
+        """The exposure in hand now ends as ``record`` does (a spare that yielded to new work).
+
+        So a kill after the new end cuts it there, not at the end it had when it began.
+        """
+        if (self.in_hand is not None and self.in_hand.task_id == record.task_id
+                and self.in_hand != record):
+            self.begin(record, self.alive_at)
+
     def finished(self, record: ObservationRecord) -> None:
         """A result went out: the task is done (and no longer in hand)."""
         self._done(record)

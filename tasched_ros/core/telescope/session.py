@@ -159,12 +159,12 @@ class TelescopeSession:
         """A new queue revision that applies from ``at``; the visit in hand's ABORTED record.
 
         The site built the revision from what had begun by ``at``. A visit begun before it
-        carries on if its task is still queued, else it is aborted at ``at``; one begun at or
-        after ``at`` (under the old queue, because the revision came late) never ran, as
-        offline, where the queue changes at ``at`` before anything later begins: it is undone
-        and the next visit is chosen from the new queue -- else the telescope would expose a
-        task the site has moved, while the site plans other work into that time. ``queue``
-        names the revision in the abort's reason.
+        carries on if its task is still queued; a spare that is not yields (:meth:`_yield`); any
+        other is aborted at ``at``. One begun at or after ``at`` (under the old queue, because
+        the revision came late) never ran, as offline, where the queue changes at ``at``
+        before anything later begins: it is undone and the next visit is chosen from the new
+        queue -- else the telescope would expose a task the site has moved, while the site
+        plans other work into that time. ``queue`` names the revision in the abort's reason.
         """
         self.tasks = tuple(tasks)
         step = self.current
@@ -177,7 +177,34 @@ class TelescopeSession:
             return None
         if any(task.task_id == step.task.task_id for task in tasks):
             return None
+        if step.task.reserve and self._yield(step, at, queue):
+            return None
         return self.abort(at, f"task {step.task.task_id} not in {queue}", conditions_at)
+
+    def _yield(self, step: Step, at: float, queue: str) -> bool:
+        """Shorten the spare in hand to its whole exposures before the new queue's work.
+
+        A spare fills idle time and its length is only that idle time's (:func:`next_visit`
+        cuts it at the next planned start), so a new queue that gives the telescope work
+        re-cuts it there -- at ``at`` at the latest when that work is due already -- instead of
+        aborting the exposures it has taken (before, a spare running across a re-plan's
+        take-over ended ABORTED). False when no whole exposure fits: it is aborted then. The
+        cut depends on the visit's timing only, so the offline run (its visit met at once) and
+        the driver (met at its start) shorten it alike.
+        """
+        visit = step.visit
+        planned = [t.start for t in self.tasks if not t.reserve and t.task_id not in self.done]
+        until = max(at, min(planned, default=visit.end))
+        cycle = step.task.exposure_s + self.telescope.readout_s
+        n = min(visit.n_exposures, int((until - visit.start) // cycle))
+        if n < 1:
+            return False
+        if n < visit.n_exposures:
+            step.visit = replace(visit, end=visit.start + n * cycle, n_exposures=n,
+                                 cut=f"yielded to {queue}: {n} of {visit.n_exposures} exposures")
+            if step.condition is not None:  # met: the mount is busy until the visit's end
+                self.mount.free_at = step.visit.end
+        return True
 
     def _undo(self, step: Step) -> None:
         """Take back a visit that never ran: its task is not done, the mount as before it."""
