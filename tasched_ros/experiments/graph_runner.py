@@ -12,10 +12,13 @@ For the same config and seed the two runs record the same observations
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..core.errors import InputError
@@ -24,6 +27,9 @@ from .runner import Progress, RunResult, RunSpec
 
 NIGHT = "tasched-night"
 POLL_S = 1.0  # wall seconds between looks at the summary (the progress bar's tick)
+#: Wall seconds an interrupted experiment gives its night to stop (tasched-night's own stop on
+#: SIGINT: 5 s of grace, then SIGTERM, then SIGKILL for each process) before killing it.
+STOP_S = 60.0
 
 
 class GraphRunFailed(RuntimeError):
@@ -55,10 +61,11 @@ def run_on_graph(spec: RunSpec, folder: Path, *, base: Path | None = None,
     started = time.perf_counter()
     with open(folder / "tasched-night.out", "w") as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
-        seen = 0
-        while proc.poll() is None:
-            time.sleep(POLL_S)
-            seen = _tick(folder, seen, on_horizon)
+        with _stopped_with_us(proc):
+            seen = 0
+            while proc.poll() is None:
+                time.sleep(POLL_S)
+                seen = _tick(folder, seen, on_horizon)
     _tick(folder, seen, on_horizon)
     if proc.returncode != 0:
         raise GraphRunFailed(f"tasched-night exited with status {proc.returncode} on "
@@ -70,6 +77,33 @@ def run_on_graph(spec: RunSpec, folder: Path, *, base: Path | None = None,
     result.timings_s = [{"visibility": s["visibility_s"], "build": s["build_s"],
                          "solve": s["solve_s"]} for s in stats]
     return result
+
+
+@contextmanager
+def _stopped_with_us(proc: subprocess.Popen) -> Iterator[None]:
+    """An experiment interrupted (SIGINT, or SIGTERM as from a service manager) stops its night.
+
+    Seen: a ``tasched-experiment --ros`` ended by a signal left its tasched-night and the
+    night's two dozen processes running on. The night gets SIGINT, its own orderly stop (every
+    process, the ledger and the bag closed), and :data:`STOP_S` for it.
+    """
+    def interrupt(signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    on_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, interrupt) if on_main else None
+    try:
+        yield
+    finally:
+        if on_main:
+            signal.signal(signal.SIGTERM, previous)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=STOP_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 def _tick(folder: Path, seen: int, on_horizon: Progress | None) -> int:

@@ -8,10 +8,15 @@ config and seed: the same observations, record by record, and the same metrics.
 from __future__ import annotations
 
 import math
+import signal
+import subprocess
+import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
 import pytest
+from proc_tree import descendants
 
 from tasched_ros.core.sim.verify import compare
 from tasched_ros.core.survey.ledger import Ledger
@@ -48,3 +53,25 @@ def test_a_configuration_through_the_graph_equals_its_offline_run(tmp_path: Path
     for key, value in asdict(ours).items():
         assert same(value, asdict(theirs)[key]), key
     assert graph.timings_s[0]["solve"] >= 0.0 and (tmp_path / "graph" / "bag").is_dir()
+
+
+def test_an_experiment_stopped_by_sigterm_stops_its_night(tmp_path: Path) -> None:
+    """A ``--ros`` experiment ended by a signal (a service manager's stop) took its night's
+    processes with it -- before 2026-12-25 they ran on, orphaned, after it exited."""
+    cmd = [str(Path(sys.executable).parent / "tasched-experiment"), "table2", "--quick",
+           "--ros", "--no-figures", "--quiet", "--out", str(tmp_path / "exp")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        night: list[int] = []
+        while len(night) < 6 and time.monotonic() < deadline:  # the night and its children
+            time.sleep(0.2)
+            night = descendants(proc.pid)
+        assert len(night) >= 6, night
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out  # "interrupted", as on Ctrl-C
+    assert [p for p in night if Path(f"/proc/{p}").exists()] == [], "the night ran on"
