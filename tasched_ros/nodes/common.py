@@ -176,7 +176,6 @@ class Diagnostics:
         if self.heartbeat_pub is not None:
             self.heartbeat_pub.publish(array)
 
-
     def accept(self, what: str, problem: str) -> bool:
         """True if ``problem`` is empty; else log one line naming ``what``, count it, False.
 

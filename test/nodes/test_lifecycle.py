@@ -146,7 +146,6 @@ def test_a_node_whose_configure_fails_is_named_and_the_others_still_come_up(grap
     assert [o.state for o in manager.bring_up([SITE_NODE])] == ["active"]
 
 
-
 def lifecycle_cli(*args: str) -> subprocess.CompletedProcess:
     """``tasched-lifecycle`` in its own process, as an operator on another machine runs it."""
     command = [str(Path(sys.executable).parent / "tasched-lifecycle"), *args]
@@ -188,6 +187,7 @@ def test_the_standalone_manager_refuses_bad_arguments_naming_them(capsys):
                         (["status", "--site", "atlantis"], "'atlantis'")):
         assert lifecycle_main(args) == 2
         assert named in capsys.readouterr().err
+
 
 def ledger_threads() -> int:
     return sum(t.name.startswith("ledger") for t in threading.enumerate())

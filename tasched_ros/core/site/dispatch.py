@@ -330,7 +330,6 @@ def make_task(block: SchedulingBlock, telescope: str, horizon: Horizon, s0: int,
         exposure_s=block.exposure_s, priority=block.priority, mode=block.mode)
 
 
-
 def _reserve_pool(reserve_blocks: Sequence[SchedulingBlock],
                   horizon: Horizon) -> list[tuple[ObservationTask, float]]:
     """Reserve task templates (no telescope yet) with their scores."""
@@ -405,9 +404,6 @@ def take_reserve(state: SiteQueues, telescope: str, now: float
     return state, None
 
 
-
-
-
 def up_mask(horizon: Horizon, down: Sequence[Interval], first: int) -> np.ndarray:
     """Slots from ``first`` on that overlap none of the ``down`` intervals."""
     starts = horizon.slot_starts()
@@ -418,8 +414,6 @@ def up_mask(horizon: Horizon, down: Sequence[Interval], first: int) -> np.ndarra
                & (starts[:, None] + horizon.slot_s > iv[None, :, 0]))
         up &= ~hit.any(axis=1)
     return up
-
-
 
 
 def _check_inputs(site: Site, blocks: Sequence[SchedulingBlock], horizon: Horizon,

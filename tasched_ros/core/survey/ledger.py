@@ -57,6 +57,7 @@ STAT_COLUMNS = tuple(f.name for f in fields(PlanStatistics))
 TARGET_COLUMNS = tuple(f.name for f in fields(Target))
 TARGET_TYPES = typing.get_type_hints(Target)
 
+
 def lookup(names: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of each key in ``names`` (first occurrence) and whether it is there at all."""
     names, keys = np.asarray(names), np.asarray(keys)
