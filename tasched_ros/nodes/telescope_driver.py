@@ -333,7 +333,8 @@ class TelescopeDriver(ManagedNode):
             if was_open and not cond.dome_open:
                 self.stop_goal("dome closed", stamp)
                 self.abort("dome closed", at=stamp)
-                self.set_state(Status.CLOSED, "dome closed")
+                if self.state not in OUT_OF_SERVICE:  # a fault outlasts the dome: CLOSED would
+                    self.set_state(Status.CLOSED, "dome closed")  # count as in service
             elif cond.dome_open and self.state == Status.CLOSED:
                 self.set_state(Status.IDLE, "dome open")
             self.tick()

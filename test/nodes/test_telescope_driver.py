@@ -207,6 +207,53 @@ def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
     assert status[-1].state == TelescopeStatus.FAULT
 
 
+def test_a_dome_closing_during_a_fault_leaves_the_fault_standing(graph):
+    """A fault outlasts the dome: the closing must not turn FAULT into CLOSED, which the site
+    counts as in service (seen: a 5-site weather night with modelled faults, where the site
+    gave a re-plan's block to its faulted telescope and the graph parted from offline). The
+    repair under the shut dome brings it back CLOSED, the opening IDLE."""
+    results, status, queue_pub = start_driver(graph)
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
+
+    def dome(t: float, is_open: bool) -> None:
+        report = SiteConditions(site=SITE.name, dome_open=is_open, seeing_arcsec=1.0)
+        report.header.stamp = to_time_msg(t)
+        conditions.publish(report)
+
+    def now_in(state: int) -> None:
+        graph.ros.wait_for(lambda: status and status[-1].state == state, 10,
+                           f"state {state}, not {status[-1].state if status else None}")
+
+    graph.set_time(H0)
+    dome(H0, True)
+    send(queue_pub, [task(0, 600, 1200, 150.0, 20.0)])
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    service = names.set_state_service(SITE.name, TEL.name)
+    fault = graph.ros.call(SetTelescopeState, service, SetTelescopeState.Request(
+        site=SITE.name, telescope=TEL.name, state=TelescopeStatus.FAULT, reason="test fault"))
+    assert fault.success
+    now_in(TelescopeStatus.FAULT)
+    graph.set_time(H0 + 300.0)
+    dome(H0 + 300.0, False)
+    graph.set_time(H0 + 330.0)
+    time.sleep(1.0)  # the driver takes the report in at once (a CLOSED would come now)
+    assert status[-1].state == TelescopeStatus.FAULT, status[-1].reason
+    dome(H0 + 360.0, True)  # the dome opens again: still out with the fault
+    graph.set_time(H0 + 390.0)
+    time.sleep(1.0)  # the driver takes the report in at once (a CLOSED would come now)
+    assert status[-1].state == TelescopeStatus.FAULT, status[-1].reason
+    dome(H0 + 420.0, False)
+    repaired = graph.ros.call(SetTelescopeState, service, SetTelescopeState.Request(
+        site=SITE.name, telescope=TEL.name, state=TelescopeStatus.IDLE, reason="repaired"))
+    assert repaired.success and repaired.previous_state == TelescopeStatus.FAULT
+    now_in(TelescopeStatus.CLOSED)
+    dome(H0 + 480.0, True)
+    graph.set_time(H0 + 500.0)
+    now_in(TelescopeStatus.IDLE)
+
+
 def test_out_of_range_parameters_are_refused(graph):
     with pytest.raises(ParameterError, match="'speed'.*0.1"):
         graph.add(
