@@ -162,8 +162,6 @@ class GlobalScheduler(ManagedNode):
         self.watch = ReplanWatch(self.sites)  # automatic re-plans (the replan section)
         self.planning_for: dict[str, int] = {}  # telescopes the plan being made counts on
         self.planning_at = self.work.horizon.start  # ... and the sim instant it was decided
-        self.checked_at = -math.inf  # the watch's last look (sim time)
-        self.last_result = -math.inf  # wall time of the last result heard
         self.due_seen_wall = math.inf  # wall time a re-plan was first found due
         self.phase = "wait"  # wait -> planning -> ready -> running -> closing -> wait ... -> done
         self.ready: PlannedHorizon | None = None
@@ -189,7 +187,8 @@ class GlobalScheduler(ManagedNode):
         self.started = str(time.time_ns())  # this run, in the heartbeat: sites see a restart
         self.n_replans = replan_number(self.resumed_replan or "")
         self.last_replan_reason = ""
-        self.last_input = time.monotonic()
+        self.last_input = time.monotonic()  # wall time of the last result or report heard
+        self.last_news = -math.inf  # ... of the last result or report that changed something
 
         # each keeps its last plan: get_site_plan hands it to a site that did not hear it
         self.plan_pubs = {
@@ -371,21 +370,24 @@ class GlobalScheduler(ManagedNode):
             return
         cfg = self.config.replan
         self.find_silent()
-        checked, self.checked_at = self.checked_at, now
         trigger = self.watch.due(now, cfg, self.silent)
         if trigger is None:
+            self.due_seen_wall = math.inf  # taken back (the instant's next report)
             return
-        # results still coming in (the sim clock holds): the re-plan's history reads them, but
-        # a stream that never pauses (live, many sites) holds it up 10 settle_s at most
+        # results or reports still coming in: the re-plan's history reads the results, its
+        # trigger every report of the instant (one report alone can make a re-plan the next
+        # takes back: a telescope back as its dome shuts again), but a stream that never pauses
+        # (live, many sites) holds it up 10 settle_s at most
         wall = time.monotonic()
         self.due_seen_wall = min(self.due_seen_wall, wall)
-        if (wall - self.last_result < self.closing.settle_s
+        if (wall - self.last_news < self.closing.settle_s
                 and wall - self.due_seen_wall < 10 * self.closing.settle_s):
-            self.checked_at = checked
             return
         self.due_seen_wall = math.inf
-        # the instant it fell due, as the offline run finds it (the sim clock holds just past)
-        at = self.watch.next_due(checked, math.nextafter(now, math.inf), cfg)
+        # the instant it fell due, as the offline run finds it: the first since the running
+        # plan, not since this node last looked (the sim clock holds just past that instant,
+        # and a step there may come before the report that makes it due)
+        at = self.watch.next_due(self.watch.planned_at, math.nextafter(now, math.inf), cfg)
         if at is not None:  # else a silent site's (wall time): due now
             trigger = self.watch.due(at, cfg, self.silent) or trigger
         at = now if at is None else at
@@ -548,7 +550,7 @@ class GlobalScheduler(ManagedNode):
         )
         if not self.diagnostics.accept("observation_results", problem):
             return
-        self.last_input = self.last_result = time.monotonic()
+        self.last_input = self.last_news = time.monotonic()
         self.n_results += 1
         judged = self.worker.submit(self.ingest, record_from_msg(msg), now_s(self),
                                     self.in_service())
@@ -613,6 +615,9 @@ class GlobalScheduler(ManagedNode):
         if not self.diagnostics.accept("site_report", report_problem(msg, self.telescopes)):
             return
         self.last_input = self.report_wall[msg.site] = time.monotonic()
+        before = self.reports.get(msg.site)
+        if before is None or before.telescopes_available != msg.telescopes_available:
+            self.last_news = self.last_input  # a sign of life that changes nothing is not news
         self.reports[msg.site] = msg
         self.watch.report(msg.site, msg.telescopes_available, from_time_msg(msg.header.stamp))
         if msg.site in self.silent:

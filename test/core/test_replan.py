@@ -200,6 +200,10 @@ def test_next_due_is_the_instant_a_rule_runs_out():
     assert watch.closes_at(1, ON.closed_after_s) == at
     assert brute_first_due(watch, 1800.0, day.end, 60.0) == at
     assert watch.due(at, ON).reasons == ("b closed for 60 min (forecast open)",)
-    # nothing is due before the latest report: the rules read the reports as they stand
+    # nothing is due before the latest report that changed a list: the rules read the
+    # reports as they stand; a repeat (a sign of life, stamped where the sim clock holds)
+    # changes nothing, so it does not move the instant either
     watch.report("c", ["t0", "t1"], at + 500.0)
-    assert watch.next_due(0.0, day.end, ON) == at + 500.0
+    assert watch.next_due(0.0, day.end, ON) == at
+    watch.report("c", ["t0"], at + 600.0)
+    assert watch.next_due(0.0, day.end, ON) == at + 600.0

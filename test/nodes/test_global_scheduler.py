@@ -291,6 +291,55 @@ def test_a_dome_closed_longer_than_the_limit_triggers_a_replan_that_reaches_the_
     assert node.watch.assumed == {"subaru": 2, "tug": 0}
 
 
+def test_a_replan_reads_every_report_of_its_instant(graph):
+    """Reports of one sim instant come milliseconds apart (a telescope back as its site's dome
+    shuts again). A re-plan read from the first alone was one the sim clock -- and offline,
+    which read the instant's reports together -- did not make (seen: a 2-day 5-site weather
+    and fault night whose clock then waited 20 s at each of 15 re-plans): the global
+    scheduler waits settle_s after the last report, as after the last result."""
+    h = load_run_config(None, OVERRIDES).horizon_at(0)
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params(
+        Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=3600.0),
+        Parameter("replan.out_of_service_after_s", value=600.0),
+        Parameter("replan.min_interval_s", value=0.0)))
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    writers = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+               for s in ("tug", "subaru")}
+    graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    plan_id = stats[0].plan_id
+
+    def report(t: float, *available: str, site: str = "tug") -> None:
+        msg = SiteReport(site=site, plan_id=plan_id, telescopes_available=list(available))
+        msg.header.stamp = to_time_msg(t)
+        writers[site].publish(msg)
+        graph.ros.wait_for(lambda: node.reports.get(site) is not None and from_time_msg(
+            node.reports[site].header.stamp) == t and list(
+            node.reports[site].telescopes_available) == list(available), 10, f"{available}")
+
+    t0, t = h.start + 300.0, h.start + 1200.0
+    graph.set_time(t0)
+    report(t0, "t1", "t2", site="subaru")
+    report(t0)  # tug's dome shuts: nothing in service, closed for less than closed_after_s
+    graph.set_time(t)
+    report(t, "t1")  # its dome opens, t2 not back: alone, "tug/t2 out for 15 min"
+    graph.set_time(t + 1e-6)  # a step at once (ROS time moved): the first report alone
+    time.sleep(0.2)
+    report(t)  # the dome shuts again at the same instant: closed, as planned
+    time.sleep(2.5)  # settle_s (0.5 s) after it, and a fallback step (1 s)
+    assert len(stats) == 1, stats[-1].detail
+    t2 = h.start + h.block_s  # a block boundary: a re-plan due there takes over there
+    graph.set_time(t2)
+    report(t2, "t1")  # open again for good: t2 out since t0, for 25 min -> re-plan
+    # another site's sign of life, stamped where the sim clock holds (just past the instant),
+    # and a step there: the re-plan still falls due at t2, not a microsecond later (the next
+    # block, where the offline run's takes over)
+    graph.set_time(t2 + 1e-6)
+    report(t2 + 1e-6, "t1", "t2", site="subaru")
+    graph.ros.wait_for(lambda: len(stats) == 2, 10, "the re-plan")
+    assert "tug/t2 out for 25 min" in stats[-1].detail, stats[-1].detail
+    assert from_time_msg(stats[-1].header.stamp) == t2  # the re-plan's horizon start
+
+
 def test_a_restart_after_a_replan_sends_the_replan_again(graph, tmp_path):
     """SIGKILL-like restart on the same ledger after a Replan: the new process sends the
     horizon's latest plan (the replan, as the ledger kept it), not the day's first one."""

@@ -143,7 +143,8 @@ class ReplanWatch:
     planned_at: float = -math.inf
     day: Horizon | None = None  # the horizon of ``open_slots``
     open_slots: np.ndarray | None = None  # bool[site, slot] forecast open (None: all open)
-    heard_at: float = -math.inf  # the latest report's instant
+    heard_at: float = -math.inf  # the instant of the latest report that changed a site's list
+    heard: dict[str, frozenset[str]] = field(default_factory=dict)  # each site's latest list
 
     def forecast(self, day: Horizon, open_slots: np.ndarray | None) -> None:
         """The forecast the day's plans were made with (``None``: clear, no weather model)."""
@@ -160,8 +161,17 @@ class ReplanWatch:
         return float(inside[self.open_slots[site]].sum()) + outside
 
     def report(self, site: str, available: Iterable[str], t: float) -> None:
-        """A site's report at sim time ``t`` naming the telescopes it has in service."""
-        up = set(available)
+        """A site's report at sim time ``t`` naming the telescopes it has in service.
+
+        One that repeats the site's last list (a sign of life, a result's report) changes
+        nothing, so it does not move :attr:`heard_at` either: in the node graph such reports
+        come stamped at the instant the sim clock holds, just past the one a re-plan fell due
+        at, and read as news they moved that re-plan a block later than the offline run's.
+        """
+        up = frozenset(available)
+        if self.heard.get(site) == up:
+            return
+        self.heard[site] = up
         self.heard_at = max(self.heard_at, t)
         for s in self.sites:
             if s.name != site:
