@@ -543,7 +543,7 @@ class SiteScheduler(ManagedNode):
             msg.header.stamp = to_time_msg(now_s(self) if at is None else at)
             msg.header.frame_id = self.site.name
             self.queue_pubs[n].publish(msg)
-        self.publish_report()
+        self.publish_report(at)
 
     # -- events ---------------------------------------------------------------------------
 
@@ -577,7 +577,7 @@ class SiteScheduler(ManagedNode):
                 f"in {time.perf_counter() - t0:.3f} s wall"
             )
         elif was_closed != (msg.state == TelescopeStatus.CLOSED):
-            self.publish_report()  # the driver took the dome in: the sim clock waits for it
+            self.publish_report(t)  # the driver took the dome in: the sim clock waits for it
 
     def on_conditions(self, msg: SiteConditions) -> None:
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
@@ -658,20 +658,26 @@ class SiteScheduler(ManagedNode):
 
     # -- reports --------------------------------------------------------------------------
 
-    def publish_report(self) -> None:
+    def publish_report(self, at: float | None = None) -> None:
+        """The SiteReport, stamped ``at``: the instant of the change it reports (default now).
+
+        As a queue revision is stamped with its fault or dome change: the site's clock may be
+        past it (seen: reports of a dome opening stamped 1 us after it, where the sim clock
+        held for a re-plan, moved that re-plan a block later than the offline run's).
+        """
         progress = self.progress
         assert progress is not None
         if not self.active:
             return
-        now = now_s(self)
-        final = report_is_final(now, progress.horizon)
+        stamp = now_s(self) if at is None else at
+        final = report_is_final(stamp, progress.horizon)
         if final and not progress.all_reported():
             return  # a final report waits for the drivers' last results (they may lag the clock)
         blocks = progress.plan.blocks
         # a block's result is published at its visit's end: give it one slot to arrive, but in
         # the final report, sent once every result is in, every block has passed
         grace = progress.horizon.slot_s
-        passed = {b.block_id for b in blocks if final or from_time_msg(b.end) + grace <= now}
+        passed = {b.block_id for b in blocks if final or from_time_msg(b.end) + grace <= stamp}
         missed = (passed | progress.missed) - progress.completed
         queued = sum(len(q) for q in progress.state.queues.values())
         # not CLOSED by its driver (SiteReport.msg), and under a shut dome only a driver heard
@@ -692,7 +698,7 @@ class SiteScheduler(ManagedNode):
             n_aborted=progress.outcomes[Outcome.ABORTED],
             n_skipped=progress.outcomes[Outcome.SKIPPED],
         )
-        report.header.stamp = to_time_msg(now)
+        report.header.stamp = to_time_msg(stamp)
         report.header.frame_id = self.site.name
         progress.final_sent = progress.final_sent or final
         self.report_pub.publish(report)

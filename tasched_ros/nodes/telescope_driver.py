@@ -334,9 +334,9 @@ class TelescopeDriver(ManagedNode):
                 self.stop_goal("dome closed", stamp)
                 self.abort("dome closed", at=stamp)
                 if self.state not in OUT_OF_SERVICE:  # a fault outlasts the dome: CLOSED would
-                    self.set_state(Status.CLOSED, "dome closed")  # count as in service
+                    self.set_state(Status.CLOSED, "dome closed", at=stamp)  # be in service
             elif cond.dome_open and self.state == Status.CLOSED:
-                self.set_state(Status.IDLE, "dome open")
+                self.set_state(Status.IDLE, "dome open", at=stamp)
             self.tick()
 
     def condition_at(self, t: float) -> Conditions | None:
