@@ -22,6 +22,7 @@ from tasched_interfaces.srv import GetSitePlan
 from tasched_ros.core.config import load_run_config
 from tasched_ros.core.model import Mode, ObservationRecord, Outcome, SchedulingBlock
 from tasched_ros.core.planning.follow_up import carry_over
+from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.site_scheduler import SiteScheduler, plan_horizon
 from tasched_ros.nodes.telescope_driver import TelescopeDriver
 from tasched_ros.ros import names, qos
@@ -183,6 +184,29 @@ def test_no_dispatch_before_the_clock_and_a_fault_cleared_under_a_closed_dome(gr
         lambda: any(not t.reserve for t in queues[victim][-1].tasks), 10, "work after reopening"
     )
     assert site.diagnostics.rejected == {}
+
+
+def test_a_report_is_stamped_with_the_instant_of_the_change_it_reports(graph):
+    """The site's clock is often past a dome change or a fault when it hears it (1 us where
+    the sim clock holds for a re-plan): its report, like the queue revision it goes out with,
+    carries the change's instant, as the offline run's reports do (a report stamped 1 us late
+    moved a re-plan a block later than offline's)."""
+    site, queues = start_site(graph)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        site_plan())
+    reports = graph.ros.collect(SiteReport, names.site_report_topic(SITE.name),
+                                qos.SITE_REPORT_QOS)
+    graph.run_clock(HORIZON.start, lambda t: all(queues[n] for n in TELS), step_s=0.0)
+    shut = HORIZON.start + 300.0
+    graph.set_time(shut + 1e-6)  # the clock, held just past the instant
+    graph.ros.wait_for(lambda: now_s(site) > shut, 10, "the site at the hold")
+    graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                        qos.SITE_CONDITIONS_QOS).publish(conditions(False, shut))
+    assert reports and list(reports[-1].telescopes_available) == TELS  # the plan's
+    graph.ros.wait_for(lambda: not reports[-1].telescopes_available, 10, "the closing's report")
+    closing = reports[-1]
+    assert from_time_msg(closing.header.stamp) == shut
+    assert from_time_msg(queues[TELS[0]][-1].header.stamp) == shut
 
 
 def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revision(graph):
