@@ -615,11 +615,10 @@ class GlobalScheduler(ManagedNode):
         if not self.diagnostics.accept("site_report", report_problem(msg, self.telescopes)):
             return
         self.last_input = self.report_wall[msg.site] = time.monotonic()
-        before = self.reports.get(msg.site)
-        if before is None or before.telescopes_available != msg.telescopes_available:
-            self.last_news = self.last_input  # a sign of life that changes nothing is not news
         self.reports[msg.site] = msg
-        self.watch.report(msg.site, msg.telescopes_available, from_time_msg(msg.header.stamp))
+        if self.watch.report(msg.site, msg.telescopes_available,
+                             from_time_msg(msg.header.stamp)):
+            self.last_news = self.last_input  # a sign of life that changes nothing is not news
         if msg.site in self.silent:
             self.silent.discard(msg.site)
             self.get_logger().info(f"{msg.site} is heard again")

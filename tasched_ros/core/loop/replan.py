@@ -160,8 +160,8 @@ class ReplanWatch:
         outside = max(t - since, 0.0) - float(inside.sum())
         return float(inside[self.open_slots[site]].sum()) + outside
 
-    def report(self, site: str, available: Iterable[str], t: float) -> None:
-        """A site's report at sim time ``t`` naming the telescopes it has in service.
+    def report(self, site: str, available: Iterable[str], t: float) -> bool:
+        """A site's report at sim time ``t`` naming its telescopes in service; True if news.
 
         One that repeats the site's last list (a sign of life, a result's report) changes
         nothing, so it does not move :attr:`heard_at` either: in the node graph such reports
@@ -170,7 +170,7 @@ class ReplanWatch:
         """
         up = frozenset(available)
         if self.heard.get(site) == up:
-            return
+            return False
         self.heard[site] = up
         self.heard_at = max(self.heard_at, t)
         for s in self.sites:
@@ -181,6 +181,7 @@ class ReplanWatch:
                     self.down_since.pop((site, tel.name), None)
                 else:
                     self.down_since.setdefault((site, tel.name), t)
+        return True
 
     def planned(self, in_service: Mapping[str, int], t: float) -> None:
         """A plan made at sim time ``t`` for ``in_service`` telescopes (missing: all of them)."""
