@@ -247,8 +247,9 @@ class SimClock(WithoutEventHandlers, Node):
             return False
         if hold in self.released or self.reported[hold] >= self.sites:
             return True
-        if self.held_since is None or time.monotonic() - self.held_since < self.report_timeout_s:
-            return False
+        if (self.t_ns != hold or self.held_since is None
+                or time.monotonic() - self.held_since < self.report_timeout_s):
+            return False  # only a wait at the hold itself times out (not one before it)
         self.released.add(hold)
         self.get_logger().warn(
             f"no report of the plan from {', '.join(sorted(self.sites - self.reported[hold]))} "
@@ -365,16 +366,13 @@ class SimClock(WithoutEventHandlers, Node):
             replan = None if self.watch is None else self.replan_hold(min(target, ahead))
             blocked = min((h for h in (plan, event, replan) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
+            if blocked != self.t_ns:  # straight on to the next hold: this one is over
+                self.end_hold()
             target = blocked
             if self.t_ns == blocked and self.held_since is None:
                 self.held_since = time.monotonic()
-        elif self.held_since is not None:
-            self.hold_log.append(time.monotonic() - self.held_since)
-            self.held_since = None
-            self.get_logger().info(
-                f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan "
-                f"or a modelled event and the sites' reports"
-            )
+        else:
+            self.end_hold()
         moved, self.t_ns = target != self.t_ns, target
         # While held, every node would wake at rate_hz for nothing and starve the planner:
         # repeat the held time only once a second (for late joiners).
@@ -389,6 +387,22 @@ class SimClock(WithoutEventHandlers, Node):
             )
             if self.exit_at_end:
                 rclpy.try_shutdown(context=self.context)
+
+    def end_hold(self) -> None:
+        """The clock leaves the instant it held: log how long it stood there (wall).
+
+        Each hold's wait is its own: the clock often goes from one hold straight to the next
+        (a fault one step after a plan), and that one's ``site_report_timeout_s`` counts
+        from its own start, not from the first hold of the chain.
+        """
+        if self.held_since is None:
+            return
+        self.hold_log.append(time.monotonic() - self.held_since)
+        self.held_since = None
+        self.get_logger().info(
+            f"held {self.hold_log[-1]:.2f} s wall at {self.t_ns / NS:.0f} for the plan "
+            f"or a modelled event and the sites' reports"
+        )
 
     def diagnose(self):
         held = self.held_since is not None

@@ -127,6 +127,44 @@ def test_the_clock_holds_each_modelled_event_until_its_site_took_it_in(graph, pa
     graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
+def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(graph):
+    """The clock goes from the plan's hold straight to a fault one step later: held anew.
+
+    A 20-site night with weather and faults holds at an instant every few hundred sim seconds,
+    often the next within one step of the last. The wait counted from the first hold of such a
+    chain, so every hold after 20 s of chain timed out at once and the night left offline's.
+    """
+    timeout_s = 4.0
+    graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("rate_hz", value=5.0),  # 400 sim s a step
+        Parameter("site_report_timeout_s", value=timeout_s),
+        Parameter("faults.mtbf_h", value=1.0), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    event = first_fault()
+    assert 0.0 < event.at - HORIZON.start < 400.0, "the fault is one step after the plan hold"
+    reports = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+               for s in SITES}
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
+    msg = PlanStatistics(plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    stats.publish(msg)
+    time.sleep(timeout_s - 1.0)  # the sites report their plan late, but in time
+    for site in SITES:
+        report(reports[site], site)
+    graph.ros.wait_for(lambda: now(ticks) >= event.at, 10.0, f"the clock at {event.label}")
+    assert now(ticks) == pytest.approx(event.at, abs=1e-5)
+    time.sleep(timeout_s / 2)
+    assert now(ticks) == pytest.approx(event.at, abs=1e-5), "the fault's hold timed out early"
+    taken_in = SiteReport(site=event.site, plan_id=PLAN_ID, telescopes_available=[
+        t.name for s in CONFIG.sites() if s.name == event.site for t in s.telescopes
+        if t.name != event.telescope])
+    taken_in.header.stamp = to_time_msg(event.at)
+    reports[event.site].publish(taken_in)
+    graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
+
+
 def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     """A process restarted after the night's last /clock step still learns the time."""
     graph.add(SimClock, parameter_overrides=node_params(
