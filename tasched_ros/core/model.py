@@ -7,6 +7,7 @@ Per-field quantities are numpy columns so that visibility and scoring broadcast.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -235,6 +236,29 @@ class Outcome(IntEnum):
     SKIPPED = 3
 
 
+NS_PER_S = 1_000_000_000
+
+
+def ns_parts(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of ``seconds``, rounded to whole nanoseconds as a ROS time carries it."""
+    sec, nanosec = divmod(round(seconds * NS_PER_S), NS_PER_S)
+    return int(sec), int(nanosec)
+
+
+def on_ns_grid(seconds: float) -> float:
+    """``seconds`` as it comes back from a ROS time message (non-finite values unchanged).
+
+    Results and faults cross the wire as ``builtin_interfaces/Time``; held on this grid in the
+    core, the offline run holds the very float the graph reads back. One ulp apart (1 in 8 of
+    a 20-site night's results), they moved a tie of the min-cost flow between two co-located
+    sites, and the node graph's re-plan differed from the offline one. Idempotent.
+    """
+    if not math.isfinite(seconds):
+        return seconds
+    sec, nanosec = ns_parts(seconds)
+    return sec + nanosec / NS_PER_S
+
+
 @dataclass(frozen=True)
 class ObservationRecord:
     """What a telescope reports for one task; the ledger stores exactly this."""
@@ -253,6 +277,10 @@ class ObservationRecord:
     m5: float = float("nan")
     quality_ok: bool = True
     reason: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", on_ns_grid(self.start))  # as the wire carries it
+        object.__setattr__(self, "end", on_ns_grid(self.end))
 
 
 @dataclass(eq=False)
@@ -287,3 +315,7 @@ class Fault:
     telescope: str
     start: float
     end: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", on_ns_grid(self.start))  # the driver's status stamp
+        object.__setattr__(self, "end", on_ns_grid(self.end))

@@ -6,14 +6,14 @@ import math
 
 from builtin_interfaces.msg import Duration, Time
 
-_NS = 1_000_000_000
+from tasched_ros.core.model import NS_PER_S as _NS
+from tasched_ros.core.model import ns_parts
 
 
 def _split(seconds: float) -> tuple[int, int]:
     if not math.isfinite(seconds):
         raise ValueError(f"cannot convert non-finite seconds {seconds!r} to a ROS time")
-    total_ns = round(seconds * _NS)
-    sec, nanosec = divmod(total_ns, _NS)
+    sec, nanosec = ns_parts(seconds)
     if not -(2**31) <= sec < 2**31:
         raise ValueError(f"seconds {seconds!r} out of the int32 range of ROS time")
     return int(sec), int(nanosec)

@@ -4,7 +4,7 @@ exposure (shortened or skipped with the reason), batch quality."""
 import numpy as np
 
 from tasched_ros.core.config import RunConfig
-from tasched_ros.core.model import Mode, ObservationTask, Outcome, Site, Telescope
+from tasched_ros.core.model import Mode, ObservationTask, Outcome, Site, Telescope, on_ns_grid
 from tasched_ros.core.sky.astro import altaz_deg
 from tasched_ros.core.sky.constraints import sample_sky
 from tasched_ros.core.sky.ephemeris import moon_state
@@ -79,7 +79,7 @@ def test_queue_runs_in_order_and_outcomes_follow_conditions():
     assert [r.task_id for r in records] == ["k1", "k2", "k3"]
     assert [r.outcome for r in records] == [Outcome.COMPLETED, Outcome.COMPLETED, Outcome.SKIPPED]
     hop = float(angular_separation_deg(ra + 5, dec, ra, dec))
-    assert records[1].start == T0 + 600 + hop / 2.0 + 5.0
+    assert records[1].start == on_ns_grid(T0 + 600 + hop / 2.0 + 5.0)  # as the wire carries it
     good = records[0]
     assert 1.0 <= good.airmass < 1.1 and 20.0 < good.m5 < 25.0 and good.quality_ok
     assert mount.pointing == (ra, dec) and mount.free_at == T0 + 1200  # k3 skipped at its start
