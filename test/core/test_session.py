@@ -49,8 +49,8 @@ def test_a_visit_not_begun_at_an_abort_never_ran_and_one_begun_is_aborted():
     record = session.abort(T0 + 10.0, "fault", dome)
     assert record.outcome == Outcome.ABORTED and record.end == T0 + 10.0
     assert session.done == {"k1"} and session.current is None
-    session.advance(T0 + 10.0, dome)  # k2's slew begins later
-    assert session.current.task.task_id == "k2" and not session.current.started
+    session.advance(T0 + 10.0, dome)  # free from the abort: the spare fills the time to k2
+    assert session.current.task.task_id == "k9" and not session.current.started
     assert session.abort(T0 + 10.0, "fault", dome) is None and session.done == {"k1"}
 
 
@@ -103,6 +103,28 @@ def test_an_abort_mid_slew_leaves_what_the_offline_abort_leaves():
     after = run_queue(SITE, TEL, tasks, sky, offline_mount, offline_done)
     assert session.records(session.advance(T0 + 2000.0, sky)) == after
     assert [r.task_id for r in after] == ["k2"]
+
+
+def test_an_aborted_visit_frees_the_telescope_at_the_abort_not_at_its_planned_end():
+    """A new queue without the visit in hand stops it at its instant; the new queue's task
+    begins in its window. Before, the mount stayed busy until the stopped visit's planned end:
+    in a 20-site night a telescope repaired 45 min before its horizon's end idled through two
+    blocks and skipped them, offline and in the node graph alike."""
+    ra, dec = zenith_radec(T0)
+
+    def sky(t: float) -> Conditions:
+        return Conditions(seeing_arcsec=0.8)
+
+    session = TelescopeSession(SITE, TEL, [task(1, ra, dec, T0, T0 + 2400)],
+                               Mount(pointing=(ra, dec), free_at=T0))
+    session.advance(T0 + 100.0, sky)
+    assert session.current.task.task_id == "k1" and session.current.condition is not None
+    record = session.take_queue([task(2, ra, dec, T0 + 200, T0 + 800)], T0 + 100.0, sky)
+    assert record.outcome == Outcome.ABORTED and record.end == T0 + 100.0
+    assert session.mount.free_at == T0 + 100.0
+    session.advance(T0 + 250.0, sky)
+    step = session.current
+    assert step.task.task_id == "k2" and step.visit.start == T0 + 200 and step.visit.n_exposures
 
 
 def test_a_spare_aborted_mid_slew_under_a_closed_dome_leaves_no_record_as_offline():

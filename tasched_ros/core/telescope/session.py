@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..model import ObservationRecord, ObservationTask, Site, Telescope
+from ..model import ObservationRecord, ObservationTask, Outcome, Site, Telescope
 from ..sky.photometry import DEFAULT_QUALITY, QualityConfig
 from .execution import Conditions, Mount, SkyLimits, Visit, aborted, judge, next_visit
 
@@ -112,6 +112,20 @@ class TelescopeSession:
             if listener:
                 listener("done", step)
 
+    def next_instant(self) -> float | None:
+        """When :meth:`advance` next has work: the visit in hand moves, meets the sky or ends.
+
+        A clock-driven driver wakes there, so a result is out at its visit's end (the sim
+        clock may hold just past it for a re-plan, which must read it) rather than at a
+        periodic tick up to a tick's sim time later. ``None``: nothing in hand.
+        """
+        step = self.current
+        if step is None:
+            return None
+        if not step.started:
+            return step.begin
+        return step.visit.start if step.condition is None else step.visit.end
+
     def meet(self, step: Step, condition: Conditions) -> bool:
         """``step`` meets the sky of its start; False when it is dropped (a spare, dome closed).
 
@@ -140,8 +154,10 @@ class TelescopeSession:
 
         A visit that had not begun at ``at`` never ran (as offline): its task is not done. One
         stopped before it met its sky (mid-slew) meets it now, as the offline run's did when it
-        began: the mount ends where :meth:`meet` leaves it (at the field, busy until the visit's
-        planned end, if it would have exposed), and a spare under a closed dome leaves no record.
+        began: the mount points where :meth:`meet` leaves it (at the field, if it would have
+        exposed), and a spare under a closed dome leaves no record. The telescope is free from
+        ``at`` on: before, it stayed busy until the stopped visit's planned end, and a
+        telescope given a new queue (or repaired) idled through the next tasks' windows.
         """
         step, self.current = self.current, None
         if step is None or not step.started:
@@ -151,6 +167,7 @@ class TelescopeSession:
             return None
         if step.condition is None and not self.meet(step, conditions_at(step.visit.start)):
             return None
+        self.mount.free_at = min(self.mount.free_at, at)
         return self.abort_record(step, at, reason, conditions_at)
 
     def take_queue(self, tasks: Sequence[ObservationTask], at: float,
@@ -249,4 +266,7 @@ def run_queue(site: Site, telescope: Telescope, tasks: Sequence[ObservationTask]
     records = session.records(session.advance(until, conditions_at, wait=False))
     if abort_at is None:
         return records
-    return [aborted(r, abort_at, abort_reason) for r in records]
+    cut = [aborted(r, abort_at, abort_reason) for r in records]
+    if any(r.outcome == Outcome.ABORTED for r in cut):  # stopped there: free from then on
+        mount.free_at = min(mount.free_at, abort_at)
+    return cut
