@@ -145,8 +145,8 @@ class TelescopeDriver(ManagedNode):
         self.fault_schedule = FaultSchedule()
         self.fault_horizon = -math.inf  # start of the horizon the schedule was drawn for
         self.model_fault = False  # the FAULT held now is the fault model's (not set_state's)
-        self.fault_wake = None  # a ROS-time timer at the next modelled instant
-        self.fault_wake_at: float | None = None
+        self.wake_timer = None  # a ROS-time timer at the next instant to act at
+        self.wake_instant: float | None = None
 
         site, tel = self.site.name, self.telescope.name
         self.status_pub = self.create_publisher(
@@ -376,19 +376,39 @@ class TelescopeDriver(ManagedNode):
         with self.lock:
             self.run_fault_model(now_s(self))
             self.resend_due()
-            if (not self.active or self.goal is not None
-                    or self.state in (*OUT_OF_SERVICE, Status.CLOSED)):
-                return
-            session = self.session
-            session.advance(now_s(self), self.condition_at, listener=self.on_phase)
-            if self.journal.path is not None and time.monotonic() - self.alive_wall >= 1.0:
-                self.alive_wall = time.monotonic()
-                self.journal.alive(now_s(self))
-            step = session.current
-            if step is None:
-                self.set_state(Status.IDLE, "queue done" if session.tasks else "no queue")
-            elif not step.started:
-                self.set_state(Status.IDLE, f"next task {step.task.task_id} at {step.begin:.0f}")
+            if self.executing():
+                self.advance()
+            self.wake_at(self.next_instant())
+
+    def executing(self) -> bool:
+        """Whether the queue runs by itself now (not inactive, under a goal, down or closed)."""
+        return (self.active and self.goal is None
+                and self.state not in (*OUT_OF_SERVICE, Status.CLOSED))
+
+    def advance(self) -> None:
+        session = self.session
+        session.advance(now_s(self), self.condition_at, listener=self.on_phase)
+        if self.journal.path is not None and time.monotonic() - self.alive_wall >= 1.0:
+            self.alive_wall = time.monotonic()
+            self.journal.alive(now_s(self))
+        step = session.current
+        if step is None:
+            self.set_state(Status.IDLE, "queue done" if session.tasks else "no queue")
+        elif not step.started:
+            self.set_state(Status.IDLE, f"next task {step.task.task_id} at {step.begin:.0f}")
+
+    def next_instant(self) -> float | None:
+        """The next instant ahead the driver must act at (``None``: none ahead).
+
+        A modelled fault or repair, or a phase of the visit in hand: its result is out at its
+        end, not a periodic tick later (the sim clock may hold just past that end for a
+        re-plan, which must read it).
+        """
+        ahead = [self.fault_schedule.next_at()]
+        if self.executing():
+            ahead.append(self.session.next_instant())
+        now = now_s(self)
+        return min((t for t in ahead if t is not None and t > now), default=None)
 
     # -- the fault model (mock hardware) -------------------------------------------------
 
@@ -418,7 +438,6 @@ class TelescopeDriver(ManagedNode):
                 self.fail(at)
             else:
                 self.repair(at)
-        self.wake_at(self.fault_schedule.next_at())
 
     def reported_until(self, t: float) -> float:
         """``t``, or less: the end of the last slot whose SiteConditions report came.
@@ -433,18 +452,18 @@ class TelescopeDriver(ManagedNode):
         return min(t, last + horizon_of(self.config, last).slot_s - 1e-6)
 
     def wake_at(self, at: float | None) -> None:
-        """Tick at ``at`` on the ROS clock (the next modelled instant).
+        """Tick at ``at`` on the ROS clock (:meth:`next_instant`).
 
-        The sim clock holds at a modelled instant until the site has answered: the driver must
-        act there, not at its next periodic tick.
+        The sim clock holds at a modelled instant until the site has answered, and just past a
+        re-plan's until it is out: the driver must act there, not at its next periodic tick.
         """
-        if at == self.fault_wake_at:
+        if at == self.wake_instant:
             return
-        if self.fault_wake is not None:
-            self.destroy_timer(self.fault_wake)
-        self.fault_wake, self.fault_wake_at = None, at
+        if self.wake_timer is not None:
+            self.destroy_timer(self.wake_timer)
+        self.wake_timer, self.wake_instant = None, at
         if at is not None:
-            self.fault_wake = self.create_timer(max(at - now_s(self), 1e-6), self.tick,
+            self.wake_timer = self.create_timer(max(at - now_s(self), 1e-6), self.tick,
                                                 callback_group=self.tick_timer.callback_group)
 
     def fail(self, at: float) -> None:

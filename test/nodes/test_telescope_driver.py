@@ -515,6 +515,30 @@ def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
                        "FAULT at the held instant")
 
 
+def test_a_visit_s_result_is_out_when_the_clock_passes_its_end_not_a_tick_later(graph):
+    """The sim clock holds just past a re-plan's instant, which must read every result ended
+    by then: the driver wakes at its visit's end, though its periodic tick is not due (a
+    20-site night's re-plan read a history without a result ended 0.9 s before its instant,
+    published a tick later, and differed from the offline run's)."""
+    results, status, queue_pub = start_driver(graph)
+    job = task(0, 607, 1185, 150.0, 20.0)  # its visit ends off the periodic tick's 30 s grid
+    graph.set_time(H0)
+    send(queue_pub, [job])
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    end = plan_visit(job, TEL, UNKNOWN_POINTING, now=H0,
+                     limits=SkyLimits(SITE, CONFIG.visibility)).end
+    assert 2.0 < (end - H0) % 30.0 < 28.0
+    t = graph.run_clock(H0, lambda t: t >= end - 100.0, step_s=50.0)
+    assert not results
+    for before in np.arange(max(t, end - 4.0), end, 1.0):  # 1 s steps: no 30 s tick due
+        graph.set_time(float(before))
+        time.sleep(0.1)
+    assert not results
+    graph.set_time(end + 1e-6)  # ... and held there
+    graph.ros.wait_for(lambda: results, 5.0, "the result at the visit's end")
+    assert record_from_msg(results[0]).end == pytest.approx(end, abs=1e-6)
+
+
 def last_alive_at(journal) -> float:
     """The last instant a driver's journal says it was alive (its JSON lines, as documented)."""
     if not journal.exists():
