@@ -377,10 +377,13 @@ class GlobalScheduler(ManagedNode):
         # results or reports still coming in: the re-plan's history reads the results, its
         # trigger every report of the instant (one report alone can make a re-plan the next
         # takes back: a telescope back as its dome shuts again), but a stream that never pauses
-        # (live, many sites) holds it up 10 settle_s at most
+        # (live, many sites) holds it up 10 settle_s at most. Quiet counts from when it fell
+        # due at the earliest: a loaded site's results of the last moments before the instant
+        # may not have left yet (a 20-site night re-planned 0.47 s before one came in)
         wall = time.monotonic()
         self.due_seen_wall = min(self.due_seen_wall, wall)
-        if (wall - self.last_news < self.closing.settle_s
+        quiet_s = wall - max(self.last_news, self.due_seen_wall)
+        if (quiet_s < self.closing.settle_s
                 and wall - self.due_seen_wall < 10 * self.closing.settle_s):
             return
         self.due_seen_wall = math.inf

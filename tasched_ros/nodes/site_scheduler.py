@@ -228,6 +228,7 @@ class SiteScheduler(ManagedNode):
             "site_silent_after_s as silent", float_range=(0.1, 3600.0),
         )
         self.report_wall = -math.inf  # when the last SiteReport went out
+        self.last_report: SiteReport | None = None  # what it was (a sign of life repeats it)
         self.liveness = Liveness(deaf_after_s, sim_time=self.get_parameter("use_sim_time").value)
         self.heartbeat_sub = self.create_subscription(
             DiagnosticArray, names.HEARTBEAT_TOPIC, self.on_heartbeat, qos.HEARTBEAT_QOS
@@ -371,7 +372,7 @@ class SiteScheduler(ManagedNode):
             self.pull_plan(f"no /clock {live.no_clock_s(wall):.0f} s after activation")
         self.unknown_plan_seen = unknown
         if self.progress is not None and wall - self.report_wall >= self.report_period_s:
-            self.publish_report()  # the site's sign of life to the global scheduler
+            self.sign_of_life()
         self.resend_when_planned()  # the plan may have come after the heartbeat
 
     def check_plan_arrived(self, now: float) -> None:
@@ -658,21 +659,33 @@ class SiteScheduler(ManagedNode):
 
     # -- reports --------------------------------------------------------------------------
 
-    def publish_report(self, at: float | None = None) -> None:
+    def sign_of_life(self) -> None:
+        """A SiteReport every ``report_period_s``: a new one, else the last one again.
+
+        While a final report waits for the drivers' last results none can be made, and the
+        global scheduler must still hear the site: a 20-site night's site whose telescopes the
+        fault model repaired at its horizon's end went silent there, was left out of the
+        heartbeat's sites and restarted itself.
+        """
+        if not self.publish_report() and self.active and self.last_report is not None:
+            self.send_report(self.last_report)
+
+    def publish_report(self, at: float | None = None) -> bool:
         """The SiteReport, stamped ``at``: the instant of the change it reports (default now).
 
         As a queue revision is stamped with its fault or dome change: the site's clock may be
         past it (seen: reports of a dome opening stamped 1 us after it, where the sim clock
-        held for a re-plan, moved that re-plan a block later than the offline run's).
+        held for a re-plan, moved that re-plan a block later than the offline run's). False
+        when none is sent (inactive, or a final report still waiting).
         """
         progress = self.progress
         assert progress is not None
         if not self.active:
-            return
+            return False
         stamp = now_s(self) if at is None else at
         final = report_is_final(stamp, progress.horizon)
         if final and not progress.all_reported():
-            return  # a final report waits for the drivers' last results (they may lag the clock)
+            return False  # a final report waits for the drivers' last results (they may lag)
         blocks = progress.plan.blocks
         # a block's result is published at its visit's end: give it one slot to arrive, but in
         # the final report, sent once every result is in, every block has passed
@@ -701,7 +714,12 @@ class SiteScheduler(ManagedNode):
         report.header.stamp = to_time_msg(stamp)
         report.header.frame_id = self.site.name
         progress.final_sent = progress.final_sent or final
+        self.send_report(report)
+        return True
+
+    def send_report(self, report: SiteReport) -> None:
         self.report_pub.publish(report)
+        self.last_report = report
         self.report_wall = time.monotonic()
         self.liveness.reported(self.report_wall)
 

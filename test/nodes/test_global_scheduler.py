@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from tasched_interfaces.msg import (
+    ObservationResult,
     PlanStatistics,
     SiteConditions,
     SitePlan,
@@ -24,10 +25,12 @@ from tasched_interfaces.msg import (
 from tasched_interfaces.srv import GetTargetState, Replan, SubmitTarget
 
 from tasched_ros.core.config import load_run_config
+from tasched_ros.core.model import ObservationRecord, Outcome
 from tasched_ros.nodes.common import now_s
 from tasched_ros.nodes.global_scheduler import GlobalScheduler
 from tasched_ros.nodes.site_scheduler import SiteScheduler
 from tasched_ros.ros import names, qos
+from tasched_ros.ros.convert import record_to_msg
 from tasched_ros.ros.harness import RosHarness, console_script, start_process
 from tasched_ros.ros.liveness import EXIT_RESTART
 from tasched_ros.ros.timeconv import from_time_msg, to_time_msg
@@ -338,6 +341,45 @@ def test_a_replan_reads_every_report_of_its_instant(graph):
     graph.ros.wait_for(lambda: len(stats) == 2, 10, "the re-plan")
     assert "tug/t2 out for 25 min" in stats[-1].detail, stats[-1].detail
     assert from_time_msg(stats[-1].header.stamp) == t2  # the re-plan's horizon start
+
+
+def test_a_replan_waits_settle_s_from_its_instant_for_a_result_still_on_its_way(graph,
+                                                                                 monkeypatch):
+    """A loaded site's result of the last moments before a re-plan's instant can come after the
+    clock reached that instant (seen: 0.47 s after a 20-site night's re-plan was made, which
+    then differed from the offline run's). Quiet counts from when the re-plan fell due at the
+    earliest: the re-plan waits settle_s (0.5 s) and reads the result, as offline does."""
+    h = load_run_config(None, OVERRIDES).horizon_at(0)
+    node = graph.add(GlobalScheduler, parameter_overrides=node_params(
+        Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=3600.0),
+        Parameter("replan.out_of_service_after_s", value=600.0),
+        Parameter("replan.min_interval_s", value=0.0)))
+    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    tug = graph.ros.publisher(SiteReport, names.site_report_topic("tug"), qos.SITE_REPORT_QOS)
+    results = graph.ros.publisher(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
+                                  qos.OBSERVATION_RESULTS_KEPT_QOS)  # as a site writes them
+    graph.run_clock(h.start, lambda t: stats, step_s=0.0)
+    t0, t = h.start + 300.0, h.start + 900.0
+    graph.set_time(t0)
+    report = SiteReport(site="tug", plan_id=stats[0].plan_id, telescopes_available=["t1"])
+    report.header.stamp = to_time_msg(t0)
+    tug.publish(report)  # t2 out from t0: out_of_service_after_s later, at t, a re-plan is due
+    graph.ros.wait_for(lambda: node.reports.get("tug") is not None, 10, "tug's report")
+    time.sleep(1.0)  # old news by the time the re-plan falls due
+    block = next(b for b in node.work.plan.plan.blocks if b.site == "subaru")
+    done = ObservationRecord(f"{block.block_id}/t1", block.block_id, block.field_id, "subaru",
+                             "t1", t - 600.0, t - 1.0, Outcome.COMPLETED, airmass=1.1,
+                             seeing_arcsec=1.0, sky_mag_arcsec2=21.0, m5=22.5)
+    ledger, read = node.loop.ledger, []
+    history = ledger.history
+    monkeypatch.setattr(ledger, "history", lambda *a, **k: (
+        read.append(len(ledger.observations())), history(*a, **k))[1])
+    graph.set_time(t)
+    time.sleep(0.2)  # the clock is at the re-plan's instant: the site's result comes late
+    results.publish(record_to_msg(done))
+    graph.ros.wait_for(lambda: len(stats) == 2, 10, "the re-plan")
+    assert "tug/t2 out for 10 min" in stats[-1].detail, stats[-1].detail
+    assert read == [1], "the re-plan read the history before the result of its instant was in"
 
 
 def test_a_restart_after_a_replan_sends_the_replan_again(graph, tmp_path):

@@ -333,6 +333,27 @@ def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
     assert {r.plan_id for r in reports} == {"plan-test"}
 
 
+def test_a_site_whose_final_report_waits_still_gives_a_sign_of_life(graph):
+    """Past the horizon end the final report waits for the drivers' last results; the site
+    must still be heard. Before, nothing went out while it waited: in a 20-site night a site
+    whose telescopes the fault model repaired at the horizon end was taken as silent, left out
+    of the heartbeat's sites, and restarted itself."""
+    graph.add(SiteScheduler, namespace=names.site_ns(SITE.name), parameter_overrides=node_params(
+        Parameter("site", value=SITE.name), Parameter("report_period_s", value=0.5)))
+    reports = graph.ros.collect(SiteReport, names.site_report_topic(SITE.name),
+                                qos.SITE_REPORT_QOS)
+    graph.run_clock(HORIZON.start, lambda t: True)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        site_plan())
+    graph.ros.wait_for(lambda: reports, 10, "the report of the dispatch")
+    graph.set_time(HORIZON.end + 1.0)  # no driver ever reported: the final report waits
+    time.sleep(1.0)
+    first = len(reports)
+    time.sleep(3.0)
+    assert len(reports) - first >= 2, "nothing heard from the site while its final report waits"
+    assert all(from_time_msg(r.header.stamp) < HORIZON.end for r in reports), "not final"
+
+
 def test_a_replan_heard_more_than_a_block_late_takes_over_at_the_next_boundary(graph):
     """The re-plan (from block 1) is heard 40 min after its start, while block 2's visit runs:
     the held plan runs on to block 3's boundary, where that visit ends with its block, and the
