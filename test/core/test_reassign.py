@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from test_dispatch import SPB, H, assert_valid, block, make_site, planned, slot
+from test_dispatch import SPB, H, assert_valid, block, make_site, planned, reserves_for, slot
 
 from tasched_ros.core.errors import InputError
 from tasched_ros.core.site.dispatch import DispatchConfig, SiteQueues, dispatch_site, make_task
@@ -177,6 +177,25 @@ def test_close_site_misses_every_pending_task_and_reopen_replans_the_rest():
     again = {t.block_id for t in planned(back) if t.end > later}
     assert again and done.isdisjoint(again)
     assert all(b.block_index >= 3 for b in blocks if b.block_id in again)
+
+
+def test_spares_wait_out_a_closure_whatever_comes_first_at_one_instant():
+    """A new plan taking over at the instant the dome reopens: the site's queues must not
+    depend on which of the two it hears first. Before, a plan dispatched under the closed dome
+    lost its spares (close_site dropped them) and the reopening dealt none: in a 20-site night
+    the node graph heard the plan first, the offline run the dome, and a spare ran offline only.
+    """
+    now = H.start + 2 * H.slot_s
+    site = make_site(2)
+    kw = dict(available={"t0", "t1"}, now=now, config=DispatchConfig(n_reserve=1),
+              reserve_blocks=reserves_for(site, [block(1, 1)], now))
+    dome_first = dispatch_site(site, [block(1, 1)], H, **kw)
+    closed = close_site(dispatch_site(site, [block(1, 1)], H, **kw), now)
+    assert not any(t.reserve for t in closed.missed)  # a spare is not a missed block
+    plan_first = reopen(closed.queues, now)
+    assert {n: dome_first.reserves(n) for n in ("t0", "t1")} == {
+        n: plan_first.reserves(n) for n in ("t0", "t1")}
+    assert all(dome_first.reserves(n) for n in ("t0", "t1"))
 
 
 def future_only(q: SiteQueues, now: float) -> SiteQueues:

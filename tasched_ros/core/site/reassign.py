@@ -168,9 +168,16 @@ def reassign(state: SiteQueues, failed: str, now: float) -> Reassignment:
 
 
 def close_site(state: SiteQueues, now: float) -> Reassignment:
-    """The dome closes at ``now``: every task not finished (in progress included) is missed."""
-    queues = {n: [t for t in q if t.end <= now] for n, q in state.queues.items()}
-    missed = [t for q in state.queues.values() for t in q if t.end > now]
+    """The dome closes at ``now``: the planned tasks not finished are missed; spares wait.
+
+    Every planned task not finished (in progress included) is missed; the spares wait for the
+    reopening (:func:`reopen` deals them afresh). A spare is no block of the plan. Dropped
+    here, a plan taken over under the closed dome had none once the dome reopened, and a
+    closure and a take-over at one instant gave different queues in the order the node graph
+    heard them and in the offline run's.
+    """
+    queues = {n: [t for t in q if t.end <= now or t.reserve] for n, q in state.queues.items()}
+    missed = [t for q in state.queues.values() for t in q if t.end > now and not t.reserve]
     return Reassignment(replace(state, queues=queues), [], missed, [])
 
 
