@@ -294,18 +294,24 @@ def test_a_dome_closed_longer_than_the_limit_triggers_a_replan_that_reaches_the_
     assert node.watch.assumed == {"subaru": 2, "tug": 0}
 
 
-def test_a_replan_reads_every_report_of_its_instant(graph):
-    """Reports of one sim instant come milliseconds apart (a telescope back as its site's dome
-    shuts again). A re-plan read from the first alone was one the sim clock -- and offline,
-    which read the instant's reports together -- did not make (seen: a 2-day 5-site weather
-    and fault night whose clock then waited 20 s at each of 15 re-plans): the global
-    scheduler waits settle_s after the last report, as after the last result."""
+def replanning_global(graph):
+    """The 3 h horizon, a global scheduler re-planning on a telescope out 600 s, its stats."""
     h = load_run_config(None, OVERRIDES).horizon_at(0)
     node = graph.add(GlobalScheduler, parameter_overrides=node_params(
         Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=3600.0),
         Parameter("replan.out_of_service_after_s", value=600.0),
         Parameter("replan.min_interval_s", value=0.0)))
     stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    return h, node, stats
+
+
+def test_a_replan_reads_every_report_of_its_instant(graph):
+    """Reports of one sim instant come milliseconds apart (a telescope back as its site's dome
+    shuts again). A re-plan read from the first alone was one the sim clock -- and offline,
+    which read the instant's reports together -- did not make (seen: a 2-day 5-site weather
+    and fault night whose clock then waited 20 s at each of 15 re-plans): the global
+    scheduler waits settle_s after the last report, as after the last result."""
+    h, node, stats = replanning_global(graph)
     writers = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
                for s in ("tug", "subaru")}
     graph.run_clock(h.start, lambda t: stats, step_s=0.0)
@@ -349,12 +355,7 @@ def test_a_replan_waits_settle_s_from_its_instant_for_a_result_still_on_its_way(
     clock reached that instant (seen: 0.47 s after a 20-site night's re-plan was made, which
     then differed from the offline run's). Quiet counts from when the re-plan fell due at the
     earliest: the re-plan waits settle_s (0.5 s) and reads the result, as offline does."""
-    h = load_run_config(None, OVERRIDES).horizon_at(0)
-    node = graph.add(GlobalScheduler, parameter_overrides=node_params(
-        Parameter("replan.enabled", value=True), Parameter("replan.closed_after_s", value=3600.0),
-        Parameter("replan.out_of_service_after_s", value=600.0),
-        Parameter("replan.min_interval_s", value=0.0)))
-    stats = graph.ros.collect(PlanStatistics, names.PLAN_STATISTICS_TOPIC, qos.PLAN_STATISTICS_QOS)
+    h, node, stats = replanning_global(graph)
     tug = graph.ros.publisher(SiteReport, names.site_report_topic("tug"), qos.SITE_REPORT_QOS)
     results = graph.ros.publisher(ObservationResult, names.OBSERVATION_RESULTS_TOPIC,
                                   qos.OBSERVATION_RESULTS_KEPT_QOS)  # as a site writes them

@@ -317,8 +317,8 @@ def test_results_are_kept_at_the_site_and_sent_again_to_a_new_global_run(graph, 
     assert restarted.progress.completed == {other.block_id}
 
 
-def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
-    """Its SiteReport is the global scheduler's sign that the site is there (silent sites)."""
+def dispatched_site_reports(graph) -> list[SiteReport]:
+    """A site scheduler reporting every 0.5 s, its plan dispatched at the horizon start."""
     graph.add(SiteScheduler, namespace=names.site_ns(SITE.name), parameter_overrides=node_params(
         Parameter("site", value=SITE.name), Parameter("report_period_s", value=0.5)))
     reports = graph.ros.collect(SiteReport, names.site_report_topic(SITE.name),
@@ -327,6 +327,12 @@ def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
     graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
         site_plan())
     graph.ros.wait_for(lambda: reports, 10, "the report of the dispatch")
+    return reports
+
+
+def test_a_site_with_nothing_to_say_still_reports_every_report_period(graph):
+    """Its SiteReport is the global scheduler's sign that the site is there (silent sites)."""
+    reports = dispatched_site_reports(graph)
     first = len(reports)
     time.sleep(3.0)  # the clock stands still: no result, no change
     assert len(reports) - first >= 2  # the watchdog looks once a wall second
@@ -338,14 +344,7 @@ def test_a_site_whose_final_report_waits_still_gives_a_sign_of_life(graph):
     must still be heard. Before, nothing went out while it waited: in a 20-site night a site
     whose telescopes the fault model repaired at the horizon end was taken as silent, left out
     of the heartbeat's sites, and restarted itself."""
-    graph.add(SiteScheduler, namespace=names.site_ns(SITE.name), parameter_overrides=node_params(
-        Parameter("site", value=SITE.name), Parameter("report_period_s", value=0.5)))
-    reports = graph.ros.collect(SiteReport, names.site_report_topic(SITE.name),
-                                qos.SITE_REPORT_QOS)
-    graph.run_clock(HORIZON.start, lambda t: True)
-    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
-        site_plan())
-    graph.ros.wait_for(lambda: reports, 10, "the report of the dispatch")
+    reports = dispatched_site_reports(graph)
     graph.set_time(HORIZON.end + 1.0)  # no driver ever reported: the final report waits
     time.sleep(1.0)
     first = len(reports)
