@@ -144,10 +144,12 @@ class SimClock(WithoutEventHandlers, Node):
         # modelled event instants (ns, 1 us after the instant: the drivers' clock is then at or
         # past it) -> the events there that no SiteReport has shown taken in yet
         self.event_holds: dict[int, set[ModelledEvent]] = {}
+        # a hold (ns) -> the instant it stands for (the clock waits 1 us past it)
+        self.instant_of: dict[int, float] = {}
         if self.hold:
             for day in range(len(starts)):
                 for event in self.modelled_events(day):
-                    self.event_holds.setdefault(math.ceil(event.at * NS) + 1000, set()).add(event)
+                    self.event_holds.setdefault(self.hold_ns(event.at), set()).add(event)
         # automatic re-plans: the watch, the running day, the re-plan held for (docstring)
         self.watch = ReplanWatch(cfg.sites()) if self.hold and cfg.replan.enabled else None
         self.day = -1
@@ -291,7 +293,7 @@ class SimClock(WithoutEventHandlers, Node):
             watch.planned(in_service, at)
             self.replan_wait, self.replans = None, self.replans + 1
             start = replan_horizon(cfg.horizon_at(self.day), at).start
-            self.switch_wait = (math.ceil(start * NS) + 1000, plan_id)
+            self.switch_wait = (self.hold_ns(start), plan_id)
         if self.switch_wait is not None and self.switch_wait[0] <= target:
             # held where it takes over, until every site dispatched it (a later one instead)
             at_ns, plan_id = self.switch_wait
@@ -308,7 +310,12 @@ class SimClock(WithoutEventHandlers, Node):
             self.day, self.replans = day, 0
             watch.planned({}, horizon.start)
             watch.forecast(horizon, day_weather(cfg, cfg.sites(), day, horizon)[1])
-        at = watch.next_due(self.t_ns / NS, min(target / NS, horizon.end), cfg.replan)
+        # from the instant the clock stands for: a report of a held event makes a re-plan due
+        # at the event's instant, as offline -- from the clock's own time (1 us past) it fell
+        # due 1 us late, and one due at a block boundary was looked for a block later (seen:
+        # a 20-site night's last re-plan of day 2, at its rate-limit gate, never held for)
+        now = self.instant_of.get(self.t_ns, self.t_ns / NS)
+        at = watch.next_due(now, min(target / NS, horizon.end), cfg.replan)
         trigger = None if at is None else watch.due(at, cfg.replan)
         if trigger is None:
             return None
@@ -318,9 +325,18 @@ class SimClock(WithoutEventHandlers, Node):
         if self.switch_wait is not None and self.switch_wait[0] <= math.ceil(at * NS) + 1000:
             return None  # the held take-over first
         plan_id = replan_id(plan_id_for(horizon), self.replans + 1)
-        self.replan_wait = (math.ceil(at * NS) + 1000, plan_id, at, trigger.in_service)
+        self.replan_wait = (self.hold_ns(at), plan_id, at, trigger.in_service)
         self.get_logger().info(f"holding at {at:.0f} for {plan_id} ({trigger.reason})")
         return self.replan_wait[0]
+
+    def hold_ns(self, at: float) -> int:
+        """The clock time (ns) that holds instant ``at`` (remembered: it still reads as ``at``).
+
+        1 us past it: every node's clock is then at or past the instant.
+        """
+        ns = math.ceil(at * NS) + 1000
+        self.instant_of[ns] = at
+        return ns
 
     def publish_waiting(self, missing: list[str]) -> None:
         """Say which nodes the start waits for, when that changes (latched: sites read it)."""

@@ -165,6 +165,37 @@ def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(
     graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
+def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_instant(graph):
+    """The clock waits 1 us past a modelled fault; the site's report of it, stamped at the
+    fault, makes a re-plan due there -- at the fault's instant, as offline, not at the clock's
+    own time 1 us later (the re-plans after it count their rate limit from it: a 20-site
+    night's last re-plan, due at a block boundary, was looked for 1 us past it, a block later,
+    and never held for)."""
+    clock = graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
+        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
+        Parameter("replan.enabled", value=True), Parameter("replan.min_interval_s", value=0.0),
+        Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    event = first_fault()
+    report_pub = graph.ros.publisher(SiteReport, names.site_report_topic(event.site),
+                                     qos.SITE_REPORT_QOS)
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
+    msg = PlanStatistics(plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    stats.publish(msg)
+    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    out = SiteReport(site=event.site, plan_id=PLAN_ID, telescopes_available=[
+        t.name for s in CONFIG.sites() if s.name == event.site for t in s.telescopes
+        if t.name != event.telescope])
+    out.header.stamp = to_time_msg(event.at)
+    report_pub.publish(out)
+    graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
+    assert clock.replan_wait[2] == event.at, "the re-plan fell due after the fault's instant"
+
+
 def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     """A process restarted after the night's last /clock step still learns the time."""
     graph.add(SimClock, parameter_overrides=node_params(
