@@ -74,6 +74,25 @@ def test_a_site_that_never_reports_holds_the_clock_only_for_the_timeout(graph):
     graph.ros.wait_for(lambda: now(ticks) > HORIZON.start, 10.0, "the clock past the timeout")
 
 
+def plan_out_at_the_start(graph, ticks: list) -> None:
+    """Once the clock holds the horizon start, the horizon's plan is out (PlanStatistics)."""
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
+    msg = PlanStatistics(plan_id=PLAN_ID)
+    msg.header.stamp = to_time_msg(HORIZON.start)
+    stats.publish(msg)
+
+
+def taken_in(fault) -> SiteReport:
+    """The report of ``fault``'s site once it took the fault in, stamped at its instant."""
+    msg = SiteReport(site=fault.site, plan_id=PLAN_ID, telescopes_available=[
+        t.name for s in CONFIG.sites() if s.name == fault.site for t in s.telescopes
+        if t.name != fault.telescope])
+    msg.header.stamp = to_time_msg(fault.at)
+    return msg
+
+
 def first_fault():
     return fault_events(simulate_faults(CONFIG.sites(), HORIZON, FaultConfig(mtbf_h=1.0),
                                         CONFIG.simulation.seed), HORIZON)[0]
@@ -144,12 +163,7 @@ def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(
     assert 0.0 < event.at - HORIZON.start < 400.0, "the fault is one step after the plan hold"
     reports = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
                for s in SITES}
-    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
-                                qos.PLAN_STATISTICS_QOS)
-    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
-    msg = PlanStatistics(plan_id=PLAN_ID)
-    msg.header.stamp = to_time_msg(HORIZON.start)
-    stats.publish(msg)
+    plan_out_at_the_start(graph, ticks)
     time.sleep(timeout_s - 1.0)  # the sites report their plan late, but in time
     for site in SITES:
         report(reports[site], site)
@@ -157,11 +171,7 @@ def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(
     assert now(ticks) == pytest.approx(event.at, abs=1e-5)
     time.sleep(timeout_s / 2)
     assert now(ticks) == pytest.approx(event.at, abs=1e-5), "the fault's hold timed out early"
-    taken_in = SiteReport(site=event.site, plan_id=PLAN_ID, telescopes_available=[
-        t.name for s in CONFIG.sites() if s.name == event.site for t in s.telescopes
-        if t.name != event.telescope])
-    taken_in.header.stamp = to_time_msg(event.at)
-    reports[event.site].publish(taken_in)
+    reports[event.site].publish(taken_in(event))
     graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
@@ -180,18 +190,9 @@ def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_ins
     event = first_fault()
     report_pub = graph.ros.publisher(SiteReport, names.site_report_topic(event.site),
                                      qos.SITE_REPORT_QOS)
-    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
-                                qos.PLAN_STATISTICS_QOS)
-    graph.ros.wait_for(lambda: ticks and now(ticks) == HORIZON.start, 10.0, "the plan hold")
-    msg = PlanStatistics(plan_id=PLAN_ID)
-    msg.header.stamp = to_time_msg(HORIZON.start)
-    stats.publish(msg)
+    plan_out_at_the_start(graph, ticks)
     graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
-    out = SiteReport(site=event.site, plan_id=PLAN_ID, telescopes_available=[
-        t.name for s in CONFIG.sites() if s.name == event.site for t in s.telescopes
-        if t.name != event.telescope])
-    out.header.stamp = to_time_msg(event.at)
-    report_pub.publish(out)
+    report_pub.publish(taken_in(event))
     graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
     assert clock.replan_wait[2] == event.at, "the re-plan fell due after the fault's instant"
 
