@@ -143,5 +143,9 @@ def test_a_replan_past_its_deadline_still_answers_in_time_and_flagged(replanned)
     result = solvers.solve(model, config, start=start, deadline=t0 + 0.3)
     wall = time.monotonic() - t0
     assert wall < 0.3 + config.kill_grace_s + 2.0, wall  # the rounding and greedy: ~0.1 s
-    assert result.status == SolveStatus.GREEDY_FALLBACK and "kept the warm start" in result.detail
+    # flagged either way: CBC killed (the warm start goes out) or stopped at its time limit
+    # with an incumbent not proven within the gap (a fast machine gets that far in 0.3 s)
+    assert result.status in (SolveStatus.GREEDY_FALLBACK, SolveStatus.TIME_LIMIT_INCUMBENT)
+    if result.status == SolveStatus.GREEDY_FALLBACK:
+        assert "kept the warm start" in result.detail
     assert solvers.feasible(model, result.y) and result.gap > config.mip_gap
