@@ -72,6 +72,11 @@ LEAD_S = 60.0  # default start: this long before the first horizon
 TAIL_S = 900.0  # default end: after the last horizon, past its final site reports
 
 
+def hold_of(at: float) -> int:
+    """The clock time (ns) that holds instant ``at``: 1 us past it, every node's clock there."""
+    return math.ceil(at * NS) + 1000
+
+
 class ModelledEvent(Protocol):
     """A modelled fault, repair or dome change the clock holds at (FaultEvent, DomeEvent)."""
 
@@ -322,7 +327,7 @@ class SimClock(WithoutEventHandlers, Node):
         if replan_horizon(horizon, at) is None:  # the last block: the global plans nothing
             watch.planned(trigger.in_service, at)
             return None
-        if self.switch_wait is not None and self.switch_wait[0] <= math.ceil(at * NS) + 1000:
+        if self.switch_wait is not None and self.switch_wait[0] <= hold_of(at):
             return None  # the held take-over first
         plan_id = replan_id(plan_id_for(horizon), self.replans + 1)
         self.replan_wait = (self.hold_ns(at), plan_id, at, trigger.in_service)
@@ -334,7 +339,7 @@ class SimClock(WithoutEventHandlers, Node):
 
         1 us past it: every node's clock is then at or past the instant.
         """
-        ns = math.ceil(at * NS) + 1000
+        ns = hold_of(at)
         self.instant_of[ns] = at
         return ns
 
