@@ -204,6 +204,10 @@ class GlobalPlan:
     horizon: Horizon
     blocks: list[SchedulingBlock]
     stats: PlanStatistics
+    #: Planned from the observations ended by then (``None``: the horizon start). A re-plan
+    #: reads what was known when it was decided, before its horizon: reloaded after a restart,
+    #: it ranks its reserves on that same history.
+    history_until: float | None = None
 
     def for_site(self, site: str) -> list[SchedulingBlock]:
         return [b for b in self.blocks if b.site == site]

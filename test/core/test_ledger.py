@@ -155,6 +155,23 @@ def test_plans_round_trip_and_missed_blocks():
             led.missed_blocks("p9")
 
 
+def test_a_plans_history_instant_round_trips_and_an_older_ledger_gains_the_column(tmp_path):
+    path = tmp_path / "ledger.sqlite"
+    with Ledger(path) as led:
+        led.record_plan(GlobalPlan("p1", Horizon(0.0, 7200.0), [], PlanStatistics()))
+    db = sqlite3.connect(path)  # as a ledger written before the column existed
+    db.execute("ALTER TABLE plans DROP COLUMN history_until")
+    db.commit()
+    db.close()
+    with Ledger(path, read_only=True) as led:
+        assert led.plan("p1").history_until is None  # the horizon start, as it then meant
+    with Ledger(path) as led:
+        assert led.plan("p1").history_until is None
+        led.record_plan(GlobalPlan("p2", Horizon(1800.0, 5400.0), [], PlanStatistics(),
+                                   history_until=1742.5))
+        assert led.plan("p2").history_until == 1742.5
+
+
 def test_bad_records_are_refused_whole_and_named():
     with Ledger(":memory:") as led:
         with pytest.raises(InputError, match=r"record 1: task 'b'.*end >= start"):

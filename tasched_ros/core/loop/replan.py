@@ -108,6 +108,7 @@ class ReplanRequest:
     plan_id: str
     capacity: np.ndarray  # int[site, block] of ``horizon``
     reason: str
+    decided_at: float  # sim time: it plans from the observations ended by then
 
 
 @dataclass(frozen=True)

@@ -107,21 +107,27 @@ class SurveyLoop:
     def plan(self, day: int, *, horizon: Horizon | None = None, plan_id: str | None = None,
              capacity: np.ndarray | None = None, reason: str = "",
              start: Sequence[SchedulingBlock] | None = None,
-             deadline: float | None = None) -> PlannedHorizon:
+             deadline: float | None = None,
+             history_until: float | None = None) -> PlannedHorizon:
         """Plan ``horizon`` (default: the whole day) from the history so far, record it.
 
         A replan passes the rest of the day as ``horizon``, the telescopes still in service as
         ``capacity[site, block]``, its ``reason`` (prefixed to the plan's detail), the plan it
-        replaces as ``start`` (the warm start) and its wall ``deadline`` (monotonic). The day's
-        first plan is the one its metrics count visibility against.
+        replaces as ``start`` (the warm start), its wall ``deadline`` (monotonic) and the
+        instant it was decided as ``history_until``: it plans from the observations ended by
+        then, not from those that came in while it waited for its turn (the node graph's sim
+        clock may have moved on by the time it runs; the offline run has none of them yet).
+        The day's first plan is the one its metrics count visibility against.
         """
         cfg, planner = self.config, self.planner
         horizon = horizon or cfg.horizon_at(day)
         weather, forecast = self.weather(day, horizon)
-        history = self.ledger.history(self.fields.ids, until=horizon.start)
+        until = horizon.start if history_until is None else min(history_until, horizon.start)
+        history = self.ledger.history(self.fields.ids, until=until)
         planned = planner.plan(horizon, history, plan_id=plan_id or plan_id_for(horizon),
                                forecast_open=forecast, capacity=capacity, start=start,
                                deadline=deadline)
+        planned.plan.history_until = until
         if reason:
             planned.plan.stats.detail = f"{reason}; {planned.plan.stats.detail}"
         self.ledger.record_plan(planned.plan)
@@ -155,7 +161,7 @@ class SurveyLoop:
         if sub is None:
             return None
         return ReplanRequest(sub, replan_id(plan_id_for(horizon), n),
-                             replan_capacity(self.sites, in_service, sub), reason)
+                             replan_capacity(self.sites, in_service, sub), reason, t)
 
     def replan(self, day: int, request: ReplanRequest, current: PlannedHorizon | None,
                deadline: float) -> PlannedHorizon:
@@ -166,7 +172,8 @@ class SurveyLoop:
         warm = current is not None and self.config.replan.warm_start
         return self.plan(day, horizon=request.horizon, plan_id=request.plan_id,
                          capacity=request.capacity, reason=f"replan: {request.reason}",
-                         start=current.plan.blocks if warm else None, deadline=deadline)
+                         start=current.plan.blocks if warm else None, deadline=deadline,
+                         history_until=request.decided_at)
 
     def reload(self, day: int, plan_id: str) -> PlannedHorizon:
         """``day``'s plan ``plan_id`` as the ledger kept it, ready to send again (a restart).
@@ -176,7 +183,8 @@ class SurveyLoop:
         """
         plan = self.ledger.plan(plan_id)
         weather, forecast = self.weather(day, plan.horizon)
-        history = self.ledger.history(self.fields.ids, until=plan.horizon.start)
+        until = plan.horizon.start if plan.history_until is None else plan.history_until
+        history = self.ledger.history(self.fields.ids, until=until)
         planned = self.planner.replay(plan, history, forecast)
         if day not in self._first_visibility:
             self._first_visibility[day] = self.metric_visibility(day, planned)

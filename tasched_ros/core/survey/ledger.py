@@ -54,6 +54,8 @@ FINALITY = {Outcome.SKIPPED: 0, Outcome.FAILED: 1, Outcome.ABORTED: 1, Outcome.C
 RECORD_COLUMNS = tuple(f.name for f in fields(ObservationRecord))
 BLOCK_COLUMNS = tuple(f.name for f in fields(SchedulingBlock))
 STAT_COLUMNS = tuple(f.name for f in fields(PlanStatistics))
+PLAN_COLUMNS = ("plan_id", "horizon_start", "duration_s", "slot_s", "block_s", *STAT_COLUMNS,
+                "recorded_at", "history_until")
 TARGET_COLUMNS = tuple(f.name for f in fields(Target))
 TARGET_TYPES = typing.get_type_hints(Target)
 
@@ -88,7 +90,7 @@ CREATE TABLE IF NOT EXISTS plans (
     plan_id TEXT PRIMARY KEY, horizon_start REAL NOT NULL, duration_s REAL NOT NULL,
     slot_s REAL NOT NULL, block_s REAL NOT NULL,
     {", ".join(f"{f.name} {_sql_type(f.default)}" for f in fields(PlanStatistics))},
-    recorded_at REAL NOT NULL);
+    recorded_at REAL NOT NULL, history_until REAL);
 CREATE TABLE IF NOT EXISTS blocks (
     plan_id TEXT NOT NULL REFERENCES plans (plan_id) ON DELETE CASCADE,
     {", ".join(f'"{c}"' for c in BLOCK_COLUMNS)}, PRIMARY KEY (plan_id, block_id));
@@ -176,13 +178,17 @@ def _sql_literal(value: object) -> str:
     raise TypeError(f"no SQL constant for a Target default {value!r}")
 
 
+def _columns(db: sqlite3.Connection, table: str) -> set[str]:
+    return {row[1] for row in db.execute(f"PRAGMA table_info({table})")}
+
+
 def _add_target_columns(db: sqlite3.Connection, source: str) -> None:
     """Give the ``targets`` table a column, holding its default, for every Target field it lacks.
 
     A ledger written before a field existed keeps working, and its targets read back with the
     default (what the field meant before it was there).
     """
-    have = {row[1] for row in db.execute("PRAGMA table_info(targets)")}
+    have = _columns(db, "targets")
     for f in fields(Target):
         if f.name in have:
             continue
@@ -334,6 +340,8 @@ class Ledger:
                 db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         with db:
             _add_target_columns(db, self.path)
+            if "history_until" not in _columns(db, "plans"):  # a ledger older than the column
+                db.execute("ALTER TABLE plans ADD COLUMN history_until REAL")
 
     def close(self) -> None:
         self._db.close()
@@ -422,22 +430,28 @@ class Ledger:
         with self.atomic():
             self._db.execute("DELETE FROM plans WHERE plan_id = ?", (plan.plan_id,))
             self._db.execute(
-                f"INSERT INTO plans VALUES ({', '.join('?' * (len(STAT_COLUMNS) + 6))})",
-                (plan.plan_id, h.start, h.duration_s, h.slot_s, h.block_s, *stats, time.time()))
+                f"INSERT INTO plans ({', '.join(PLAN_COLUMNS)}) "
+                f"VALUES ({', '.join('?' * len(PLAN_COLUMNS))})",
+                (plan.plan_id, h.start, h.duration_s, h.slot_s, h.block_s, *stats, time.time(),
+                 plan.history_until))
             self._db.executemany(
                 f"INSERT INTO blocks VALUES ({', '.join('?' * (len(BLOCK_COLUMNS) + 1))})",
                 blocks)
 
     def plan(self, plan_id: str) -> GlobalPlan:
         """The stored plan, as it was recorded."""
-        row = self._db.execute("SELECT * FROM plans WHERE plan_id = ?", (plan_id,)).fetchone()
+        have = _columns(self._db, "plans")  # read-only, a ledger may be older than a column
+        select = ", ".join(c if c in have else "NULL" for c in PLAN_COLUMNS)
+        row = self._db.execute(f"SELECT {select} FROM plans WHERE plan_id = ?",
+                               (plan_id,)).fetchone()
         if row is None:
             raise InputError(f"no plan {plan_id!r} in the ledger", source=self.path,
                              value=plan_id)
         horizon = Horizon(*row[1:5])
-        stats = dict(zip(STAT_COLUMNS, row[5:-1], strict=True))
+        stats = dict(zip(STAT_COLUMNS, row[5:-2], strict=True))
         stats["status"] = SolveStatus(stats["status"])
-        return GlobalPlan(plan_id, horizon, self._blocks(plan_id, ""), PlanStatistics(**stats))
+        return GlobalPlan(plan_id, horizon, self._blocks(plan_id, ""), PlanStatistics(**stats),
+                          history_until=row[-1])
 
     def plan_ids(self) -> list[str]:
         """Every stored plan's id, by horizon start."""
