@@ -295,7 +295,11 @@ class SimClock(WithoutEventHandlers, Node):
             at_ns, plan_id, at, in_service = self.replan_wait
             if plan_id not in self.stats_heard and not self.late(at_ns, f"re-plan {plan_id}"):
                 return at_ns
-            watch.planned(in_service, at)
+            # planned for what the global scheduler found, with the instant's reports all in:
+            # the hold was foreseen before those that came with it (a site closing its dome at
+            # the instant), and counted on, that foresight made re-plans no one else made
+            trigger = watch.due(at, cfg.replan)
+            watch.planned(in_service if trigger is None else trigger.in_service, at)
             self.replan_wait, self.replans = None, self.replans + 1
             start = replan_horizon(cfg.horizon_at(self.day), at).start
             self.switch_wait = (self.hold_ns(start), plan_id)

@@ -197,6 +197,49 @@ def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_ins
     assert clock.replan_wait[2] == event.at, "the re-plan fell due after the fault's instant"
 
 
+def test_a_held_replan_counts_as_made_for_what_the_instant_s_reports_all_say(graph):
+    """The clock foresees a re-plan at a fault's report; more reports of that instant come while
+    it holds (the site's telescope back, the other site's one out). Released, it must count on
+    what the global scheduler planned for, which read them all -- not on its foresight: a
+    5-site night's clock, counting a telescope out that the dome's closing at the same instant
+    had made part of a closure, later held 20 s for an "alma back" re-plan no one made."""
+    clock = graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
+        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
+        Parameter("replan.enabled", value=True), Parameter("replan.min_interval_s", value=0.0),
+        Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    event = first_fault()
+    other = next(s for s in CONFIG.sites() if s.name != event.site)
+    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+            for s in SITES}
+    plan_out_at_the_start(graph, ticks)
+    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    pubs[event.site].publish(taken_in(event))
+    graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
+    assert clock.replan_wait[3][event.site] == 1, "foreseen: the faulty telescope out"
+
+    def at_the_instant(site, available) -> SiteReport:
+        msg = SiteReport(site=site.name, plan_id=PLAN_ID, telescopes_available=available)
+        msg.header.stamp = to_time_msg(event.at)
+        return msg
+
+    site = next(s for s in CONFIG.sites() if s.name == event.site)
+    pubs[site.name].publish(at_the_instant(site, [t.name for t in site.telescopes]))
+    pubs[other.name].publish(at_the_instant(other, [other.telescopes[0].name]))
+    graph.ros.wait_for(lambda: len(clock.watch.heard.get(other.name, ())) == 1
+                       and len(clock.watch.heard[site.name]) == site.n_telescopes, 10.0,
+                       "the instant's other reports")
+    stats = graph.ros.publisher(PlanStatistics, names.PLAN_STATISTICS_TOPIC,
+                                qos.PLAN_STATISTICS_QOS)
+    msg = PlanStatistics(plan_id=clock.replan_wait[1])
+    msg.header.stamp = to_time_msg(event.at)
+    stats.publish(msg)
+    graph.ros.wait_for(lambda: clock.replans == 1, 10.0, "the re-plan's release")
+    assert clock.watch.assumed == {site.name: site.n_telescopes, other.name: 1}
+    assert clock.replan_wait is None, "it foresaw a re-plan nothing made due"
+
+
 def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     """A process restarted after the night's last /clock step still learns the time."""
     graph.add(SimClock, parameter_overrides=node_params(
