@@ -124,6 +124,7 @@ class TelescopeDriver(ManagedNode):
         self.open_journal()
         self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
+        self.waiting_queues: list[TelescopeQueue] = []  # stamped ahead of the clock, in order
         self.sequence = 0  # status messages published
         self.plan_id = ""
         self.horizon_start = math.nan
@@ -236,44 +237,59 @@ class TelescopeDriver(ManagedNode):
     # -- inputs ---------------------------------------------------------------------------
 
     def on_queue(self, msg: TelescopeQueue) -> None:
+        """A queue revision: taken in at the instant it applies from (its stamp).
+
+        One stamped ahead of this driver's clock (the site heard /clock first: at 5000x a
+        step is 500 sim s) waits for it: the held queue runs up to there first, as offline
+        -- applied at once, a 5-site night's telescope never tried the held queue's last task
+        of the block (offline: SKIPPED, its window too short), ending that night's identity.
+        """
         problem = queue_problem(msg, self.site.name, self.telescope.name, self.telescope.filters)
-        if not problem and (msg.epoch, msg.revision) <= (self.epoch, self.revision):
+        latest = self.waiting_queues[-1] if self.waiting_queues else None
+        epoch, revision = (self.epoch, self.revision) if latest is None else (latest.epoch,
+                                                                              latest.revision)
+        if not problem and (msg.epoch, msg.revision) <= (epoch, revision):
             problem = (  # a stale latched copy, or a repeat
                 f"revision={msg.revision} of epoch={msg.epoch} is not after the held "
-                f"revision {self.revision} of epoch {self.epoch}"
+                f"revision {revision} of epoch {epoch}"
             )
         if not self.diagnostics.accept("queue", problem):
             return
+        with self.lock:
+            self.waiting_queues.append(msg)
+            self.tick()
+
+    def queue_instant(self, msg: TelescopeQueue) -> float:
+        """Where ``msg`` applies from: its stamp (unstamped: now)."""
+        return from_time_msg(msg.header.stamp) or now_s(self)
+
+    def take_queue(self, msg: TelescopeQueue) -> None:
+        """Take in ``msg``, due now: the held queue ran up to now (:meth:`tick`)."""
         tasks = [task_from_msg(t) for t in msg.tasks]
         new_run = msg.epoch != self.epoch  # a site-scheduler run this driver has not served
-        with self.lock:
-            # the held queue runs up to now first, as offline before a new queue (and the faults
-            # that came first act first)
-            self.tick()
-            session = self.session
-            if tasks:
-                start = horizon_of(self.config, min(t.start for t in tasks)).start
-                if start != self.horizon_start:  # a new horizon: the simulator starts afresh
-                    self.horizon_start = start
-                    session.mount = Mount(free_at=start)
-                    self.journal.forget_before(start - horizon_of(self.config, start).duration_s)
-            self.plan_id = msg.plan_id
-            self.epoch, self.revision = msg.epoch, msg.revision
-            # at the instant the revision applies from (its stamp), however late it came
-            at = min(from_time_msg(msg.header.stamp) or now_s(self), now_s(self))
-            record = session.take_queue(tasks, at, self.sky_at, f"queue revision {msg.revision}")
-            if record is not None:
-                self.publish_result(record)
-            self.journal.undone(session.done)
-            if session.current is not None and session.current.condition is not None:
-                self.journal.reshaped(session.records([session.current])[0])
-            since = self.resend_start() if new_run else math.nan
-            if not math.isnan(since):
-                self.resend_from = since
-            elif self.resend_from is None:
-                self.served_readers = reader_ids(
-                    self, names.result_topic(self.site.name, self.telescope.name))
-            self.tick()
+        session = self.session
+        if tasks:
+            start = horizon_of(self.config, min(t.start for t in tasks)).start
+            if start != self.horizon_start:  # a new horizon: the simulator starts afresh
+                self.horizon_start = start
+                session.mount = Mount(free_at=start)
+                self.journal.forget_before(start - horizon_of(self.config, start).duration_s)
+        self.plan_id = msg.plan_id
+        self.epoch, self.revision = msg.epoch, msg.revision
+        # at the instant the revision applies from, however late it came
+        at = min(self.queue_instant(msg), now_s(self))
+        record = session.take_queue(tasks, at, self.sky_at, f"queue revision {msg.revision}")
+        if record is not None:
+            self.publish_result(record)
+        self.journal.undone(session.done)
+        if session.current is not None and session.current.condition is not None:
+            self.journal.reshaped(session.records([session.current])[0])
+        since = self.resend_start() if new_run else math.nan
+        if not math.isnan(since):
+            self.resend_from = since
+        elif self.resend_from is None:
+            self.served_readers = reader_ids(
+                self, names.result_topic(self.site.name, self.telescope.name))
 
     def resend_start(self) -> float:
         """Whence a new site-scheduler run gets the journal's results (nan: nothing to send).
@@ -372,10 +388,19 @@ class TelescopeDriver(ManagedNode):
     # -- execution ------------------------------------------------------------------------
 
     def tick(self) -> None:
-        """Advance the queue's session to the current ROS time; publish what finished."""
+        """Advance the queue's session to the current ROS time; publish what finished.
+
+        The queue revisions due by then are taken in on the way, each once the one held ran
+        up to now (the faults that came first act first).
+        """
         with self.lock:
             self.run_fault_model(now_s(self))
-            self.resend_due()
+            waiting = self.waiting_queues
+            while waiting and self.queue_instant(waiting[0]) <= now_s(self):
+                if self.executing():
+                    self.advance()
+                self.take_queue(waiting.pop(0))
+            self.resend_due()  # a new run's queue: its results again
             if self.executing():
                 self.advance()
             self.wake_at(self.next_instant())
@@ -404,7 +429,7 @@ class TelescopeDriver(ManagedNode):
         end, not a periodic tick later (the sim clock may hold just past that end for a
         re-plan, which must read it).
         """
-        ahead = [self.fault_schedule.next_at()]
+        ahead = [self.fault_schedule.next_at(), *map(self.queue_instant, self.waiting_queues)]
         if self.executing():
             ahead.append(self.session.next_instant())
         now = now_s(self)
@@ -730,6 +755,7 @@ class TelescopeDriver(ManagedNode):
             f"{STATE_NAMES[self.state]}: {self.reason}",
             {
                 "queue_revision": self.revision,
+                "queue_revisions_waiting": ",".join(str(m.revision) for m in self.waiting_queues),
                 "plan_id": self.plan_id,
                 "tasks_in_queue": len(self.session.tasks),
                 "tasks_done": len(self.session.done),

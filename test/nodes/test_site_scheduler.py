@@ -228,7 +228,8 @@ def test_a_restarted_site_scheduler_is_obeyed_by_a_driver_holding_a_higher_revis
     status.header.stamp = to_time_msg(HORIZON.start + 60.0)
     graph.ros.publisher(TelescopeStatus, names.status_topic(SITE.name, other),
                         qos.TELESCOPE_STATUS_QOS).publish(status)
-    graph.ros.wait_for(lambda: driver.revision == 2, 10, "revision 2 after the fault")
+    # the revision applies from the fault's instant: the driver takes it in there
+    graph.run_clock(HORIZON.start, lambda t: driver.revision == 2, step_s=30.0)
     assert driver.epoch == first.epoch
 
     graph.ros.executor.remove_node(first)  # the site scheduler process dies ...

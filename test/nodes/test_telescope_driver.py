@@ -499,6 +499,26 @@ def test_a_revision_heard_late_ends_the_visit_that_left_it_at_the_revisions_stam
     assert record.end == H0 + 1200
 
 
+def test_a_revision_stamped_ahead_of_the_drivers_clock_waits_for_its_instant(graph):
+    """The site heard /clock first and sent a revision stamped where it applies from, 600 s
+    ahead of this driver's clock: the held queue runs up to there first, as offline (applied
+    at once, a 5-site night's telescope never tried the held queue's last task of a block,
+    SKIPPED offline)."""
+    results, status, queue_pub = start_driver(graph)
+    send(queue_pub, [task(0, 600, 1800, 150.0, 20.0)], revision=1)
+    t = graph.run_clock(H0, lambda t: t >= H0 + 300)
+    graph.ros.wait_for(lambda: any(s.queue_revision == 1 for s in status), 10, "revision 1")
+    send(queue_pub, [task(1, 1800, 3600, 160.0, 20.0)], revision=2, stamp=H0 + 900)
+    time.sleep(0.5)
+    assert all(s.queue_revision < 2 for s in status), "taken in before its instant"
+    graph.run_clock(t, lambda t: t >= H0 + 950)
+    graph.ros.wait_for(lambda: results and status[-1].queue_revision == 2, 10,
+                       "the revision at its instant and the held visit's result")
+    record = record_from_msg(results[0])
+    assert record.task_id == "task0" and record.outcome == Outcome.ABORTED
+    assert record.end == H0 + 900 and "revision 2" in record.reason
+
+
 def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
     """The sim clock holds 1 us after a modelled fault until the site answered: the driver
     must fail there, though its periodic tick is not due."""
