@@ -519,6 +519,39 @@ def test_a_revision_stamped_ahead_of_the_drivers_clock_waits_for_its_instant(gra
     assert record.end == H0 + 900 and "revision 2" in record.reason
 
 
+def test_a_due_revision_waits_for_the_sky_up_to_its_instant(graph):
+    """The clock is past a revision's instant but the weather's report of the slot before it
+    has not come (a 500 s clock step brings the clock first): the held queue is judged up to
+    the instant under that report before the revision is taken in -- the dome closed at 900 s
+    ends the visit there, not the revision at 1000 s."""
+    results, status, queue_pub = start_driver(graph)
+    driver = graph.nodes[-1]
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+
+    def sky(at: float, dome_open: bool) -> None:
+        msg = SiteConditions(site=SITE.name, dome_open=dome_open, seeing_arcsec=1.0)
+        msg.header.stamp = to_time_msg(H0 + at)
+        conditions.publish(msg)
+
+    send(queue_pub, [task(0, 600, 1800, 150.0, 20.0)], revision=1)
+    graph.set_time(H0)
+    for at in (0.0, 300.0, 600.0):
+        sky(at, True)
+    t = graph.run_clock(H0, lambda t: t >= H0 + 800)
+    graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 10, "exposing")
+    send(queue_pub, [task(1, 1800, 3600, 160.0, 20.0)], revision=2, stamp=H0 + 1000)
+    graph.run_clock(t, lambda t: t >= H0 + 1100)
+    time.sleep(0.5)
+    assert driver.revision == 1 and not results, "taken in before the sky was known"
+    sky(900.0, False)
+    graph.ros.wait_for(lambda: results and driver.revision == 2, 10,
+                       "the dome's abort, then the revision")
+    record = record_from_msg(results[0])
+    assert record.outcome == Outcome.ABORTED and record.end == H0 + 900
+    assert "dome closed" in record.reason
+
+
 def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
     """The sim clock holds 1 us after a modelled fault until the site answered: the driver
     must fail there, though its periodic tick is not due."""
