@@ -70,10 +70,12 @@ def measure(overrides: list[str], out: Path, *, speed: float = 2000.0,
         "wall s (supervisor: start to global exit)": f"{night['wall_s']:.1f}",
         "first /clock after start, wall s": f"{night['first_clock_wall_s']:.1f}",
         "plan published, wall s after start": ", ".join(
-            f"{p['wall_s']:.1f}" for p in night["plans"]),
+            f"{p['wall_s']:.1f}" for p in night["plans"] if p["day"] is not None),
         "plan after horizon start on /clock, wall s": ", ".join(
             "n/a" if p["plan_after_horizon_start_s"] is None
-            else f"{p['plan_after_horizon_start_s']:.2f}" for p in night["plans"]),
+            else f"{p['plan_after_horizon_start_s']:.2f}"
+            for p in night["plans"] if p["day"] is not None),
+        "re-plans": str(sum(p["day"] is None for p in night["plans"])),
         "results (ledger rows)": str(len(graph)),
         "results seen on /observation_results": str(night["results_seen"]),
         "planned tasks without a result": str(len(missing)),

@@ -25,6 +25,7 @@ COLUMNS = {
     "wall s": "wall s (tasched-night, total)",
     "first /clock s": "first /clock after start, wall s",
     "plan delay s": "plan after horizon start on /clock, wall s",
+    "re-plans": "re-plans",
     "results": "results (ledger rows)",
     "without result": "planned tasks without a result",
     "blocks without": "planned blocks without a result (any telescope)",

@@ -50,6 +50,7 @@ from ..cli.common import (
 from ..cli.progress import live_status
 from ..core.config import RunConfig, with_run_folder
 from ..core.errors import InputError
+from ..core.loop.survey_loop import plan_id_for
 from ..core.survey.summary import read_summary, table_rows
 from ..ros import names
 from . import accounting, discovery, netns, shm
@@ -362,23 +363,36 @@ def progress_line(config: RunConfig, p: Progress) -> str:
     first = config.horizon_at(0)
     total = config.simulation.days * first.duration_s
     with p.lock:
-        clock, plans, results = p.clock_s, len(p.plans), p.results
+        clock, results = p.clock_s, p.results
+        ids = [plan["plan_id"] for plan in p.plans]
     if clock != clock:  # NaN: no /clock yet
         where = "waiting for /clock"
     else:
         stamp = time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime(clock))
         where = f"sim {stamp} {100.0 * min(max(clock - first.start, 0.0) / total, 1.0):5.1f}%"
-    return (f"[{p.wall():6.1f} s] {where} | plans {plans}/{config.simulation.days} | "
-            f"results {results}")
+    days = day_plans(config)
+    replans = sum(i not in days for i in ids)
+    return (f"[{p.wall():6.1f} s] {where} | plans {len(ids) - replans}/{config.simulation.days}"
+            f"{f' + {replans} re-plans' if replans else ''} | results {results}")
+
+
+def day_plans(config: RunConfig) -> dict[str, int]:
+    """Each day's first plan id -> the day (a plan id not here is a re-plan)."""
+    return {plan_id_for(config.horizon_at(d)): d for d in range(config.simulation.days)}
 
 
 def plan_timings(config: RunConfig, p: Progress) -> list[dict[str, object]]:
-    """Each plan with the wall time from its horizon's start on /clock to its publication."""
-    out = []
-    for k, plan in enumerate(p.plans):
-        reached = p.reached_wall_s.get(k)
+    """Each plan; a day's first with the wall time from its horizon's start on /clock to it.
+
+    A re-plan (``day`` None) is decided and held for on the clock: no such latency.
+    """
+    days, out = day_plans(config), []
+    for plan in p.plans:
+        day = days.get(str(plan["plan_id"]))
+        reached = None if day is None else p.reached_wall_s.get(day)
         latency = None if reached is None else max(0.0, float(plan["wall_s"]) - reached)
-        out.append({**plan, "horizon_start": config.horizon_at(k).start,
+        out.append({**plan, "day": day,
+                    "horizon_start": None if day is None else config.horizon_at(day).start,
                     "horizon_reached_wall_s": reached, "plan_after_horizon_start_s": latency})
     return out
 

@@ -11,6 +11,7 @@ telescope out after 10 min): the global scheduler re-plans the rest of the night
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -81,6 +82,10 @@ def test_a_night_with_random_faults_equals_the_offline_run(fault_config, pair_co
     config, offline, graph, offline_plans = run_against_offline(fault_config, tmp_path / "run",
                                                                 night)
     assert [replan_number(p) for p in offline_plans] == [0, 1, 2, 3]
+    # night.json times the day's plan from its horizon start; a re-plan is held for instead
+    timings = json.loads((tmp_path / "run" / "night.json").read_text())["plans"]
+    assert [t["day"] for t in timings] == [0, None, None, None]
+    assert [t["plan_after_horizon_start_s"] is None for t in timings] == [False, True, True, True]
 
     # the faults mattered offline: one hit an exposure, and work planned on the failed
     # telescope went elsewhere or was lost
