@@ -259,8 +259,8 @@ class TelescopeDriver(ManagedNode):
             self.waiting_queues.append(msg)
             self.tick()
 
-    def due(self, at: float) -> bool:
-        """Whether a revision applying from ``at`` is taken in now: the held queue ran up to it.
+    def due(self, msg: TelescopeQueue) -> bool:
+        """Whether revision ``msg`` is taken in now: the held queue ran up to its instant.
 
         The clock reached ``at`` and the sky up to it is known: a visit of the held queue
         that ends before ``at`` but waits for its slot's SiteConditions (a 500 s clock step
@@ -268,6 +268,9 @@ class TelescopeDriver(ManagedNode):
         tried, first -- taken in at once, the visit in hand yielded to the new queue and the
         held queue's next task was never tried (a 5-site night's last difference to offline).
         """
+        at = from_time_msg(msg.header.stamp)
+        if not at:  # unstamped: from now, as it came
+            return True
         return at <= now_s(self) and self.condition_at(at - 1e-6) is not None
 
     def queue_instant(self, msg: TelescopeQueue) -> float:
@@ -407,7 +410,7 @@ class TelescopeDriver(ManagedNode):
         with self.lock:
             self.run_fault_model(now_s(self))
             waiting = self.waiting_queues
-            while waiting and self.due(self.queue_instant(waiting[0])):
+            while waiting and self.due(waiting[0]):
                 if self.executing():
                     self.advance()
                 self.take_queue(waiting.pop(0))

@@ -552,6 +552,23 @@ def test_a_due_revision_waits_for_the_sky_up_to_its_instant(graph):
     assert "dome closed" in record.reason
 
 
+def test_an_unstamped_revision_is_taken_in_at_once_whatever_the_sky_known(graph):
+    """No stamp: the revision applies from when it came, so it waits for no report (its
+    instant, "now", would move on with the clock ahead of the weather's reports)."""
+    _, _, queue_pub = start_driver(graph)
+    driver = graph.nodes[-1]
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    msg = SiteConditions(site=SITE.name, dome_open=True, seeing_arcsec=1.0)
+    msg.header.stamp = to_time_msg(H0)
+    graph.set_time(H0)
+    conditions.publish(msg)
+    graph.ros.wait_for(lambda: driver.conditions, 10, "the report of the first slot")
+    graph.run_clock(H0, lambda t: t >= H0 + 400)  # the next slot's report never comes
+    send(queue_pub, [task(0, 600, 1800, 150.0, 20.0)])
+    graph.ros.wait_for(lambda: driver.revision == 1, 5, "the revision taken in")
+
+
 def test_the_driver_acts_at_a_modelled_instant_the_clock_holds_at(graph):
     """The sim clock holds 1 us after a modelled fault until the site answered: the driver
     must fail there, though its periodic tick is not due."""
