@@ -61,16 +61,22 @@ def simulate_offline(config: RunConfig) -> OfflineNight:
 
 
 def _rows(table: ObservationTable) -> dict[str, tuple]:
+    """Per task id: where, what, how it ended, whether judged good, then its start and end.
+
+    Good counts: the metrics count only good COMPLETED observations, and so does the history
+    the next plan reads.
+    """
     return {
         str(table.task_id[i]): (
             str(table.site[i]), str(table.telescope[i]), int(table.field_id[i]),
-            int(table.outcome[i]), float(table.start[i]), float(table.end[i]))
+            int(table.outcome[i]), bool(table.quality_ok[i]), float(table.start[i]),
+            float(table.end[i]))
         for i in range(len(table))
     }
 
 
 def _same(a: tuple, b: tuple) -> bool:
-    return a[:4] == b[:4] and np.allclose(a[4:], b[4:], rtol=0.0, atol=TIME_TOLERANCE_S)
+    return a[:5] == b[:5] and np.allclose(a[5:], b[5:], rtol=0.0, atol=TIME_TOLERANCE_S)
 
 
 def compare(graph: ObservationTable, offline: ObservationTable) -> Comparison:
