@@ -125,6 +125,7 @@ class TelescopeDriver(ManagedNode):
         self.epoch = 0  # (epoch, revision) of the queue held: queues are ordered by the pair
         self.revision = 0
         self.waiting_queues: list[TelescopeQueue] = []  # stamped ahead of the clock, in order
+        self.waiting_conditions: list[SiteConditions] = []  # the same for the weather's reports
         self.sequence = 0  # status messages published
         self.plan_id = ""
         self.horizon_start = math.nan
@@ -346,28 +347,36 @@ class TelescopeDriver(ManagedNode):
             self.get_logger().info(f"a new site-scheduler run: re-sent {len(records)} result(s)")
 
     def on_conditions(self, msg: SiteConditions) -> None:
+        """A weather report: taken in once the clock reaches its stamp (:meth:`tick`).
+
+        The weather hears /clock first as often as not (a step is 500 sim s at 5000x): a dome
+        closing taken in at once aborted the visit in hand at the closing though it had ended
+        before, and the task after it, which offline ran before the closing, was never tried.
+        """
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
             return
-        stamp = from_time_msg(msg.header.stamp)
-        cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
         with self.lock:
-            self.run_fault_model(stamp)  # the faults before this report act before it
-            self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [
-                (stamp, cond)
-            ]
             self.conditions_heard_at = time.monotonic()
             if self.weather_silent:
                 self.weather_silent = False
                 self.get_logger().info("the weather station reports again")
-            was_open, self.dome_open = self.dome_open, cond.dome_open
-            if was_open and not cond.dome_open:
-                self.stop_goal("dome closed", stamp)
-                self.abort("dome closed", at=stamp)
-                if self.state not in OUT_OF_SERVICE:  # a fault outlasts the dome: CLOSED would
-                    self.set_state(Status.CLOSED, "dome closed", at=stamp)  # be in service
-            elif cond.dome_open and self.state == Status.CLOSED:
-                self.set_state(Status.IDLE, "dome open", at=stamp)
+            self.waiting_conditions.append(msg)
             self.tick()
+
+    def take_conditions(self, msg: SiteConditions) -> None:
+        """Take in a report whose instant the held queue has run up to; follow the dome."""
+        stamp = from_time_msg(msg.header.stamp)
+        cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
+        self.run_fault_model(stamp)  # the faults before this report act before it
+        self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [(stamp, cond)]
+        was_open, self.dome_open = self.dome_open, cond.dome_open
+        if was_open and not cond.dome_open:
+            self.stop_goal("dome closed", stamp)
+            self.abort("dome closed", at=stamp)
+            if self.state not in OUT_OF_SERVICE:  # a fault outlasts the dome: CLOSED would
+                self.set_state(Status.CLOSED, "dome closed", at=stamp)  # be in service
+        elif cond.dome_open and self.state == Status.CLOSED:
+            self.set_state(Status.IDLE, "dome open", at=stamp)
 
     def condition_at(self, t: float) -> Conditions | None:
         """The conditions of ``t``'s slot; None until that slot's report came.
@@ -408,6 +417,11 @@ class TelescopeDriver(ManagedNode):
         up to now (the faults that came first act first).
         """
         with self.lock:
+            reports = self.waiting_conditions
+            while reports and from_time_msg(reports[0].header.stamp) <= now_s(self):
+                if self.executing():  # the held queue up to the report's instant, not past it
+                    self.advance(until=from_time_msg(reports[0].header.stamp))
+                self.take_conditions(reports.pop(0))
             self.run_fault_model(now_s(self))
             waiting = self.waiting_queues
             while waiting and self.due(waiting[0]):
@@ -424,9 +438,11 @@ class TelescopeDriver(ManagedNode):
         return (self.active and self.goal is None
                 and self.state not in (*OUT_OF_SERVICE, Status.CLOSED))
 
-    def advance(self) -> None:
+    def advance(self, until: float | None = None) -> None:
+        """Carry the session to ``until`` (default: now), publishing what finished."""
         session = self.session
-        session.advance(now_s(self), self.condition_at, listener=self.on_phase)
+        session.advance(now_s(self) if until is None else until, self.condition_at,
+                        listener=self.on_phase)
         if self.journal.path is not None and time.monotonic() - self.alive_wall >= 1.0:
             self.alive_wall = time.monotonic()
             self.journal.alive(now_s(self))
@@ -443,7 +459,8 @@ class TelescopeDriver(ManagedNode):
         end, not a periodic tick later (the sim clock may hold just past that end for a
         re-plan, which must read it).
         """
-        ahead = [self.fault_schedule.next_at(), *map(self.queue_instant, self.waiting_queues)]
+        ahead = [self.fault_schedule.next_at(), *map(self.queue_instant, self.waiting_queues),
+                 *(from_time_msg(m.header.stamp) for m in self.waiting_conditions)]
         if self.executing():
             ahead.append(self.session.next_instant())
         now = now_s(self)

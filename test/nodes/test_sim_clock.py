@@ -175,12 +175,9 @@ def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(
     graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
-def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_instant(graph):
-    """The clock waits 1 us past a modelled fault; the site's report of it, stamped at the
-    fault, makes a re-plan due there -- at the fault's instant, as offline, not at the clock's
-    own time 1 us later (the re-plans after it count their rate limit from it: a 20-site
-    night's last re-plan, due at a block boundary, was looked for 1 us past it, a block later,
-    and never held for)."""
+def held_for_the_first_faults_replan(graph):
+    """A clock re-planning at once on any telescope out, held for the re-plan that the first
+    modelled fault's report makes due: the clock, the fault, a SiteReport publisher per site."""
     clock = graph.add(SimClock, parameter_overrides=node_params(
         Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
         Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
@@ -188,12 +185,22 @@ def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_ins
         Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
     ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
     event = first_fault()
-    report_pub = graph.ros.publisher(SiteReport, names.site_report_topic(event.site),
-                                     qos.SITE_REPORT_QOS)
+    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
+            for s in SITES}
     plan_out_at_the_start(graph, ticks)
     graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
-    report_pub.publish(taken_in(event))
+    pubs[event.site].publish(taken_in(event))
     graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
+    return clock, event, pubs
+
+
+def test_a_replan_a_held_event_s_report_makes_due_is_held_for_at_the_event_s_instant(graph):
+    """The clock waits 1 us past a modelled fault; the site's report of it, stamped at the
+    fault, makes a re-plan due there -- at the fault's instant, as offline, not at the clock's
+    own time 1 us later (the re-plans after it count their rate limit from it: a 20-site
+    night's last re-plan, due at a block boundary, was looked for 1 us past it, a block later,
+    and never held for)."""
+    clock, event, _ = held_for_the_first_faults_replan(graph)
     assert clock.replan_wait[2] == event.at, "the re-plan fell due after the fault's instant"
 
 
@@ -203,20 +210,8 @@ def test_a_held_replan_counts_as_made_for_what_the_instant_s_reports_all_say(gra
     what the global scheduler planned for, which read them all -- not on its foresight: a
     5-site night's clock, counting a telescope out that the dome's closing at the same instant
     had made part of a closure, later held 20 s for an "alma back" re-plan no one made."""
-    clock = graph.add(SimClock, parameter_overrides=node_params(
-        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
-        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
-        Parameter("replan.enabled", value=True), Parameter("replan.min_interval_s", value=0.0),
-        Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
-    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
-    event = first_fault()
+    clock, event, pubs = held_for_the_first_faults_replan(graph)
     other = next(s for s in CONFIG.sites() if s.name != event.site)
-    pubs = {s: graph.ros.publisher(SiteReport, names.site_report_topic(s), qos.SITE_REPORT_QOS)
-            for s in SITES}
-    plan_out_at_the_start(graph, ticks)
-    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
-    pubs[event.site].publish(taken_in(event))
-    graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
     assert clock.replan_wait[3][event.site] == 1, "foreseen: the faulty telescope out"
 
     def at_the_instant(site, available) -> SiteReport:

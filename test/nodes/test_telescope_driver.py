@@ -213,6 +213,7 @@ def test_a_dome_closing_during_a_fault_leaves_the_fault_standing(graph):
     gave a re-plan's block to its faulted telescope and the graph parted from offline). The
     repair under the shut dome brings it back CLOSED, the opening IDLE."""
     results, status, queue_pub = start_driver(graph)
+    driver = graph.nodes[-1]
     conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
                                      qos.SITE_CONDITIONS_QOS)
     graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
@@ -245,6 +246,8 @@ def test_a_dome_closing_during_a_fault_leaves_the_fault_standing(graph):
     time.sleep(1.0)  # the driver takes the report in at once (a CLOSED would come now)
     assert status[-1].state == TelescopeStatus.FAULT, status[-1].reason
     dome(H0 + 420.0, False)
+    graph.set_time(H0 + 450.0)  # taken in once the driver's clock reaches it
+    graph.ros.wait_for(lambda: not driver.dome_open, 10, "the closing taken in")
     repaired = graph.ros.call(SetTelescopeState, service, SetTelescopeState.Request(
         site=SITE.name, telescope=TEL.name, state=TelescopeStatus.IDLE, reason="repaired"))
     assert repaired.success and repaired.previous_state == TelescopeStatus.FAULT
@@ -550,6 +553,29 @@ def test_a_due_revision_waits_for_the_sky_up_to_its_instant(graph):
     record = record_from_msg(results[0])
     assert record.outcome == Outcome.ABORTED and record.end == H0 + 900
     assert "dome closed" in record.reason
+
+
+def test_a_dome_closing_heard_ahead_of_the_drivers_clock_waits_for_its_instant(graph):
+    """The weather heard /clock first: its reports up to a closing at 1500 s reach a driver
+    that is at 700 s. The held queue runs up to the closing first, as offline: the visit in
+    hand ends COMPLETED, the next runs and is cut at the closing (taken in at once, the
+    closing ended the first at 1500 s and the second was never tried)."""
+    results, _, queue_pub = start_driver(graph)
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    send(queue_pub, [task(0, 600, 900, 150.0, 20.0), task(1, 900, 1800, 150.0, 20.0)])
+    t = graph.run_clock(H0, lambda t: t >= H0 + 700)
+    for k in range(6):  # 0 .. 1500 s, the dome shut at 1500 s
+        msg = SiteConditions(site=SITE.name, dome_open=k < 5, seeing_arcsec=1.0)
+        msg.header.stamp = to_time_msg(H0 + 300.0 * k)
+        conditions.publish(msg)
+    time.sleep(0.5)
+    graph.run_clock(t, lambda t: t >= H0 + 1600)
+    graph.ros.wait_for(lambda: len(results) >= 2, 10, "both visits' results")
+    first, second = (record_from_msg(r) for r in results[:2])
+    assert (first.task_id, first.outcome) == ("task0", Outcome.COMPLETED)
+    assert (second.task_id, second.outcome) == ("task1", Outcome.ABORTED)
+    assert second.end == H0 + 1500 and "dome closed" in second.reason
 
 
 def test_an_unstamped_revision_is_taken_in_at_once_whatever_the_sky_known(graph):
