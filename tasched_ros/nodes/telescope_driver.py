@@ -246,9 +246,8 @@ class TelescopeDriver(ManagedNode):
         of the block (offline: SKIPPED, its window too short), ending that night's identity.
         """
         problem = queue_problem(msg, self.site.name, self.telescope.name, self.telescope.filters)
-        latest = self.waiting_queues[-1] if self.waiting_queues else None
-        epoch, revision = (self.epoch, self.revision) if latest is None else (latest.epoch,
-                                                                              latest.revision)
+        latest = self.waiting_queues[-1] if self.waiting_queues else self  # newest accepted
+        epoch, revision = latest.epoch, latest.revision
         if not problem and (msg.epoch, msg.revision) <= (epoch, revision):
             problem = (  # a stale latched copy, or a repeat
                 f"revision={msg.revision} of epoch={msg.epoch} is not after the held "
@@ -263,7 +262,7 @@ class TelescopeDriver(ManagedNode):
     def due(self, msg: TelescopeQueue) -> bool:
         """Whether revision ``msg`` is taken in now: the held queue ran up to its instant.
 
-        The clock reached ``at`` and the sky up to it is known: a visit of the held queue
+        The clock reached its stamp and the sky up to it is known: a visit of the held queue
         that ends before ``at`` but waits for its slot's SiteConditions (a 500 s clock step
         brings the clock before the weather's reports) must be judged, and the task after it
         tried, first -- taken in at once, the visit in hand yielded to the new queue and the
@@ -413,14 +412,14 @@ class TelescopeDriver(ManagedNode):
     def tick(self) -> None:
         """Advance the queue's session to the current ROS time; publish what finished.
 
-        The queue revisions due by then are taken in on the way, each once the one held ran
-        up to now (the faults that came first act first).
+        The weather reports and queue revisions due by then are taken in on the way, each once
+        the held queue ran up to its instant (the faults that came first act first).
         """
         with self.lock:
             reports = self.waiting_conditions
-            while reports and from_time_msg(reports[0].header.stamp) <= now_s(self):
+            while reports and (at := from_time_msg(reports[0].header.stamp)) <= now_s(self):
                 if self.executing():  # the held queue up to the report's instant, not past it
-                    self.advance(until=from_time_msg(reports[0].header.stamp))
+                    self.advance(until=at)
                 self.take_conditions(reports.pop(0))
             self.run_fault_model(now_s(self))
             waiting = self.waiting_queues

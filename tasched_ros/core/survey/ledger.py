@@ -285,6 +285,9 @@ class Ledger:
             raise InputError(f"not a usable tasched ledger: {exc}", source=self.path) from exc
         try:
             self._open()
+            # the plans' columns, once: read-only, a ledger may be older than one (NULL then)
+            have = _columns(self._db, "plans")
+            self._plan_select = ", ".join(c if c in have else "NULL" for c in PLAN_COLUMNS)
         except (sqlite3.DatabaseError, InputError) as exc:
             self._db.close()
             if isinstance(exc, InputError):
@@ -440,9 +443,7 @@ class Ledger:
 
     def plan(self, plan_id: str) -> GlobalPlan:
         """The stored plan, as it was recorded."""
-        have = _columns(self._db, "plans")  # read-only, a ledger may be older than a column
-        select = ", ".join(c if c in have else "NULL" for c in PLAN_COLUMNS)
-        row = self._db.execute(f"SELECT {select} FROM plans WHERE plan_id = ?",
+        row = self._db.execute(f"SELECT {self._plan_select} FROM plans WHERE plan_id = ?",
                                (plan_id,)).fetchone()
         if row is None:
             raise InputError(f"no plan {plan_id!r} in the ledger", source=self.path,
