@@ -157,6 +157,7 @@ class SiteScheduler(ManagedNode):
         self.take_over_at: dict[str, float] = {}  # plan id -> where it takes over (decided once)
         self.sent: dict[str, tuple[ObservationTask, ...]] = {}
         self.dome_open = True
+        self.conditions_stamp = -math.inf  # of the last weather report taken in
         self.progress: PlanProgress | None = None
         self.n_forwarded = self.n_resent = 0
         self.init_results()
@@ -581,9 +582,13 @@ class SiteScheduler(ManagedNode):
             self.publish_report(t)  # the driver took the dome in: the sim clock waits for it
 
     def on_conditions(self, msg: SiteConditions) -> None:
+        """Follow the dome; a report older than the last is a repeat for a late reader."""
         if not self.diagnostics.accept("conditions", conditions_problem(msg, self.site.name)):
             return
         t = from_time_msg(msg.header.stamp)
+        if t < self.conditions_stamp:
+            return
+        self.conditions_stamp = t
         was_open, self.dome_open = self.dome_open, bool(msg.dome_open)
         progress = self.progress
         if progress is None or was_open == self.dome_open:

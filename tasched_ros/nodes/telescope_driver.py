@@ -114,7 +114,13 @@ class TelescopeDriver(ManagedNode):
             "wall seconds between the periodic statuses (a steady timer: they go out while the "
             "clock is held too); the contract's longest period is the most allowed",
             float_range=(0.1, STATUS_PERIOD_S))
+        self.expect_weather = declare(
+            self, "expect_weather", self.config.simulation.weather,
+            "a weather station reports: wait for its first SiteConditions before judging a "
+            "visit (up to weather_timeout_s from the first visit that needs it), not the "
+            "default sky (default: simulation.weather)")
         self.conditions_heard_at = -math.inf  # steady clock of the last report
+        self.weather_needed_at = -math.inf  # steady clock of the first need of a report
         self.weather_silent = False
         self.limits = self.config.sky_limits(self.site)  # checked before exposing
         # the queue, mount and done-set: the core stepper the offline run advances too
@@ -363,9 +369,16 @@ class TelescopeDriver(ManagedNode):
             self.tick()
 
     def take_conditions(self, msg: SiteConditions) -> None:
-        """Take in a report whose instant the held queue has run up to; follow the dome."""
+        """Take in a report whose instant the held queue has run up to; follow the dome.
+
+        One older than the last taken in, or the same again, is a repeat the station sent a
+        late reader of the topic (nodes/weather.py): ignored, the dome it shows is past.
+        """
         stamp = from_time_msg(msg.header.stamp)
         cond = Conditions(bool(msg.dome_open), msg.cloud_fraction, msg.seeing_arcsec)
+        if self.conditions and (stamp < self.conditions[-1][0]
+                                or self.conditions[-1] == (stamp, cond)):
+            return
         self.run_fault_model(stamp)  # the faults before this report act before it
         self.conditions = [c for c in self.conditions if c[0] < stamp][-500:] + [(stamp, cond)]
         was_open, self.dome_open = self.dome_open, cond.dome_open
@@ -382,11 +395,13 @@ class TelescopeDriver(ManagedNode):
 
         Once a weather station was heard it reports every slot, however late a loaded process
         hears it: waiting for the report (not for a sim-time deadline) is what keeps a dome
-        closing from arriving after the visit it aborts was judged. Never heard: the default;
-        silent for ``weather_timeout_s`` wall seconds: the last conditions heard.
+        closing from arriving after the visit it aborts was judged. Never heard: the default,
+        or with ``expect_weather`` None until the first report (a driver that matched the
+        station late must not judge the first visits under a sky it never had); silent for
+        ``weather_timeout_s`` wall seconds: the last conditions heard.
         """
         if not self.conditions:
-            return self.default_conditions
+            return None if self.awaiting_first_report() else self.default_conditions
         horizon = horizon_of(self.config, t)
         slot = horizon.start + (t - horizon.start) // horizon.slot_s * horizon.slot_s
         latest = [c for s, c in self.conditions if s <= t]
@@ -394,9 +409,27 @@ class TelescopeDriver(ManagedNode):
             return None  # the report of this slot is on its way (the weather reports each)
         return latest[-1] if latest else self.default_conditions
 
+    def awaiting_first_report(self) -> bool:
+        """``expect_weather``, nothing heard yet, and not given up on (``weather_timeout_s``).
+
+        The wait starts once ROS time reaches a horizon: no report is due before the first
+        slot (a night at 1x starts a minute ahead of it).
+        """
+        if self.conditions or not self.expect_weather:
+            return False
+        now = now_s(self)
+        return now < horizon_of(self.config, now).start or not self.weather_gone()
+
     def weather_gone(self) -> bool:
-        """No report for ``weather_timeout_s`` wall seconds: the station is taken as down."""
-        gone = time.monotonic() - self.conditions_heard_at > self.weather_timeout_s
+        """No report for ``weather_timeout_s`` wall seconds: the station is taken as down.
+
+        Before the first report the wait counts from the first need of one, not from the
+        process's start: it can wait longer than that for its graph before the night begins.
+        """
+        if self.weather_needed_at == -math.inf:
+            self.weather_needed_at = time.monotonic()
+        since = max(self.conditions_heard_at, self.weather_needed_at)
+        gone = time.monotonic() - since > self.weather_timeout_s
         if gone and not self.weather_silent:
             self.weather_silent = True
             self.get_logger().warn(f"no SiteConditions for {self.weather_timeout_s:g} s: going on "
@@ -477,7 +510,8 @@ class TelescopeDriver(ManagedNode):
         """
         if fault_rates(self.config.faults, self.telescope)[0] <= 0.0:
             return
-        until = self.reported_until(until)
+        if (until := self.reported_until(until)) is None:
+            return
         events = self.fault_schedule.due(until)
         horizon = horizon_of(self.config, until)
         # a later horizon draws its own faults (a late report of an earlier one replays none)
@@ -494,13 +528,16 @@ class TelescopeDriver(ManagedNode):
             else:
                 self.repair(at)
 
-    def reported_until(self, t: float) -> float:
+    def reported_until(self, t: float) -> float | None:
         """``t``, or less: the end of the last slot whose SiteConditions report came.
 
         A fault waits for the report of its slot as a visit's judgement does: the visits before
         it are decided under their own conditions first (the sim clock holds at the fault, so
-        the report comes). Never heard, or silent for ``weather_timeout_s``: ``t``.
+        the report comes). Never heard, or silent for ``weather_timeout_s``: ``t``; None while
+        the first report is awaited (``expect_weather``).
         """
+        if self.awaiting_first_report():
+            return None
         if not self.conditions or self.weather_gone():
             return t
         last = self.conditions[-1][0]

@@ -3,18 +3,24 @@
 With ``simulation.weather`` the values are the simulator's trace of the same day and seed
 (:func:`simulate_weather`), else the clear default (dome open, no cloud, median seeing).
 
-While ROS time holds (the sim clock waits at a horizon start or a dome change), the last slot's
-conditions go out again once a wall second: they are volatile, so a node that subscribed after
-they were sent -- a site process still starting when the clock reached the horizon start --
-would otherwise hear its dome state only at the next slot, and the clock, holding at a dome
-closing until every site took it in, waited its full ``site_report_timeout_s`` (20 s; seen in
-2 of 4 runs of test_weather_night.py). More than one report a slot is allowed (docs/interfaces.md).
+A reader that matches a site's topic late gets that site's recent reports again (the horizon's
+last ``SITE_CONDITIONS_QOS.depth`` slots, in order): they are volatile, so a node that matched
+after they were sent -- a site process or driver still starting when the clock reached the
+horizon start -- would otherwise hear its dome state only at the next slot. A site scheduler so
+left the clock, holding at a dome closing until every site took it in, waiting its full
+``site_report_timeout_s`` (20 s; 2 of 4 runs of test_weather_night.py), and a driver judged its
+first visits under the default sky (a weather night's first record differing from offline in
+its quality; CI, 1 run in ~10). The others on the topic ignore what they already took in. More
+than one report a slot is allowed (docs/interfaces.md).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
+from functools import partial
 
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from tasched_interfaces.msg import SiteConditions
 
@@ -28,15 +34,12 @@ from tasched_ros.nodes.common import (
     declare_strings,
     horizon_of,
     now_s,
-    steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import to_time_msg
-
-HELD_REPEAT_S = 1.0  # wall seconds between looks at a held ROS time (and repeats while held)
 
 
 class Weather(WithoutEventHandlers, Node):
@@ -52,17 +55,18 @@ class Weather(WithoutEventHandlers, Node):
             raise ParameterError(self.get_name(), "sites", f"unknown site(s) {unknown}")
         self.pubs = {
             s: self.create_publisher(
-                SiteConditions, names.site_conditions_topic(s), qos.SITE_CONDITIONS_QOS
+                SiteConditions, names.site_conditions_topic(s), qos.SITE_CONDITIONS_QOS,
+                event_callbacks=PublisherEventCallbacks(
+                    matched=partial(self.on_matched, s), use_default_callbacks=False),
             )
             for s in self.site_names
         }
         self.traces: dict[float, WeatherTrace] = {}
         self.last_slot = -1.0
-        self.last_published: tuple[Horizon, int] | None = None
-        self.seen_now = -1.0  # ROS time at the last look of repeat_while_held
-        self.n_published = self.n_repeated = 0
+        # the horizon's slots published last, oldest first: what a late reader is sent again
+        self.recent: deque[tuple[Horizon, int]] = deque(maxlen=qos.SITE_CONDITIONS_QOS.depth)
+        self.n_published = self.n_resent = 0
         self.timer = self.create_timer(TICK_S, self.tick)
-        self.held_timer = steady_timer(self, HELD_REPEAT_S, self.repeat_while_held)
         self.diagnostics = Diagnostics(self, self.diagnose)
 
     def tick(self) -> None:
@@ -75,19 +79,26 @@ class Weather(WithoutEventHandlers, Node):
             first = int((self.last_slot - horizon.start) // horizon.slot_s) + 1
         else:  # a new horizon: from its start if the previous one was published
             first = 0 if self.last_slot >= 0 else slot
+            self.recent.clear()
         for k in range(first, slot + 1):
             self.publish(horizon, k)
 
-    def repeat_while_held(self) -> None:
-        """The last slot's conditions again when ROS time has not moved for a wall second."""
-        now = now_s(self)
-        moved, self.seen_now = now != self.seen_now, now
-        if moved or self.last_published is None:
+    def publish(self, horizon: Horizon, slot: int) -> None:
+        """Every site's report of ``slot``; kept for a late reader."""
+        for i, site in enumerate(self.site_names):
+            self.pubs[site].publish(self.report(horizon, slot, i))
+        self.last_slot = horizon.start + slot * horizon.slot_s
+        self.recent.append((horizon, slot))
+        self.n_published += 1
+
+    def on_matched(self, site: str, info) -> None:
+        """A new reader of ``site``'s topic: the horizon's recent reports again (docstring)."""
+        if info.current_count_change <= 0:
             return
-        horizon, slot = self.last_published
-        start = horizon.start + slot * horizon.slot_s
-        if start <= now < start + horizon.slot_s:  # ROS time still in that slot
-            self.publish(horizon, slot, repeat=True)
+        i = self.site_names.index(site)
+        for horizon, slot in self.recent:
+            self.pubs[site].publish(self.report(horizon, slot, i))
+        self.n_resent += len(self.recent)
 
     def trace(self, horizon: Horizon) -> WeatherTrace | None:
         cfg = self.config
@@ -102,39 +113,32 @@ class Weather(WithoutEventHandlers, Node):
             }
         return self.traces[horizon.start]
 
-    def publish(self, horizon: Horizon, slot: int, repeat: bool = False) -> None:
-        w = self.config.weather
-        start = horizon.start + slot * horizon.slot_s
-        trace = self.trace(horizon)
-        for i, site in enumerate(self.site_names):
-            msg = SiteConditions(
-                site=site,
-                dome_open=True,
-                cloud_fraction=0.0,
-                seeing_arcsec=w.seeing_median_arcsec,
-                wind_speed_m_s=w.wind_mean_m_s,
-                humidity_percent=w.humidity_mean,
-            )
-            if trace is not None:
-                msg.dome_open = bool(trace.dome_open[i, slot])
-                msg.cloud_fraction = float(trace.cloud_fraction[i, slot])
-                msg.seeing_arcsec = float(trace.seeing_arcsec[i, slot])
-                msg.wind_speed_m_s = float(trace.wind_speed_m_s[i, slot])
-                msg.humidity_percent = float(trace.humidity_percent[i, slot])
-            msg.header.stamp = to_time_msg(start)
-            msg.header.frame_id = site
-            self.pubs[site].publish(msg)
-        if repeat:
-            self.n_repeated += 1
-            return
-        self.last_slot, self.last_published = start, (horizon, slot)
-        self.n_published += 1
+    def report(self, horizon: Horizon, slot: int, i: int) -> SiteConditions:
+        """The report of the ``i``-th site for ``slot`` of ``horizon``, stamped at its start."""
+        w, site, trace = self.config.weather, self.site_names[i], self.trace(horizon)
+        msg = SiteConditions(
+            site=site,
+            dome_open=True,
+            cloud_fraction=0.0,
+            seeing_arcsec=w.seeing_median_arcsec,
+            wind_speed_m_s=w.wind_mean_m_s,
+            humidity_percent=w.humidity_mean,
+        )
+        if trace is not None:
+            msg.dome_open = bool(trace.dome_open[i, slot])
+            msg.cloud_fraction = float(trace.cloud_fraction[i, slot])
+            msg.seeing_arcsec = float(trace.seeing_arcsec[i, slot])
+            msg.wind_speed_m_s = float(trace.wind_speed_m_s[i, slot])
+            msg.humidity_percent = float(trace.humidity_percent[i, slot])
+        msg.header.stamp = to_time_msg(horizon.start + slot * horizon.slot_s)
+        msg.header.frame_id = site
+        return msg
 
     def diagnose(self):
         return (
             OK,
             f"{len(self.site_names)} site(s)",
-            {"slots_published": self.n_published, "repeated_while_held": self.n_repeated,
+            {"slots_published": self.n_published, "resent_to_late_readers": self.n_resent,
              "simulated": self.config.simulation.weather},
         )
 

@@ -111,8 +111,12 @@ def test_a_standalone_driver_replaces_the_mock_of_tasched_site(ros_domain_id):
 
             ros.wait_for(queued, 30, "a queue for t2")
             held = (queues[-1].epoch, queues[-1].revision)
-            ros.wait_for(lambda: any((s.queue_epoch, s.queue_revision) == held
-                                     for s in status), 10, "the external driver taking it")
+
+            def taken() -> bool:  # stamped at the horizon start: t2 must have heard /clock too
+                clock.publish(Clock(clock=to_time_msg(H.start)))
+                return any((s.queue_epoch, s.queue_revision) == held for s in status)
+
+            ros.wait_for(taken, 10, "the external driver taking it")
             drivers = [ns for n, ns in ros.node.get_node_names_and_namespaces()
                        if n == "telescope_driver"]
             assert drivers.count(f"/{SITE}/{T2}") == 1, drivers  # the external one, no mock

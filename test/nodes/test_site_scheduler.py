@@ -186,6 +186,27 @@ def test_no_dispatch_before_the_clock_and_a_fault_cleared_under_a_closed_dome(gr
     assert site.diagnostics.rejected == {}
 
 
+def test_an_older_weather_report_sent_again_for_a_late_reader_is_ignored(graph):
+    """The station sends its recent reports again when a reader joins the topic: the site
+    that took in a closing since must not reopen on the old report and re-dispatch."""
+    site, queues = start_site(graph)
+    graph.ros.publisher(SitePlan, names.site_plan_topic(SITE.name), qos.SITE_PLAN_QOS).publish(
+        site_plan())
+    graph.run_clock(HORIZON.start, lambda t: all(queues[n] for n in TELS), step_s=0.0)
+    weather_pub = graph.ros.publisher(
+        SiteConditions, names.site_conditions_topic(SITE.name), qos.SITE_CONDITIONS_QOS
+    )
+    weather_pub.publish(conditions(True, HORIZON.start))
+    weather_pub.publish(conditions(False, HORIZON.start + 300.0))
+    graph.set_time(HORIZON.start + 310.0)
+    graph.ros.wait_for(lambda: not site.dome_open, 10, "the dome closing")
+    sent = {n: len(queues[n]) for n in TELS}
+    weather_pub.publish(conditions(True, HORIZON.start))  # the repeat for a late reader
+    time.sleep(1.0)
+    assert not site.dome_open
+    assert {n: len(queues[n]) for n in TELS} == sent  # nothing re-dispatched
+
+
 def test_a_report_is_stamped_with_the_instant_of_the_change_it_reports(graph):
     """The site's clock is often past a dome change or a fault when it hears it (1 us where
     the sim clock holds for a re-plan): its report, like the queue revision it goes out with,

@@ -172,6 +172,58 @@ def test_a_weather_station_that_falls_silent_does_not_stall_the_telescope(graph)
     assert record_from_msg(results[0]).outcome == Outcome.COMPLETED
 
 
+def test_a_driver_expecting_weather_judges_its_first_visit_under_the_first_report(graph):
+    """``expect_weather``: nothing is judged before the station's first report, however far
+    the clock ran (a driver that matched the station late judged its first visits under the
+    default sky: a weather night's first record differed from offline in its quality)."""
+    results, _, queue_pub = start_driver(graph, Parameter("expect_weather", value=True),
+                                         Parameter("weather_timeout_s", value=60.0))
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    send(queue_pub, [task(0, 600, 1200, 150.0, 20.0)])
+    graph.run_clock(H0, lambda t: t >= H0 + 1500, step_s=100.0)
+    time.sleep(0.5)
+    assert not results, "judged before any report"
+    for k in range(6):  # the station's reports of 0 .. 1500 s: seeing far past the cut
+        report = SiteConditions(site=SITE.name, dome_open=True, seeing_arcsec=4.0)
+        report.header.stamp = to_time_msg(H0 + 300.0 * k)
+        conditions.publish(report)
+    graph.ros.wait_for(lambda: results, 10, "the visit's result")
+    record = record_from_msg(results[0])
+    assert record.outcome == Outcome.COMPLETED and not record.quality_ok
+    assert record.seeing_arcsec >= 4.0
+
+
+def test_an_older_report_sent_again_for_a_late_reader_changes_nothing(graph):
+    """The station sends its recent reports again when a reader joins the topic: a driver
+    that took them in already ignores the old open dome and stays CLOSED."""
+    _, status, _ = start_driver(graph)
+    driver = graph.nodes[-1]
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+
+    def dome(t: float, is_open: bool) -> None:
+        report = SiteConditions(site=SITE.name, dome_open=is_open, seeing_arcsec=1.0)
+        report.header.stamp = to_time_msg(t)
+        conditions.publish(report)
+
+    graph.set_time(H0)
+    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
+    dome(H0, True)
+    dome(H0 + 300.0, False)
+    graph.run_clock(H0, lambda t: t >= H0 + 400, step_s=50.0)
+    graph.ros.wait_for(lambda: status and status[-1].state == TelescopeStatus.CLOSED, 10,
+                       "CLOSED")
+    n = len(status)
+    dome(H0, True)  # the repeats for a late reader
+    dome(H0 + 300.0, False)
+    graph.set_time(H0 + 450.0)
+    time.sleep(1.0)
+    assert not driver.dome_open
+    assert [s.reason for s in status[n:] if s.state != TelescopeStatus.CLOSED] == []
+    assert [s for s, _ in driver.conditions] == [H0, H0 + 300.0]
+
+
 def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
     results, status, queue_pub = start_driver(graph)
     graph.set_time(H0)

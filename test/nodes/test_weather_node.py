@@ -1,8 +1,9 @@
-"""The weather node's reports while the sim clock holds: a late subscriber still hears the slot.
+"""The weather node's reports: a reader that joins late still hears the slots it missed.
 
-Conditions are volatile; a site process that subscribed just after the clock reached a horizon
-start missed the slot's report, and the clock, holding at a dome closing there until the site
-took it in, waited its full report timeout (20 s of a weather night).
+Conditions are volatile; a site process or driver that matched the topic just after the clock
+reached a horizon start missed the slot's report: a site scheduler left the clock, holding at a
+dome closing there, waiting its full report timeout (20 s of a weather night), a driver judged
+its first visits under the default sky.
 """
 
 from __future__ import annotations
@@ -12,30 +13,41 @@ import time
 from nodegraph import HORIZON, SITE, node_params
 from tasched_interfaces.msg import SiteConditions
 
-from tasched_ros.nodes.weather import HELD_REPEAT_S, Weather
+from tasched_ros.nodes.weather import Weather
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg
 
 
-def test_a_held_clock_repeats_the_slot_for_a_late_subscriber_and_a_moving_one_does_not(graph):
-    graph.add(Weather, parameter_overrides=node_params())
+def stamps(reports: list[SiteConditions]) -> list[float]:
+    return [from_time_msg(m.header.stamp) - HORIZON.start for m in reports]
+
+
+def test_a_late_reader_gets_the_slots_it_missed_in_order_and_no_more(graph):
+    weather = graph.add(Weather, parameter_overrides=node_params())
     topic = names.site_conditions_topic(SITE.name)
     early = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
     graph.ros.wait_for(lambda: graph.clock_pub.get_subscription_count() >= 1, 10.0,
                        "the weather's /clock subscription")
-    t = HORIZON.start + 10.0
-    graph.set_time(t)  # and no further: held
-    graph.ros.wait_for(lambda: early, 10.0, "the slot's report")
+    graph.ros.wait_for(lambda: weather.pubs[SITE.name].get_subscription_count() >= 1, 10.0,
+                       "the early reader matched")
+    time.sleep(0.5)  # and the match's event handled (nothing to send again yet)
+    slot = HORIZON.slot_s
+    for t in (10.0, slot + 10.0, 2 * slot + 10.0):  # the clock moves through three slots
+        graph.set_time(HORIZON.start + t)
+        graph.ros.wait_for(lambda t=t: stamps(early)[-1:] == [t // slot * slot], 10.0,
+                           f"the report of {t // slot * slot:.0f} s")
+    assert stamps(early) == [0.0, slot, 2 * slot]
+    n_early = len(early)
     late = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
-    graph.ros.wait_for(lambda: late, 4.0 * HELD_REPEAT_S, "the slot's report again, held")
-    assert from_time_msg(late[0].header.stamp) == from_time_msg(early[0].header.stamp)
-    assert late[0].dome_open == early[0].dome_open
-    # ROS time moving inside the slot (a clock at 1x): one report a slot, no repeats
-    moving = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
-    end = time.monotonic() + 2.5 * HELD_REPEAT_S  # two looks at least
+    graph.ros.wait_for(lambda: len(late) >= 3, 10.0, "the slots again, for the late reader")
+    assert stamps(late) == [0.0, slot, 2 * slot]
+    assert [m.dome_open for m in late] == [m.dome_open for m in early[:3]]
+    # ROS time moving inside the slot: nothing more until the next slot
+    end = time.monotonic() + 2.0
+    t = 2 * slot + 10.0
     while time.monotonic() < end:
         t += 0.1
-        graph.set_time(t)
+        graph.set_time(HORIZON.start + t)
         pause = time.monotonic() + 0.1
         graph.ros.wait_for(lambda p=pause: time.monotonic() >= p, 1.0, "a tenth of a second")
-    assert moving == [], [from_time_msg(m.header.stamp) for m in moving]
+    assert stamps(late) == [0.0, slot, 2 * slot] and len(early) == n_early + 3, stamps(early)
