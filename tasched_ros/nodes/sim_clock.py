@@ -338,6 +338,10 @@ class SimClock(WithoutEventHandlers, Node):
         self.get_logger().info(f"holding at {at:.0f} for {plan_id} ({trigger.reason})")
         return self.replan_wait[0]
 
+    def before_instant(self, hold: int) -> int:
+        """The clock time (ns) just before the instant ``hold`` stands for."""
+        return math.floor(self.instant_of.get(hold, hold / NS) * NS) - 1
+
     def hold_ns(self, at: float) -> int:
         """The clock time (ns) that holds instant ``at`` (remembered: it still reads as ``at``).
 
@@ -384,11 +388,14 @@ class SimClock(WithoutEventHandlers, Node):
             plan = next((h for h in self.holds if not self.ready(h)), None)
             event = next((at for at in sorted(self.event_holds) if not self.event_ready(at)),
                          None)
-            # a re-plan is looked for only up to the first hold not ready: the reports of its
+            # a re-plan is looked for only before the first hold not ready: the reports of its
             # plan or event are still to come, and the watch must not decide on the old ones (a
-            # closure the dome's pending reopening ends would fall due "later", sticky)
-            ahead = min((h for h in (plan, event) if h is not None), default=target)
-            replan = None if self.watch is None else self.replan_hold(min(target, ahead))
+            # closure the dome's pending reopening ends would fall due "later", sticky) nor on
+            # some of the instant's (a dome opening's first driver back: "alma/t2 out for 35
+            # min", which no one else saw, and a 5-site night's clock held 20 s for it)
+            ahead = min((h for h in (plan, event) if h is not None), default=None)
+            limit = target if ahead is None else min(target, self.before_instant(ahead))
+            replan = None if self.watch is None else self.replan_hold(limit)
             blocked = min((h for h in (plan, event, replan) if h is not None), default=None)
         if blocked is not None and target >= blocked >= self.t_ns:
             if blocked != self.t_ns:  # straight on to the next hold: this one is over

@@ -3,6 +3,12 @@
 With ``simulation.weather`` the values are the simulator's trace of the same day and seed
 (:func:`simulate_weather`), else the clear default (dome open, no cloud, median seeing).
 
+While ROS time holds (the sim clock waits at a horizon start, a modelled event or a re-plan),
+the last slot's reports go out again once a wall second: a driver takes a station silent for its
+``weather_timeout_s`` (10 s) as down and stops waiting for each slot's report, and a hold can
+last longer (20 s when a site is late; seen in a 5-site soak once the repeats were dropped: every
+driver gave up at each 20 s hold). The repeats are the station's sign of life.
+
 A reader that matches a site's topic late gets that site's recent reports again (the horizon's
 last ``SITE_CONDITIONS_QOS.depth`` slots, in order): they are volatile, so a node that matched
 after they were sent -- a site process or driver still starting when the clock reached the
@@ -34,12 +40,15 @@ from tasched_ros.nodes.common import (
     declare_strings,
     horizon_of,
     now_s,
+    steady_timer,
 )
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.event_handlers import WithoutEventHandlers
 from tasched_ros.ros.params import ParameterError
 from tasched_ros.ros.runner import run_nodes
 from tasched_ros.ros.timeconv import to_time_msg
+
+HELD_REPEAT_S = 1.0  # wall seconds between looks at a held ROS time (and repeats while held)
 
 
 class Weather(WithoutEventHandlers, Node):
@@ -65,8 +74,10 @@ class Weather(WithoutEventHandlers, Node):
         self.last_slot = -1.0
         # the horizon's slots published last, oldest first: what a late reader is sent again
         self.recent: deque[tuple[Horizon, int]] = deque(maxlen=qos.SITE_CONDITIONS_QOS.depth)
-        self.n_published = self.n_resent = 0
+        self.seen_now = -1.0  # ROS time at the last look of repeat_while_held
+        self.n_published = self.n_resent = self.n_repeated = 0
         self.timer = self.create_timer(TICK_S, self.tick)
+        self.held_timer = steady_timer(self, HELD_REPEAT_S, self.repeat_while_held)
         self.diagnostics = Diagnostics(self, self.diagnose)
 
     def tick(self) -> None:
@@ -83,10 +94,24 @@ class Weather(WithoutEventHandlers, Node):
         for k in range(first, slot + 1):
             self.publish(horizon, k)
 
-    def publish(self, horizon: Horizon, slot: int) -> None:
-        """Every site's report of ``slot``; kept for a late reader."""
+    def repeat_while_held(self) -> None:
+        """The last slot's reports again when ROS time has not moved for a wall second."""
+        now = now_s(self)
+        moved, self.seen_now = now != self.seen_now, now
+        if moved or not self.recent:
+            return
+        horizon, slot = self.recent[-1]
+        start = horizon.start + slot * horizon.slot_s
+        if start <= now < start + horizon.slot_s:  # ROS time still in that slot
+            self.publish(horizon, slot, repeat=True)
+
+    def publish(self, horizon: Horizon, slot: int, repeat: bool = False) -> None:
+        """Every site's report of ``slot``; kept for a late reader (unless a repeat)."""
         for i, site in enumerate(self.site_names):
             self.pubs[site].publish(self.report(horizon, slot, i))
+        if repeat:
+            self.n_repeated += 1
+            return
         self.last_slot = horizon.start + slot * horizon.slot_s
         self.recent.append((horizon, slot))
         self.n_published += 1
@@ -138,7 +163,8 @@ class Weather(WithoutEventHandlers, Node):
         return (
             OK,
             f"{len(self.site_names)} site(s)",
-            {"slots_published": self.n_published, "resent_to_late_readers": self.n_resent,
+            {"slots_published": self.n_published, "repeated_while_held": self.n_repeated,
+             "resent_to_late_readers": self.n_resent,
              "simulated": self.config.simulation.weather},
         )
 

@@ -16,9 +16,9 @@ from tasched_ros.ros.runner import run_nodes
 class BrokenWeather(Weather):
     """The weather node, silent in odd slots."""
 
-    def publish(self, horizon: Horizon, slot: int) -> None:
+    def publish(self, horizon: Horizon, slot: int, repeat: bool = False) -> None:
         if slot % 2 == 0:
-            super().publish(horizon, slot)
+            super().publish(horizon, slot, repeat)
 
 
 def main(args: Sequence[str] | None = None) -> int:

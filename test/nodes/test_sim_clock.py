@@ -235,6 +235,38 @@ def test_a_held_replan_counts_as_made_for_what_the_instant_s_reports_all_say(gra
     assert clock.replan_wait is None, "it foresaw a re-plan nothing made due"
 
 
+def test_no_replan_is_foreseen_on_some_of_a_held_event_s_reports(graph):
+    """At a held fault the site's reports of the instant come one by one (each driver's status
+    makes one): one that has not taken the fault in yet, but lists another telescope out, must
+    not make the clock foresee a re-plan for it -- a 5-site night's clock so held 20 s at a dome
+    opening for "alma/t2 out for 35 min", which the global scheduler, reading them all, never
+    planned. Once the fault is taken in, the re-plan it makes due is held for."""
+    clock = graph.add(SimClock, parameter_overrides=node_params(
+        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
+        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
+        Parameter("replan.enabled", value=True), Parameter("replan.min_interval_s", value=0.0),
+        Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
+    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
+    event = first_fault()
+    site = next(s for s in CONFIG.sites() if s.name == event.site)
+    assert site.n_telescopes == 2
+    pub = graph.ros.publisher(SiteReport, names.site_report_topic(site.name),
+                              qos.SITE_REPORT_QOS)
+    plan_out_at_the_start(graph, ticks)
+    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    some = SiteReport(site=site.name, plan_id=PLAN_ID, telescopes_available=[event.telescope])
+    some.header.stamp = to_time_msg(event.at)
+    pub.publish(some)  # the faulty telescope still in, the other one not (yet)
+    graph.ros.wait_for(lambda: len(clock.watch.heard.get(site.name, ())) == 1, 10.0,
+                       "the first report of the instant")
+    time.sleep(1.0)
+    assert clock.replan_wait is None, "foreseen on some of the instant's reports"
+    pub.publish(taken_in(event))
+    graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
+    assert clock.replan_wait[2] == event.at
+    assert clock.replan_wait[3][site.name] == 1
+
+
 def test_after_its_end_the_clock_repeats_the_end_time_for_late_joiners(graph):
     """A process restarted after the night's last /clock step still learns the time."""
     graph.add(SimClock, parameter_overrides=node_params(

@@ -13,7 +13,7 @@ import time
 from nodegraph import HORIZON, SITE, node_params
 from tasched_interfaces.msg import SiteConditions
 
-from tasched_ros.nodes.weather import Weather
+from tasched_ros.nodes.weather import HELD_REPEAT_S, Weather
 from tasched_ros.ros import names, qos
 from tasched_ros.ros.timeconv import from_time_msg
 
@@ -22,7 +22,7 @@ def stamps(reports: list[SiteConditions]) -> list[float]:
     return [from_time_msg(m.header.stamp) - HORIZON.start for m in reports]
 
 
-def test_a_late_reader_gets_the_slots_it_missed_in_order_and_no_more(graph):
+def test_a_late_reader_gets_the_slots_it_missed_a_held_clock_repeats_a_moving_one_not(graph):
     weather = graph.add(Weather, parameter_overrides=node_params())
     topic = names.site_conditions_topic(SITE.name)
     early = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
@@ -37,17 +37,22 @@ def test_a_late_reader_gets_the_slots_it_missed_in_order_and_no_more(graph):
         graph.ros.wait_for(lambda t=t: stamps(early)[-1:] == [t // slot * slot], 10.0,
                            f"the report of {t // slot * slot:.0f} s")
     assert stamps(early) == [0.0, slot, 2 * slot]
-    n_early = len(early)
     late = graph.ros.collect(SiteConditions, topic, qos.SITE_CONDITIONS_QOS)
     graph.ros.wait_for(lambda: len(late) >= 3, 10.0, "the slots again, for the late reader")
-    assert stamps(late) == [0.0, slot, 2 * slot]
-    assert [m.dome_open for m in late] == [m.dome_open for m in early[:3]]
+    assert stamps(late)[:3] == [0.0, slot, 2 * slot]
+    assert [m.dome_open for m in late[:3]] == [m.dome_open for m in early[:3]]
+    # ROS time held: the slot's report once a wall second (the station's sign of life)
+    held = len(early)
+    graph.ros.wait_for(lambda: len(early) > held, 4.0 * HELD_REPEAT_S, "a repeat, held")
+    assert stamps(early)[held:] == [2 * slot]
     # ROS time moving inside the slot: nothing more until the next slot
-    end = time.monotonic() + 2.0
+    time.sleep(0.2)
+    moving = len(early)
+    end = time.monotonic() + 2.5 * HELD_REPEAT_S  # two looks at least
     t = 2 * slot + 10.0
     while time.monotonic() < end:
         t += 0.1
         graph.set_time(HORIZON.start + t)
         pause = time.monotonic() + 0.1
         graph.ros.wait_for(lambda p=pause: time.monotonic() >= p, 1.0, "a tenth of a second")
-    assert stamps(late) == [0.0, slot, 2 * slot] and len(early) == n_early + 3, stamps(early)
+    assert stamps(early)[moving:] == []
