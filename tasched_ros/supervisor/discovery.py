@@ -30,6 +30,7 @@ the old one and tell the new one everything, as at start-up.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -74,6 +75,32 @@ SUPER_CLIENT_VAR = "ROS_SUPER_CLIENT"
 def server_port(domain_id: int) -> int:
     """The UDP port of a night's discovery server on ``domain_id``."""
     return PORT_BASE + domain_id
+
+
+def udp_port_holders(port: int, proc: Path = Path("/proc")) -> list[str]:
+    """``pid (command)`` of each process with a UDP socket bound to ``port`` (IPv4).
+
+    A restarted server that cannot bind its port exits at once ("Discovery Server wasn't able
+    to allocate the specified listening port"); seen once in CI, never reproduced alone. The
+    supervisor names who held the port then: the kernel's socket table (``/proc/net/udp``)
+    and each process's open descriptors (those this user may read).
+    """
+    try:
+        rows = (proc / "net" / "udp").read_text().splitlines()[1:]
+    except OSError:
+        return []
+    inodes = {f"socket:[{r.split()[9]}]" for r in rows
+              if int(r.split()[1].rsplit(":", 1)[1], 16) == port}
+    holders = []
+    for pid_dir in (d for d in proc.iterdir() if d.name.isdigit()) if inodes else ():
+        try:
+            held = any(os.readlink(fd) in inodes for fd in (pid_dir / "fd").iterdir())
+            command = (pid_dir / "cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+        except OSError:
+            continue  # gone meanwhile, or not ours to read
+        if held:
+            holders.append(f"{pid_dir.name} ({command[:120]})")
+    return holders
 
 
 @cache

@@ -563,6 +563,12 @@ class Night:
         """
         spec = next((s for s in self.specs if s.name == name), None)
         server = name == discovery.PROCESS and self.discovery is not None
+        if server and status > 0:  # it could not start: its port, most likely
+            port = self.discovery.port
+            holders = discovery.udp_port_holders(port)
+            print(f"tasched-night: discovery_server exit status {status}; UDP port {port} held "
+                  f"by {', '.join(holders) if holders else 'no process (free when looked at)'}",
+                  file=sys.stderr, flush=True)
         if (spec is None and not server) or not self.restart_policy.allows(name, status):
             return False
         restart = self.restart_policy.restart(

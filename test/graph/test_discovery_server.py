@@ -13,6 +13,8 @@ are checked without starting anything.
 from __future__ import annotations
 
 import json
+import os
+import socket
 import subprocess
 from pathlib import Path
 
@@ -28,6 +30,16 @@ from tasched_ros.supervisor.night import Night, child_environment, parse_args
 
 SERVER_KILL_S = 1800.0
 GLOBAL_KILL_S = 3600.0  # 1.8 wall s later at 1000x: the server is still down
+
+
+def test_the_holder_of_a_udp_port_is_named_and_a_free_port_has_none():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        holders = discovery.udp_port_holders(port)
+        assert [h.split()[0] for h in holders] == [str(os.getpid())], holders
+        assert "python" in holders[0]
+    assert discovery.udp_port_holders(port) == []
 
 
 def test_clients_get_the_server_and_only_whole_graph_readers_are_super_clients(monkeypatch):

@@ -1,4 +1,4 @@
-"""The package's nodes poll no QoS event handlers, unless a caller asks for one.
+"""The package's nodes poll no default QoS event handlers, only those a caller asks for.
 
 Each default handler is a waitable rebuilt into the wait set at every wake-up (half of an idle
 site process's CPU); the graph's endpoints use the named profiles and never mismatch.
@@ -35,8 +35,10 @@ def test_nodes_create_endpoints_without_default_event_handlers(ros_domain_id):
         weather = Weather(context=ros.context)
         probe = Probe("probe", context=ros.context)
         try:
-            assert len(list(weather.publishers)) > 1  # its stations and /parameter_events
-            assert list(weather.waitables) == []
+            # its stations and /parameter_events; a station's only handler is the one it asks
+            # for, its writer's matched event (a late reader is sent the slots it missed)
+            assert len(list(weather.publishers)) > 1
+            assert len(list(weather.waitables)) == len(weather.pubs) > 0
             assert len(list(probe.subscriptions)) == 2
             assert len(list(probe.waitables)) == 1  # only the handler the caller asked for
         finally:
