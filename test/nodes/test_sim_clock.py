@@ -175,9 +175,9 @@ def test_a_hold_times_out_from_the_clock_s_arrival_not_from_a_hold_it_came_from(
     graph.ros.wait_for(lambda: now(ticks) > event.at + 1.0, 10.0, f"the clock past {event.label}")
 
 
-def held_for_the_first_faults_replan(graph):
-    """A clock re-planning at once on any telescope out, held for the re-plan that the first
-    modelled fault's report makes due: the clock, the fault, a SiteReport publisher per site."""
+def at_the_first_fault(graph):
+    """A clock re-planning at once on any telescope out, held at the first modelled fault:
+    the clock, the fault, a SiteReport publisher per site."""
     clock = graph.add(SimClock, parameter_overrides=node_params(
         Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
         Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
@@ -189,6 +189,12 @@ def held_for_the_first_faults_replan(graph):
             for s in SITES}
     plan_out_at_the_start(graph, ticks)
     graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    return clock, event, pubs
+
+
+def held_for_the_first_faults_replan(graph):
+    """:func:`at_the_first_fault`, held for the re-plan that the fault's report makes due."""
+    clock, event, pubs = at_the_first_fault(graph)
     pubs[event.site].publish(taken_in(event))
     graph.ros.wait_for(lambda: clock.replan_wait is not None, 10.0, "the re-plan's hold")
     return clock, event, pubs
@@ -241,19 +247,10 @@ def test_no_replan_is_foreseen_on_some_of_a_held_event_s_reports(graph):
     not make the clock foresee a re-plan for it -- a 5-site night's clock so held 20 s at a dome
     opening for "alma/t2 out for 35 min", which the global scheduler, reading them all, never
     planned. Once the fault is taken in, the re-plan it makes due is held for."""
-    clock = graph.add(SimClock, parameter_overrides=node_params(
-        Parameter("speed", value=2000.0), Parameter("site_report_timeout_s", value=600.0),
-        Parameter("hold_for_sites", value=False), Parameter("faults.mtbf_h", value=1.0),
-        Parameter("replan.enabled", value=True), Parameter("replan.min_interval_s", value=0.0),
-        Parameter("replan.out_of_service_after_s", value=0.0), sim_time=False))
-    ticks = graph.ros.collect(Clock, names.CLOCK_TOPIC, qos.CLOCK_QOS)
-    event = first_fault()
+    clock, event, pubs = at_the_first_fault(graph)
     site = next(s for s in CONFIG.sites() if s.name == event.site)
     assert site.n_telescopes == 2
-    pub = graph.ros.publisher(SiteReport, names.site_report_topic(site.name),
-                              qos.SITE_REPORT_QOS)
-    plan_out_at_the_start(graph, ticks)
-    graph.ros.wait_for(lambda: now(ticks) >= event.at, 20.0, f"the clock at {event.label}")
+    pub = pubs[site.name]
     some = SiteReport(site=site.name, plan_id=PLAN_ID, telescopes_available=[event.telescope])
     some.header.stamp = to_time_msg(event.at)
     pub.publish(some)  # the faulty telescope still in, the other one not (yet)

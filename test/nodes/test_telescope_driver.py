@@ -108,6 +108,13 @@ def send(queue_pub, tasks, revision=1, epoch=0, stamp=None):
     queue_pub.publish(msg)
 
 
+def sky(conditions, t: float, dome_open: bool = True, seeing_arcsec: float = 1.0) -> None:
+    """Publish the weather's report of instant ``t`` on ``conditions``."""
+    report = SiteConditions(site=SITE.name, dome_open=dome_open, seeing_arcsec=seeing_arcsec)
+    report.header.stamp = to_time_msg(t)
+    conditions.publish(report)
+
+
 def astropy_outcome(rec, job: ObservationTask) -> Outcome:
     """The outcome a record must have, from astropy alone: COMPLETED when the field is above
     the altitude limit, the sun below twilight and the moon far enough at every exposure edge
@@ -185,9 +192,7 @@ def test_a_driver_expecting_weather_judges_its_first_visit_under_the_first_repor
     time.sleep(0.5)
     assert not results, "judged before any report"
     for k in range(6):  # the station's reports of 0 .. 1500 s: seeing far past the cut
-        report = SiteConditions(site=SITE.name, dome_open=True, seeing_arcsec=4.0)
-        report.header.stamp = to_time_msg(H0 + 300.0 * k)
-        conditions.publish(report)
+        sky(conditions, H0 + 300.0 * k, seeing_arcsec=4.0)
     graph.ros.wait_for(lambda: results, 10, "the visit's result")
     record = record_from_msg(results[0])
     assert record.outcome == Outcome.COMPLETED and not record.quality_ok
@@ -201,22 +206,16 @@ def test_an_older_report_sent_again_for_a_late_reader_changes_nothing(graph):
     driver = graph.nodes[-1]
     conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
                                      qos.SITE_CONDITIONS_QOS)
-
-    def dome(t: float, is_open: bool) -> None:
-        report = SiteConditions(site=SITE.name, dome_open=is_open, seeing_arcsec=1.0)
-        report.header.stamp = to_time_msg(t)
-        conditions.publish(report)
-
     graph.set_time(H0)
     graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
-    dome(H0, True)
-    dome(H0 + 300.0, False)
+    sky(conditions, H0)
+    sky(conditions, H0 + 300.0, dome_open=False)
     graph.run_clock(H0, lambda t: t >= H0 + 400, step_s=50.0)
     graph.ros.wait_for(lambda: status and status[-1].state == TelescopeStatus.CLOSED, 10,
                        "CLOSED")
     n = len(status)
-    dome(H0, True)  # the repeats for a late reader
-    dome(H0 + 300.0, False)
+    sky(conditions, H0)  # the repeats for a late reader
+    sky(conditions, H0 + 300.0, dome_open=False)
     graph.set_time(H0 + 450.0)
     time.sleep(1.0)
     assert not driver.dome_open
@@ -583,23 +582,17 @@ def test_a_due_revision_waits_for_the_sky_up_to_its_instant(graph):
     driver = graph.nodes[-1]
     conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
                                      qos.SITE_CONDITIONS_QOS)
-
-    def sky(at: float, dome_open: bool) -> None:
-        msg = SiteConditions(site=SITE.name, dome_open=dome_open, seeing_arcsec=1.0)
-        msg.header.stamp = to_time_msg(H0 + at)
-        conditions.publish(msg)
-
     send(queue_pub, [task(0, 600, 1800, 150.0, 20.0)], revision=1)
     graph.set_time(H0)
     for at in (0.0, 300.0, 600.0):
-        sky(at, True)
+        sky(conditions, H0 + at)
     t = graph.run_clock(H0, lambda t: t >= H0 + 800)
     graph.ros.wait_for(lambda: status[-1].state == TelescopeStatus.EXPOSING, 10, "exposing")
     send(queue_pub, [task(1, 1800, 3600, 160.0, 20.0)], revision=2, stamp=H0 + 1000)
     graph.run_clock(t, lambda t: t >= H0 + 1100)
     time.sleep(0.5)
     assert driver.revision == 1 and not results, "taken in before the sky was known"
-    sky(900.0, False)
+    sky(conditions, H0 + 900.0, dome_open=False)
     graph.ros.wait_for(lambda: results and driver.revision == 2, 10,
                        "the dome's abort, then the revision")
     record = record_from_msg(results[0])
