@@ -29,6 +29,7 @@ from rclpy.qos import QoSProfile
 
 from tasched_ros.ros import env
 from tasched_ros.ros.participant import first_node
+from tasched_ros.ros.runner import spin_through_errors
 
 
 class RosTimeout(AssertionError):
@@ -61,8 +62,14 @@ class RosHarness:
         self._closed = False
 
     def _spin(self) -> None:
+        """Spin until closed; a callback's exception is logged and survived, as in a node.
+
+        It used to end the spin silently: the supervisor's monitor, hearing its first /clock
+        before it had finished building itself, then heard nothing more -- a CI night whose
+        night.json had no plan and no result of the 24 in its ledger.
+        """
         try:
-            self.executor.spin()
+            spin_through_errors(self.executor, self.node.get_name())
         except Exception:  # noqa: BLE001  (shutdown races end the spin)
             pass
 

@@ -305,7 +305,8 @@ def overrides_of(args: argparse.Namespace) -> list[str]:
 class Monitor:
     """The supervisor's own node: sim time, plans and results, for the progress line."""
 
-    def __init__(self, domain_id: int, progress: Progress, clock: bool = True) -> None:
+    def __init__(self, domain_id: int, progress: Progress, horizon_starts: Sequence[float],
+                 clock: bool = True) -> None:
         from tasched_interfaces.msg import ObservationResult, PlanStatistics
 
         from ..ros import qos
@@ -314,6 +315,7 @@ class Monitor:
 
         self.progress = progress
         self._seconds = from_time_msg
+        self.horizon_starts = list(horizon_starts)  # before any subscription: callbacks read it
         self.ros = RosHarness(SUPERVISOR_NODE, domain_id=domain_id)
         node = self.ros.node
         if clock:
@@ -322,7 +324,6 @@ class Monitor:
                                  self._on_result, qos.OBSERVATION_RESULTS_QOS)
         node.create_subscription(PlanStatistics, names.PLAN_STATISTICS_TOPIC, self._on_plan,
                                  qos.PLAN_STATISTICS_QOS)
-        self.horizon_starts: list[float] = []
 
     def listen_to_clock(self) -> None:
         """Subscribe /clock: the sim clock counts this subscriber before it starts."""
@@ -613,9 +614,9 @@ class Night:
             os.environ.pop(var, None)
         if self.discovery is not None:  # the monitor is a client of the night's server
             os.environ.update(self.discovery.client_environment({}))
-        monitor = self.monitor = Monitor(self.domain_id, self.progress, clock=not self.managed)
-        monitor.horizon_starts = [self.config.horizon_at(k).start
-                                  for k in range(self.config.simulation.days)]
+        starts = [self.config.horizon_at(k).start for k in range(self.config.simulation.days)]
+        monitor = self.monitor = Monitor(self.domain_id, self.progress, starts,
+                                         clock=not self.managed)
         if self.managed:
             from .lifecycle import LifecycleManager
 
