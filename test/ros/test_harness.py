@@ -8,7 +8,7 @@ ledger and none, nor any plan, in night.json).
 from __future__ import annotations
 
 import pytest
-from std_msgs.msg import String
+from diagnostic_msgs.msg import KeyValue
 
 from tasched_ros.ros import qos
 from tasched_ros.ros.harness import RosHarness
@@ -20,15 +20,15 @@ def test_a_callback_that_raises_does_not_stop_the_others(ros_domain_id, capfd):
     with RosHarness("harness_probe", domain_id=ros_domain_id) as ros:
         heard: list[str] = []
 
-        def fragile(msg: String) -> None:
-            heard.append(msg.data)
-            if msg.data == "first":
+        def fragile(msg: KeyValue) -> None:
+            heard.append(msg.value)
+            if msg.value == "first":
                 raise RuntimeError("a callback bug")
 
-        ros.node.create_subscription(String, "harness_probe", fragile, qos.reliable_stream(10))
-        pub = ros.publisher(String, "harness_probe", qos.reliable_stream(10))
-        pub.publish(String(data="first"))
+        ros.node.create_subscription(KeyValue, "harness_probe", fragile, qos.reliable_stream(10))
+        pub = ros.publisher(KeyValue, "harness_probe", qos.reliable_stream(10))
+        pub.publish(KeyValue(value="first"))
         ros.wait_for(lambda: heard, 10.0, "the first message")
-        pub.publish(String(data="second"))
+        pub.publish(KeyValue(value="second"))
         ros.wait_for(lambda: heard == ["first", "second"], 10.0, "the second, after the error")
     assert "RuntimeError: a callback bug" in capfd.readouterr().err
