@@ -33,6 +33,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import yaml
@@ -450,6 +451,10 @@ class Night:
         self.hosts = self._hosts(args) if args.hosts == "netns" else None
         self.discovery = self._discovery_server(args)
         self.server_due_s: float | None = None  # wall s at which an ended server starts again
+        # restarts held while the server is down: a client started then bound the server's own
+        # UDP port (CI: "port 7004 held by" the restarted global scheduler), and no restart of
+        # the server could listen again
+        self.after_server: list[Callable[[], None]] = []
         self.progress = Progress()
         self.restart_policy = RestartPolicy()
         self.stop_signal: int | None = None
@@ -550,11 +555,21 @@ class Night:
         """The ended server starts again once its clients' lease on it ran out (.discovery)."""
         self.server_due_s = self.progress.wall() + discovery.RESTART_DELAY_S
 
+    def when_server_up(self, launch: Callable[[], None]) -> None:
+        """``launch`` now, or once the ended discovery server has started again."""
+        if self.server_due_s is None:
+            launch()
+        else:
+            self.after_server.append(launch)
+
     def start_due_server(self) -> None:
         """Start the ended server again once its clients' lease on it ran out (.discovery)."""
         if self.server_due_s is not None and self.progress.wall() >= self.server_due_s:
             self.start_discovery_server(append=True)
             print("tasched-night: discovery_server started again", file=sys.stderr, flush=True)
+            held, self.after_server = self.after_server, []
+            for launch in held:
+                launch()
 
     def restart_requested(self, name: str, status: int) -> bool:
         """Start the ended ``name`` again if the restart policy allows it (.restarts).
@@ -575,7 +590,8 @@ class Night:
         restart = self.restart_policy.restart(
             self.group, name, status, self.progress.wall(),
             self.restart_server_later if server
-            else lambda extra: self.launch(spec, fork=False, append=True, extra=extra))
+            else lambda extra: self.when_server_up(
+                partial(self.launch, spec, fork=False, append=True, extra=extra)))
         print(f"tasched-night: {name} {restart.why()}: starting it again", file=sys.stderr,
               flush=True)
         if self.manager is not None and not server:  # it starts unconfigured: bring it up
