@@ -81,9 +81,10 @@ def udp_port_holders(port: int, proc: Path = Path("/proc")) -> list[str]:
     """``pid (command)`` of each process with a UDP socket bound to ``port`` (IPv4).
 
     A restarted server that cannot bind its port exits at once ("Discovery Server wasn't able
-    to allocate the specified listening port"); seen once in CI, never reproduced alone. The
-    supervisor names who held the port then: the kernel's socket table (``/proc/net/udp``)
-    and each process's open descriptors (those this user may read).
+    to allocate the specified listening port"); seen twice in CI, never reproduced alone. The
+    supervisor names who held the port then (the second time: a global scheduler restarted
+    while the server was down, which the supervisor now waits with): the kernel's socket
+    table (``/proc/net/udp``) and each process's open descriptors (those this user may read).
     """
     try:
         rows = (proc / "net" / "udp").read_text().splitlines()[1:]
