@@ -437,8 +437,14 @@ class TelescopeDriver(ManagedNode):
         return gone
 
     def sky_at(self, t: float) -> Conditions:
-        """The conditions of ``t`` as known now (the default while unknown)."""
-        return self.condition_at(t) or self.default_conditions
+        """The conditions of ``t`` as known now; the last heard while its slot's is on its way.
+
+        An abort mid-slew meets the sky of a start the telescope never reached: its dome is
+        likelier as last reported than as the default's open. Nothing heard: the default.
+        """
+        if (known := self.condition_at(t)) is not None:
+            return known
+        return self.conditions[-1][1] if self.conditions else self.default_conditions
 
     # -- execution ------------------------------------------------------------------------
 

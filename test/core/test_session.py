@@ -99,6 +99,10 @@ def test_an_abort_mid_slew_leaves_what_the_offline_abort_leaves():
     assert session.current.started and session.current.condition is None  # slewing
     assert [session.abort(at, "fault", sky)] == offline
     assert offline[0].outcome == Outcome.ABORTED and offline[0].end == at
+    assert offline[0].start == at  # it never exposed: no image, so no quality to judge
+    assert not offline[0].quality_ok and all(np.isnan(
+        [offline[0].airmass, offline[0].seeing_arcsec, offline[0].sky_mag_arcsec2,
+         offline[0].m5]))
     assert session.mount == offline_mount and session.mount.pointing == (ra + 40.0, dec)
     after = run_queue(SITE, TEL, tasks, sky, offline_mount, offline_done)
     assert session.records(session.advance(T0 + 2000.0, sky)) == after

@@ -26,3 +26,21 @@ def test_records_differing_only_in_quality_are_not_identical():
     assert compare(table(True), table(True)).identical
     result = compare(table(True), table(False))
     assert not result.identical and result.differing == ("b",)
+
+
+def test_records_judged_under_another_sky_are_not_identical():
+    """Same outcome and the same verdict, another seeing: the graph's driver judged it under a
+    sky the offline run did not have (issue 11's mid-slew aborts took the default sky)."""
+    def judged(seeing: float):
+        with Ledger(":memory:") as ledger:
+            ledger.record(ObservationRecord("a", "ba", 1, "s1", "t1", 0.0, 600.0,
+                                            Outcome.COMPLETED, airmass=1.2,
+                                            seeing_arcsec=seeing, sky_mag_arcsec2=20.1,
+                                            m5=22.5))
+            ledger.record(ObservationRecord("n", "bn", 2, "s1", "t1", 600.0, 600.0,
+                                            Outcome.ABORTED, quality_ok=False))
+            return ledger.observations()
+
+    assert compare(judged(0.8), judged(0.8)).identical  # NaN quality equals NaN quality
+    assert compare(judged(0.8), judged(0.8 + 1e-12)).identical  # float noise
+    assert compare(judged(0.8), judged(1.1)).differing == ("a",)

@@ -223,6 +223,26 @@ def test_an_older_report_sent_again_for_a_late_reader_changes_nothing(graph):
     assert [s for s, _ in driver.conditions] == [H0, H0 + 300.0]
 
 
+def test_a_slot_not_reported_yet_takes_the_last_sky_heard_not_the_default(graph):
+    """An abort mid-slew meets the sky of a start the telescope never reached, whose slot may
+    not be reported yet: the dome as last reported (closed), not the default's open -- else a
+    spare cut by the dome closing left an ABORTED record where the offline run left none."""
+    start_driver(graph, Parameter("weather_timeout_s", value=60.0))
+    driver = graph.nodes[-1]
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    graph.set_time(H0)
+    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
+    sky(conditions, H0)
+    sky(conditions, H0 + 300.0, dome_open=False, seeing_arcsec=2.5)
+    graph.run_clock(H0, lambda t: t >= H0 + 400, step_s=50.0)
+    graph.ros.wait_for(lambda: len(driver.conditions) == 2, 10, "both reports taken in")
+    assert driver.condition_at(H0 + 650.0) is None  # slot H0 + 600 is on its way
+    ahead = driver.sky_at(H0 + 650.0)
+    assert not ahead.dome_open and ahead.seeing_arcsec == 2.5
+    assert driver.sky_at(H0 + 100.0).dome_open  # a reported slot: its own report
+
+
 def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
     results, status, queue_pub = start_driver(graph)
     graph.set_time(H0)

@@ -204,10 +204,10 @@ def test_reasons_table_equals_a_group_by_on_the_ledger(run, page):
         ).fetchall()
     finally:
         db.close()
-    want = {
-        (("COMPLETED, poor quality" if o == 0 else Outcome(o).name), r or "(no reason given)"): n
-        for o, _, r, n in groups
-    }
+    want: dict[tuple[str, str], int] = {}
+    for o, _, r, n in groups:  # quality splits COMPLETED only (an ABORTED one may have none)
+        key = ("COMPLETED, poor quality" if o == 0 else Outcome(o).name), r or "(no reason given)"
+        want[key] = want.get(key, 0) + n
     got = {(r["outcome"][0], r["reason"][0]): value(r["reports"]) for r in page.records("reasons")}
     assert got == want
     assert any(kind == "ABORTED" for kind, _ in got), "the faulty run aborted nothing"

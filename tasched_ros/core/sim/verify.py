@@ -1,8 +1,8 @@
 """Checks of a finished night: the graph's ledger against the offline simulator, and timing.
 
 The node graph and :class:`~tasched_ros.core.simulator.Simulator` run the same core functions,
-so for the same configuration and seed (no faults) every executed record must agree: same task
-ids, telescopes, start/end and outcome. The graph test and the night benchmark both use this.
+so for the same configuration and seed every executed record must agree: same task ids,
+telescopes, start/end, outcome and quality. The graph tests and the night benchmarks use this.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from .simulator import Simulator
 
 #: Times are computed, not measured, on both sides: anything past float noise is a difference.
 TIME_TOLERANCE_S = 1e-3
+#: The quality columns come from the same functions on the same inputs: float noise only.
+QUALITY_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -61,22 +63,27 @@ def simulate_offline(config: RunConfig) -> OfflineNight:
 
 
 def _rows(table: ObservationTable) -> dict[str, tuple]:
-    """Per task id: where, what, how it ended, whether judged good, then its start and end.
+    """Per task id: where, what, outcome, verdict; start and end; the quality judged.
 
-    Good counts: the metrics count only good COMPLETED observations, and so does the history
-    the next plan reads.
+    The verdict counts: the metrics count only good COMPLETED observations, and so does the
+    history the next plan reads. The quality (airmass, seeing, sky, m5) comes from the same
+    sky model on both sides, so it agrees to float noise too: one taken under another sky (a
+    report the driver had not heard) is a different record even where it passes the cuts.
     """
     return {
         str(table.task_id[i]): (
-            str(table.site[i]), str(table.telescope[i]), int(table.field_id[i]),
-            int(table.outcome[i]), bool(table.quality_ok[i]), float(table.start[i]),
-            float(table.end[i]))
+            (str(table.site[i]), str(table.telescope[i]), int(table.field_id[i]),
+             int(table.outcome[i]), bool(table.quality_ok[i])),
+            (float(table.start[i]), float(table.end[i])),
+            (float(table.airmass[i]), float(table.seeing_arcsec[i]),
+             float(table.sky_mag_arcsec2[i]), float(table.m5[i])))
         for i in range(len(table))
     }
 
 
 def _same(a: tuple, b: tuple) -> bool:
-    return a[:5] == b[:5] and np.allclose(a[5:], b[5:], rtol=0.0, atol=TIME_TOLERANCE_S)
+    return (a[0] == b[0] and np.allclose(a[1], b[1], rtol=0.0, atol=TIME_TOLERANCE_S)
+            and np.allclose(a[2], b[2], rtol=QUALITY_RTOL, atol=0.0, equal_nan=True))
 
 
 def compare(graph: ObservationTable, offline: ObservationTable) -> Comparison:

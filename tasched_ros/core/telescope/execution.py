@@ -193,9 +193,16 @@ def next_visit(tasks: Sequence[ObservationTask], telescope: Telescope, mount: Mo
 def aborted(record: ObservationRecord, at: float, reason: str) -> ObservationRecord:
     """``record`` cut off at ``at`` (a fault, the dome closing): ABORTED if it was still running.
 
-    Only a COMPLETED exposure ending after ``at`` is cut; other outcomes stand as judged.
+    Only a COMPLETED exposure ending after ``at`` is cut; other outcomes stand as judged. One
+    cut before its exposure began (in its slew or settle) took no image, so it carries no
+    quality: judged at its start, it would carry the sky of an instant the telescope never
+    reached -- which a driver may not have heard of yet when it aborts, so its record took
+    the default sky where the offline run's had the reported one (issue 11).
     """
     if record.outcome != Outcome.COMPLETED or record.end <= at:
         return record
-    return replace(record, outcome=Outcome.ABORTED, start=min(record.start, at), end=at,
-                   reason=reason)
+    if record.start >= at:
+        return replace(record, outcome=Outcome.ABORTED, start=at, end=at, airmass=math.nan,
+                       seeing_arcsec=math.nan, sky_mag_arcsec2=math.nan, m5=math.nan,
+                       quality_ok=False, reason=reason)
+    return replace(record, outcome=Outcome.ABORTED, end=at, reason=reason)
