@@ -31,7 +31,7 @@ from tasched_ros.core.planning.global_plan import align_history  # noqa: E402
 from tasched_ros.core.planning.milp import MilpConfig, build_model  # noqa: E402
 
 SIZES = [(1, 50), (5, 100), (10, 200), (20, 500), (20, 1000), (20, 5000), (50, 10000)]
-BACKENDS = ("PULP_CBC_CMD", "HiGHS")
+BACKENDS = ("COIN_CMD", "HiGHS")
 
 
 def timed(fn, *args):
@@ -116,7 +116,7 @@ def main() -> None:
         fast = "flow s" if g < 2 else "flow + rounding s (objective, gap, status)"
         print(f"| sites x fields | candidates | vars | rows | build s | flow bound s | bound "
               f"| {fast} | greedy/bound | PuLP build s | PuLP - flow objective "
-              f"| PULP_CBC_CMD MILP (s, objective, gap, status) "
+              f"| COIN_CMD MILP (s, objective, gap, status) "
               f"| HiGHS MILP (s, objective, gap, status) | peak MB |")
         print("|" + "---|" * 14)
         for s, f in sizes:
@@ -134,7 +134,7 @@ def main() -> None:
             print(f"| {s} x {f} | {r['candidates']} | {r['variables']} | {r['rows']} "
                   f"| {r['build_s']:.3f} | {r['flow_s']:.3f} | {r['bound']:.3f} | {fast_cell} "
                   f"| {r['greedy_ratio']:.3f} | {pulp_s} | {diff} "
-                  f"| {milp_cell(r, 'PULP_CBC_CMD')} | {milp_cell(r, 'HiGHS')} "
+                  f"| {milp_cell(r, 'COIN_CMD')} | {milp_cell(r, 'HiGHS')} "
                   f"| {r['peak_mb']:.0f} |", flush=True)
 
 

@@ -36,7 +36,7 @@ milp:
   # Which path solved each horizon is PlanStatistics.solver (docs/milp.md): the exact min-cost
   # flow ("ortools-mcf ...") without revisit windows; with min_revisit_blocks >= 2 the flow's
   # rounding ("... + rounding") when within mip_gap of the flow bound, else the PuLP MILP below.
-  solver: PULP_CBC_CMD       # any of pulp.listSolvers(onlyAvailable=True), e.g. HiGHS; cbc/highs
+  solver: cbc                # COIN_CMD on the CBC PuLP bundles; HiGHS, any of pulp.listSolvers
   lp_fast_path: true         # false: always solve the PuLP MILP (warm-started from the flow)
   time_limit_s: 30.0         # hard deadline of the solve: the PuLP solver is killed after it
   mip_gap: 0.001

@@ -2,7 +2,9 @@
 the PuLP model is the same model, exports, reads back and solves to the same objective."""
 
 import json
+import os
 import re
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -114,8 +116,9 @@ def test_fast_path_cbc_and_highs_agree_with_scipy_milp():
     assert fast.solver.startswith("ortools-mcf 9.") and fast.gap < 1e-6
     expected = scipy_optimum(model)
     assert fast.objective == pytest.approx(expected, rel=1e-7)
-    for backend, name in (("cbc", "PULP_CBC_CMD (CBC 2."), ("highs", "HiGHS 1."),
-                          ("PULP_CBC_CMD", "PULP_CBC_CMD"), ("HiGHS", "HiGHS")):
+    for backend, name in (("cbc", "COIN_CMD (CBC 2.10.3)"), ("highs", "HiGHS 1."),
+                          ("PULP_CBC_CMD", "PULP_CBC_CMD (CBC 2.10.3)"),
+                          ("COIN_CMD", "COIN_CMD"), ("HiGHS", "HiGHS")):
         mip = solvers.solve(model, MilpConfig(lp_fast_path=False, solver=backend, mip_gap=1e-9))
         assert mip.status == SolveStatus.OPTIMAL, mip.detail
         assert mip.solver.startswith(name)  # the MILP's own answer, not the warm start kept
@@ -259,7 +262,7 @@ def test_revisit_windows_are_rounded_from_the_flow_within_the_gap_or_solved_by_t
     timed_out = solvers.round_flow(model, flow, 1e-9, deadline=0.0)  # no re-solve: drop + fill
     assert not violations(model, timed_out.y, config) and timed_out.status == SolveStatus.FEASIBLE
     best = solvers.solve(model, config)  # rounding not within 1e-9: the PuLP MILP runs
-    assert best.solver.startswith("PULP_CBC_CMD") and best.status == SolveStatus.OPTIMAL
+    assert best.solver.startswith("COIN_CMD") and best.status == SolveStatus.OPTIMAL
     assert best.objective == pytest.approx(scipy_optimum(model), rel=1e-7)
     assert best.objective >= rounded.objective - 1e-9
 
@@ -304,7 +307,7 @@ def test_pulp_model_has_readable_names_and_the_same_objective():
         flow = solvers.network_relaxation(model)
         assert built.objective_at(model.complete(flow.y)) == pytest.approx(flow.objective,
                                                                             rel=1e-12)
-        built.problem.solve(pulp.PULP_CBC_CMD(msg=False, gapRel=0))
+        built.problem.solve(solver_names.make_solver("COIN_CMD", msg=False, gapRel=0))
         assert pulp.value(built.problem.objective) == pytest.approx(scipy_optimum(model),
                                                                     rel=1e-7)
 
@@ -318,7 +321,7 @@ def test_exported_mps_reads_back_and_solves_to_the_plans_objective(tmp_path):
         path = tmp_path / "p1.mps"
         assert str(path) in planned.stats.detail
         _, problem = pulp.LpProblem.fromMPS(str(path), sense=pulp.LpMaximize)
-        problem.solve(pulp.PULP_CBC_CMD(msg=False, gapRel=0))
+        problem.solve(solver_names.make_solver("COIN_CMD", msg=False, gapRel=0))
         assert pulp.value(problem.objective) == pytest.approx(planned.stats.objective, rel=1e-7)
     lp = plan_horizon(inst.sites, inst.fields, inst.visibility, inst.history,
                       MilpConfig(export="lp", export_dir=str(tmp_path)), plan_id="p2")
@@ -351,7 +354,7 @@ def test_tasched_plan_export_model_writes_a_model_pulp_solves_to_the_plans_objec
 
 
 def test_solver_names_any_available_pulp_solver_and_refuses_others_with_the_list():
-    assert solver_names.canonical("cbc") == "PULP_CBC_CMD"
+    assert solver_names.canonical("cbc") == "COIN_CMD"
     assert solver_names.canonical("highs") == "HiGHS"
     for name in solver_names.available():
         assert MilpConfig(solver=name).solver == name
@@ -362,12 +365,24 @@ def test_solver_names_any_available_pulp_solver_and_refuses_others_with_the_list
         assert name in str(err.value) and "milp" in str(err.value)
 
 
+def test_the_default_cbc_is_pulps_bundled_binary_through_coin_cmd_without_a_warning():
+    """PuLP 3.3 deprecates PULP_CBC_CMD: the shipped ``cbc`` runs the same binary (so the same
+    plans) through COIN_CMD, which PuLP 4.0 keeps."""
+    assert MilpConfig().solver == "cbc" and solver_names.canonical("cbc") == "COIN_CMD"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        solver = solver_names.make_solver("COIN_CMD", msg=False)
+    assert type(solver) is pulp.COIN_CMD
+    assert os.path.samefile(solver.path, pulp.PULP_CBC_CMD.pulp_cbc_path)
+    assert pulp_backend.version("cbc") == "COIN_CMD (CBC 2.10.3)"
+
+
 def test_time_limit_seed_threads_and_warm_start_reach_the_solver():
     config = MilpConfig(mip_gap=0.01, threads=2, seed=7)
-    cbc = pulp_backend.solver_kwargs("PULP_CBC_CMD", config, 5.0, warm=True)
+    cbc = pulp_backend.solver_kwargs("COIN_CMD", config, 5.0, warm=True)
     assert cbc["timeLimit"] == 5.0 and cbc["gapRel"] == 0.01 and cbc["threads"] == 2
     assert cbc["warmStart"] and "randomSeed 7" in cbc["options"]
-    solver = pulp.getSolver("PULP_CBC_CMD", **cbc)
+    solver = solver_names.make_solver("COIN_CMD", **cbc)
     assert "ratio 0.01" in solver.getOptions() and "threads 2" in solver.getOptions()
     highs = pulp_backend.solver_kwargs("HiGHS", config, 5.0, warm=True)
     assert highs["random_seed"] == 7 and "warmStart" not in highs  # PuLP's HiGHS takes none

@@ -65,9 +65,10 @@ class MilpConfig(Section):
                                         "it poor (docs/milp.md)")
     max_visits_per_field: int = setting(0, "visits of one field per horizon; 0 = no cap", lo=0)
     min_revisit_blocks: int = setting(0, "blocks between visits of a field; 0/1 = off", lo=0)
-    solver: str = setting("PULP_CBC_CMD", "PuLP solver of the MILP: any name "
-                          "pulp.listSolvers(onlyAvailable=True) gives (cbc = PULP_CBC_CMD, "
-                          "highs = HiGHS); greedy = the greedy planner, no flow and no MILP")
+    solver: str = setting("cbc", "PuLP solver of the MILP: any name "
+                          "pulp.listSolvers(onlyAvailable=True) gives, cbc (COIN_CMD on the "
+                          "CBC PuLP bundles) or highs (HiGHS); greedy = the greedy planner, "
+                          "no flow and no MILP")
     lp_fast_path: bool = setting(True, "accept the min-cost flow (exact without revisit gap) "
                                        "or its rounding when within mip_gap; false = always "
                                        "run the PuLP MILP, warm-started")

@@ -1,8 +1,9 @@
 """The MILP through PuLP's solver API, in a child process that is killed at the deadline.
 
-``pulp.getSolver(name, timeLimit=, gapRel=, threads=, msg=False, ...)`` with the remaining time,
-``mip_gap`` and ``threads`` of :class:`MilpConfig`, the seed where the solver has an option for
-it (:data:`SEED_OPTIONS`), and a warm start (initial values of every column) where it takes one.
+``pulp.getSolver(name, timeLimit=, gapRel=, threads=, msg=False, ...)`` (through
+:func:`~.solver_names.make_solver`) with the remaining time, ``mip_gap`` and ``threads`` of
+:class:`MilpConfig`, the seed where the solver has an option for it (:data:`SEED_OPTIONS`), and
+a warm start (initial values of every column) where it takes one.
 The child builds the ``LpProblem`` itself (a PuLP model does not pickle cheaply) and runs in its
 own session, so the kill at ``deadline + kill_grace_s`` also takes any solver binary it started
 (CBC, HiGHS_CMD, ...): a solver that ignores its time limit cannot hold the plan up. The solver's
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .milp import MilpConfig, MilpModel
-from .solver_names import canonical
+from .solver_names import canonical, make_solver
 
 HANDOVER_FACTOR = 2.0
 
@@ -64,11 +65,9 @@ def takes_warm_start(solver_class: type) -> bool:
 
 
 def solver_kwargs(name: str, config: MilpConfig, seconds: float, warm: bool) -> dict:
-    import pulp
-
     kwargs = dict(msg=False, timeLimit=max(seconds, 0.01), gapRel=config.mip_gap,
                   threads=config.threads)
-    if warm and takes_warm_start(type(pulp.getSolver(name))):
+    if warm and takes_warm_start(type(make_solver(name, msg=False))):
         kwargs["warmStart"] = True
     kwargs.update(SEED_OPTIONS.get(name, lambda seed: {})(config.seed))
     return kwargs
@@ -128,7 +127,7 @@ def child_solve(model: MilpModel, config: MilpConfig, name: str, deadline: float
     # what follows the solver's own limit (PuLP writes the file, reads the solution back) costs
     # about what building did; leave that much so the incumbent gets home before the kill
     seconds = deadline - time.monotonic() - HANDOVER_FACTOR * (time.monotonic() - started)
-    solver = pulp.getSolver(name, **solver_kwargs(name, config, seconds, warm is not None))
+    solver = make_solver(name, **solver_kwargs(name, config, seconds, warm is not None))
     if hasattr(solver, "tmpDir"):
         solver.tmpDir = tmp_dir  # removed by the parent, also after a kill
     prob = built.problem
@@ -162,7 +161,7 @@ def version(config_solver: str) -> str:
         return (f"{name} {highspy.HIGHS_VERSION_MAJOR}.{highspy.HIGHS_VERSION_MINOR}."
                 f"{highspy.HIGHS_VERSION_PATCH}")
     if name in ("PULP_CBC_CMD", "COIN_CMD"):
-        path = pulp.getSolver(name).path
+        path = make_solver(name, msg=False).path
         out = subprocess.run([path, "-quit"], capture_output=True, text=True, timeout=10,
                              stdin=subprocess.DEVNULL).stdout
         words = [ln.split()[1] for ln in out.splitlines() if ln.startswith("Version:")]
