@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from .errors import InputError
+from .inputs import yaml_text
 from .inputs.fields import field_set, load_fields
 from .inputs.paths import config_dir
 from .inputs.settings import Section, load_section, plain, setting
@@ -181,7 +182,7 @@ def load_run_config(path: str | Path | None = None,
     """Read a YAML run config (default: the shipped scheduler.yaml) and apply ``key=value``s."""
     source = str(path) if path else str(config_dir() / "scheduler.yaml")
     try:
-        data = yaml.safe_load(Path(source).read_text()) or {}
+        data = yaml_text.safe_load(Path(source).read_text()) or {}
     except OSError as err:
         raise InputError(f"cannot read: {err.strerror}", source=source) from err
     except yaml.YAMLError as err:
@@ -209,7 +210,7 @@ def merge(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
         section, dot, name = key.partition(".")
         if not sep or not dot or not name:
             raise InputError("expected section.key=value", source="--set", value=item)
-        out.setdefault(section, {})[name] = yaml.safe_load(value)
+        out.setdefault(section, {})[name] = yaml_text.safe_load(value)
     return out
 
 

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from ..core.inputs import yaml_text
 from ..core.survey.metrics import SurveyMetrics
 from ..core.survey.summary import markdown_table, no_nan
 from .runner import RunResult
@@ -25,7 +25,7 @@ PAPER_TABLES = Path(__file__).with_name("paper_tables.yaml")
 
 @cache
 def paper_tables() -> dict[str, Any]:
-    return yaml.safe_load(PAPER_TABLES.read_text())
+    return yaml_text.safe_load(PAPER_TABLES.read_text())
 
 
 def num(value: float | None, digits: int = 2) -> str:

@@ -33,6 +33,7 @@ from pathlib import Path
 import yaml
 
 from ..core.errors import InputError
+from ..core.inputs import yaml_text
 
 ACTIONS = ("kill", "fault", "repair", "target", "cut")
 TARGET_FIELDS = {"name": str, "target_id": str, "ra_deg": float, "dec_deg": float,
@@ -61,7 +62,7 @@ def load_scenario(path: Path, *, processes: Collection[str],
     """The events of ``path`` by time, each checked against the night's processes and sites."""
     source = str(path)
     try:
-        doc = yaml.safe_load(Path(path).read_text())
+        doc = yaml_text.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(f"not a readable scenario: {exc}", source=source) from exc
     if not isinstance(doc, dict) or set(doc) != {"events"} or not isinstance(doc["events"], list):

@@ -12,10 +12,10 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ..core.inputs import yaml_text
 from ..nodes.bag_recorder import BagRecorder
 from ..nodes.global_scheduler import GlobalScheduler
 from ..nodes.sim_clock import SimClock
@@ -34,7 +34,7 @@ BUILDERS: dict[str, Callable[[list[Parameter]], list[Node]]] = {
 
 def parameters(path: Path) -> list[Parameter]:
     """The ``/**`` block of a params file as typed parameter overrides."""
-    values = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    values = yaml_text.safe_load(path.read_text())["/**"]["ros__parameters"]
     return [Parameter(k, Parameter.Type.STRING_ARRAY, v) if isinstance(v, list)
             else Parameter(k, value=v) for k, v in values.items()]
 

@@ -13,6 +13,7 @@ import yaml
 
 from ..errors import InputError
 from ..model import Site, Telescope
+from . import yaml_text
 from .paths import config_dir
 from .settings import load_section, setting
 
@@ -68,7 +69,7 @@ def _load_sites(source: str, set_name: str | None, mtime_ns: int,
                 size: int) -> tuple[Site, ...]:
     """:func:`load_sites` of one version of the file (``mtime_ns``, ``size`` key the cache)."""
     try:
-        doc = yaml.safe_load(Path(source).read_text())
+        doc = yaml_text.safe_load(Path(source).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(f"cannot read site table: {exc}", source=source) from exc
     doc = expect_mapping(doc, source)
