@@ -81,16 +81,29 @@ class Weather(WithoutEventHandlers, Node):
         self.diagnostics = Diagnostics(self, self.diagnose)
 
     def tick(self) -> None:
+        """Every slot the clock reached since the last tick, in order, each once.
+
+        A clock step can cross several slots, and a horizon's end: the slots it skipped are
+        published too, those of the previous horizon first (a 5000x step is 500 s, so it
+        jumped a horizon's last slot about every other day: drivers then judged that slot's
+        visits under the slot before's sky, where the offline run had its own).
+        """
         now = now_s(self)
         horizon = horizon_of(self.config, now)
         if now < horizon.start:
             return
-        slot = int((now - horizon.start) // horizon.slot_s)
-        if self.last_slot >= horizon.start:  # catch up slots a clock jump skipped
-            first = int((self.last_slot - horizon.start) // horizon.slot_s) + 1
-        else:  # a new horizon: from its start if the previous one was published
-            first = 0 if self.last_slot >= 0 else slot
+        if 0 <= self.last_slot < horizon.start:  # a new horizon: the old one's rest first
+            previous = horizon_of(self.config, self.last_slot)
+            self.catch_up(previous, previous.n_slots - 1)
             self.recent.clear()
+        self.catch_up(horizon, int((now - horizon.start) // horizon.slot_s))
+
+    def catch_up(self, horizon: Horizon, slot: int) -> None:
+        """Publish ``horizon``'s slots after the last one published, up to ``slot``."""
+        if self.last_slot >= horizon.start:
+            first = int(round((self.last_slot - horizon.start) / horizon.slot_s)) + 1
+        else:  # the first horizon heard: from the slot the clock is in
+            first = 0 if self.last_slot >= 0 else slot
         for k in range(first, slot + 1):
             self.publish(horizon, k)
 

@@ -56,3 +56,22 @@ def test_a_late_reader_gets_the_slots_it_missed_a_held_clock_repeats_a_moving_on
         pause = time.monotonic() + 0.1
         graph.ros.wait_for(lambda p=pause: time.monotonic() >= p, 1.0, "a tenth of a second")
     assert stamps(early)[moving:] == []
+
+
+def test_a_clock_step_across_a_horizon_s_end_publishes_that_horizon_s_last_slot(graph):
+    """A 5000x clock step (500 s) jumps slots, at a horizon's end too: the last slot of the
+    horizon was never reported, so the drivers judged its visits under the slot before's sky
+    (a 20-site weather night differed from offline in one visit's seeing)."""
+    graph.add(Weather, parameter_overrides=node_params())
+    reports = graph.ros.collect(SiteConditions, names.site_conditions_topic(SITE.name),
+                                qos.SITE_CONDITIONS_QOS)
+    graph.ros.wait_for(lambda: graph.clock_pub.get_subscription_count() >= 1, 10.0,
+                       "the weather's /clock subscription")
+    slot, last = HORIZON.slot_s, HORIZON.n_slots - 1
+    graph.set_time(HORIZON.start + (last - 1) * slot + 10.0)  # the horizon's last slot but one
+    graph.ros.wait_for(lambda: reports, 10.0, "the first report")
+    first = len(reports)
+    graph.set_time(HORIZON.end + 10.0)  # one step over the last slot, into the next horizon
+    graph.ros.wait_for(lambda: stamps(reports)[-1:] == [HORIZON.duration_s], 10.0,
+                       "the next horizon's first slot")
+    assert stamps(reports)[first:] == [last * slot, HORIZON.duration_s]
