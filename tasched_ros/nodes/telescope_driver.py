@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -122,6 +123,8 @@ class TelescopeDriver(ManagedNode):
         self.conditions_heard_at = -math.inf  # steady clock of the last report
         self.weather_needed_at = -math.inf  # steady clock of the first need of a report
         self.weather_silent = False
+        self.missing_slots: deque[float] = deque(maxlen=100)  # reported once each
+        self.n_missing_slots = 0
         self.limits = self.config.sky_limits(self.site)  # checked before exposing
         # the queue, mount and done-set: the core stepper the offline run advances too
         self.session = TelescopeSession(
@@ -404,10 +407,27 @@ class TelescopeDriver(ManagedNode):
             return None if self.awaiting_first_report() else self.default_conditions
         horizon = horizon_of(self.config, t)
         slot = horizon.start + (t - horizon.start) // horizon.slot_s * horizon.slot_s
-        latest = [c for s, c in self.conditions if s <= t]
+        latest = [(s, c) for s, c in self.conditions if s <= t]
         if self.conditions[-1][0] < slot and not self.weather_gone():
             return None  # the report of this slot is on its way (the weather reports each)
-        return latest[-1] if latest else self.default_conditions
+        if latest and latest[-1][0] < slot <= self.conditions[-1][0]:
+            self.note_missing_slot(slot, latest[-1][0])
+        return latest[-1][1] if latest else self.default_conditions
+
+    def note_missing_slot(self, slot: float, used: float) -> None:
+        """A later report came, this slot's never did: say so once (never silently).
+
+        The contract asks a station for a report every slot; one that skipped a slot leaves
+        its visits judged under the report before (the mock weather did at a horizon's last
+        slot until 2026-12-25, and only the comparison of quality values showed it).
+        """
+        if slot in self.missing_slots:
+            return
+        self.missing_slots.append(slot)
+        self.n_missing_slots += 1
+        self.get_logger().warn(
+            f"no SiteConditions of the slot at {slot:.0f} (a later one came): its visits are "
+            f"judged with the report of {used:.0f}")
 
     def awaiting_first_report(self) -> bool:
         """``expect_weather``, nothing heard yet, and not given up on (``weather_timeout_s``).
@@ -834,6 +854,7 @@ class TelescopeDriver(ManagedNode):
                 "tasks_done": len(self.session.done),
                 "results_published": self.n_results,
                 "weather_silent": self.weather_silent,
+                "weather_slots_missing": self.n_missing_slots,
             },
         )
 

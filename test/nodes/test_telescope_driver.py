@@ -243,6 +243,27 @@ def test_a_slot_not_reported_yet_takes_the_last_sky_heard_not_the_default(graph)
     assert driver.sky_at(H0 + 100.0).dome_open  # a reported slot: its own report
 
 
+def test_a_slot_the_station_never_reported_is_said_once_not_judged_silently(graph):
+    """A station that skipped a slot (the mock weather did at a horizon's last one): a visit
+    of it is judged under the report before, and the driver warns and counts it once."""
+    start_driver(graph, Parameter("weather_timeout_s", value=60.0))
+    driver = graph.nodes[-1]
+    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
+                                     qos.SITE_CONDITIONS_QOS)
+    graph.set_time(H0)
+    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
+    sky(conditions, H0, seeing_arcsec=0.9)
+    sky(conditions, H0 + 600.0, seeing_arcsec=1.7)  # no report of H0 + 300
+    graph.run_clock(H0, lambda t: t >= H0 + 700, step_s=50.0)
+    graph.ros.wait_for(lambda: len(driver.conditions) == 2, 10, "both reports taken in")
+    assert driver.n_missing_slots == 0  # nothing judged in that slot yet
+    assert driver.condition_at(H0 + 350.0).seeing_arcsec == 0.9
+    assert driver.condition_at(H0 + 400.0).seeing_arcsec == 0.9
+    assert driver.n_missing_slots == 1
+    assert driver.condition_at(H0 + 650.0).seeing_arcsec == 1.7 and driver.n_missing_slots == 1
+    assert driver.diagnose()[2]["weather_slots_missing"] == 1
+
+
 def test_fault_mid_visit_aborts_and_bad_requests_are_refused(graph):
     results, status, queue_pub = start_driver(graph)
     graph.set_time(H0)
