@@ -22,7 +22,9 @@ def _hold(path: str, seconds: float, started) -> None:
 def wait_behind(holder_target, seconds: float, path: Path,
                 **lock_kwargs) -> tuple[bool, float]:
     """Take the lock while a real second process holds it: (taken, wall seconds waited)."""
-    ctx = multiprocessing.get_context("fork")  # a real second process, not a thread
+    # a real second process, not a thread; spawned, not forked: a fork of this pytest process,
+    # which has run ROS nodes, segfaulted collecting their garbage in the child (CI, once)
+    ctx = multiprocessing.get_context("spawn")
     started = ctx.Event()
     holder = ctx.Process(target=holder_target, args=(str(path), seconds, started))
     holder.start()
