@@ -223,20 +223,27 @@ def test_an_older_report_sent_again_for_a_late_reader_changes_nothing(graph):
     assert [s for s, _ in driver.conditions] == [H0, H0 + 300.0]
 
 
-def test_a_slot_not_reported_yet_takes_the_last_sky_heard_not_the_default(graph):
-    """An abort mid-slew meets the sky of a start the telescope never reached, whose slot may
-    not be reported yet: the dome as last reported (closed), not the default's open -- else a
-    spare cut by the dome closing left an ABORTED record where the offline run left none."""
+def driver_told(graph, reports: list[tuple[float, bool, float]], until: float):
+    """A driver that took in the station's ``reports`` (stamp, dome open, seeing), its clock
+    run to ``until``."""
     start_driver(graph, Parameter("weather_timeout_s", value=60.0))
     driver = graph.nodes[-1]
     conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
                                      qos.SITE_CONDITIONS_QOS)
     graph.set_time(H0)
     graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
-    sky(conditions, H0)
-    sky(conditions, H0 + 300.0, dome_open=False, seeing_arcsec=2.5)
-    graph.run_clock(H0, lambda t: t >= H0 + 400, step_s=50.0)
-    graph.ros.wait_for(lambda: len(driver.conditions) == 2, 10, "both reports taken in")
+    for stamp, dome_open, seeing in reports:
+        sky(conditions, stamp, dome_open=dome_open, seeing_arcsec=seeing)
+    graph.run_clock(H0, lambda t: t >= until, step_s=50.0)
+    graph.ros.wait_for(lambda: len(driver.conditions) == len(reports), 10, "the reports")
+    return driver
+
+
+def test_a_slot_not_reported_yet_takes_the_last_sky_heard_not_the_default(graph):
+    """An abort mid-slew meets the sky of a start the telescope never reached, whose slot may
+    not be reported yet: the dome as last reported (closed), not the default's open -- else a
+    spare cut by the dome closing left an ABORTED record where the offline run left none."""
+    driver = driver_told(graph, [(H0, True, 1.0), (H0 + 300.0, False, 2.5)], until=H0 + 400)
     assert driver.condition_at(H0 + 650.0) is None  # slot H0 + 600 is on its way
     ahead = driver.sky_at(H0 + 650.0)
     assert not ahead.dome_open and ahead.seeing_arcsec == 2.5
@@ -246,16 +253,8 @@ def test_a_slot_not_reported_yet_takes_the_last_sky_heard_not_the_default(graph)
 def test_a_slot_the_station_never_reported_is_said_once_not_judged_silently(graph):
     """A station that skipped a slot (the mock weather did at a horizon's last one): a visit
     of it is judged under the report before, and the driver warns and counts it once."""
-    start_driver(graph, Parameter("weather_timeout_s", value=60.0))
-    driver = graph.nodes[-1]
-    conditions = graph.ros.publisher(SiteConditions, names.site_conditions_topic(SITE.name),
-                                     qos.SITE_CONDITIONS_QOS)
-    graph.set_time(H0)
-    graph.ros.wait_for(lambda: conditions.get_subscription_count() > 0, 10, "the driver")
-    sky(conditions, H0, seeing_arcsec=0.9)
-    sky(conditions, H0 + 600.0, seeing_arcsec=1.7)  # no report of H0 + 300
-    graph.run_clock(H0, lambda t: t >= H0 + 700, step_s=50.0)
-    graph.ros.wait_for(lambda: len(driver.conditions) == 2, 10, "both reports taken in")
+    driver = driver_told(graph, [(H0, True, 0.9), (H0 + 600.0, True, 1.7)],  # none of H0 + 300
+                         until=H0 + 700)
     assert driver.n_missing_slots == 0  # nothing judged in that slot yet
     assert driver.condition_at(H0 + 350.0).seeing_arcsec == 0.9
     assert driver.condition_at(H0 + 400.0).seeing_arcsec == 0.9
