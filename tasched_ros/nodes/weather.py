@@ -102,7 +102,7 @@ class Weather(WithoutEventHandlers, Node):
         """Publish ``horizon``'s slots after the last one published, up to ``slot``."""
         if self.last_slot >= horizon.start:
             first = int(round((self.last_slot - horizon.start) / horizon.slot_s)) + 1
-        else:  # the first horizon heard: from the slot the clock is in
+        else:  # a horizon after a published one: from its start; the first: from the clock's
             first = 0 if self.last_slot >= 0 else slot
         for k in range(first, slot + 1):
             self.publish(horizon, k)

@@ -1,7 +1,7 @@
 """YAML parsed by libyaml where PyYAML was built with it (the wheel is), else by PyYAML itself.
 
-Every process of a night reads the run config and the site table, a site process five times
-(its probe and each node); PyYAML's pure-Python parser takes 5-30 ms a file there, libyaml
+Every process of a night reads the run config and the site table, a site process once for
+its probe and once per node; PyYAML's pure-Python parser takes 5-30 ms a file there, libyaml
 about a twentieth of that, on the same documents with the same result and the same
 ``yaml.YAMLError`` on bad input.
 """
